@@ -1,0 +1,139 @@
+"""Top-down grids of a scene: the navigation grid, the ground-truth semantic grid, view points.
+
+Grids are row = y, column = x; cell (r, c) is centred at ``origin + (c + 0.5, r + 0.5) * cell_m``.
+Both grids share ``origin``; the semantic grid's cells are a multiple of the navigation grid's.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import ndimage
+
+from mjnav.categories import CATEGORY_ID, FREE_SPACE, VOID
+from mjnav.scene.columns import cells_in_bounds, column_intervals
+from mjnav.scene.objects import SceneObject
+
+FLOOR_CLEARANCE_M = 0.02  # parts that end below this height (the floor slab) do not block
+
+
+@dataclass
+class GridSpec:
+    origin: np.ndarray  # (2,) world x, y of the grid's lower-left corner, m
+    cell_m: float
+    shape: tuple[int, int]  # (rows = y, cols = x)
+
+    def centres(self) -> np.ndarray:
+        """(R, C, 2) world x, y of every cell centre."""
+        xs = self.origin[0] + (np.arange(self.shape[1]) + 0.5) * self.cell_m
+        ys = self.origin[1] + (np.arange(self.shape[0]) + 0.5) * self.cell_m
+        gx, gy = np.meshgrid(xs, ys)
+        return np.stack([gx, gy], -1)
+
+    def to_cell(self, xy: np.ndarray) -> np.ndarray:
+        """World (…, 2) → integer (row, col) (…, 2); may lie outside the grid."""
+        rc = np.floor((np.asarray(xy)[..., :2] - self.origin) / self.cell_m).astype(int)
+        return rc[..., ::-1]
+
+    def to_world(self, rc: np.ndarray) -> np.ndarray:
+        """(row, col) (…, 2) → world x, y of the cell centre."""
+        rc = np.asarray(rc)
+        return self.origin + (rc[..., ::-1] + 0.5) * self.cell_m
+
+
+def grid_for_bounds(bounds: tuple[float, float, float, float], cell_m: float, margin_m: float = 0.5) -> GridSpec:
+    """A grid that covers ``bounds`` (x0, y0, x1, y1) plus a margin, snapped to 0.1 m."""
+    x0, y0, x1, y1 = bounds
+    origin = np.floor((np.array([x0, y0]) - margin_m) * 10) / 10
+    far = np.ceil((np.array([x1, y1]) + margin_m) * 10) / 10
+    shape = tuple(int(round(v)) for v in ((far - origin) / cell_m)[::-1])
+    return GridSpec(origin, cell_m, shape)
+
+
+def _columns(obj: SceneObject, spec: GridSpec):
+    """Yield (rows, cols, bottom, top) for each part of ``obj`` over the cells it may cover."""
+    for eq, hull in zip(obj.hull_equations, obj.world_hulls):
+        rows, cols, xy = cells_in_bounds(hull.min(0)[:2], hull.max(0)[:2], spec.origin, spec.cell_m, spec.shape)
+        if xy.size:
+            shape = (rows.stop - rows.start, cols.stop - cols.start)
+            bottom, top = column_intervals(eq, xy)
+            yield rows, cols, bottom.reshape(shape), top.reshape(shape)
+
+
+def floor_mask(rooms_rects: list[tuple], spec: GridSpec) -> np.ndarray:
+    """Cells whose centre lies on a room's floor (inside a wall-centreline rectangle)."""
+    c = spec.centres()
+    mask = np.zeros(spec.shape, dtype=bool)
+    for x0, y0, x1, y1 in rooms_rects:
+        mask |= (c[..., 0] >= x0) & (c[..., 0] < x1) & (c[..., 1] >= y0) & (c[..., 1] < y1)
+    return mask
+
+
+def obstacle_mask(objects: list[SceneObject], spec: GridSpec, body_height_m: float) -> np.ndarray:
+    """Cells whose column meets any object between the floor and the agent's height."""
+    mask = np.zeros(spec.shape, dtype=bool)
+    for obj in objects:
+        for rows, cols, bottom, top in _columns(obj, spec):
+            mask[rows, cols] |= (bottom <= top) & (bottom < body_height_m) & (top > FLOOR_CLEARANCE_M)
+    return mask
+
+
+def navigation_grid(
+    objects: list[SceneObject], rooms_rects: list[tuple], spec: GridSpec, agent_radius_m: float,
+    body_height_m: float,
+) -> np.ndarray:
+    """(R, C) bool: where the centre of an agent of ``agent_radius_m`` can stand."""
+    blocked = obstacle_mask(objects, spec, body_height_m) | ~floor_mask(rooms_rects, spec)
+    clearance_m = ndimage.distance_transform_edt(~blocked) * spec.cell_m
+    return clearance_m > agent_radius_m
+
+
+def semantic_grid(
+    objects: list[SceneObject], rooms_rects: list[tuple], spec: GridSpec, body_height_m: float
+) -> np.ndarray:
+    """(R, C) uint8 category ids of an orthographic top-down view of the slice [0, body height]:
+    floor → free-space, outside the house → void, objects → the highest surface in the slice."""
+    grid = np.where(floor_mask(rooms_rects, spec), FREE_SPACE, VOID).astype(np.uint8)
+    height = np.full(spec.shape, -np.inf)
+    for obj in objects:
+        if obj.category == "free-space":
+            continue
+        cid = CATEGORY_ID[obj.category]
+        for rows, cols, bottom, top in _columns(obj, spec):
+            top_in = np.minimum(top, body_height_m)
+            hit = (bottom <= top) & (bottom < body_height_m) & (top_in > FLOOR_CLEARANCE_M)
+            win = hit & (top_in > height[rows, cols])
+            height[rows, cols] = np.where(win, top_in, height[rows, cols])
+            grid[rows, cols] = np.where(win, cid, grid[rows, cols])
+    return grid
+
+
+def object_footprint(obj: SceneObject, spec: GridSpec) -> np.ndarray:
+    """(R, C) bool: cells under any part of ``obj`` (at any height)."""
+    mask = np.zeros(spec.shape, dtype=bool)
+    for rows, cols, bottom, top in _columns(obj, spec):
+        mask[rows, cols] |= bottom <= top
+    return mask
+
+
+def view_points(
+    obj: SceneObject, navigable: np.ndarray, spec: GridSpec, success_distance_m: float
+) -> np.ndarray:
+    """Flat indices of navigable cells within ``success_distance_m`` of ``obj``'s footprint."""
+    footprint = object_footprint(obj, spec)
+    if not footprint.any():
+        return np.zeros(0, dtype=np.int64)
+    pad = int(np.ceil(success_distance_m / spec.cell_m)) + 2
+    rr, cc = np.nonzero(footprint)
+    r0, r1 = max(rr.min() - pad, 0), min(rr.max() + pad + 1, spec.shape[0])
+    c0, c1 = max(cc.min() - pad, 0), min(cc.max() + pad + 1, spec.shape[1])
+    dist_m = ndimage.distance_transform_edt(~footprint[r0:r1, c0:c1]) * spec.cell_m
+    near = (dist_m <= success_distance_m) & navigable[r0:r1, c0:c1]
+    lr, lc = np.nonzero(near)
+    return np.ravel_multi_index((lr + r0, lc + c0), spec.shape)
+
+
+def connected_components(navigable: np.ndarray) -> tuple[np.ndarray, int]:
+    """8-connected components of the navigable cells: (labels, count)."""
+    return ndimage.label(navigable, structure=np.ones((3, 3), dtype=int))
