@@ -110,10 +110,15 @@ def semantic_grid(
 
 
 def object_footprint(obj: SceneObject, spec: GridSpec) -> np.ndarray:
-    """(R, C) bool: cells under any part of ``obj`` (at any height)."""
+    """(R, C) bool: cells under any part of ``obj`` (at any height). An object thinner than a
+    cell (a picture on a wall) covers no cell centre: it gets the cells its box touches."""
     mask = np.zeros(spec.shape, dtype=bool)
     for rows, cols, bottom, top in _columns(obj, spec):
         mask[rows, cols] |= bottom <= top
+    if not mask.any():
+        lo, hi = spec.to_cell(obj.aabb[0, :2]), spec.to_cell(obj.aabb[1, :2])
+        lo, hi = np.clip(lo, 0, np.array(spec.shape) - 1), np.clip(hi, 0, np.array(spec.shape) - 1)
+        mask[lo[0] : hi[0] + 1, lo[1] : hi[1] + 1] = True
     return mask
 
 

@@ -87,10 +87,11 @@ class Layout:
 
 
 def choose_room_types(num_rooms: int, rng: np.random.Generator) -> list[str]:
-    """Room types for a house of ``num_rooms`` (3–8): always a living room, kitchen, bathroom."""
+    """Room types for a house of ``num_rooms`` (3–8): a living room, a bedroom, a bathroom and,
+    from four rooms on, a kitchen; then a mix of the other types."""
     if not 3 <= num_rooms <= 8:
         raise ConfigError(f"house.num_rooms must lie in 3..8, got {num_rooms}")
-    types = ["living_room", "kitchen", "bathroom", "bedroom"][:num_rooms]
+    types = ["living_room", "bedroom", "bathroom", "kitchen"][:num_rooms]
     optional = ["bedroom", "dining_room", "hallway", "office", "bedroom", "bathroom"]
     rng.shuffle(optional)
     optional.sort(key=lambda t: t == "bathroom")  # a second bathroom only in large houses
@@ -212,7 +213,9 @@ def connect_rooms(
         if not frontier:
             raise ConfigError("rooms are not all adjacent: the layout cannot be connected")
         inner = lambda e: e[0] if e[0] in connected else e[1]  # noqa: E731
-        preferred = [e for e in frontier if by_id[inner(e)].type != "bathroom"] or frontier
+        preferred = [e for e in frontier if by_id[inner(e)].type != "bathroom"]
+        if not preferred:
+            raise ConfigError("only a bathroom could connect the remaining rooms")
         hubs = [e for e in preferred if by_id[inner(e)].type in ("hallway", "living_room")]
         pool = hubs if hubs and rng.random() < 0.7 else preferred
         edge = pool[int(rng.integers(len(pool)))]

@@ -9,11 +9,16 @@ exactly) or convex meshes (CoACD's output, or the hull of a convex shape).
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 import trimesh
 
 CYLINDER_SECTIONS = 16
+_UNIT_BOX = np.array([[x, y, z] for x in (-0.5, 0.5) for y in (-0.5, 0.5) for z in (-0.5, 0.5)])
+_ANGLES = np.linspace(0, 2 * np.pi, CYLINDER_SECTIONS, endpoint=False)
+_UNIT_CYLINDER = np.array([[np.cos(a), np.sin(a), z] for z in (-0.5, 0.5) for a in _ANGLES])
+_UNIT_SPHERE = np.asarray(trimesh.creation.icosphere(subdivisions=1).vertices)
 
 
 @dataclass
@@ -52,7 +57,11 @@ class Part:
         """Vertices (V, 3) of the part in the object frame (for footprints and bounds)."""
         if self.kind == "mesh":
             return np.asarray(self.vertices, dtype=float)
-        return np.asarray(self.trimesh().vertices)
+        if self.kind == "box":
+            return _UNIT_BOX * self.size + self.pos
+        if self.kind == "cylinder":
+            return _UNIT_CYLINDER * np.array([self.size[0], self.size[0], self.size[1]]) + self.pos
+        return _UNIT_SPHERE * self.size + self.pos
 
     def scaled(self, scale: np.ndarray) -> Part:
         """This part under the axis-aligned scale ``scale`` (3,): convex stays convex."""
@@ -97,7 +106,7 @@ class FurnitureModel:
     decomposed: bool = False
     info: dict = field(default_factory=dict)
 
-    @property
+    @cached_property
     def bounds(self) -> np.ndarray:
         """(2, 3) axis-aligned bounds of the collision parts in the object frame, m."""
         pts = np.concatenate([p.points() for p in self.parts])

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import ndimage
 
-from mjnav.scene.columns import cells_in_bounds, column_intervals
+from mjnav.scene.grids import GridSpec, obstacle_mask, view_points
 from mjnav.scene.furniture import FurnitureLibrary
 from mjnav.scene.layout import Door, Room
 from mjnav.scene.objects import SceneObject, aabb_overlap
@@ -66,6 +66,7 @@ class RoomFurnisher:
         size = self.interior[2:] - self.interior[:2]
         self._shape = (int(np.ceil(size[1] / GRID_CELL_M)), int(np.ceil(size[0] / GRID_CELL_M)))
         self._blocked = np.zeros(self._shape, dtype=bool)
+        self._spec = GridSpec(self._origin, GRID_CELL_M, self._shape)
 
     # -- geometry of the room --------------------------------------------------------------------
     def _door_keepout(self, door: Door) -> np.ndarray:
@@ -114,42 +115,27 @@ class RoomFurnisher:
             return False
         return not any(np.all(np.minimum(hi[:2], k[2:]) > np.maximum(lo[:2], k[:2])) for k in self.keepouts)
 
-    def _footprint(self, obj: SceneObject) -> np.ndarray:
-        """Cells whose column meets the object between the floor and the agent's height."""
-        mask = np.zeros(self._shape, dtype=bool)
-        for eq, hull in zip(obj.hull_equations, obj.world_hulls):
-            rows, cols, xy = cells_in_bounds(hull.min(0)[:2], hull.max(0)[:2], self._origin, GRID_CELL_M, self._shape)
-            if xy.size == 0:
-                continue
-            bottom, top = column_intervals(eq, xy)
-            hit = (bottom <= top) & (bottom < self.rules.body_height_m) & (top > 0.02)
-            mask[rows, cols] |= hit.reshape(mask[rows, cols].shape)
-        return mask
-
     def _navigable(self, blocked: np.ndarray, objects: list[SceneObject]) -> bool:
         r = self.rules.agent_radius_m / GRID_CELL_M
         padded = np.pad(~blocked, 1, constant_values=False)  # walls all round
         free = ndimage.distance_transform_edt(padded)[1:-1, 1:-1] > r
-        labels, _ = ndimage.label(free)
+        labels, _ = ndimage.label(free, structure=np.ones((3, 3), dtype=int))
         doors = {labels[c] for c in self.door_cells()}
         if 0 in doors or len(doors) > 1:
             return False
         main = labels == (doors.pop() if doors else np.bincount(labels.ravel())[1:].argmax() + 1)
         if main.sum() < self.rules.min_main_component * free.sum():
             return False
-        reach = self.rules.success_distance_m
-        for o in objects:
-            lo, hi = o.aabb[0, :2] - reach, o.aabb[1, :2] + reach
-            rows, cols, _ = cells_in_bounds(lo, hi, self._origin, GRID_CELL_M, self._shape)
-            if not main[rows, cols].any():
-                return False
-        return True
+        # The bundle's view points (same definition, house grid), with a margin for the grids'
+        # different alignment.
+        reach = self.rules.success_distance_m - 2 * GRID_CELL_M
+        return all(len(view_points(o, main, self._spec, reach)) for o in objects)
 
     def try_add(self, obj: SceneObject, ignore: set[int] = frozenset()) -> bool:
         """Add ``obj`` if it obeys every rule; returns whether it was added."""
         if not self._fits(obj, set(ignore)):
             return False
-        footprint = self._footprint(obj)
+        footprint = obstacle_mask([obj], self._spec, self.rules.body_height_m)
         blocked = self._blocked | footprint
         if footprint.any() and not self._navigable(blocked, self.objects + [obj]):
             return False
@@ -166,36 +152,44 @@ class RoomFurnisher:
 
     # -- placement strategies ----------------------------------------------------------------------
     def against_wall(
-        self, template: str, sides: tuple[str, ...] = SIDES, z: float = 0.0, t: float | None = None,
-        corner: bool = False,
+        self, template: str | list[str], sides: tuple[str, ...] = SIDES, z: float = 0.0,
+        t: float | None = None, corner: bool = False, attempts: int | None = None,
     ) -> SceneObject | None:
-        """A new ``template`` variant with its back to one of ``sides`` (random position)."""
-        model = self.library.sample(template, self.rng)
-        for _ in range(self.rules.attempts):
-            side = sides[int(self.rng.integers(len(sides)))]
-            tt = CORNER_T[side] if corner else (self.rng.random() if t is None else t)
-            pos, yaw = self.wall_pose(model, side, tt, z)
-            obj = self.make(model, pos, yaw)
-            if self.try_add(obj):
-                obj.info["wall"] = side
-                return obj
+        """A new variant with its back to one of ``sides`` (random position); with a list of
+        templates, each is tried in turn until one fits."""
+        for name in [template] if isinstance(template, str) else template:
+            model = self.library.sample(name, self.rng)
+            for _ in range(attempts or self.rules.attempts):
+                side = sides[int(self.rng.integers(len(sides)))]
+                tt = CORNER_T[side] if corner else (self.rng.random() if t is None else t)
+                pos, yaw = self.wall_pose(model, side, tt, z)
+                obj = self.make(model, pos, yaw)
+                if self.try_add(obj):
+                    obj.info["wall"] = side
+                    return obj
         return None
 
-    def free_standing(self, template: str, margin_m: float = 0.8) -> SceneObject | None:
-        """A new variant somewhere away from the walls, axis-aligned."""
-        model = self.library.sample(template, self.rng)
+    def free_standing(
+        self, template: str | list[str], margins_m: tuple[float, ...] = (0.8, 0.6),
+        attempts: int | None = None,
+    ) -> SceneObject | None:
+        """A new variant away from the walls, axis-aligned; templates and wall margins are
+        tried in turn (the first that fits wins)."""
         x0, y0, x1, y1 = self.interior
-        for _ in range(self.rules.attempts):
-            yaw = float(self.rng.integers(4)) * np.pi / 2
-            lo, hi = rotated_bounds(model, yaw)
-            ax, bx = x0 + margin_m - lo[0], x1 - margin_m - hi[0]
-            ay, by = y0 + margin_m - lo[1], y1 - margin_m - hi[1]
-            if ax > bx or ay > by:
-                return None
-            pos = np.array([self.rng.uniform(ax, bx), self.rng.uniform(ay, by), -lo[2]])
-            obj = self.make(model, pos, yaw)
-            if self.try_add(obj):
-                return obj
+        for name in [template] if isinstance(template, str) else template:
+            model = self.library.sample(name, self.rng)
+            for margin in margins_m:
+                for _ in range(attempts or self.rules.attempts):
+                    yaw = float(self.rng.integers(4)) * np.pi / 2
+                    lo, hi = rotated_bounds(model, yaw)
+                    ax, bx = x0 + margin - lo[0], x1 - margin - hi[0]
+                    ay, by = y0 + margin - lo[1], y1 - margin - hi[1]
+                    if ax > bx or ay > by:
+                        continue
+                    pos = np.array([self.rng.uniform(ax, bx), self.rng.uniform(ay, by), -lo[2]])
+                    obj = self.make(model, pos, yaw)
+                    if self.try_add(obj):
+                        return obj
         return None
 
     def relative(

@@ -98,7 +98,8 @@ def decorate(f: RoomFurnisher, pictures: int, plant_p: float) -> None:
 
 
 def living_room(f: RoomFurnisher) -> None:
-    sofa = f.against_wall(_choice(f, ["sofa/straight", "sofa/straight", "sofa/sectional", "sofa/curved"]))
+    first = _choice(f, ["sofa/straight", "sofa/straight", "sofa/sectional", "sofa/curved"])
+    sofa = f.against_wall([first, "sofa/straight"], attempts=30)
     if sofa is not None:
         cushions_on(f, sofa, "cushion/upright", int(f.rng.integers(2, 4)))
         if _maybe(f, 0.85):
@@ -124,9 +125,9 @@ def living_room(f: RoomFurnisher) -> None:
 
 def kitchen(f: RoomFurnisher) -> None:
     if _maybe(f, 0.4):
-        counter = f.against_wall("counter/l_shaped", corner=True)
+        counter = f.against_wall("counter/l_shaped", corner=True) or f.against_wall("counter/straight")
     else:
-        counter = f.against_wall("counter/straight")
+        counter = f.against_wall("counter/straight", attempts=30)
     if counter is not None:
         on_top(f, counter, "appliances/microwave", 0.4)
         for _ in range(2):
@@ -139,7 +140,7 @@ def kitchen(f: RoomFurnisher) -> None:
     if _maybe(f, 0.35):
         f.against_wall("appliances/washer")
     if _maybe(f, 0.35):
-        island = f.free_standing("counter/island", 0.9)
+        island = f.free_standing("counter/island", (0.9,))
         if island is not None:
             chairs_around(f, island, 3, "stool/round")
     elif _maybe(f, 0.6):
@@ -150,7 +151,8 @@ def kitchen(f: RoomFurnisher) -> None:
 
 
 def dining_room(f: RoomFurnisher) -> None:
-    table = f.free_standing(_choice(f, ["table/dining", "table/dining", "table/round"]))
+    first = _choice(f, ["table/dining", "table/dining", "table/round"])
+    table = f.free_standing([first, "table/dining", "table/small", "table/round"], (0.8, 0.6, 0.45), attempts=30)
     if table is not None:
         chairs_around(f, table, 8)
     if _maybe(f, 0.8):
@@ -161,7 +163,8 @@ def dining_room(f: RoomFurnisher) -> None:
 
 
 def bedroom(f: RoomFurnisher) -> None:
-    bed = f.against_wall(_choice(f, ["bed/double", "bed/double", "bed/single"]))
+    first = _choice(f, ["bed/double", "bed/double", "bed/single"])
+    bed = f.against_wall([first, first, "bed/single"], attempts=30)
     if bed is not None:
         for side in (-1, 1):
             if _maybe(f, 0.8):
@@ -208,7 +211,7 @@ def bathroom(f: RoomFurnisher) -> None:
 
 
 def office(f: RoomFurnisher) -> None:
-    desk = f.against_wall("table/desk")
+    desk = f.against_wall("table/desk", attempts=30)
     if desk is not None:
         in_front(f, desk, "chair/office", 0.1, facing=True)
         on_top(f, desk, "tv_monitor/desk", 0.3)
