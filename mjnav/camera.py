@@ -56,8 +56,14 @@ def optical_to_world(rays: np.ndarray, R_world_cam: np.ndarray) -> np.ndarray:
 
 
 def add_camera(
-    spec: mujoco.MjSpec, name: str, pos: np.ndarray, yaw: float, hfov_deg: float, width: int,
-    height: int, pitch: float = 0.0,
+    spec: mujoco.MjSpec,
+    name: str,
+    pos: np.ndarray,
+    yaw: float,
+    hfov_deg: float,
+    width: int,
+    height: int,
+    pitch: float = 0.0,
 ) -> mujoco.MjsCamera:
     """Add a fixed world camera to ``spec`` with the given horizontal field of view."""
     cam = spec.worldbody.add_camera(name=name, pos=list(pos), quat=list(camera_quat(yaw, pitch)))

@@ -20,7 +20,9 @@ from mjnav.scene.snapshots import SnapshotRenderer, room_poses
 class QuickstartConfig:
     """Schema of ``conf/quickstart.yaml``."""
 
-    houses: GenerateConfig = field(default_factory=lambda: GenerateConfig(split="val", num_houses=2))
+    houses: GenerateConfig = field(
+        default_factory=lambda: GenerateConfig(split="val", num_houses=2)
+    )
     views_per_room: int = 2
     width: int = 320
     height: int = 240
@@ -37,7 +39,9 @@ def depth_image(depth: np.ndarray, max_depth_m: float) -> np.ndarray:
 
 def top_down(bundle, poses: list[tuple[float, float, float]], scale: int = 4) -> np.ndarray:
     """The semantic grid with each camera drawn as an arrow, north up, RGB."""
-    img = cv2.resize(colourise(bundle.semantic), None, fx=scale, fy=scale, interpolation=cv2.INTER_NEAREST)
+    img = cv2.resize(
+        colourise(bundle.semantic), None, fx=scale, fy=scale, interpolation=cv2.INTER_NEAREST
+    )
     spec, h = bundle.sem_spec, bundle.semantic.shape[0]
     for x, y, yaw in poses:
         r, c = spec.to_cell(np.array([x, y]))
@@ -51,7 +55,10 @@ def contact_sheet(frames, max_depth_m: float) -> np.ndarray:
     """One row per view: RGB | depth | semantic categories."""
     palette = category_palette()
     rows = [
-        np.concatenate([frames.rgb[k], depth_image(frames.depth[k], max_depth_m), palette[frames.category[k]]], 1)
+        np.concatenate(
+            [frames.rgb[k], depth_image(frames.depth[k], max_depth_m), palette[frames.category[k]]],
+            1,
+        )
         for k in range(len(frames.depth))
     ]
     return np.concatenate(rows, 0)
@@ -66,6 +73,8 @@ def run(cfg: QuickstartConfig) -> Path:
         poses = room_poses(bundle, cfg.views_per_room)
         with SnapshotRenderer(bundle, poses, cfg.width, cfg.height, cfg.hfov_deg) as renderer:
             frames = renderer.render(rgb=True)
-        cv2.imwrite(str(out / f"{path.name}_views.png"), contact_sheet(frames, cfg.max_depth_m)[..., ::-1])
+        cv2.imwrite(
+            str(out / f"{path.name}_views.png"), contact_sheet(frames, cfg.max_depth_m)[..., ::-1]
+        )
         cv2.imwrite(str(out / f"{path.name}_topdown.png"), top_down(bundle, poses)[..., ::-1])
     return out

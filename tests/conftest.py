@@ -33,5 +33,7 @@ def house(library):
 
 @pytest.fixture(scope="session")
 def bundle(house, tmp_path_factory):
-    path = write_bundle(house_scene(house), tmp_path_factory.mktemp("bundles") / "house", BundleConfig())
+    path = write_bundle(
+        house_scene(house), tmp_path_factory.mktemp("bundles") / "house", BundleConfig()
+    )
     return load_bundle(path)

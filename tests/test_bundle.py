@@ -106,7 +106,7 @@ def test_missing_or_corrupt_bundles_are_named(bundle, tmp_path):
 def test_semantic_grid_shows_walls_floors_and_furniture(bundle):
     sem = bundle.semantic
     ids, counts = np.unique(sem, return_counts=True)
-    share = dict(zip(ids.tolist(), (counts / counts.sum()).tolist()))
+    share = dict(zip(ids.tolist(), (counts / counts.sum()).tolist(), strict=False))
     assert share[CATEGORY_ID["free-space"]] > 0.3
     assert share[CATEGORY_ID["structure"]] > 0.02
     assert share[CATEGORY_ID["void"]] > 0.01  # the margin around the house
@@ -115,4 +115,15 @@ def test_semantic_grid_shows_walls_floors_and_furniture(bundle):
             centre = (np.array(o["bbox_min"][:2]) + np.array(o["bbox_max"][:2])) / 2
             r, c = bundle.sem_spec.to_cell(centre)
             window = sem[r - 1 : r + 2, c - 1 : c + 2]
-            assert (window == CATEGORY_ID[o["category"]]).any() or (window == CATEGORY_ID["cushion"]).any()
+            assert (window == CATEGORY_ID[o["category"]]).any() or (
+                window == CATEGORY_ID["cushion"]
+            ).any()
+
+
+def test_overwrite_never_deletes_a_folder_that_is_not_a_bundle(house, tmp_path):
+    precious = tmp_path / "home"
+    precious.mkdir()
+    (precious / "thesis.tex").write_text("years of work")
+    with pytest.raises(BundleError, match="not a scene bundle"):
+        write_bundle(house_scene(house), precious, BundleConfig(overwrite=True))
+    assert (precious / "thesis.tex").read_text() == "years of work"

@@ -45,7 +45,10 @@ def test_objects_never_overlap_each_other_or_walls(hundred_houses):
         walls = _wall_boxes(house)
         for i, a in enumerate(furniture):
             if a.category != "door":  # door frames sit in the wall openings by design
-                assert not any(aabb_overlap(a.aabb, w, margin=1e-3) for w in walls), (house.seed, a.id)
+                assert not any(aabb_overlap(a.aabb, w, margin=1e-3) for w in walls), (
+                    house.seed,
+                    a.id,
+                )
             for b in furniture[i + 1 :]:
                 if a.support_id == b.id or b.support_id == a.id:
                     continue
@@ -75,7 +78,12 @@ def test_bundle_is_connected_and_every_object_reachable(library, tmp_path, index
     for room in bundle.manifest["rooms"]:
         x0, y0, x1, y1 = room["rect"]
         centres = spec.centres()
-        inside = (centres[..., 0] > x0) & (centres[..., 0] < x1) & (centres[..., 1] > y0) & (centres[..., 1] < y1)
+        inside = (
+            (centres[..., 0] > x0)
+            & (centres[..., 0] < x1)
+            & (centres[..., 1] > y0)
+            & (centres[..., 1] < y1)
+        )
         assert (labels[inside] == main).any(), f"room {room['id']} ({room['type']}) not reachable"
         # no sizeable free pocket of this room is cut off from the rest of the house
         cut_off = inside & bundle.navigation & (labels != main)
@@ -106,7 +114,11 @@ def test_priors_hold_over_100_seeds(summaries):
     assert presence["kitchen"]["appliances"] > 0.9
     assert presence["bathroom"].get("sofa", 0.0) < 0.05
     assert near_fraction(summaries, "chair", "table", within_m=0.5) > 0.6
-    assert near_fraction(summaries, "cushion", "sofa", 0.05) + near_fraction(summaries, "cushion", "bed", 0.05) > 0.9
+    assert (
+        near_fraction(summaries, "cushion", "sofa", 0.05)
+        + near_fraction(summaries, "cushion", "bed", 0.05)
+        > 0.9
+    )
 
 
 def test_a_typical_house_holds_15_classes_and_most_hold_the_five_targets(summaries):
@@ -119,7 +131,9 @@ def test_a_typical_house_holds_15_classes_and_most_hold_the_five_targets(summari
 def test_curved_and_hollow_furniture_goes_through_coacd(hundred_houses):
     decomposed = {o.model.template for h in hundred_houses for o in h.objects if o.model.decomposed}
     assert {"bathtub/basin", "sofa/curved", "counter/l_shaped"} & decomposed
-    primitive = next(o for h in hundred_houses for o in h.objects if o.model.template == "chair/four_leg")
+    primitive = next(
+        o for h in hundred_houses for o in h.objects if o.model.template == "chair/four_leg"
+    )
     assert not primitive.model.decomposed and all(p.kind == "box" for p in primitive.model.parts)
 
 

@@ -18,7 +18,9 @@ def test_rooms_tile_the_footprint_without_overlap_and_doors_connect_all(seed):
     rects = [r.rect for r in layout.rooms]
     for i, a in enumerate(rects):
         for b in rects[i + 1 :]:
-            overlap = max(0, min(a[2], b[2]) - max(a[0], b[0])) * max(0, min(a[3], b[3]) - max(a[1], b[1]))
+            overlap = max(0, min(a[2], b[2]) - max(a[0], b[0])) * max(
+                0, min(a[3], b[3]) - max(a[1], b[1])
+            )
             assert overlap < 1e-6
     # doors form a connected graph over all rooms
     adjacency = {r.id: set() for r in layout.rooms}

@@ -18,6 +18,7 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import re
 import shutil
 import tempfile
 import time
@@ -80,7 +81,9 @@ def _quat_yaw(yaw: float) -> list[float]:
     return [float(np.cos(yaw / 2)), 0.0, 0.0, float(np.sin(yaw / 2))]
 
 
-def _configure_visual(spec: mujoco.MjSpec, cfg: BundleConfig, extent: float, centre: np.ndarray) -> None:
+def _configure_visual(
+    spec: mujoco.MjSpec, cfg: BundleConfig, extent: float, centre: np.ndarray
+) -> None:
     spec.stat.extent = extent
     spec.stat.center = centre
     spec.visual.map.znear = cfg.znear_m / extent
@@ -99,7 +102,9 @@ def _configure_visual(spec: mujoco.MjSpec, cfg: BundleConfig, extent: float, cen
         light.castshadow = cfg.shadows
 
 
-def build_spec(scene: SceneDescription, cfg: BundleConfig, assets: Path) -> tuple[mujoco.MjSpec, list[dict]]:
+def build_spec(
+    scene: SceneDescription, cfg: BundleConfig, assets: Path
+) -> tuple[mujoco.MjSpec, list[dict]]:
     """The MjSpec of ``scene`` with mesh files written into ``assets``; and the geom table."""
     spec = mujoco.MjSpec()
     spec.modelname = scene.name
@@ -116,7 +121,9 @@ def build_spec(scene: SceneDescription, cfg: BundleConfig, assets: Path) -> tupl
     return spec, geoms
 
 
-def _add_mesh_file(spec: mujoco.MjSpec, assets: Path, name: str, mesh: trimesh.Trimesh, shell: bool) -> None:
+def _add_mesh_file(
+    spec: mujoco.MjSpec, assets: Path, name: str, mesh: trimesh.Trimesh, shell: bool
+) -> None:
     (assets / f"{name}.obj").write_text(_obj_text(mesh))
     m = spec.add_mesh(name=name, file=f"{name}.obj")
     if shell:  # merged visual meshes need not be closed
@@ -132,27 +139,54 @@ def _add_object(spec: mujoco.MjSpec, obj: SceneObject, assets: Path, geoms: list
         world.apply_transform(T)
         _add_mesh_file(spec, assets, name, world, shell=True)
         spec.worldbody.add_geom(
-            name=name, type=mujoco.mjtGeom.mjGEOM_MESH, meshname=name, material=material,
-            contype=0, conaffinity=0, group=VISUAL_GROUP,
+            name=name,
+            type=mujoco.mjtGeom.mjGEOM_MESH,
+            meshname=name,
+            material=material,
+            contype=0,
+            conaffinity=0,
+            group=VISUAL_GROUP,
         )
         geoms.append({"name": name, "object_id": obj.id, "role": "visual"})
     for k, part in enumerate(obj.model.parts):
         name = f"o{obj.id}_c{k}"
-        common = dict(name=name, group=COLLISION_GROUP, rgba=[0.5, 0.5, 0.5, 0.0], contype=1, conaffinity=1)
+        common = dict(
+            name=name, group=COLLISION_GROUP, rgba=[0.5, 0.5, 0.5, 0.0], contype=1, conaffinity=1
+        )
         if part.kind == "mesh":
-            _add_mesh_file(spec, assets, name, trimesh.convex.convex_hull(obj.world_hulls[k]), shell=False)
+            _add_mesh_file(
+                spec, assets, name, trimesh.convex.convex_hull(obj.world_hulls[k]), shell=False
+            )
             spec.worldbody.add_geom(type=mujoco.mjtGeom.mjGEOM_MESH, meshname=name, **common)
         else:
-            kind = {"box": mujoco.mjtGeom.mjGEOM_BOX, "cylinder": mujoco.mjtGeom.mjGEOM_CYLINDER, "ellipsoid": mujoco.mjtGeom.mjGEOM_ELLIPSOID}[part.kind]
-            size = part.size / 2 if part.kind == "box" else (
-                [part.size[0], part.size[1] / 2, 0] if part.kind == "cylinder" else part.size)
-            spec.worldbody.add_geom(type=kind, size=list(size), pos=list(obj.to_world(part.pos[None])[0]), quat=_quat_yaw(obj.yaw), **common)
+            kind = {
+                "box": mujoco.mjtGeom.mjGEOM_BOX,
+                "cylinder": mujoco.mjtGeom.mjGEOM_CYLINDER,
+                "ellipsoid": mujoco.mjtGeom.mjGEOM_ELLIPSOID,
+            }[part.kind]
+            size = (
+                part.size / 2
+                if part.kind == "box"
+                else ([part.size[0], part.size[1] / 2, 0] if part.kind == "cylinder" else part.size)
+            )
+            spec.worldbody.add_geom(
+                type=kind,
+                size=list(size),
+                pos=list(obj.to_world(part.pos[None])[0]),
+                quat=_quat_yaw(obj.yaw),
+                **common,
+            )
         geoms.append({"name": name, "object_id": obj.id, "role": "collision"})
 
 
 def _grids(scene: SceneDescription, cfg: BundleConfig) -> dict:
     bounds = scene.bounds or tuple(
-        np.concatenate([np.min([o.aabb[0, :2] for o in scene.objects], 0), np.max([o.aabb[1, :2] for o in scene.objects], 0)])
+        np.concatenate(
+            [
+                np.min([o.aabb[0, :2] for o in scene.objects], 0),
+                np.max([o.aabb[1, :2] for o in scene.objects], 0),
+            ]
+        )
     )
     floors = scene.floor_rects() or [bounds]
     nav_spec = grid_for_bounds(bounds, cfg.nav_cell_m)
@@ -164,7 +198,10 @@ def _grids(scene: SceneDescription, cfg: BundleConfig) -> dict:
     vps = [view_points(o, nav, nav_spec, cfg.success_distance_m) for o in targets]
     offsets = np.cumsum([0] + [len(v) for v in vps])
     return {
-        "nav": nav, "sem": sem, "nav_spec": nav_spec, "sem_spec": sem_spec,
+        "nav": nav,
+        "sem": sem,
+        "nav_spec": nav_spec,
+        "sem_spec": sem_spec,
         "vp_ids": np.array([o.id for o in targets], dtype=np.int32),
         "vp_cells": np.concatenate(vps).astype(np.int32) if vps else np.zeros(0, np.int32),
         "vp_offsets": offsets.astype(np.int64),
@@ -172,10 +209,16 @@ def _grids(scene: SceneDescription, cfg: BundleConfig) -> dict:
 
 
 def _spec_dict(spec: GridSpec) -> dict:
-    return {"origin": [float(v) for v in spec.origin], "cell_m": spec.cell_m, "shape": list(spec.shape)}
+    return {
+        "origin": [float(v) for v in spec.origin],
+        "cell_m": spec.cell_m,
+        "shape": list(spec.shape),
+    }
 
 
-def write_bundle(scene: SceneDescription, out_dir: str | Path, cfg: BundleConfig | None = None) -> Path:
+def write_bundle(
+    scene: SceneDescription, out_dir: str | Path, cfg: BundleConfig | None = None
+) -> Path:
     """Write ``scene`` as a bundle at ``out_dir``; compile and step it as the check.
 
     Raises BundleError if ``out_dir`` exists (unless ``cfg.overwrite``) or the MJCF fails to
@@ -187,11 +230,19 @@ def write_bundle(scene: SceneDescription, out_dir: str | Path, cfg: BundleConfig
         raise BundleError(f"{out} exists; choose another output folder or set overwrite=true")
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
+    if out.exists() and not (out / "manifest.json").is_file():
+        raise BundleError(
+            f"{out} exists and is not a scene bundle; overwrite=true replaces bundles only"
+        )
     try:
         _write_into(scene, tmp, cfg)
-        if out.exists():
-            shutil.rmtree(out)
+        old = None
+        if out.exists():  # move the old bundle aside first, so a crash loses neither
+            old = out.parent / f".{out.name}.old-{os.getpid()}"
+            os.replace(out, old)
         os.replace(tmp, out)
+        if old is not None:
+            shutil.rmtree(old, ignore_errors=True)
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
@@ -207,13 +258,16 @@ def _write_into(scene: SceneDescription, tmp: Path, cfg: BundleConfig) -> None:
         model = spec.compile()
     except ValueError as e:
         raise BundleError(f"MJCF of scene '{scene.name}' does not compile: {e}") from e
-    xml = spec.to_xml().replace(f'meshdir="{assets}', 'meshdir="assets')  # relocatable
+    xml = re.sub(r'meshdir="[^"]*"', 'meshdir="assets"', spec.to_xml(), count=1)  # relocatable
     (tmp / "scene.xml").write_text(xml)
     compile_s = time.perf_counter() - t0
     grids = _grids(scene, cfg)
     np.savez_compressed(
-        tmp / "grids.npz", navigation=grids["nav"], semantic=grids["sem"],
-        view_point_object_ids=grids["vp_ids"], view_point_cells=grids["vp_cells"],
+        tmp / "grids.npz",
+        navigation=grids["nav"],
+        semantic=grids["sem"],
+        view_point_object_ids=grids["vp_ids"],
+        view_point_cells=grids["vp_cells"],
         view_point_offsets=grids["vp_offsets"],
     )
     manifest = _manifest(scene, cfg, geoms, grids, model)
@@ -225,8 +279,10 @@ def _write_into(scene: SceneDescription, tmp: Path, cfg: BundleConfig) -> None:
     write_preview(grids["sem"], tmp / "preview.png")
 
 
-def _manifest(scene: SceneDescription, cfg: BundleConfig, geoms: list[dict], grids: dict, model) -> dict:
-    vp_counts = dict(zip(grids["vp_ids"].tolist(), np.diff(grids["vp_offsets"]).tolist()))
+def _manifest(
+    scene: SceneDescription, cfg: BundleConfig, geoms: list[dict], grids: dict, model
+) -> dict:
+    vp_counts = dict(zip(grids["vp_ids"].tolist(), np.diff(grids["vp_offsets"]).tolist(), strict=False))
     objects = []
     for o in scene.objects:
         entry = o.manifest_entry()
@@ -250,7 +306,12 @@ def _manifest(scene: SceneDescription, cfg: BundleConfig, geoms: list[dict], gri
             "body_height_m": cfg.body_height_m,
             "success_distance_m": cfg.success_distance_m,
         },
-        "stats": {"ngeom": int(model.ngeom), "nmesh": int(model.nmesh), "triangles": int(model.nmeshface), "visual_triangles": _visual_triangles(model)},
+        "stats": {
+            "ngeom": int(model.ngeom),
+            "nmesh": int(model.nmesh),
+            "triangles": int(model.nmeshface),
+            "visual_triangles": _visual_triangles(model),
+        },
         "bundle_config": asdict(cfg),
         "source": scene.source,
         "versions": {"mujoco": mujoco.__version__, "bundle_format": BUNDLE_FORMAT},

@@ -55,13 +55,22 @@ class CoacdConfig:
         return kwargs
 
 
+def _coacd_version() -> str:
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("coacd")
+    except PackageNotFoundError:
+        return "unknown"
+
+
 def mesh_hash(mesh: trimesh.Trimesh, settings: dict) -> str:
     """A hash of the mesh's geometry (to 1 µm) and the decomposition settings."""
     h = hashlib.sha256()
     h.update(np.round(np.asarray(mesh.vertices, np.float64), 6).tobytes())
     h.update(np.asarray(mesh.faces, np.int64).tobytes())
     h.update(json.dumps(settings, sort_keys=True).encode())
-    h.update(b"coacd-1.0.14")
+    h.update(f"coacd-{_coacd_version()}".encode())
     return h.hexdigest()[:24]
 
 
@@ -124,7 +133,9 @@ def run_in_process(vertices: np.ndarray, faces: np.ndarray, kwargs: dict) -> lis
     return [np.asarray(v, dtype=float) for v, _ in result if len(v) >= 4]
 
 
-def points_inside_hulls(points: np.ndarray, hulls: list[np.ndarray], tol: float = 1e-9) -> np.ndarray:
+def points_inside_hulls(
+    points: np.ndarray, hulls: list[np.ndarray], tol: float = 1e-9
+) -> np.ndarray:
     """(P,) bool: whether each point lies in the union of the convex hulls."""
     inside = np.zeros(len(points), dtype=bool)
     for vertices in hulls:

@@ -7,8 +7,8 @@ settings (cached on disk) and scaled per variant.
 
 from __future__ import annotations
 
-from functools import lru_cache
-from typing import Callable
+from collections.abc import Callable
+from functools import cache
 
 import numpy as np
 
@@ -91,7 +91,9 @@ class FurnitureLibrary:
             return model_from_parts(category, template, build(rng))
         if template in MESH_TEMPLATE_BY_NAME:
             return self._sample_mesh(MESH_TEMPLATE_BY_NAME[template], rng)
-        raise KeyError(f"unknown furniture template '{template}'; known: {', '.join(TEMPLATE_NAMES)}")
+        raise KeyError(
+            f"unknown furniture template '{template}'; known: {', '.join(TEMPLATE_NAMES)}"
+        )
 
     def _sample_mesh(self, template: MeshTemplate, rng: np.random.Generator) -> FurnitureModel:
         mesh, hulls = self._reference(template)
@@ -102,7 +104,11 @@ class FurnitureLibrary:
         visual.apply_scale(scale)
         parts = [Part("mesh", np.zeros(3), np.zeros(3), h * scale) for h in hulls]
         return FurnitureModel(
-            template.category, template.name, {material: visual}, parts, decomposed=True,
+            template.category,
+            template.name,
+            {material: visual},
+            parts,
+            decomposed=True,
             info={"scale": scale.tolist()},
         )
 
@@ -114,7 +120,7 @@ class FurnitureLibrary:
         return self._decomposed[template.name]
 
 
-@lru_cache(maxsize=None)
+@cache
 def _reference_mesh(name: str):
     """The reference mesh of a mesh template, centred on its footprint with its floor at z = 0."""
     mesh = MESH_TEMPLATE_BY_NAME[name].build()

@@ -39,9 +39,13 @@ class GenerateConfig:
         if self.split not in SPLITS:
             raise ConfigError(f"split={self.split!r} is not one of {', '.join(SPLITS)}")
         if self.num_houses < 1 or self.start < 0:
-            raise ConfigError(f"num_houses must be >= 1 and start >= 0, got {self.num_houses}, {self.start}")
+            raise ConfigError(
+                f"num_houses must be >= 1 and start >= 0, got {self.num_houses}, {self.start}"
+            )
         if not 0 <= self.shard < self.num_shards:
-            raise ConfigError(f"shard must lie in 0..num_shards-1, got shard={self.shard}, num_shards={self.num_shards}")
+            raise ConfigError(
+                f"shard must lie in 0..num_shards-1, got shard={self.shard}, num_shards={self.num_shards}"
+            )
 
 
 def bundle_name(split: str, index: int) -> str:
@@ -74,7 +78,9 @@ def run(cfg: GenerateConfig) -> list[Path]:
     cfg.validate()
     out_dir = split_dir(cfg.split, cfg.output)
     out_dir.mkdir(parents=True, exist_ok=True)
-    indices = [i for i in range(cfg.start, cfg.start + cfg.num_houses) if i % cfg.num_shards == cfg.shard]
+    indices = [
+        i for i in range(cfg.start, cfg.start + cfg.num_houses) if i % cfg.num_shards == cfg.shard
+    ]
     library = FurnitureLibrary(cfg.coacd)
     paths, made = [], 0
     bar = tqdm(indices, desc=f"houses {cfg.split}", unit="house", disable=not cfg.progress)

@@ -42,7 +42,9 @@ class GridSpec:
         return self.origin + (rc[..., ::-1] + 0.5) * self.cell_m
 
 
-def grid_for_bounds(bounds: tuple[float, float, float, float], cell_m: float, margin_m: float = 0.5) -> GridSpec:
+def grid_for_bounds(
+    bounds: tuple[float, float, float, float], cell_m: float, margin_m: float = 0.5
+) -> GridSpec:
     """A grid that covers ``bounds`` (x0, y0, x1, y1) plus a margin, snapped to 0.1 m."""
     x0, y0, x1, y1 = bounds
     origin = np.floor((np.array([x0, y0]) - margin_m) * 10) / 10
@@ -53,8 +55,10 @@ def grid_for_bounds(bounds: tuple[float, float, float, float], cell_m: float, ma
 
 def _columns(obj: SceneObject, spec: GridSpec):
     """Yield (rows, cols, bottom, top) for each part of ``obj`` over the cells it may cover."""
-    for eq, hull in zip(obj.hull_equations, obj.world_hulls):
-        rows, cols, xy = cells_in_bounds(hull.min(0)[:2], hull.max(0)[:2], spec.origin, spec.cell_m, spec.shape)
+    for eq, hull in zip(obj.hull_equations, obj.world_hulls, strict=False):
+        rows, cols, xy = cells_in_bounds(
+            hull.min(0)[:2], hull.max(0)[:2], spec.origin, spec.cell_m, spec.shape
+        )
         if xy.size:
             shape = (rows.stop - rows.start, cols.stop - cols.start)
             bottom, top = column_intervals(eq, xy)
@@ -75,12 +79,17 @@ def obstacle_mask(objects: list[SceneObject], spec: GridSpec, body_height_m: flo
     mask = np.zeros(spec.shape, dtype=bool)
     for obj in objects:
         for rows, cols, bottom, top in _columns(obj, spec):
-            mask[rows, cols] |= (bottom <= top) & (bottom < body_height_m) & (top > FLOOR_CLEARANCE_M)
+            mask[rows, cols] |= (
+                (bottom <= top) & (bottom < body_height_m) & (top > FLOOR_CLEARANCE_M)
+            )
     return mask
 
 
 def navigation_grid(
-    objects: list[SceneObject], rooms_rects: list[tuple], spec: GridSpec, agent_radius_m: float,
+    objects: list[SceneObject],
+    rooms_rects: list[tuple],
+    spec: GridSpec,
+    agent_radius_m: float,
     body_height_m: float,
 ) -> np.ndarray:
     """(R, C) bool: where the centre of an agent of ``agent_radius_m`` can stand."""

@@ -82,37 +82,71 @@ def split_of_seed(seed: int) -> str:
 
 
 def _slab(rects: list[tuple], z0: float, thickness: float) -> list[Part]:
-    return [box((x0 + x1) / 2, (y0 + y1) / 2, z0, x1 - x0, y1 - y0, thickness) for x0, y0, x1, y1 in rects]
+    return [
+        box((x0 + x1) / 2, (y0 + y1) / 2, z0, x1 - x0, y1 - y0, thickness)
+        for x0, y0, x1, y1 in rects
+    ]
 
 
 def structure_objects(layout: Layout, cfg: HouseConfig, first_id: int) -> list[SceneObject]:
     """Walls (structure), floors (free-space), the ceiling and door frames (door)."""
     h = cfg.wall_height_m
-    walls = [box((x0 + x1) / 2, (y0 + y1) / 2, 0.0, x1 - x0, y1 - y0, h) for x0, y0, x1, y1 in layout.walls]
+    walls = [
+        box((x0 + x1) / 2, (y0 + y1) / 2, 0.0, x1 - x0, y1 - y0, h)
+        for x0, y0, x1, y1 in layout.walls
+    ]
     floors = {"floor": [], "floor_tile": []}
     for room in layout.rooms:
         floors["floor_tile" if room.type in TILED_ROOMS else "floor"].append(room.rect)
     origin = np.zeros(3)
-    objects = [SceneObject(first_id, "structure", model_from_parts("structure", "structure/walls", {"wall": walls}), origin, info={"kind": "walls"})]
+    objects = [
+        SceneObject(
+            first_id,
+            "structure",
+            model_from_parts("structure", "structure/walls", {"wall": walls}),
+            origin,
+            info={"kind": "walls"},
+        )
+    ]
     floor_parts = {m: _slab(r, -0.1, 0.1) for m, r in floors.items() if r}
-    objects.append(SceneObject(first_id + 1, "free-space", model_from_parts("free-space", "structure/floor", floor_parts), origin, info={"kind": "floor"}))
+    objects.append(
+        SceneObject(
+            first_id + 1,
+            "free-space",
+            model_from_parts("free-space", "structure/floor", floor_parts),
+            origin,
+            info={"kind": "floor"},
+        )
+    )
     if cfg.ceiling:
         ceiling = {"ceiling": _slab([r.rect for r in layout.rooms], h, 0.05)}
-        objects.append(SceneObject(first_id + 2, "structure", model_from_parts("structure", "structure/ceiling", ceiling), origin, info={"kind": "ceiling"}))
+        objects.append(
+            SceneObject(
+                first_id + 2,
+                "structure",
+                model_from_parts("structure", "structure/ceiling", ceiling),
+                origin,
+                info={"kind": "ceiling"},
+            )
+        )
     next_id = first_id + len(objects)
     for door in layout.doors:
         parts = door_frame(door.width_m, layout.wall_thickness_m, cfg.door_height_m)
         model = model_from_parts("door", "door/frame", parts)
         x, y = door.position
         yaw = 0.0 if door.axis == "x" else np.pi / 2
-        obj = SceneObject(next_id, "door", model, np.array([x, y, 0.0]), yaw, info={"door_id": door.id})
+        obj = SceneObject(
+            next_id, "door", model, np.array([x, y, 0.0]), yaw, info={"door_id": door.id}
+        )
         objects.append(obj)
         next_id += 1
     return objects
 
 
 def generate_house(
-    seed: int, cfg: HouseConfig | None = None, library: FurnitureLibrary | None = None,
+    seed: int,
+    cfg: HouseConfig | None = None,
+    library: FurnitureLibrary | None = None,
     coacd: CoacdConfig | None = None,
 ) -> House:
     """The house of ``seed``: same seed and config → the same house, object for object."""
@@ -121,12 +155,16 @@ def generate_house(
     library = library or FurnitureLibrary(coacd)
     rng = np.random.default_rng(seed)
     num_rooms = int(rng.integers(cfg.num_rooms_min, cfg.num_rooms_max + 1))
-    layout = generate_layout(num_rooms, rng, cfg.door_width_m, cfg.wall_thickness_m, cfg.l_shape_prob)
+    layout = generate_layout(
+        num_rooms, rng, cfg.door_width_m, cfg.wall_thickness_m, cfg.l_shape_prob
+    )
     objects = structure_objects(layout, cfg, first_id=1)
     next_id = len(objects) + 1
     for room in layout.rooms:
         room_rng = np.random.default_rng([seed, room.id])
-        furnisher = RoomFurnisher(room, layout.wall_thickness_m, layout.doors, library, room_rng, next_id, cfg.rules)
+        furnisher = RoomFurnisher(
+            room, layout.wall_thickness_m, layout.doors, library, room_rng, next_id, cfg.rules
+        )
         RECIPES[room.type](furnisher)
         objects += furnisher.objects
         next_id = furnisher.next_id
@@ -158,13 +196,26 @@ def house_scene(house: House, name: str | None = None) -> SceneDescription:
     """The house as a bundle's scene description (rooms, doors, objects, provenance)."""
     from dataclasses import asdict
 
-    rooms = [{"id": r.id, "type": r.type, "rect": list(r.rect), "polygon": r.polygon} for r in house.layout.rooms]
+    rooms = [
+        {"id": r.id, "type": r.type, "rect": list(r.rect), "polygon": r.polygon}
+        for r in house.layout.rooms
+    ]
     doors = [
-        {"id": d.id, "rooms": list(d.rooms), "axis": d.axis, "position": list(d.position), "width_m": d.width_m}
+        {
+            "id": d.id,
+            "rooms": list(d.rooms),
+            "axis": d.axis,
+            "position": list(d.position),
+            "width_m": d.width_m,
+        }
         for d in house.layout.doors
     ]
     source = {
-        "generator": GENERATOR_VERSION, "seed": house.seed, "split": split_of_seed(house.seed),
+        "generator": GENERATOR_VERSION,
+        "seed": house.seed,
+        "split": split_of_seed(house.seed),
         "house_config": asdict(house.config),
     }
-    return SceneDescription(name or f"house_{house.seed:07d}", house.objects, rooms, doors, house.layout.bounds, source)
+    return SceneDescription(
+        name or f"house_{house.seed:07d}", house.objects, rooms, doors, house.layout.bounds, source
+    )

@@ -99,7 +99,9 @@ def choose_room_types(num_rooms: int, rng: np.random.Generator) -> list[str]:
 
 
 def _treemap(
-    rect: tuple[float, float, float, float], items: list[tuple[str, float]], rng: np.random.Generator
+    rect: tuple[float, float, float, float],
+    items: list[tuple[str, float]],
+    rng: np.random.Generator,
 ) -> list[tuple[str, tuple[float, float, float, float]]]:
     """Cut ``rect`` into one rectangle per (type, area) item, areas in proportion."""
     if len(items) == 1:
@@ -141,7 +143,10 @@ def _footprints(total_area: float, l_shaped: bool, rng: np.random.Generator) -> 
     wing_w = w * rng.uniform(0.45, 0.65)
     wing_d = total_area * wing_frac / wing_w
     x0 = 0.0 if rng.random() < 0.5 else w - wing_w
-    return [(0.0, 0.0, round(w, 2), round(d, 2)), (round(x0, 2), round(d, 2), round(x0 + wing_w, 2), round(d + wing_d, 2))]
+    return [
+        (0.0, 0.0, round(w, 2), round(d, 2)),
+        (round(x0, 2), round(d, 2), round(x0 + wing_w, 2), round(d + wing_d, 2)),
+    ]
 
 
 def _split_items(items: list[tuple[str, float]], frac: float) -> tuple[list, list]:
@@ -177,7 +182,9 @@ def plan_rooms(num_rooms: int, rng: np.random.Generator, l_shape_prob: float = 0
     raise ConfigError(f"could not lay out {num_rooms} rooms of types {types}; try another seed")
 
 
-def shared_walls(rooms: list[Room], min_overlap_m: float) -> list[tuple[int, int, str, float, float, float]]:
+def shared_walls(
+    rooms: list[Room], min_overlap_m: float
+) -> list[tuple[int, int, str, float, float, float]]:
     """Pairs of rooms that share a wall at least ``min_overlap_m`` long.
 
     Returns (room a, room b, axis, line, start, end) with axis ``"x"`` for a wall along x.
@@ -199,7 +206,10 @@ def shared_walls(rooms: list[Room], min_overlap_m: float) -> list[tuple[int, int
 
 
 def connect_rooms(
-    rooms: list[Room], rng: np.random.Generator, door_width_m: float, wall_thickness_m: float,
+    rooms: list[Room],
+    rng: np.random.Generator,
+    door_width_m: float,
+    wall_thickness_m: float,
     extra_door_prob: float = 0.3,
 ) -> list[Door]:
     """Doors along a spanning tree from the living room; bathrooms only as leaves."""
@@ -212,16 +222,20 @@ def connect_rooms(
         frontier = [e for e in adjacent if (e[0] in connected) != (e[1] in connected)]
         if not frontier:
             raise ConfigError("rooms are not all adjacent: the layout cannot be connected")
-        inner = lambda e: e[0] if e[0] in connected else e[1]  # noqa: E731
-        preferred = [e for e in frontier if by_id[inner(e)].type != "bathroom"]
+        inner = {e: e[0] if e[0] in connected else e[1] for e in frontier}
+        preferred = [e for e in frontier if by_id[inner[e]].type != "bathroom"]
         if not preferred:
             raise ConfigError("only a bathroom could connect the remaining rooms")
-        hubs = [e for e in preferred if by_id[inner(e)].type in ("hallway", "living_room")]
+        hubs = [e for e in preferred if by_id[inner[e]].type in ("hallway", "living_room")]
         pool = hubs if hubs and rng.random() < 0.7 else preferred
         edge = pool[int(rng.integers(len(pool)))]
         chosen.append(edge)
         connected |= {edge[0], edge[1]}
-    loops = [e for e in adjacent if e not in chosen and "bathroom" not in (by_id[e[0]].type, by_id[e[1]].type)]
+    loops = [
+        e
+        for e in adjacent
+        if e not in chosen and "bathroom" not in (by_id[e[0]].type, by_id[e[1]].type)
+    ]
     if loops and rng.random() < extra_door_prob:
         chosen.append(loops[int(rng.integers(len(loops)))])
     doors = []
@@ -247,7 +261,12 @@ def wall_footprints(rooms: list[Room], doors: list[Door], thickness_m: float) ->
     lines: dict[tuple[str, float], list[tuple[float, float]]] = {}
     for r in rooms:
         x0, y0, x1, y1 = r.rect
-        for axis, line, lo, hi in (("x", y0, x0, x1), ("x", y1, x0, x1), ("y", x0, y0, y1), ("y", x1, y0, y1)):
+        for axis, line, lo, hi in (
+            ("x", y0, x0, x1),
+            ("x", y1, x0, x1),
+            ("y", x0, y0, y1),
+            ("y", x1, y0, y1),
+        ):
             lines.setdefault((axis, round(line, 4)), []).append((lo, hi))
     h = thickness_m / 2
     walls = []
@@ -257,15 +276,25 @@ def wall_footprints(rooms: list[Room], doors: list[Door], thickness_m: float) ->
             for d in doors:
                 if d.axis == axis and abs(d.line - line) < 1e-4:
                     a, b = d.centre - d.width_m / 2, d.centre + d.width_m / 2
-                    pieces = [p for s, e in pieces for p in ((s, min(e, a)), (max(s, b), e)) if p[1] - p[0] > 1e-3]
+                    pieces = [
+                        p
+                        for s, e in pieces
+                        for p in ((s, min(e, a)), (max(s, b), e))
+                        if p[1] - p[0] > 1e-3
+                    ]
             for s, e in pieces:
-                walls.append((s, line - h, e, line + h) if axis == "x" else (line - h, s, line + h, e))
+                walls.append(
+                    (s, line - h, e, line + h) if axis == "x" else (line - h, s, line + h, e)
+                )
     return walls
 
 
 def generate_layout(
-    num_rooms: int, rng: np.random.Generator, door_width_m: float = 0.9,
-    wall_thickness_m: float = 0.15, l_shape_prob: float = 0.35,
+    num_rooms: int,
+    rng: np.random.Generator,
+    door_width_m: float = 0.9,
+    wall_thickness_m: float = 0.15,
+    l_shape_prob: float = 0.35,
 ) -> Layout:
     """A connected floor plan of ``num_rooms`` rooms."""
     for _ in range(50):

@@ -41,7 +41,9 @@ class SceneBundle:
         try:
             return mujoco.MjModel.from_xml_path(str(self.path / "scene.xml"))
         except ValueError as e:
-            raise BundleError(f"{self.path / 'scene.xml'} does not compile: {e}; regenerate the bundle") from e
+            raise BundleError(
+                f"{self.path / 'scene.xml'} does not compile: {e}; regenerate the bundle"
+            ) from e
 
     @cached_property
     def objects(self) -> dict[int, dict]:
@@ -77,7 +79,9 @@ class SceneBundle:
         idx = np.searchsorted(self.view_point_object_ids, object_id)
         if idx >= len(self.view_point_object_ids) or self.view_point_object_ids[idx] != object_id:
             return np.zeros((0, 2))
-        cells = self.view_point_cells[self.view_point_offsets[idx] : self.view_point_offsets[idx + 1]]
+        cells = self.view_point_cells[
+            self.view_point_offsets[idx] : self.view_point_offsets[idx + 1]
+        ]
         rc = np.stack(np.unravel_index(cells, self.nav_spec.shape), -1)
         return self.nav_spec.to_world(rc)
 
@@ -86,10 +90,14 @@ def load_bundle(path: str | Path) -> SceneBundle:
     """Open the bundle folder ``path``; raises BundleError naming what is missing or corrupt."""
     path = Path(path)
     if not path.is_dir():
-        raise BundleError(f"scene bundle {path} does not exist; generate it with tools/generate_houses.py or tools/convert.py")
+        raise BundleError(
+            f"scene bundle {path} does not exist; generate it with tools/generate_houses.py or tools/convert.py"
+        )
     missing = [f for f in REQUIRED_FILES if not (path / f).exists()]
     if missing:
-        raise BundleError(f"scene bundle {path} lacks {', '.join(missing)}; it is incomplete, regenerate it")
+        raise BundleError(
+            f"scene bundle {path} lacks {', '.join(missing)}; it is incomplete, regenerate it"
+        )
     try:
         manifest = json.loads((path / "manifest.json").read_text())
         grids = np.load(path / "grids.npz")
@@ -97,13 +105,21 @@ def load_bundle(path: str | Path) -> SceneBundle:
     except (ValueError, OSError, KeyError) as e:
         raise BundleError(f"scene bundle {path} is corrupt ({e}); regenerate it") from e
     if manifest.get("format") != BUNDLE_FORMAT:
-        raise BundleError(f"{path}/manifest.json has format {manifest.get('format')}, expected {BUNDLE_FORMAT}; regenerate it")
+        raise BundleError(
+            f"{path}/manifest.json has format {manifest.get('format')}, expected {BUNDLE_FORMAT}; regenerate it"
+        )
     order = np.argsort(arrays["view_point_object_ids"], kind="stable")
     ids = arrays["view_point_object_ids"]
     if not np.all(order == np.arange(len(ids))):
         raise BundleError(f"{path}/grids.npz: view point table is not sorted by object id")
     return SceneBundle(
-        path, manifest, arrays["navigation"].astype(bool), arrays["semantic"],
-        _grid_spec(manifest["grids"]["navigation"]), _grid_spec(manifest["grids"]["semantic"]),
-        ids, arrays["view_point_cells"], arrays["view_point_offsets"],
+        path,
+        manifest,
+        arrays["navigation"].astype(bool),
+        arrays["semantic"],
+        _grid_spec(manifest["grids"]["navigation"]),
+        _grid_spec(manifest["grids"]["semantic"]),
+        ids,
+        arrays["view_point_cells"],
+        arrays["view_point_offsets"],
     )

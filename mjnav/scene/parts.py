@@ -135,7 +135,9 @@ def model_from_parts(
 ) -> FurnitureModel:
     """A model whose convex primitives are both its collision parts (exactly) and its visuals."""
     parts = [p for ps in parts_by_material.values() for p in ps]
-    return FurnitureModel(category, template, visuals_from_parts(parts_by_material), parts, info=info)
+    return FurnitureModel(
+        category, template, visuals_from_parts(parts_by_material), parts, info=info
+    )
 
 
 def yaw_matrix(yaw: float) -> np.ndarray:

@@ -15,8 +15,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import ndimage
 
-from mjnav.scene.grids import GridSpec, obstacle_mask, view_points
 from mjnav.scene.furniture import FurnitureLibrary
+from mjnav.scene.grids import GridSpec, obstacle_mask, view_points
 from mjnav.scene.layout import Door, Room
 from mjnav.scene.objects import SceneObject, aabb_overlap
 from mjnav.scene.parts import FurnitureModel, yaw_matrix
@@ -44,7 +44,9 @@ class PlacementRules:
 def rotated_bounds(model: FurnitureModel, yaw: float) -> np.ndarray:
     """(2, 3) bounds of ``model`` turned by ``yaw`` (a multiple of 90°) about its origin."""
     lo, hi = model.bounds
-    corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
+    corners = np.array(
+        [[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])]
+    )
     pts = corners @ yaw_matrix(yaw).T
     return np.stack([pts.min(0), pts.max(0)])
 
@@ -53,10 +55,21 @@ class RoomFurnisher:
     """Places objects in one room, rejecting any that break the rules above."""
 
     def __init__(
-        self, room: Room, wall_thickness_m: float, doors: list[Door], library: FurnitureLibrary,
-        rng: np.random.Generator, first_id: int, rules: PlacementRules | None = None,
+        self,
+        room: Room,
+        wall_thickness_m: float,
+        doors: list[Door],
+        library: FurnitureLibrary,
+        rng: np.random.Generator,
+        first_id: int,
+        rules: PlacementRules | None = None,
     ):
-        self.room, self.library, self.rng, self.rules = room, library, rng, rules or PlacementRules()
+        self.room, self.library, self.rng, self.rules = (
+            room,
+            library,
+            rng,
+            rules or PlacementRules(),
+        )
         self.interior = np.array(room.interior(wall_thickness_m))
         self.doors = [d for d in doors if room.id in d.rooms]
         self.keepouts = [self._door_keepout(d) for d in self.doors]
@@ -90,7 +103,9 @@ class RoomFurnisher:
             cells.append((min(rc[1], self._shape[0] - 1), min(rc[0], self._shape[1] - 1)))
         return cells
 
-    def wall_pose(self, model: FurnitureModel, side: str, t: float, z: float = 0.0) -> tuple[np.ndarray, float]:
+    def wall_pose(
+        self, model: FurnitureModel, side: str, t: float, z: float = 0.0
+    ) -> tuple[np.ndarray, float]:
         """Pose that puts ``model``'s back against wall ``side`` at fraction ``t`` along it."""
         yaw = SIDE_YAW[side]
         lo, hi = rotated_bounds(model, yaw)
@@ -113,7 +128,9 @@ class RoomFurnisher:
             return False
         if any(aabb_overlap(obj.aabb, o.aabb) for o in self.objects if o.id not in ignore):
             return False
-        return not any(np.all(np.minimum(hi[:2], k[2:]) > np.maximum(lo[:2], k[:2])) for k in self.keepouts)
+        return not any(
+            np.all(np.minimum(hi[:2], k[2:]) > np.maximum(lo[:2], k[:2])) for k in self.keepouts
+        )
 
     def _navigable(self, blocked: np.ndarray, objects: list[SceneObject]) -> bool:
         r = self.rules.agent_radius_m / GRID_CELL_M
@@ -144,16 +161,28 @@ class RoomFurnisher:
         self.next_id += 1
         return True
 
-    def make(self, model: FurnitureModel, pos: np.ndarray, yaw: float, support: SceneObject | None = None) -> SceneObject:
+    def make(
+        self, model: FurnitureModel, pos: np.ndarray, yaw: float, support: SceneObject | None = None
+    ) -> SceneObject:
         return SceneObject(
-            self.next_id, model.category, model, np.asarray(pos, float), float(yaw), self.room.id,
+            self.next_id,
+            model.category,
+            model,
+            np.asarray(pos, float),
+            float(yaw),
+            self.room.id,
             support.id if support is not None else None,
         )
 
     # -- placement strategies ----------------------------------------------------------------------
     def against_wall(
-        self, template: str | list[str], sides: tuple[str, ...] = SIDES, z: float = 0.0,
-        t: float | None = None, corner: bool = False, attempts: int | None = None,
+        self,
+        template: str | list[str],
+        sides: tuple[str, ...] = SIDES,
+        z: float = 0.0,
+        t: float | None = None,
+        corner: bool = False,
+        attempts: int | None = None,
     ) -> SceneObject | None:
         """A new variant with its back to one of ``sides`` (random position); with a list of
         templates, each is tried in turn until one fits."""
@@ -170,7 +199,9 @@ class RoomFurnisher:
         return None
 
     def free_standing(
-        self, template: str | list[str], margins_m: tuple[float, ...] = (0.8, 0.6),
+        self,
+        template: str | list[str],
+        margins_m: tuple[float, ...] = (0.8, 0.6),
         attempts: int | None = None,
     ) -> SceneObject | None:
         """A new variant away from the walls, axis-aligned; templates and wall margins are
@@ -193,8 +224,13 @@ class RoomFurnisher:
         return None
 
     def relative(
-        self, anchor: SceneObject, template: str, local_xy: tuple[float, float], dyaw: float = 0.0,
-        on_top: bool = False, model: FurnitureModel | None = None,
+        self,
+        anchor: SceneObject,
+        template: str,
+        local_xy: tuple[float, float],
+        dyaw: float = 0.0,
+        on_top: bool = False,
+        model: FurnitureModel | None = None,
     ) -> SceneObject | None:
         """A variant placed at ``local_xy`` in ``anchor``'s frame (its origin at the model's
         footprint centre), turned by ``dyaw``; with ``on_top``, resting on ``anchor``'s surface."""
@@ -202,10 +238,15 @@ class RoomFurnisher:
         yaw = anchor.yaw + dyaw
         lo, hi = rotated_bounds(model, yaw)
         centre_world = anchor.to_world(np.array([local_xy[0], local_xy[1], 0.0]))
-        pos = np.array([centre_world[0] - (lo[0] + hi[0]) / 2, centre_world[1] - (lo[1] + hi[1]) / 2, -lo[2]])
+        pos = np.array(
+            [centre_world[0] - (lo[0] + hi[0]) / 2, centre_world[1] - (lo[1] + hi[1]) / 2, -lo[2]]
+        )
         support = None
         if on_top:
-            probe = pos[:2] + np.array([[lo[0], lo[1]], [hi[0], lo[1]], [lo[0], hi[1]], [hi[0], hi[1]]]) * 0.9
+            probe = (
+                pos[:2]
+                + np.array([[lo[0], lo[1]], [hi[0], lo[1]], [lo[0], hi[1]], [hi[0], hi[1]]]) * 0.9
+            )
             probe = np.vstack([probe, pos[:2] + (lo[:2] + hi[:2]) / 2])
             tops = anchor.top_at(probe)
             if not np.all(np.isfinite(tops)) or np.ptp(tops) > 0.03:

@@ -28,7 +28,9 @@ def colourise(grid: np.ndarray) -> np.ndarray:
 def write_preview(grid: np.ndarray, path: str | Path, scale: int = 4) -> None:
     """Save a category grid as a PNG, each cell ``scale`` pixels wide."""
     rgb = colourise(grid)
-    rgb = cv2.resize(rgb, (rgb.shape[1] * scale, rgb.shape[0] * scale), interpolation=cv2.INTER_NEAREST)
+    rgb = cv2.resize(
+        rgb, (rgb.shape[1] * scale, rgb.shape[0] * scale), interpolation=cv2.INTER_NEAREST
+    )
     tmp = Path(path).with_suffix(".tmp.png")
     cv2.imwrite(str(tmp), rgb[..., ::-1])
     tmp.replace(path)

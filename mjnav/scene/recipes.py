@@ -7,7 +7,7 @@ the spatial and semantic regularities that L2M learns to predict beyond the fiel
 
 from __future__ import annotations
 
-from typing import Callable
+from collections.abc import Callable
 
 import numpy as np
 
@@ -23,7 +23,9 @@ def _maybe(f: RoomFurnisher, p: float) -> bool:
     return bool(f.rng.random() < p)
 
 
-def chairs_around(f: RoomFurnisher, table: SceneObject, max_chairs: int = 8, template: str = "chair/four_leg") -> int:
+def chairs_around(
+    f: RoomFurnisher, table: SceneObject, max_chairs: int = 8, template: str = "chair/four_leg"
+) -> int:
     """Chairs facing ``table`` on its sides, about one per 0.6 m of edge."""
     lo, hi = table.model.bounds
     gap = 0.06
@@ -79,13 +81,17 @@ def in_front(
     return f.relative(anchor, template, local, np.pi if facing else 0.0, model=model)
 
 
-def on_top(f: RoomFurnisher, anchor: SceneObject, template: str, x_frac: float = 0.0) -> SceneObject | None:
+def on_top(
+    f: RoomFurnisher, anchor: SceneObject, template: str, x_frac: float = 0.0
+) -> SceneObject | None:
     lo, hi = anchor.model.bounds
     x = x_frac * (hi[0] - lo[0]) / 2
     return f.relative(anchor, template, (x, (lo[1] + hi[1]) / 2), on_top=True)
 
 
-def hang(f: RoomFurnisher, template: str, z_range: tuple[float, float], sides=SIDES) -> SceneObject | None:
+def hang(
+    f: RoomFurnisher, template: str, z_range: tuple[float, float], sides=SIDES
+) -> SceneObject | None:
     """A wall-mounted piece (picture, towel, wall cabinet) with its bottom at a height in z_range."""
     return f.against_wall(template, sides, z=float(f.rng.uniform(*z_range)))
 
@@ -125,7 +131,9 @@ def living_room(f: RoomFurnisher) -> None:
 
 def kitchen(f: RoomFurnisher) -> None:
     if _maybe(f, 0.4):
-        counter = f.against_wall("counter/l_shaped", corner=True) or f.against_wall("counter/straight")
+        counter = f.against_wall("counter/l_shaped", corner=True) or f.against_wall(
+            "counter/straight"
+        )
     else:
         counter = f.against_wall("counter/straight", attempts=30)
     if counter is not None:
@@ -152,7 +160,9 @@ def kitchen(f: RoomFurnisher) -> None:
 
 def dining_room(f: RoomFurnisher) -> None:
     first = _choice(f, ["table/dining", "table/dining", "table/round"])
-    table = f.free_standing([first, "table/dining", "table/small", "table/round"], (0.8, 0.6, 0.45), attempts=30)
+    table = f.free_standing(
+        [first, "table/dining", "table/small", "table/round"], (0.8, 0.6, 0.45), attempts=30
+    )
     if table is not None:
         chairs_around(f, table, 8)
     if _maybe(f, 0.8):

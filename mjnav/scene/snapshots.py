@@ -56,13 +56,20 @@ class SnapshotRenderer:
     """
 
     def __init__(
-        self, bundle: SceneBundle, poses: list[tuple[float, float, float]], width: int = 128,
-        height: int = 128, hfov_deg: float = 79.0, camera_height_m: float = CAMERA_HEIGHT_M,
+        self,
+        bundle: SceneBundle,
+        poses: list[tuple[float, float, float]],
+        width: int = 128,
+        height: int = 128,
+        hfov_deg: float = 79.0,
+        camera_height_m: float = CAMERA_HEIGHT_M,
     ):
         self.bundle, self.poses, self.width, self.height = bundle, poses, width, height
         spec = mujoco.MjSpec.from_file(str(bundle.path / "scene.xml"))
         for k, (x, y, yaw) in enumerate(poses):
-            add_camera(spec, f"snap{k}", np.array([x, y, camera_height_m]), yaw, hfov_deg, width, height)
+            add_camera(
+                spec, f"snap{k}", np.array([x, y, camera_height_m]), yaw, hfov_deg, width, height
+            )
         self.model = spec.compile()
         self.data = mujoco.MjData(self.model)
         mujoco.mj_forward(self.model, self.data)
@@ -123,9 +130,18 @@ class SnapshotRenderer:
         groups = np.zeros(6, np.uint8)
         groups[VISUAL_GROUP] = 1
         mujoco.mj_multiRay(
-            self.model, self.data, self.data.cam_xpos[camera].copy(), unit.ravel().copy(), groups, 1, -1,
-            geomid, dist, None, len(unit), 100.0,
+            self.model,
+            self.data,
+            self.data.cam_xpos[camera].copy(),
+            unit.ravel().copy(),
+            groups,
+            1,
+            -1,
+            geomid,
+            dist,
+            None,
+            len(unit),
+            100.0,
         )
         depth = np.where(geomid >= 0, dist / norm[:, 0], np.inf)  # along the optical axis
         return depth.reshape(self.height, self.width), geomid.reshape(self.height, self.width)
-

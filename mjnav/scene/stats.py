@@ -19,7 +19,12 @@ def house_summary(house) -> dict:
     """A manifest-like dict of an in-memory :class:`~mjnav.scene.house.House`."""
     rooms = [{"id": r.id, "type": r.type} for r in house.layout.rooms]
     objects = [
-        {"category": o.category, "room_id": o.room_id, "bbox_min": o.aabb[0].tolist(), "bbox_max": o.aabb[1].tolist()}
+        {
+            "category": o.category,
+            "room_id": o.room_id,
+            "bbox_min": o.aabb[0].tolist(),
+            "bbox_max": o.aabb[1].tolist(),
+        }
         for o in house.objects
     ]
     return {"rooms": rooms, "objects": objects}
@@ -39,7 +44,10 @@ def presence_by_room_type(houses: list[dict]) -> dict[str, dict[str, float]]:
         seen = {(o["room_id"], o["category"]) for o in _furniture(h) if o["room_id"] is not None}
         for room_id, category in seen:
             with_cat[types[room_id]][category] += 1
-    return {t: {c: with_cat[t][c] / n for c in CATEGORIES if with_cat[t][c]} for t, n in rooms_of_type.items()}
+    return {
+        t: {c: with_cat[t][c] / n for c in CATEGORIES if with_cat[t][c]}
+        for t, n in rooms_of_type.items()
+    }
 
 
 def room_type_given_category(houses: list[dict]) -> dict[str, dict[str, float]]:

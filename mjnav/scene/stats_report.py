@@ -24,7 +24,13 @@ from mjnav.scene.stats import (
 )
 
 # Pairs whose co-occurrence the report always states (the priors L2M can learn).
-KEY_PAIRS = (("chair", "table"), ("cushion", "sofa"), ("chest_of_drawers", "bed"), ("tv_monitor", "cabinet"), ("stool", "counter"))
+KEY_PAIRS = (
+    ("chair", "table"),
+    ("cushion", "sofa"),
+    ("chest_of_drawers", "bed"),
+    ("tv_monitor", "cabinet"),
+    ("stool", "counter"),
+)
 
 
 @dataclass
@@ -45,7 +51,9 @@ def load_summaries(cfg: HouseStatsConfig) -> tuple[list[dict], str]:
     folder = split_dir(cfg.split, cfg.input)
     manifests = sorted(folder.glob("*/manifest.json")) if folder.is_dir() else []
     if manifests:
-        return [json.loads(p.read_text()) for p in manifests], f"{len(manifests)} bundles in {folder}"
+        return [
+            json.loads(p.read_text()) for p in manifests
+        ], f"{len(manifests)} bundles in {folder}"
     library = FurnitureLibrary()
     houses = [
         house_summary(generate_house(split_seed(cfg.split, i), library=library))
@@ -74,7 +82,13 @@ def _plots(presence: dict, cats: list[str], matrix: np.ndarray, out: Path) -> No
     fig, axes = plt.subplots(1, 2, figsize=(18, 7))
     for ax, data, rows, cols, title in (
         (axes[0], grid, room_types, pcats, "P(category in room | room type)"),
-        (axes[1], np.nan_to_num(matrix), cats, cats, "P(a column object within 0.5 m | row object)"),
+        (
+            axes[1],
+            np.nan_to_num(matrix),
+            cats,
+            cats,
+            "P(a column object within 0.5 m | row object)",
+        ),
     ):
         im = ax.imshow(data, vmin=0, vmax=1, cmap="viridis")
         ax.set_xticks(range(len(cols)), cols, rotation=70, fontsize=8)
@@ -97,9 +111,15 @@ def run(cfg: HouseStatsConfig) -> dict:
         "presence_by_room_type": presence,
         "room_type_given_category": room_type_given_category(houses),
         "category_frequency": category_frequency(houses),
-        "classes_per_house": {"median": float(np.median(classes_per_house(houses))), "min": int(min(classes_per_house(houses)))},
+        "classes_per_house": {
+            "median": float(np.median(classes_per_house(houses))),
+            "min": int(min(classes_per_house(houses))),
+        },
         "near": {f"{a}~{b}": near_fraction(houses, a, b, cfg.near_m) for a, b in KEY_PAIRS},
-        "co_occurrence": {"categories": cats, "matrix": np.round(np.nan_to_num(matrix), 3).tolist()},
+        "co_occurrence": {
+            "categories": cats,
+            "matrix": np.round(np.nan_to_num(matrix), 3).tolist(),
+        },
     }
     out = Path(cfg.output)
     out.mkdir(parents=True, exist_ok=True)

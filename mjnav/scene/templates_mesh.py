@@ -7,8 +7,8 @@ Each template returns its reference mesh in the object frame (back at -y, floor 
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable
 
 import numpy as np
 import trimesh
@@ -17,7 +17,9 @@ from shapely.geometry import Point, Polygon
 from mjnav.scene.materials import FABRICS
 
 
-def _box(extents: tuple[float, float, float], centre: tuple[float, float, float]) -> trimesh.Trimesh:
+def _box(
+    extents: tuple[float, float, float], centre: tuple[float, float, float]
+) -> trimesh.Trimesh:
     mesh = trimesh.creation.box(extents=extents)
     mesh.apply_translation(centre)
     return mesh
@@ -124,11 +126,48 @@ class MeshTemplate:
 
 
 MESH_TEMPLATES: tuple[MeshTemplate, ...] = (
-    MeshTemplate("bathtub/basin", "bathtub", bathtub_basin, (1.5, 0.7, 0.5), (1.8, 0.85, 0.6), ("porcelain", "ceramic_white")),
-    MeshTemplate("bathtub/oval", "bathtub", bathtub_oval, (1.45, 0.72, 0.55), (1.75, 0.85, 0.65), ("porcelain", "ceramic_white")),
-    MeshTemplate("sink/vanity", "sink", sink_vanity, (0.6, 0.45, 0.8), (1.0, 0.55, 0.9), ("porcelain", "wood_white", "wood_light")),
-    MeshTemplate("sink/pedestal", "sink", sink_pedestal, (0.5, 0.4, 0.82), (0.62, 0.5, 0.9), ("porcelain",)),
-    MeshTemplate("sink/kitchen", "sink", sink_kitchen, (0.8, 0.6, 0.88), (1.0, 0.65, 0.92), ("stone", "metal", "stone_dark")),
-    MeshTemplate("counter/l_shaped", "counter", counter_l_shaped, (1.8, 1.45, 0.88), (2.4, 1.9, 0.92), ("stone", "wood_light", "stone_dark")),
+    MeshTemplate(
+        "bathtub/basin",
+        "bathtub",
+        bathtub_basin,
+        (1.5, 0.7, 0.5),
+        (1.8, 0.85, 0.6),
+        ("porcelain", "ceramic_white"),
+    ),
+    MeshTemplate(
+        "bathtub/oval",
+        "bathtub",
+        bathtub_oval,
+        (1.45, 0.72, 0.55),
+        (1.75, 0.85, 0.65),
+        ("porcelain", "ceramic_white"),
+    ),
+    MeshTemplate(
+        "sink/vanity",
+        "sink",
+        sink_vanity,
+        (0.6, 0.45, 0.8),
+        (1.0, 0.55, 0.9),
+        ("porcelain", "wood_white", "wood_light"),
+    ),
+    MeshTemplate(
+        "sink/pedestal", "sink", sink_pedestal, (0.5, 0.4, 0.82), (0.62, 0.5, 0.9), ("porcelain",)
+    ),
+    MeshTemplate(
+        "sink/kitchen",
+        "sink",
+        sink_kitchen,
+        (0.8, 0.6, 0.88),
+        (1.0, 0.65, 0.92),
+        ("stone", "metal", "stone_dark"),
+    ),
+    MeshTemplate(
+        "counter/l_shaped",
+        "counter",
+        counter_l_shaped,
+        (1.8, 1.45, 0.88),
+        (2.4, 1.9, 0.92),
+        ("stone", "wood_light", "stone_dark"),
+    ),
     MeshTemplate("sofa/curved", "sofa", sofa_curved, (2.0, 0.85, 0.8), (2.5, 1.05, 0.92), FABRICS),
 )

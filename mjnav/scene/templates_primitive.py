@@ -42,7 +42,9 @@ def chair_four_leg(rng: np.random.Generator) -> Parts:
     seat_h, top_h, t = _u(rng, 0.43, 0.48), _u(rng, 0.82, 1.0), _u(rng, 0.035, 0.05)
     wood, seat = _pick(rng, WOODS), _pick(rng, FABRICS + WOODS)
     frame = _legs(w, d, seat_h - 0.04, t)
-    frame += [box(sx * (w / 2 - t / 2), -d / 2 + t / 2, seat_h, t, t, top_h - seat_h) for sx in (-1, 1)]
+    frame += [
+        box(sx * (w / 2 - t / 2), -d / 2 + t / 2, seat_h, t, t, top_h - seat_h) for sx in (-1, 1)
+    ]
     frame.append(box(0, -d / 2 + 0.015, seat_h + 0.18, w - 2 * t, 0.03, top_h - seat_h - 0.2))
     return _merge((wood, frame), (seat, [box(0, 0, seat_h - 0.04, w, d, 0.04)]))
 
@@ -129,9 +131,23 @@ def sofa_sectional(rng: np.random.Generator) -> Parts:
     y0 = -chaise_d / 2  # back of the sofa
     body = [
         box(0, y0 + back_t / 2, 0.06, w, back_t, h - 0.06),
-        box(0.09 - chaise_w / 2, y0 + (back_t + d) / 2, 0.06, w - chaise_w - 0.18, d - back_t, seat_h - 0.06),
+        box(
+            0.09 - chaise_w / 2,
+            y0 + (back_t + d) / 2,
+            0.06,
+            w - chaise_w - 0.18,
+            d - back_t,
+            seat_h - 0.06,
+        ),
         box(-w / 2 + 0.09, y0 + (back_t + d) / 2, 0.06, 0.18, d - back_t, 0.58),
-        box(w / 2 - chaise_w / 2, (y0 + back_t + chaise_d / 2) / 2, 0.06, chaise_w, chaise_d - back_t, seat_h - 0.06),
+        box(
+            w / 2 - chaise_w / 2,
+            (y0 + back_t + chaise_d / 2) / 2,
+            0.06,
+            chaise_w,
+            chaise_d - back_t,
+            seat_h - 0.06,
+        ),
     ]
     return _merge((fabric, body))
 
@@ -140,8 +156,14 @@ def sofa_sectional(rng: np.random.Generator) -> Parts:
 def _bed(rng: np.random.Generator, w: float) -> Parts:
     d, frame_h, mattress_h = _u(rng, 1.95, 2.15), _u(rng, 0.25, 0.35), _u(rng, 0.18, 0.25)
     head_h, head_t = _u(rng, 0.9, 1.25), 0.06
-    wood, sheets = _pick(rng, WOODS), _pick(rng, ("linen", "fabric_beige", "fabric_blue", "fabric_grey"))
-    frame = [box(0, head_t / 2, 0, w, d - head_t, frame_h), box(0, -d / 2 + head_t / 2, 0, w, head_t, head_h)]
+    wood, sheets = (
+        _pick(rng, WOODS),
+        _pick(rng, ("linen", "fabric_beige", "fabric_blue", "fabric_grey")),
+    )
+    frame = [
+        box(0, head_t / 2, 0, w, d - head_t, frame_h),
+        box(0, -d / 2 + head_t / 2, 0, w, head_t, head_h),
+    ]
     mattress = [box(0, head_t / 2 + 0.01, frame_h, w - 0.06, d - head_t - 0.06, mattress_h)]
     return _merge((wood, frame), (sheets, mattress))
 
@@ -156,7 +178,13 @@ def bed_single(rng: np.random.Generator) -> Parts:
 
 # cabinets and drawers ---------------------------------------------------------------------------
 def _casework(
-    rng: np.random.Generator, w: float, d: float, h: float, fronts: int, vertical: bool, leg_h: float
+    rng: np.random.Generator,
+    w: float,
+    d: float,
+    h: float,
+    fronts: int,
+    vertical: bool,
+    leg_h: float,
 ) -> Parts:
     """A box body on legs with ``fronts`` door or drawer fronts and a handle on each."""
     body_mat, front_mat = _pick(rng, WOODS), _pick(rng, WOODS)
@@ -168,7 +196,16 @@ def _casework(
             fw = (w - gap * (fronts + 1)) / fronts
             cx = -w / 2 + gap + fw / 2 + i * (fw + gap)
             fronts_parts.append(box(cx, d / 2 - 0.01, leg_h + gap, fw, 0.02, inner_h - 2 * gap))
-            handles.append(box(cx + (fw / 2 - 0.05) * (1 if i % 2 == 0 else -1), d / 2 + 0.01, leg_h + inner_h * 0.45, 0.02, 0.02, 0.12))
+            handles.append(
+                box(
+                    cx + (fw / 2 - 0.05) * (1 if i % 2 == 0 else -1),
+                    d / 2 + 0.01,
+                    leg_h + inner_h * 0.45,
+                    0.02,
+                    0.02,
+                    0.12,
+                )
+            )
         else:  # stacked drawers
             fh = (inner_h - gap * (fronts + 1)) / fronts
             z0 = leg_h + gap + i * (fh + gap)
@@ -180,7 +217,9 @@ def _casework(
 
 def cabinet_wardrobe(rng: np.random.Generator) -> Parts:
     w = _u(rng, 0.8, 1.6)
-    return _casework(rng, w, _u(rng, 0.55, 0.62), _u(rng, 1.9, 2.2), 2 if w < 1.2 else 3, True, 0.05)
+    return _casework(
+        rng, w, _u(rng, 0.55, 0.62), _u(rng, 1.9, 2.2), 2 if w < 1.2 else 3, True, 0.05
+    )
 
 
 def cabinet_sideboard(rng: np.random.Generator) -> Parts:
@@ -189,7 +228,9 @@ def cabinet_sideboard(rng: np.random.Generator) -> Parts:
 
 
 def cabinet_tv_stand(rng: np.random.Generator) -> Parts:
-    return _casework(rng, _u(rng, 1.2, 1.8), _u(rng, 0.38, 0.48), _u(rng, 0.42, 0.55), 2, True, 0.06)
+    return _casework(
+        rng, _u(rng, 1.2, 1.8), _u(rng, 0.38, 0.48), _u(rng, 0.42, 0.55), 2, True, 0.06
+    )
 
 
 def cabinet_small(rng: np.random.Generator) -> Parts:
@@ -203,11 +244,15 @@ def cabinet_wall(rng: np.random.Generator) -> Parts:
 
 def chest_dresser(rng: np.random.Generator) -> Parts:
     h = _u(rng, 0.75, 1.1)
-    return _casework(rng, _u(rng, 0.8, 1.4), _u(rng, 0.45, 0.55), h, 3 if h < 0.9 else 4, False, 0.08)
+    return _casework(
+        rng, _u(rng, 0.8, 1.4), _u(rng, 0.45, 0.55), h, 3 if h < 0.9 else 4, False, 0.08
+    )
 
 
 def chest_nightstand(rng: np.random.Generator) -> Parts:
-    return _casework(rng, _u(rng, 0.4, 0.55), _u(rng, 0.35, 0.45), _u(rng, 0.45, 0.6), 2, False, 0.06)
+    return _casework(
+        rng, _u(rng, 0.4, 0.55), _u(rng, 0.35, 0.45), _u(rng, 0.45, 0.6), 2, False, 0.06
+    )
 
 
 # small things -----------------------------------------------------------------------------------
@@ -218,7 +263,12 @@ def cushion_upright(rng: np.random.Generator) -> Parts:
 
 def cushion_pillow(rng: np.random.Generator) -> Parts:
     w, d, h = _u(rng, 0.5, 0.7), _u(rng, 0.35, 0.45), _u(rng, 0.12, 0.16)
-    return _merge((_pick(rng, ("linen", "fabric_beige", "porcelain")), [ellipsoid(0, 0, h / 2, w / 2, d / 2, h / 2)]))
+    return _merge(
+        (
+            _pick(rng, ("linen", "fabric_beige", "porcelain")),
+            [ellipsoid(0, 0, h / 2, w / 2, d / 2, h / 2)],
+        )
+    )
 
 
 def plant_potted(rng: np.random.Generator) -> Parts:
@@ -227,14 +277,18 @@ def plant_potted(rng: np.random.Generator) -> Parts:
     if rng.random() < 0.5:
         foliage.append(ellipsoid(r * 0.5, -r * 0.3, pot_h + r * 2.8, r * 1.1, r * 1.1, r * 1.3))
     pot = _pick(rng, ("terracotta", "ceramic_white", "stone_dark"))
-    return _merge((pot, [cylinder(0, 0, 0, r, pot_h)]), (_pick(rng, ("leaves", "leaves_dark")), foliage))
+    return _merge(
+        (pot, [cylinder(0, 0, 0, r, pot_h)]), (_pick(rng, ("leaves", "leaves_dark")), foliage)
+    )
 
 
 def plant_tall(rng: np.random.Generator) -> Parts:
     r, pot_h, h = _u(rng, 0.15, 0.22), _u(rng, 0.3, 0.45), _u(rng, 1.3, 1.8)
     stem = [cylinder(0, 0, pot_h, 0.025, h - pot_h - 0.4)]
     crown = [ellipsoid(0, 0, h - 0.35, 0.35, 0.35, 0.35)]
-    return _merge(("ceramic_white", [cylinder(0, 0, 0, r, pot_h)]), ("wood_dark", stem), ("leaves", crown))
+    return _merge(
+        ("ceramic_white", [cylinder(0, 0, 0, r, pot_h)]), ("wood_dark", stem), ("leaves", crown)
+    )
 
 
 def toilet_round(rng: np.random.Generator) -> Parts:
@@ -250,7 +304,10 @@ def toilet_round(rng: np.random.Generator) -> Parts:
 
 def toilet_square(rng: np.random.Generator) -> Parts:
     d, w = _u(rng, 0.6, 0.7), _u(rng, 0.36, 0.42)
-    parts = [box(0, -d / 2 + 0.08, 0, w, 0.16, _u(rng, 0.75, 0.85)), box(0, 0.08, 0, w * 0.95, d - 0.16, 0.41)]
+    parts = [
+        box(0, -d / 2 + 0.08, 0, w, 0.16, _u(rng, 0.75, 0.85)),
+        box(0, 0.08, 0, w * 0.95, d - 0.16, 0.41),
+    ]
     return _merge(("porcelain", parts))
 
 
@@ -271,8 +328,14 @@ def shower_corner(rng: np.random.Generator) -> Parts:
     """A tray in a corner (walls at -y and -x), glass on the front and +x sides, a head on the wall."""
     s, h = _u(rng, 0.8, 1.0), _u(rng, 1.9, 2.05)
     tray = [box(0, 0, 0, s, s, 0.07)]
-    glass = [box(s / 2 - 0.005, 0, 0.07, 0.01, s, h - 0.07), box(s * 0.2, s / 2 - 0.005, 0.07, s * 0.6, 0.01, h - 0.07)]
-    head = [box(-s / 2 + 0.15, -s / 2 + 0.04, 1.75, 0.16, 0.08, 0.05), box(-s / 2 + 0.15, -s / 2 + 0.01, 0.9, 0.03, 0.02, 0.85)]
+    glass = [
+        box(s / 2 - 0.005, 0, 0.07, 0.01, s, h - 0.07),
+        box(s * 0.2, s / 2 - 0.005, 0.07, s * 0.6, 0.01, h - 0.07),
+    ]
+    head = [
+        box(-s / 2 + 0.15, -s / 2 + 0.04, 1.75, 0.16, 0.08, 0.05),
+        box(-s / 2 + 0.15, -s / 2 + 0.01, 0.9, 0.03, 0.02, 0.85),
+    ]
     return _merge(("ceramic_white", tray), ("glass", glass), ("metal", head))
 
 
@@ -286,13 +349,19 @@ def counter_straight(rng: np.random.Generator) -> Parts:
 def counter_island(rng: np.random.Generator) -> Parts:
     w, d, h = _u(rng, 1.2, 2.0), _u(rng, 0.8, 1.0), _u(rng, 0.88, 0.92)
     top_mat = _pick(rng, ("stone", "stone_dark", "wood_light"))
-    return _merge((_pick(rng, WOODS), [box(0, 0, 0, w - 0.1, d - 0.2, h - 0.04)]), (top_mat, [box(0, 0, h - 0.04, w, d, 0.04)]))
+    return _merge(
+        (_pick(rng, WOODS), [box(0, 0, 0, w - 0.1, d - 0.2, h - 0.04)]),
+        (top_mat, [box(0, 0, h - 0.04, w, d, 0.04)]),
+    )
 
 
 def appliance_fridge(rng: np.random.Generator) -> Parts:
     w, d, h = _u(rng, 0.6, 0.9), _u(rng, 0.65, 0.75), _u(rng, 1.7, 1.95)
     body_mat = _pick(rng, ("metal", "porcelain", "metal_dark"))
-    handles = [box(w / 2 - 0.06, d / 2 + 0.02, h * 0.65, 0.03, 0.04, 0.3), box(w / 2 - 0.06, d / 2 + 0.02, h * 0.25, 0.03, 0.04, 0.25)]
+    handles = [
+        box(w / 2 - 0.06, d / 2 + 0.02, h * 0.65, 0.03, 0.04, 0.3),
+        box(w / 2 - 0.06, d / 2 + 0.02, h * 0.25, 0.03, 0.04, 0.25),
+    ]
     return _merge((body_mat, [box(0, 0, 0, w, d, h)]), ("metal_dark", handles))
 
 
@@ -311,7 +380,10 @@ def appliance_washer(rng: np.random.Generator) -> Parts:
 
 def appliance_microwave(rng: np.random.Generator) -> Parts:
     w, d, h = _u(rng, 0.45, 0.55), _u(rng, 0.32, 0.4), _u(rng, 0.26, 0.32)
-    return _merge((_pick(rng, ("metal", "black")), [box(0, 0, 0, w, d, h)]), ("black", [box(-0.05, d / 2, 0.04, w * 0.6, 0.01, h - 0.08)]))
+    return _merge(
+        (_pick(rng, ("metal", "black")), [box(0, 0, 0, w, d, h)]),
+        ("black", [box(-0.05, d / 2, 0.04, w * 0.6, 0.01, h - 0.08)]),
+    )
 
 
 def picture_framed(rng: np.random.Generator) -> Parts:
@@ -319,19 +391,28 @@ def picture_framed(rng: np.random.Generator) -> Parts:
     w, h = _u(rng, 0.35, 1.2), _u(rng, 0.3, 0.85)
     frame = [box(0, -0.01, 0, w, 0.02, h)]
     canvas = [box(0, 0.005, 0.04, w - 0.08, 0.01, h - 0.08)]
-    return _merge((_pick(rng, ("wood_dark", "black", "wood_light")), frame), (_pick(rng, ARTS), canvas))
+    return _merge(
+        (_pick(rng, ("wood_dark", "black", "wood_light")), frame), (_pick(rng, ARTS), canvas)
+    )
 
 
 def stool_round(rng: np.random.Generator) -> Parts:
     r, h = _u(rng, 0.15, 0.2), _u(rng, 0.45, 0.78)
     seat = [cylinder(0, 0, h - 0.05, r, 0.05)]
-    legs = [box(sx * r * 0.55, sy * r * 0.55, 0, 0.03, 0.03, h - 0.05) for sx in (-1, 1) for sy in (-1, 1)]
+    legs = [
+        box(sx * r * 0.55, sy * r * 0.55, 0, 0.03, 0.03, h - 0.05)
+        for sx in (-1, 1)
+        for sy in (-1, 1)
+    ]
     return _merge((_pick(rng, WOODS + FABRICS), seat), (_pick(rng, ("metal", "wood_dark")), legs))
 
 
 def stool_ottoman(rng: np.random.Generator) -> Parts:
     s, h = _u(rng, 0.45, 0.7), _u(rng, 0.38, 0.45)
-    return _merge((_pick(rng, FABRICS), [box(0, 0, 0.04, s, s * _u(rng, 0.7, 1.0), h - 0.04)]), ("wood_dark", _legs(s, s * 0.7, 0.04, 0.04, 0.02)))
+    return _merge(
+        (_pick(rng, FABRICS), [box(0, 0, 0.04, s, s * _u(rng, 0.7, 1.0), h - 0.04)]),
+        ("wood_dark", _legs(s, s * 0.7, 0.04, 0.04, 0.02)),
+    )
 
 
 def towel_hanging(rng: np.random.Generator) -> Parts:
@@ -368,28 +449,44 @@ def gym_treadmill(rng: np.random.Generator) -> Parts:
 
 def gym_bike(rng: np.random.Generator) -> Parts:
     d = _u(rng, 1.0, 1.2)
-    parts = [box(0, 0, 0, 0.5, d, 0.06), box(0, -0.1, 0.06, 0.12, 0.5, 0.35), cylinder(0, 0.25, 0.06, 0.03, 0.75)]
-    parts += [box(0, 0.25, 0.81, 0.25, 0.3, 0.06), cylinder(0, -d / 2 + 0.15, 0.06, 0.03, 1.0), box(0, -d / 2 + 0.15, 1.06, 0.5, 0.06, 0.05)]
+    parts = [
+        box(0, 0, 0, 0.5, d, 0.06),
+        box(0, -0.1, 0.06, 0.12, 0.5, 0.35),
+        cylinder(0, 0.25, 0.06, 0.03, 0.75),
+    ]
+    parts += [
+        box(0, 0.25, 0.81, 0.25, 0.3, 0.06),
+        cylinder(0, -d / 2 + 0.15, 0.06, 0.03, 1.0),
+        box(0, -d / 2 + 0.15, 1.06, 0.5, 0.06, 0.05),
+    ]
     return _merge(("metal_dark", parts))
 
 
 def seating_bench(rng: np.random.Generator) -> Parts:
     w, d, h = _u(rng, 1.0, 1.6), _u(rng, 0.35, 0.45), _u(rng, 0.42, 0.48)
     wood = _pick(rng, WOODS)
-    parts = [box(0, 0, h - 0.05, w, d, 0.05)] + [box(sx * (w / 2 - 0.1), 0, 0, 0.05, d - 0.04, h - 0.05) for sx in (-1, 1)]
+    parts = [box(0, 0, h - 0.05, w, d, 0.05)] + [
+        box(sx * (w / 2 - 0.1), 0, 0, 0.05, d - 0.04, h - 0.05) for sx in (-1, 1)
+    ]
     return _merge((wood, parts))
 
 
 def clothes_pile(rng: np.random.Generator) -> Parts:
     w, d = _u(rng, 0.3, 0.5), _u(rng, 0.25, 0.4)
-    parts = [ellipsoid(0, 0, 0.05, w / 2, d / 2, 0.05), ellipsoid(w * 0.1, -d * 0.1, 0.11, w * 0.4, d * 0.4, 0.04)]
+    parts = [
+        ellipsoid(0, 0, 0.05, w / 2, d / 2, 0.05),
+        ellipsoid(w * 0.1, -d * 0.1, 0.11, w * 0.4, d * 0.4, 0.04),
+    ]
     return _merge((_pick(rng, ("clothes_mixed", "clothes_denim", "fabric_red")), parts))
 
 
 def clothes_coat_stand(rng: np.random.Generator) -> Parts:
     h = _u(rng, 1.6, 1.8)
     stand = [cylinder(0, 0, 0, 0.2, 0.03), cylinder(0, 0, 0.03, 0.02, h - 0.03)]
-    coats = [ellipsoid(0.1, 0, h - 0.45, 0.12, 0.18, 0.35), ellipsoid(-0.1, 0.02, h - 0.5, 0.12, 0.16, 0.32)]
+    coats = [
+        ellipsoid(0.1, 0, h - 0.45, 0.12, 0.18, 0.35),
+        ellipsoid(-0.1, 0.02, h - 0.5, 0.12, 0.16, 0.32),
+    ]
     return _merge(("wood_dark", stand), (_pick(rng, ("clothes_mixed", "clothes_denim")), coats))
 
 
@@ -403,9 +500,13 @@ def other_bookshelf(rng: np.random.Generator) -> Parts:
     w, d, h = _u(rng, 0.6, 1.2), _u(rng, 0.28, 0.36), _u(rng, 1.2, 2.0)
     wood = _pick(rng, WOODS)
     n = max(3, int(h / 0.38))
-    parts = [box(sx * (w / 2 - 0.01), 0, 0, 0.02, d, h) for sx in (-1, 1)] + [box(0, -d / 2 + 0.005, 0, w, 0.01, h)]
+    parts = [box(sx * (w / 2 - 0.01), 0, 0, 0.02, d, h) for sx in (-1, 1)] + [
+        box(0, -d / 2 + 0.005, 0, w, 0.01, h)
+    ]
     parts += [box(0, 0, i * (h - 0.02) / n, w - 0.04, d, 0.02) for i in range(n + 1)]
-    books = [box(0, 0.0, i * (h - 0.02) / n + 0.02, (w - 0.1) * 0.8, d * 0.7, 0.22) for i in range(n)]
+    books = [
+        box(0, 0.0, i * (h - 0.02) / n + 0.02, (w - 0.1) * 0.8, d * 0.7, 0.22) for i in range(n)
+    ]
     return _merge((wood, parts), (_pick(rng, ARTS), books))
 
 

@@ -1,0 +1,482 @@
+"""Importing the user's meshes and scenes as scene bundles (``tools/convert.py``).
+
+Three kinds of input:
+
+* one mesh (OBJ, GLB/glTF, STL, PLY) → one object standing on a floor slab
+  (:func:`import_mesh_file`);
+* a glTF/GLB scene whose nodes are objects → one object per node, categories from node names
+  (:func:`import_gltf_scene`);
+* a whole-room mesh without labels (a scan) → ``structure`` whose inside stays navigable: its
+  collision is boxes extruded from an occupancy raster of a height band (:func:`import_room_mesh`).
+
+Frames: see :mod:`mjnav.scene.mesh_io` (glTF (x, y, z) → MuJoCo (-x, z, y) with ``up_axis="y"``).
+Scene imports keep the file's x, y and shift z so the lowest object stands at z = 0. Every object's
+rotation is baked into its model (yaw 0).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import warnings
+from collections import Counter
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+
+import numpy as np
+import trimesh
+
+from mjnav.categories import (
+    CATEGORIES,
+    CATEGORY_ID,
+    UnknownCategoryError,
+    category_id,
+    resolve_category,
+    resolve_category_or_other,
+)
+from mjnav.errors import BundleError, ConfigError, MeshImportError
+from mjnav.scene.bundle import BundleConfig, SceneDescription, write_bundle
+from mjnav.scene.decompose import CoacdConfig, decompose
+from mjnav.scene.mesh_io import (
+    GLTF_SUFFIXES,
+    MeshNode,
+    check_scale,
+    check_unit_scale,
+    clean_mesh,
+    count_mesh_nodes,
+    load_mesh,
+    load_nodes,
+    palette_visuals,
+    up_axis_matrix,
+)
+from mjnav.scene.objects import SceneObject
+from mjnav.scene.parts import FurnitureModel, Part, box, model_from_parts
+
+CONVERTER_VERSION = "convert-1"
+MODES = ("auto", "mesh", "scene", "room")
+USAGE = "python tools/convert.py input=<file> output=<bundle dir> [category=…] [unit_scale=…]"
+FLOOR_MARGIN_M = 1.5
+CONVEX_VOLUME_TOL = 0.01  # a mesh within 1 % of its hull's volume is kept as one convex part
+DEFAULT_MATERIAL = "wood_mid"
+CATEGORY_MATERIAL: dict[str, str] = {
+    "chair": "wood_mid",
+    "door": "door_frame",
+    "table": "wood_light",
+    "cushion": "fabric_beige",
+    "sofa": "fabric_grey",
+    "bed": "linen",
+    "plant": "leaves",
+    "sink": "porcelain",
+    "toilet": "porcelain",
+    "tv_monitor": "black",
+    "shower": "ceramic_white",
+    "bathtub": "porcelain",
+    "counter": "stone",
+    "appliances": "metal",
+    "structure": "wall",
+    "free-space": "floor",
+    "picture": "art_mixed",
+    "cabinet": "wood_white",
+    "chest_of_drawers": "wood_mid",
+    "stool": "wood_dark",
+    "towel": "towel_white",
+    "fireplace": "brick",
+    "gym_equipment": "metal_dark",
+    "seating": "wood_dark",
+    "clothes": "clothes_mixed",
+}
+
+
+# --- models -----------------------------------------------------------------------------------
+
+
+def checked_category(name: str) -> str:
+    """``name`` if it is one of the 27 categories, else ConfigError listing them."""
+    try:
+        category_id(name)
+    except UnknownCategoryError:
+        hint = resolve_category(name)
+        raise ConfigError(
+            f"category='{name}' is not a category; use one of: {', '.join(CATEGORIES)}"
+            + (f" (did you mean category={hint}?)" if hint else "")
+        ) from None
+    return name
+
+
+def recentre(mesh: trimesh.Trimesh) -> np.ndarray:
+    """Move ``mesh`` in place so its footprint centre is at x = y = 0 and its bottom at z = 0;
+    returns (3,) where that point was, m."""
+    lo, hi = mesh.bounds
+    anchor = np.array([(lo[0] + hi[0]) / 2, (lo[1] + hi[1]) / 2, lo[2]])
+    mesh.apply_translation(-anchor)
+    return anchor
+
+
+def _convex_part(mesh: trimesh.Trimesh) -> Part | None:
+    """The mesh as one exact convex part (a box primitive when it is an axis-aligned box)."""
+    if not mesh.is_watertight:
+        return None
+    hull = mesh.convex_hull
+    if abs(mesh.volume) < (1 - CONVEX_VOLUME_TOL) * hull.volume:
+        return None
+    lo, hi = hull.bounds
+    v = hull.vertices
+    corners = np.all(np.isclose(v, lo, atol=1e-6) | np.isclose(v, hi, atol=1e-6))
+    if len(v) == 8 and corners:
+        return Part("box", hi - lo, (lo + hi) / 2)
+    return Part("mesh", np.zeros(3), np.zeros(3), np.asarray(hull.vertices, float))
+
+
+def mesh_to_model(
+    mesh: trimesh.Trimesh, category: str, coacd_cfg: CoacdConfig | None = None, name: str = "mesh"
+) -> FurnitureModel:
+    """A furniture model from a mesh in metres: recentred (footprint centre at x = y = 0, bottom
+    at z = 0); one exact convex part if the mesh is convex, else CoACD's parts (cached).
+
+    Visual materials: the mesh's face colours mapped to the nearest palette colour, or the
+    category's default material. Raises DecompositionError naming ``name`` if CoACD fails.
+    """
+    mesh = mesh.copy()
+    anchor = recentre(mesh)
+    part = _convex_part(mesh)
+    if part is not None:
+        parts, decomposed = [part], False
+    else:
+        hulls = decompose(mesh, coacd_cfg, name)
+        parts = [Part("mesh", np.zeros(3), np.zeros(3), h) for h in hulls]
+        decomposed = True
+    visuals = palette_visuals(mesh, CATEGORY_MATERIAL.get(category, DEFAULT_MATERIAL))
+    info = {
+        "source": name,
+        "triangles": int(len(mesh.faces)),
+        "watertight": bool(mesh.is_watertight),
+        "anchor": [float(v) for v in anchor],  # where the recentred origin was, m
+    }
+    return FurnitureModel(category, f"imported/{name}", visuals, parts, decomposed, info)
+
+
+# --- scenes -----------------------------------------------------------------------------------
+
+
+def _rect_polygon(rect: tuple[float, float, float, float]) -> list[list[float]]:
+    x0, y0, x1, y1 = rect
+    return [[x0, y0], [x1, y0], [x1, y1], [x0, y1]]
+
+
+def _objects_rect(objects: list[SceneObject], margin_m: float) -> tuple[float, float, float, float]:
+    lo = np.min([o.aabb[0, :2] for o in objects], axis=0) - margin_m
+    hi = np.max([o.aabb[1, :2] for o in objects], axis=0) + margin_m
+    return tuple(round(float(v), 4) for v in (*lo, *hi))
+
+
+def floor_scene(
+    name: str,
+    objects: list[SceneObject],
+    source: dict,
+    margin_m: float = FLOOR_MARGIN_M,
+    rect: tuple[float, float, float, float] | None = None,
+) -> SceneDescription:
+    """``objects`` on a free-space floor slab (0.1 m thick, top at z = 0) covering their
+    footprint plus ``margin_m`` (or ``rect``), as one room of type ``custom``."""
+    rect = rect or _objects_rect(objects, margin_m)
+    x0, y0, x1, y1 = rect
+    slab = box((x0 + x1) / 2, (y0 + y1) / 2, -0.1, x1 - x0, y1 - y0, 0.1)
+    floor_model = model_from_parts("free-space", "structure/floor", {"floor": [slab]})
+    floor_id = max(o.id for o in objects) + 1
+    floor = SceneObject(floor_id, "free-space", floor_model, np.zeros(3), info={"kind": "floor"})
+    rooms = [{"id": 0, "type": "custom", "rect": list(rect), "polygon": _rect_polygon(rect)}]
+    return SceneDescription(name, [*objects, floor], rooms, [], rect, source)
+
+
+def check_output(output: str | Path, bundle_cfg: BundleConfig | None) -> None:
+    """BundleError before any work when ``output`` exists and overwrite is off."""
+    out = Path(output).resolve()
+    if out.exists() and not (bundle_cfg and bundle_cfg.overwrite):
+        raise BundleError(f"{out} exists; choose another output folder or set overwrite=true")
+
+
+def _source(path: Path, mode: str, **extra) -> dict:
+    digest = hashlib.sha256(path.read_bytes()).hexdigest()
+    return {
+        "converter": CONVERTER_VERSION,
+        "mode": mode,
+        "input": str(path.resolve()),
+        "input_sha256": digest,
+        **extra,
+    }
+
+
+def import_mesh_file(
+    path: str | Path,
+    output: str | Path,
+    category: str | None = None,
+    unit_scale: float = 1.0,
+    up_axis: str = "z",
+    coacd_cfg: CoacdConfig | None = None,
+    bundle_cfg: BundleConfig | None = None,
+) -> Path:
+    """One mesh file → a bundle with one object on a floor slab (footprint + 1.5 m each side).
+
+    ``category``: one of the 27 categories, or None to resolve it from the file name ("other"
+    with a warning when nothing matches). ``unit_scale``: metres per file unit.
+    """
+    path = Path(path)
+    check_output(output, bundle_cfg)
+    if category:
+        checked_category(category)
+    mesh = load_mesh(path, unit_scale, up_axis)
+    category = category or resolve_category_or_other(path.stem)
+    model = mesh_to_model(mesh, category, coacd_cfg, path.stem)
+    obj = SceneObject(1, category, model, np.zeros(3), room_id=0, info={"source": path.name})
+    source = _source(path, "mesh", unit_scale=unit_scale, up_axis=up_axis, category=category)
+    return write_bundle(floor_scene(path.stem, [obj], source), output, bundle_cfg)
+
+
+def load_mapping(mapping_file: str | Path | None) -> dict[str, str]:
+    """A JSON object {node name: category}; ConfigError naming the file when it is not one."""
+    if mapping_file is None:
+        return {}
+    path, form = Path(mapping_file), '{"node name": "category"}'
+    if not path.is_file():
+        raise ConfigError(f"mapping={path}: file does not exist; give a JSON file {form}")
+    try:
+        data = json.loads(path.read_text())
+    except (json.JSONDecodeError, UnicodeDecodeError) as e:
+        raise ConfigError(f"mapping={path} is not valid JSON ({e}); write {form}") from None
+    if not isinstance(data, dict) or not all(isinstance(v, str) for v in data.values()):
+        raise ConfigError(f"mapping={path} must be a JSON object of strings {form}")
+    bad = sorted(f"{k}→{v}" for k, v in data.items() if v not in CATEGORY_ID)
+    if bad:
+        raise ConfigError(
+            f"mapping={path}: {', '.join(bad)}: not categories; use one of: {', '.join(CATEGORIES)}"
+        )
+    return data
+
+
+def _group_category(group: str, members: list[MeshNode], extra: dict[str, str]) -> str | None:
+    """The category of an object node: its own name first, then its mesh nodes' names."""
+    for candidate in [group, *(m.name for m in members)]:
+        category = resolve_category(candidate, extra)
+        if category is not None:
+            return category
+    return None
+
+
+def import_gltf_scene(
+    path: str | Path,
+    output: str | Path,
+    mapping_file: str | Path | None = None,
+    unit_scale: float = 1.0,
+    up_axis: str = "y",
+    coacd_cfg: CoacdConfig | None = None,
+    bundle_cfg: BundleConfig | None = None,
+) -> Path:
+    """A glTF/GLB scene → one object per top-level node (its descendants' meshes grouped under
+    it), placed by the nodes' world transforms; category from the node name (``mapping_file``
+    entries first), unknown names → ``other`` with one warning listing them.
+    """
+    path = Path(path)
+    check_output(output, bundle_cfg)
+    extra = load_mapping(mapping_file)
+    groups: dict[str, list[MeshNode]] = {}
+    for node in load_nodes(path, unit_scale, up_axis):
+        groups.setdefault(node.group, []).append(node)
+    if not groups:
+        raise MeshImportError(f"{path} contains no triangle mesh; export the scene with its meshes")
+    items, unknown = [], []
+    for group, members in groups.items():
+        mesh = trimesh.util.concatenate([m.mesh for m in members])
+        category = _group_category(group, members, extra)
+        if category is None:
+            unknown.append(group)
+        items.append((group, category or "other", clean_mesh(mesh, f"{path}: node '{group}'")))
+    if unknown:
+        warnings.warn(
+            f"{path.name}: {len(unknown)} node names match no category and became 'other': "
+            f"{', '.join(unknown)}; rename them or pass mapping=<json {{name: category}}>",
+            stacklevel=2,
+        )
+    open_nodes = [g for g, _, m in items if not m.is_watertight]
+    if open_nodes:
+        names = ", ".join(open_nodes)
+        warnings.warn(f"{path.name}: not closed (CoACD pre-processes them): {names}", stacklevel=2)
+    solid = [m.bounds[0, 2] for _, c, m in items if c != "free-space"]
+    floor_z = float(min(solid or [m.bounds[0, 2] for *_, m in items]))
+    bounds = np.array([[m.bounds[0], m.bounds[1]] for *_, m in items])
+    check_scale(bounds[:, 1].max(0) - bounds[:, 0].min(0), str(path), unit_scale)
+    objects = []
+    for k, (group, category, mesh) in enumerate(items, start=1):
+        mesh.apply_translation([0.0, 0.0, -floor_z])
+        model = mesh_to_model(mesh, category, coacd_cfg, f"{path.stem}/{group}")
+        anchor = np.array(model.info["anchor"], float)
+        objects.append(SceneObject(k, category, model, anchor, room_id=0, info={"node": group}))
+    source = _source(
+        path,
+        "scene",
+        unit_scale=unit_scale,
+        up_axis=up_axis,
+        floor_shift_m=-floor_z,
+        mapping=str(mapping_file) if mapping_file else None,
+    )
+    return write_bundle(floor_scene(path.stem, objects, source), output, bundle_cfg)
+
+
+# --- rooms ------------------------------------------------------------------------------------
+
+
+def band_occupancy(
+    mesh: trimesh.Trimesh,
+    origin: np.ndarray,
+    shape: tuple[int, int],
+    cell_m: float,
+    band_m: tuple[float, float],
+) -> np.ndarray:
+    """(R, C) bool, row = y: cells where the mesh's surface passes between heights ``band_m``
+    (m above z = 0). The band is cut out of the mesh and subdivided to edges under cell_m / 2,
+    so every surface in it leaves a vertex in each cell it crosses."""
+    lo, hi = band_m
+    band = trimesh.intersections.slice_mesh_plane(mesh, [0, 0, 1], [0, 0, lo])
+    if band is not None and len(band.faces):
+        band = trimesh.intersections.slice_mesh_plane(band, [0, 0, -1], [0, 0, hi])
+    occupied = np.zeros(shape, dtype=bool)
+    if band is None or len(band.faces) == 0:
+        return occupied
+    vertices, _ = trimesh.remesh.subdivide_to_size(
+        band.vertices, band.faces, max_edge=cell_m / 2, max_iter=30
+    )
+    cols, rows = np.floor((vertices[:, :2] - origin) / cell_m).astype(int).T
+    keep = (rows >= 0) & (rows < shape[0]) & (cols >= 0) & (cols < shape[1])
+    occupied[rows[keep], cols[keep]] = True
+    return occupied
+
+
+def _runs(row: np.ndarray) -> list[tuple[int, int]]:
+    d = np.diff(np.concatenate([[0], row.astype(np.int8), [0]]))
+    return list(zip(np.flatnonzero(d == 1).tolist(), np.flatnonzero(d == -1).tolist(), strict=True))
+
+
+def merge_cells(occupied: np.ndarray) -> list[tuple[int, int, int, int]]:
+    """Cover the occupied cells by rectangles (r0, r1, c0, c1), ends exclusive: each row's runs,
+    merged with the identical runs of the rows below (greedy)."""
+    rects, open_runs = [], {}
+    for r in range(occupied.shape[0] + 1):
+        runs = set(_runs(occupied[r])) if r < occupied.shape[0] else set()
+        for run in [k for k in open_runs if k not in runs]:
+            rects.append((open_runs.pop(run), r, *run))
+        for run in runs:
+            open_runs.setdefault(run, r)
+    return rects
+
+
+def import_room_mesh(
+    path: str | Path,
+    output: str | Path,
+    unit_scale: float = 1.0,
+    up_axis: str = "z",
+    bundle_cfg: BundleConfig | None = None,
+    cell_m: float = 0.05,
+    band_m: tuple[float, float] = (0.05, 1.8),
+) -> Path:
+    """A whole-room mesh (a scan, no labels) → one ``structure`` object: the mesh is its visual;
+    its collision is boxes from the floor (the mesh's lowest point, moved to z = 0) to ``band_m[1]``
+    over every cell of ``cell_m`` where the surface passes through the height band ``band_m``.
+    The room's floor is the mesh's bounding-box footprint."""
+    path = Path(path)
+    check_output(output, bundle_cfg)
+    mesh = load_mesh(path, unit_scale, up_axis, warn_open=False)  # no CoACD here
+    mesh.apply_translation([0.0, 0.0, -mesh.bounds[0, 2]])
+    lo, hi = mesh.bounds[:, :2]
+    shape = tuple(int(v) for v in np.ceil((hi - lo) / cell_m)[::-1])
+    occupied = band_occupancy(mesh, lo, shape, cell_m, band_m)
+    parts = [
+        box(
+            lo[0] + (c0 + c1) / 2 * cell_m,
+            lo[1] + (r0 + r1) / 2 * cell_m,
+            0.0,
+            (c1 - c0) * cell_m,
+            (r1 - r0) * cell_m,
+            band_m[1],
+        )
+        for r0, r1, c0, c1 in merge_cells(occupied)
+    ]
+    if not parts:
+        raise MeshImportError(
+            f"{path}: no surface between {band_m[0]} and {band_m[1]} m above its floor; check "
+            "up_axis and unit_scale"
+        )
+    visual = trimesh.Trimesh(mesh.vertices, mesh.faces, process=False)
+    info = {"cells": int(occupied.sum()), "cell_m": cell_m, "band_m": list(band_m)}
+    model = FurnitureModel("structure", "imported/room", {"wall": visual}, parts, info=info)
+    obj_info = {"kind": "room_mesh", "source": path.name}
+    obj = SceneObject(1, "structure", model, np.zeros(3), info=obj_info)
+    rect = tuple(round(float(v), 4) for v in (*lo, *hi))
+    source = _source(path, "room", unit_scale=unit_scale, up_axis=up_axis, **info)
+    return write_bundle(floor_scene(path.stem, [obj], source, rect=rect), output, bundle_cfg)
+
+
+# --- the convert tool -------------------------------------------------------------------------
+
+
+@dataclass
+class ConvertConfig:
+    """Schema of ``conf/convert.yaml``: which file to convert, how, and where to."""
+
+    input: str = "???"  # mesh or scene file: .obj .glb .gltf .stl .ply
+    output: str = "???"  # bundle folder to create
+    category: str | None = None  # mesh mode: None → from the file name
+    unit_scale: float = 1.0  # metres per file unit (0.001 for mm, 0.01 for cm)
+    up_axis: str = "z"  # "y" for glTF's convention, "z" for MuJoCo's
+    mode: str = "auto"  # auto | mesh | scene | room
+    mapping: str | None = None  # scene mode: JSON {node name: category}
+    overwrite: bool = False
+    coacd: CoacdConfig = field(default_factory=CoacdConfig)
+    bundle: BundleConfig = field(default_factory=BundleConfig)
+
+    def validate(self) -> None:
+        for name in ("input", "output"):
+            if getattr(self, name) in ("", "???", None):
+                raise ConfigError(f"{name} is required: {USAGE}")
+        up_axis_matrix(self.up_axis)
+        check_unit_scale(self.unit_scale)
+        if self.mode not in MODES:
+            raise ConfigError(f"mode='{self.mode}' is not one of {', '.join(MODES)}")
+        if self.category:
+            checked_category(self.category)
+
+
+def resolve_mode(cfg: ConvertConfig) -> str:
+    """``cfg.mode``, or for ``auto``: a glTF with more than one mesh node → scene; a name with
+    "room" or "scan" → room; otherwise mesh."""
+    if cfg.mode != "auto":
+        return cfg.mode
+    path = Path(cfg.input)
+    if path.suffix.lower() in GLTF_SUFFIXES and path.is_file() and count_mesh_nodes(path) > 1:
+        return "scene"
+    if any(word in path.stem.lower() for word in ("room", "scan")):
+        return "room"
+    return "mesh"
+
+
+def run(cfg: ConvertConfig) -> Path:
+    """Convert ``cfg.input`` into the bundle folder ``cfg.output``; returns its path."""
+    cfg = replace(cfg, up_axis=str(cfg.up_axis).lower())
+    cfg.validate()
+    bundle_cfg = replace(cfg.bundle, overwrite=cfg.overwrite or cfg.bundle.overwrite)
+    mode = resolve_mode(cfg)
+    common = dict(unit_scale=cfg.unit_scale, up_axis=cfg.up_axis, bundle_cfg=bundle_cfg)
+    if mode == "scene":
+        return import_gltf_scene(cfg.input, cfg.output, cfg.mapping, coacd_cfg=cfg.coacd, **common)
+    if mode == "room":
+        return import_room_mesh(cfg.input, cfg.output, **common)
+    return import_mesh_file(cfg.input, cfg.output, cfg.category, coacd_cfg=cfg.coacd, **common)
+
+
+def summary(bundle_dir: str | Path) -> str:
+    """One line about a bundle: objects, categories, collision parts."""
+    manifest = json.loads((Path(bundle_dir) / "manifest.json").read_text())
+    objects = manifest["objects"]
+    counts = Counter(o["category"] for o in objects)
+    cats = ", ".join(f"{c}×{n}" for c, n in sorted(counts.items()))
+    parts = sum(o["num_parts"] for o in objects)
+    mode = manifest["source"].get("mode")
+    return f"{len(objects)} objects ({cats}), {parts} collision parts, mode {mode}"

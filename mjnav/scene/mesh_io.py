@@ -1,0 +1,274 @@
+"""Reading user meshes (OBJ, GLB/glTF, STL, PLY) into MuJoCo's frame, with checks that say the fix.
+
+Frames: MuJoCo is Z-up. glTF is Y-up by specification; with ``up_axis="y"`` a point
+(x, y, z) of the file becomes (-x, z, y) in MuJoCo (a rotation: the file's +Y becomes +z and its
++Z, glTF's "front", becomes +y, the front of every mjnav object). Then ``unit_scale`` converts the file's unit
+to metres (0.001 for millimetres, 0.01 for centimetres).
+
+Colours: each node's base colour (glTF ``baseColorFactor``, an OBJ material's diffuse colour, or
+a PLY's colours) is kept as the mesh's face colours; alpha 0 means "no colour given".
+:func:`palette_visuals` maps them onto the nearest material of the palette.
+"""
+
+from __future__ import annotations
+
+import warnings
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import trimesh
+
+from mjnav.categories import resolve_category
+from mjnav.errors import ConfigError, MeshImportError
+from mjnav.scene.materials import PALETTE
+
+SUPPORTED_SUFFIXES = (".obj", ".glb", ".gltf", ".stl", ".ply")
+GLTF_SUFFIXES = (".glb", ".gltf")
+UP_AXES = ("y", "z")
+MAX_EXTENT_M = 50.0
+MIN_EXTENT_M = 0.02
+NO_COLOUR = np.zeros(4, dtype=np.uint8)  # face colour meaning "the file gave none"
+# (x, y, z) Y-up → (-x, z, y) Z-up: a proper rotation (det +1) that also turns glTF's forward
+# (+Z, where a model's front faces) into mjnav's object front (+y, see mjnav.scene.parts), so an
+# imported chair placed with its back to a wall faces into the room.
+Y_UP_TO_Z_UP = np.array(
+    [[-1.0, 0.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0], [0.0, 1.0, 0.0, 0.0], [0.0, 0.0, 0.0, 1.0]]
+)
+
+_STRUCTURE_MATERIALS = ("wall", "floor", "floor_tile", "ceiling", "door_frame")
+_OPAQUE = [n for n, c in PALETTE.items() if c[3] >= 0.99 and n not in _STRUCTURE_MATERIALS]
+_OPAQUE_RGB = np.array([PALETTE[n][:3] for n in _OPAQUE])
+
+
+@dataclass
+class MeshNode:
+    """One geometry node of a file: its name, the node it is grouped under, its world mesh."""
+
+    name: str
+    group: str
+    mesh: trimesh.Trimesh
+
+
+def up_axis_matrix(up_axis: str) -> np.ndarray:
+    """(4, 4) transform from a file with ``up_axis`` ("y" or "z") to MuJoCo's Z-up frame."""
+    if up_axis not in UP_AXES:
+        raise ConfigError(f"up_axis='{up_axis}' is not supported; use up_axis=y (glTF) or z")
+    return Y_UP_TO_Z_UP.copy() if up_axis == "y" else np.eye(4)
+
+
+def read_scene(path: str | Path, up_axis: str = "z") -> trimesh.Scene:
+    """The file as a trimesh scene; raises MeshImportError for a missing or unreadable file."""
+    path = Path(path)
+    if not path.is_file():
+        raise MeshImportError(
+            f"mesh file {path} does not exist; check the path (relative paths start at the "
+            f"current folder {Path.cwd()})"
+        )
+    if path.suffix.lower() not in SUPPORTED_SUFFIXES:
+        raise MeshImportError(
+            f"{path}: '{path.suffix}' files are not supported; export it as one of "
+            f"{', '.join(SUPPORTED_SUFFIXES)}"
+        )
+    if path.suffix.lower() in GLTF_SUFFIXES and up_axis == "z":
+        warnings.warn(
+            f"{path.name}: glTF files are Y-up by specification, but up_axis='z' was given; "
+            "pass up_axis=y unless the file was exported Z-up",
+            stacklevel=3,
+        )
+    try:
+        scene = trimesh.load(str(path), force="scene")
+    except Exception as e:  # trimesh's loaders raise anything from IndexError to KeyError
+        raise MeshImportError(
+            f"could not read {path} ({type(e).__name__}: {e}); the file is empty or corrupt: "
+            "re-export it"
+        ) from None
+    return scene
+
+
+def _node_colour(geom: trimesh.Trimesh) -> np.ndarray:
+    """(4,) uint8 base colour of a geometry, or NO_COLOUR."""
+    visual = geom.visual
+    if visual.kind == "texture":
+        material = getattr(visual, "material", None)
+        factor = getattr(material, "baseColorFactor", None)
+        if factor is None:
+            factor = getattr(material, "diffuse", None)
+        return NO_COLOUR if factor is None else np.asarray(factor, dtype=np.uint8)[:4]
+    if visual.kind in ("face", "vertex"):
+        return np.asarray(visual.main_color, dtype=np.uint8)[:4]
+    return NO_COLOUR
+
+
+def scene_nodes(scene: trimesh.Scene) -> list[MeshNode]:
+    """Every triangle-mesh node of ``scene`` with its node transform applied, in the file's frame.
+
+    ``group`` is the node's object root (see :func:`object_roots`).
+    """
+    roots = object_roots(scene.graph)
+    nodes = []
+    for node in scene.graph.nodes_geometry:
+        matrix, geom_name = scene.graph.get(node)
+        geom = scene.geometry.get(geom_name)
+        if not isinstance(geom, trimesh.Trimesh) or len(geom.faces) == 0:
+            continue  # point clouds and paths carry no surface
+        mesh = trimesh.Trimesh(geom.vertices.copy(), geom.faces.copy(), process=False)
+        colours = np.tile(_node_colour(geom), (len(geom.faces), 1))
+        mesh.visual = trimesh.visual.ColorVisuals(mesh, face_colors=colours)
+        mesh.merge_vertices()  # UV seams split vertices; without UVs they are one surface
+        mesh.apply_transform(matrix)
+        nodes.append(MeshNode(str(node), _root_of(scene.graph, node, roots), mesh))
+    return nodes
+
+
+def _children(graph) -> dict[str, list[str]]:
+    return {k: list(v) for k, v in graph.transforms.children.items()}
+
+
+def object_roots(graph) -> list[str]:
+    """The nodes that are objects: the base frame's children, looking through wrapper nodes.
+
+    A wrapper ("RootNode", "Scene", "Sketchfab_model") is a lone child with no geometry of its
+    own whose name is no category; its children are the objects instead.
+    """
+    children = _children(graph)
+    with_geometry = set(graph.nodes_geometry)
+    roots = children.get(graph.base_frame, [])
+    while (
+        len(roots) == 1
+        and roots[0] not in with_geometry
+        and children.get(roots[0])
+        and resolve_category(roots[0]) is None
+    ):
+        roots = children[roots[0]]
+    return roots
+
+
+def _root_of(graph, node: str, roots: list[str]) -> str:
+    parents = graph.transforms.parents
+    current = node
+    while current not in roots and current in parents and parents[current] != graph.base_frame:
+        current = parents[current]
+    return current
+
+
+def to_mujoco_frame(mesh: trimesh.Trimesh, unit_scale: float, up_axis: str) -> trimesh.Trimesh:
+    """``mesh`` rotated to Z-up and scaled by ``unit_scale`` (file unit → m), in place."""
+    mesh.apply_transform(up_axis_matrix(up_axis))
+    mesh.apply_scale(unit_scale)
+    return mesh
+
+
+def clean_mesh(mesh: trimesh.Trimesh, source: str) -> trimesh.Trimesh:
+    """Drop zero-area faces (with a warning) and unused vertices; MeshImportError if none remain."""
+    if len(mesh.faces) == 0:
+        raise MeshImportError(f"{source} contains no triangles; export the mesh with its faces")
+    extent = float(np.max(mesh.extents)) if len(mesh.vertices) else 0.0
+    good = mesh.area_faces > (1e-7 * max(extent, 1e-9)) ** 2
+    if not good.all():
+        if not good.any():
+            raise MeshImportError(
+                f"{source}: all {len(good)} faces have zero area; the mesh is flat or collapsed "
+                "(check the export's scale and that it has real geometry)"
+            )
+        removed = int((~good).sum())
+        warnings.warn(f"{source}: removed {removed} zero-area faces of {len(good)}", stacklevel=3)
+        mesh.update_faces(good)
+    mesh.remove_unreferenced_vertices()
+    return mesh
+
+
+def check_scale(extents: np.ndarray, source: str, unit_scale: float) -> None:
+    """Warn when the largest of ``extents`` (m, after ``unit_scale``) is implausible indoors."""
+    extent = float(np.max(extents))
+    if extent > MAX_EXTENT_M:
+        warnings.warn(
+            f"{source}: largest extent is {extent:.4g} m with unit_scale={unit_scale:g}; if the "
+            "file is in millimetres pass unit_scale=0.001 (centimetres: unit_scale=0.01)",
+            stacklevel=3,
+        )
+    elif extent < MIN_EXTENT_M:
+        warnings.warn(
+            f"{source}: largest extent is {extent:.4g} m with unit_scale={unit_scale:g}; pass a "
+            "larger unit_scale (the file's unit in metres)",
+            stacklevel=3,
+        )
+
+
+def check_unit_scale(unit_scale: float) -> None:
+    """ConfigError unless ``unit_scale`` (m per file unit) is a positive finite number."""
+    if not (np.isfinite(unit_scale) and unit_scale > 0):
+        raise ConfigError(
+            f"unit_scale={unit_scale} must be > 0: the file's unit in metres (1 for m, 0.01 for "
+            "cm, 0.001 for mm)"
+        )
+
+
+def load_nodes(path: str | Path, unit_scale: float = 1.0, up_axis: str = "z") -> list[MeshNode]:
+    """The file's mesh nodes in MuJoCo's frame (Z-up, metres); faces not yet checked."""
+    up_axis_matrix(up_axis)  # validates up_axis before the file is read
+    check_unit_scale(unit_scale)
+    scene = read_scene(path, up_axis)
+    nodes = scene_nodes(scene)
+    for node in nodes:
+        to_mujoco_frame(node.mesh, unit_scale, up_axis)
+    return nodes
+
+
+def load_mesh(
+    path: str | Path, unit_scale: float = 1.0, up_axis: str = "z", *, warn_open: bool = True
+) -> trimesh.Trimesh:
+    """One mesh from an OBJ, GLB/glTF, STL or PLY file, in MuJoCo's frame (Z-up, metres).
+
+    All nodes of a multi-node file are placed by their transforms and concatenated. Raises
+    MeshImportError for a missing, unreadable or empty file or one whose faces all have zero area;
+    warns about zero-area faces (removed), an implausible size and an open (non-watertight)
+    surface (allowed: CoACD pre-processes it; ``warn_open=False`` where no CoACD runs).
+    """
+    nodes = load_nodes(path, unit_scale, up_axis)
+    if not nodes:
+        raise MeshImportError(f"{path} contains no triangle mesh; export the mesh with its faces")
+    mesh = trimesh.util.concatenate([n.mesh for n in nodes]) if len(nodes) > 1 else nodes[0].mesh
+    mesh = clean_mesh(mesh, str(path))
+    check_scale(mesh.extents, str(path), unit_scale)
+    if warn_open and not mesh.is_watertight:
+        warnings.warn(
+            f"{path}: the surface is not closed (not watertight); its collision parts come from "
+            "CoACD's manifold pre-processing, which is slower and less tight",
+            stacklevel=2,
+        )
+    return mesh
+
+
+def count_mesh_nodes(path: str | Path) -> int:
+    """How many triangle-mesh nodes a file has (without converting it)."""
+    scene = read_scene(path, up_axis="y")
+    return sum(
+        isinstance(scene.geometry.get(scene.graph.get(n)[1]), trimesh.Trimesh)
+        for n in scene.graph.nodes_geometry
+    )
+
+
+def _palette_name(rgba: np.ndarray) -> str:
+    """The palette material nearest to an RGBA colour (uint8); translucent → glass."""
+    if rgba[3] < 128:
+        return "glass"
+    d = np.linalg.norm(_OPAQUE_RGB - rgba[:3] / 255.0, axis=1)
+    return _OPAQUE[int(np.argmin(d))]
+
+
+def palette_visuals(mesh: trimesh.Trimesh, default: str) -> dict[str, trimesh.Trimesh]:
+    """Split ``mesh`` by face colour into palette materials; uncoloured faces get ``default``."""
+    colours = mesh.visual.face_colors if mesh.visual.kind == "face" else None
+    if colours is None or np.all(colours == NO_COLOUR):
+        return {default: trimesh.Trimesh(mesh.vertices, mesh.faces, process=False)}
+    unique, inverse = np.unique(colours, axis=0, return_inverse=True)
+    names = [default if np.all(c == NO_COLOUR) else _palette_name(c) for c in unique]
+    faces_by_name: dict[str, list[np.ndarray]] = {}
+    for k, name in enumerate(names):
+        faces_by_name.setdefault(name, []).append(np.flatnonzero(inverse.ravel() == k))
+    out = {}
+    for name, idx in faces_by_name.items():
+        sub = mesh.submesh([np.concatenate(idx)], append=True)
+        out[name] = trimesh.Trimesh(sub.vertices, sub.faces, process=False)
+    return out

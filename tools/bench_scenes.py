@@ -1,0 +1,164 @@
+"""Benchmark scene authoring and single-camera rendering; prints JSON.
+
+    MUJOCO_GL=egl python tools/bench_scenes.py [num_houses=5] [frames=200] [split=val]
+
+Reports: time to generate and convert one house with a cold and a warm CoACD cache, CoACD time,
+parts and fidelity per mesh template at the default settings, MJCF compile time, geoms and
+triangles per house, and single-camera fps at 128×128 (depth + segmentation, and RGB) with
+``mujoco.Renderer``.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import platform
+import tempfile
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+import hydra  # noqa: E402
+import mujoco  # noqa: E402
+import numpy as np  # noqa: E402
+from hydra.core.config_store import ConfigStore  # noqa: E402
+from omegaconf import DictConfig, OmegaConf  # noqa: E402
+
+from mjnav.scene.bundle import VISUAL_GROUP, write_bundle  # noqa: E402
+from mjnav.scene.decompose import CoacdConfig, decompose, symmetric_difference_fraction  # noqa: E402
+from mjnav.scene.furniture import FurnitureLibrary, _reference_mesh  # noqa: E402
+from mjnav.scene.house import generate_house, house_scene, split_seed  # noqa: E402
+from mjnav.scene.loader import load_bundle  # noqa: E402
+from mjnav.scene.snapshots import SnapshotRenderer, room_poses  # noqa: E402
+from mjnav.scene.templates_mesh import MESH_TEMPLATES  # noqa: E402
+
+
+@dataclass
+class BenchScenesConfig:
+    split: str = "val"
+    num_houses: int = 5
+    frames: int = 200
+    width: int = 128
+    height: int = 128
+
+
+def _timed(fn):
+    t0 = time.perf_counter()
+    out = fn()
+    return out, time.perf_counter() - t0
+
+
+def bench_conversion(seed: int, tmp: Path) -> dict:
+    cache = CoacdConfig(cache_dir=str(tmp / "coacd"))
+
+    def make(name: str):
+        house = generate_house(seed, library=FurnitureLibrary(cache))
+        return write_bundle(house_scene(house), tmp / name)
+
+    _, cold = _timed(lambda: make("cold"))
+    path, warm = _timed(lambda: make("warm"))
+    return {
+        "house_seed": seed,
+        "generate_and_convert_cold_s": round(cold, 3),
+        "generate_and_convert_cached_s": round(warm, 3),
+        "bundle": str(path),
+    }
+
+
+def bench_coacd(tmp: Path) -> dict:
+    cfg = CoacdConfig(cache_dir=str(tmp / "coacd_templates"))
+    out = {}
+    for t in MESH_TEMPLATES:
+        mesh = _reference_mesh(t.name)
+        parts, seconds = _timed(lambda mesh=mesh, name=t.name: decompose(mesh, cfg, name))
+        out[t.name] = {
+            "seconds": round(seconds, 3),
+            "triangles": int(len(mesh.faces)),
+            "parts": len(parts),
+            "symmetric_difference": round(symmetric_difference_fraction(mesh, parts, 20000), 4),
+            "hull_volume_ratio": round(sum(_hull_volume(p) for p in parts) / mesh.volume, 3),
+        }
+    return out
+
+
+def _hull_volume(vertices: np.ndarray) -> float:
+    from scipy.spatial import ConvexHull
+
+    return float(ConvexHull(vertices).volume)
+
+
+def bench_house_stats(cfg: BenchScenesConfig, tmp: Path) -> dict:
+    library = FurnitureLibrary(CoacdConfig(cache_dir=str(tmp / "coacd")))
+    rows = []
+    for i in range(cfg.num_houses):
+        house = generate_house(split_seed(cfg.split, i), library=library)
+        path = write_bundle(house_scene(house), tmp / f"h{i}")
+        _, compile_s = _timed(lambda path=path: mujoco.MjModel.from_xml_path(str(path / "scene.xml")))
+        stats = load_bundle(path).manifest["stats"]
+        model = load_bundle(path).model
+        rows.append(
+            {
+                "compile_s": compile_s,
+                "objects": len(house.objects),
+                "geoms": stats["ngeom"],
+                "visual_geoms": int((model.geom_group == VISUAL_GROUP).sum()),
+                "visual_triangles": stats["visual_triangles"],
+                "triangles": stats["triangles"],
+            }
+        )
+    return {k: round(float(np.mean([r[k] for r in rows])), 4) for k in rows[0]}
+
+
+def bench_render(bundle_path: str, cfg: BenchScenesConfig) -> dict:
+    bundle = load_bundle(bundle_path)
+    poses = room_poses(bundle, 1)[:1]
+    with SnapshotRenderer(bundle, poses, cfg.width, cfg.height) as r:
+        r.render(rgb=True)  # warm-up
+        out = {}
+        for name, modes in (
+            ("depth_and_segmentation", ("segmentation", "depth")),
+            ("rgb", ("rgb",)),
+            ("rgb_depth_segmentation", ("segmentation", "depth", "rgb")),
+        ):
+            t0 = time.perf_counter()
+            for _ in range(cfg.frames):
+                for mode in modes:
+                    r._pass(0, mode)
+            out[f"{name}_fps"] = round(cfg.frames / (time.perf_counter() - t0), 1)
+    return out
+
+
+def run(cfg: BenchScenesConfig) -> dict:
+    with tempfile.TemporaryDirectory(prefix="mjnav-bench-") as tmp:
+        tmp = Path(tmp)
+        conversion = bench_conversion(split_seed(cfg.split, 0), tmp)
+        result = {
+            "machine": {
+                "cpu_count": os.cpu_count(),
+                "platform": platform.platform(),
+                "mujoco": mujoco.__version__,
+                "MUJOCO_GL": os.environ.get("MUJOCO_GL"),
+            },
+            "conversion": {k: v for k, v in conversion.items() if k != "bundle"},
+            "coacd_per_template_cold": bench_coacd(tmp),
+            "per_house_mean": bench_house_stats(cfg, tmp),
+            "render_single_camera": {
+                "resolution": [cfg.width, cfg.height],
+                **bench_render(conversion["bundle"], cfg),
+            },
+        }
+    return result
+
+
+ConfigStore.instance().store(name="bench_scenes_schema", node=BenchScenesConfig)
+
+
+@hydra.main(version_base="1.3", config_path="../conf", config_name="bench_scenes")
+def main(cfg: DictConfig) -> None:
+    print(json.dumps(run(OmegaConf.to_object(cfg)), indent=1))
+
+
+if __name__ == "__main__":
+    main()

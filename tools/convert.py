@@ -1,0 +1,47 @@
+"""Convert a mesh, a glTF/GLB scene or a room scan into a scene bundle.
+
+    python tools/convert.py input=<file> output=<bundle dir> [category=<name>] [unit_scale=<float>]
+        [up_axis=y|z] [mode=auto|mesh|scene|room] [mapping=<json>] [overwrite=true]
+
+glTF files are Y-up: pass up_axis=y. unit_scale is metres per file unit (0.001 for mm).
+"""
+
+from __future__ import annotations
+
+import sys
+import warnings
+
+import hydra
+from hydra.core.config_store import ConfigStore
+from omegaconf import DictConfig, OmegaConf
+from omegaconf.errors import MissingMandatoryValue
+
+from mjnav.errors import MjnavError
+from mjnav.scene.importer import USAGE, ConvertConfig, run, summary
+
+
+def _one_line_warning(message, category, filename, lineno, file=None, line=None) -> str:
+    return f"warning: {message}\n"
+
+
+warnings.formatwarning = _one_line_warning
+ConfigStore.instance().store(name="convert_schema", node=ConvertConfig)
+
+
+@hydra.main(version_base="1.3", config_path="../conf", config_name="convert")
+def main(cfg: DictConfig) -> None:
+    try:
+        conf: ConvertConfig = OmegaConf.to_object(cfg)
+        out = run(conf)
+    except MissingMandatoryValue as e:
+        print(f"error: {e.full_key} is required: {USAGE}", file=sys.stderr)
+        sys.exit(1)
+    except MjnavError as e:
+        print(f"error: {e}", file=sys.stderr)
+        sys.exit(1)
+    print(out)
+    print(summary(out))
+
+
+if __name__ == "__main__":
+    main()
