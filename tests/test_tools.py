@@ -1,0 +1,75 @@
+"""The tools' Hydra configs compose into their schemas, and their run() does the job."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from hydra import compose, initialize_config_dir
+from hydra.core.config_store import ConfigStore
+from omegaconf import OmegaConf
+
+from mjnav.errors import ConfigError
+from mjnav.scene.generate import GenerateConfig
+from mjnav.scene.generate import run as generate
+from mjnav.scene.loader import load_bundle
+from mjnav.scene.stats_report import HouseStatsConfig
+from mjnav.scene.stats_report import run as house_stats
+
+ROOT = Path(__file__).resolve().parents[1]
+CONF = str(ROOT / "conf")
+
+
+def _compose(name: str, schema, overrides: list[str]):
+    ConfigStore.instance().store(name=f"{name}_schema", node=schema)
+    with initialize_config_dir(config_dir=CONF, version_base="1.3"):
+        cfg = compose(config_name=name, overrides=overrides)
+    return OmegaConf.to_object(cfg)
+
+
+def test_generate_houses_composes_resumes_and_keeps_finished_bundles(tmp_path, coacd_cache):
+    out = tmp_path / "val"
+    cfg = _compose("generate_houses", GenerateConfig, ["split=val", "num_houses=2", f"output={out}", "progress=false", "house.num_rooms_max=4"])
+    assert isinstance(cfg, GenerateConfig) and cfg.house.num_rooms_max == 4
+    cfg.coacd = coacd_cache
+    first = generate(cfg)
+    stamp = (first[0] / "manifest.json").stat().st_mtime_ns
+    cfg.num_houses = 3
+    second = generate(cfg)
+    assert [p.name for p in second] == ["val_00000", "val_00001", "val_00002"]
+    assert (first[0] / "manifest.json").stat().st_mtime_ns == stamp  # kept, not rewritten
+    assert load_bundle(second[2]).manifest["source"]["split"] == "val"
+    assert len(load_bundle(second[2]).manifest["rooms"]) <= 4
+
+
+def test_shards_split_the_work(tmp_path, coacd_cache):
+    paths = []
+    for shard in (0, 1):
+        cfg = GenerateConfig(split="test", num_houses=3, output=str(tmp_path), shard=shard, num_shards=2, progress=False, coacd=coacd_cache)
+        paths.append([p.name for p in generate(cfg)])
+    assert paths == [["test_00000", "test_00002"], ["test_00001"]]
+    with pytest.raises(ConfigError, match="shard"):
+        generate(GenerateConfig(shard=2, num_shards=2))
+
+
+def test_house_stats_reads_bundles_and_writes_table_and_plot(tmp_path, coacd_cache):
+    generate(GenerateConfig(split="val", num_houses=3, output=str(tmp_path / "b"), progress=False, coacd=coacd_cache))
+    cfg = _compose("house_stats", HouseStatsConfig, [f"input={tmp_path / 'b'}", f"output={tmp_path / 'out'}", "split=val"])
+    stats = house_stats(cfg)
+    assert stats["source"].startswith("3 bundles")
+    assert (tmp_path / "out" / "house_stats.png").stat().st_size > 10_000
+    saved = json.loads((tmp_path / "out" / "stats.json").read_text())
+    assert saved["presence_by_room_type"]["bathroom"]["toilet"] > 0.5
+    assert "| room type |" in (tmp_path / "out" / "stats.md").read_text()
+
+
+def test_generate_houses_cli_reports_bad_input_in_one_line(tmp_path):
+    proc = subprocess.run(
+        [sys.executable, str(ROOT / "tools" / "generate_houses.py"), "split=nope", f"output={tmp_path}"],
+        capture_output=True, text=True, cwd=tmp_path,
+    )
+    assert proc.returncode == 1
+    assert "split='nope' is not one of train, val, test" in proc.stderr
+    assert "Traceback" not in proc.stderr
+    assert list(tmp_path.iterdir()) == []  # no Hydra output folders in the caller's cwd
