@@ -1,0 +1,249 @@
+"""Batched rendering of many agent cameras in one world with MuJoCo's classic renderer.
+
+All views are drawn as tiles of one offscreen framebuffer and read back with one
+``mjr_readPixels`` per pass: a segmentation pass gives the instance / category ids and, from the
+same depth buffer, metric depth; an RGB pass is drawn only when asked. Scenes are static, so the
+visual scene of each room — the geoms of the rooms visible from it (see
+:mod:`mjnav.sim.visibility`) — is built once; per step each agent only updates its camera.
+Worlds with moving visual geoms (loose objects) are re-built every step without culling.
+
+One GL context per process: create the renderer in the process (or spawned worker) that uses it.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+
+import mujoco
+import numpy as np
+
+from mjnav.errors import MjnavError
+from mjnav.scene.bundle import VISUAL_GROUP
+from mjnav.sim.visibility import direction_interval, in_view, potentially_visible_rooms, room_of
+
+BACKEND_PACKAGES = {"egl": "libegl1 (and libgl1)", "osmesa": "libosmesa6"}
+
+
+class RenderBackendError(MjnavError, RuntimeError):
+    """The OpenGL backend could not start."""
+
+
+def make_gl_context(width: int, height: int) -> mujoco.GLContext:
+    """An offscreen GL context for ``MUJOCO_GL`` (egl by default), made current."""
+    backend = os.environ.setdefault("MUJOCO_GL", "egl")
+    try:
+        ctx = mujoco.GLContext(width, height)
+        ctx.make_current()
+    except Exception as e:  # noqa: BLE001 - each backend fails its own way
+        package = BACKEND_PACKAGES.get(backend, "an OpenGL library")
+        raise RenderBackendError(
+            f"MUJOCO_GL={backend} could not start ({e}); install Debian's {package}, or set "
+            "MUJOCO_GL=osmesa (needs libosmesa6) or MUJOCO_GL=egl"
+        ) from e
+    return ctx
+
+
+def tile_layout(n: int, width: int, height: int, max_size: int = 4096) -> tuple[int, int]:
+    """(columns, rows) of a near-square grid of ``n`` tiles that fits ``max_size``."""
+    cols = max(1, math.ceil(math.sqrt(n)))
+    while cols * width > max_size and cols > 1:
+        cols -= 1
+    rows = math.ceil(n / cols)
+    if rows * height > max_size:
+        raise MjnavError(f"{n} views of {width}×{height} do not fit a {max_size}² framebuffer; use more workers")
+    return cols, rows
+
+
+class BatchRenderer:
+    """Renders the cameras ``camera_ids`` of ``model`` into batch-first arrays.
+
+    geom_instance / geom_category / geom_room: (ngeom,) object id, category id and room id (-1:
+    structure, always drawn) per model geom. With ``rooms`` and their potentially visible sets
+    ``pvs``, each (room, heading bin) gets its own pre-built scene holding only the geoms that a
+    camera in that room facing into that bin can see.
+    """
+
+    def __init__(
+        self, model: mujoco.MjModel, camera_ids: list[int], width: int, height: int,
+        geom_instance: np.ndarray, geom_category: np.ndarray, geom_room: np.ndarray | None = None,
+        rooms: list[dict] | None = None, pvs: dict[int, set[int]] | None = None,
+        hfov_deg: float = 79.0, heading_bins: int = 36,
+    ):
+        self.model, self.cameras, self.width, self.height = model, camera_ids, width, height
+        self.cols, self.rows = tile_layout(len(camera_ids), width, height)
+        fb_w, fb_h = self.cols * width, self.rows * height
+        model.vis.global_.offwidth = max(model.vis.global_.offwidth, fb_w)
+        model.vis.global_.offheight = max(model.vis.global_.offheight, fb_h)
+        self.gl = make_gl_context(fb_w, fb_h)
+        self.context = mujoco.MjrContext(model, mujoco.mjtFontScale.mjFONTSCALE_100)
+        mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, self.context)
+        self.full_viewport = mujoco.MjrRect(0, 0, fb_w, fb_h)
+        self._rgb = np.zeros((fb_h, fb_w, 3), np.uint8)
+        self._depth = np.zeros((fb_h, fb_w), np.float32)
+        self._ids = np.zeros((fb_h, fb_w), np.int32)
+        self.option = mujoco.MjvOption()
+        self.option.geomgroup[:] = 0
+        self.option.geomgroup[VISUAL_GROUP] = 1
+        self.camera = mujoco.MjvCamera()
+        self.camera.type = mujoco.mjtCamera.mjCAMERA_FIXED
+        self.camera.fixedcamid = camera_ids[0]
+        self.geom_instance, self.geom_category = geom_instance, geom_category
+        self.rooms = rooms or []
+        self.heading_bins, self.hfov = heading_bins, np.deg2rad(hfov_deg)
+        visual = model.geom_group == VISUAL_GROUP
+        self.dynamic = bool(np.any(model.body_dofnum[model.geom_bodyid[visual]] > 0))
+        self.data0 = mujoco.MjData(model)
+        mujoco.mj_forward(model, self.data0)
+        self.scenes: dict[tuple[int, int], mujoco.MjvScene] = {(-1, -1): self._new_scene(None)}
+        self.luts: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+        self.luts[id(self.scenes[(-1, -1)])] = self._segment_lut(self.scenes[(-1, -1)])
+        if not self.dynamic and geom_room is not None and pvs:
+            self._build_culled_scenes(geom_room, pvs)
+        extent = model.stat.extent
+        self.near, self.far = model.vis.map.znear * extent, model.vis.map.zfar * extent
+
+    # -- scenes ----------------------------------------------------------------------------------
+    def _geom_boxes(self) -> np.ndarray:
+        """(ngeom, 4) world x0, y0, x1, y1 of every geom (static scenes)."""
+        d, m = self.data0, self.model
+        centre = d.geom_xpos + np.einsum("gij,gj->gi", d.geom_xmat.reshape(-1, 3, 3), m.geom_aabb[:, :3])
+        half = np.einsum("gij,gj->gi", np.abs(d.geom_xmat.reshape(-1, 3, 3)), m.geom_aabb[:, 3:])
+        return np.concatenate([centre[:, :2] - half[:, :2], centre[:, :2] + half[:, :2]], 1)
+
+    def _build_culled_scenes(self, geom_room: np.ndarray, pvs: dict[int, set[int]]) -> None:
+        boxes = self._geom_boxes()
+        visual = self.model.geom_group == VISUAL_GROUP
+        bin_w = 2 * np.pi / self.heading_bins
+        half = self.hfov / 2 + bin_w / 2 + np.deg2rad(1.0)
+        for room in self.rooms:
+            rect = np.array(room["rect"])
+            visible = pvs.get(room["id"], set())
+            candidates = np.nonzero(visual & ((geom_room < 0) | np.isin(geom_room, list(visible))))[0]
+            intervals = {g: direction_interval(rect, boxes[g]) for g in candidates}
+            for b in range(self.heading_bins):
+                heading = -np.pi + (b + 0.5) * bin_w
+                keep = np.zeros(self.model.ngeom, dtype=bool)
+                for g in candidates:
+                    keep[g] = geom_room[g] < 0 or in_view(intervals[g], heading, half)
+                scene = self._new_scene(keep)
+                self.scenes[(room["id"], b)] = scene
+                self.luts[id(scene)] = self._segment_lut(scene)
+
+    def _new_scene(self, keep: np.ndarray | None) -> mujoco.MjvScene:
+        n = self.model.ngeom if keep is None else int(keep.sum())
+        scene = mujoco.MjvScene(self.model, maxgeom=n + 10)
+        saved = self.model.geom_group.copy()
+        if keep is not None:  # hide what this view cannot see, for this one scene update
+            self.model.geom_group[~keep & (saved == VISUAL_GROUP)] = 5
+        try:
+            mujoco.mjv_updateScene(self.model, self.data0, self.option, None, self.camera, mujoco.mjtCatBit.mjCAT_ALL, scene)
+        finally:
+            self.model.geom_group[:] = saved
+        return scene
+
+    def _segment_lut(self, scene: mujoco.MjvScene) -> tuple[np.ndarray, np.ndarray]:
+        """segid + 1 → (instance id, category id); 0 → nothing."""
+        inst = np.zeros(scene.ngeom + 1, np.int32)
+        cat = np.zeros(scene.ngeom + 1, np.uint8)
+        for i in range(scene.ngeom):
+            g = scene.geoms[i]
+            if g.segid >= 0 and g.objtype == mujoco.mjtObj.mjOBJ_GEOM:
+                inst[g.segid + 1] = self.geom_instance[g.objid]
+                cat[g.segid + 1] = self.geom_category[g.objid]
+        return inst, cat
+
+    def scenes_for(self, poses: np.ndarray) -> list[mujoco.MjvScene]:
+        """The pre-built scene for each camera pose (N, 3) x, y, yaw."""
+        full = self.scenes[(-1, -1)]
+        if self.dynamic or len(self.scenes) == 1:
+            return [full] * len(poses)
+        rooms = room_of(self.rooms, poses[:, :2])
+        bins = np.floor((wrap(poses[:, 2]) + np.pi) / (2 * np.pi / self.heading_bins)).astype(int) % self.heading_bins
+        return [self.scenes.get((int(r), int(b)), full) for r, b in zip(rooms, bins, strict=True)]
+
+    # -- rendering -------------------------------------------------------------------------------
+    def _tile(self, k: int) -> tuple[slice, slice]:
+        """Rows and columns of tile ``k`` in the bottom-up framebuffer."""
+        col, row = k % self.cols, k // self.cols
+        r0 = (self.rows - 1 - row) * self.height
+        return slice(r0, r0 + self.height), slice(col * self.width, (col + 1) * self.width)
+
+    def _draw(self, data: mujoco.MjData, scenes: list[mujoco.MjvScene], segment: bool) -> None:
+        if self.dynamic:
+            mujoco.mjv_updateScene(self.model, data, self.option, None, self.camera, mujoco.mjtCatBit.mjCAT_ALL, scenes[0])
+            self.luts[id(scenes[0])] = self._segment_lut(scenes[0])
+        for k, (cam, scene) in enumerate(zip(self.cameras, scenes, strict=True)):
+            self.camera.fixedcamid = cam
+            mujoco.mjv_updateCamera(self.model, data, self.camera, scene)
+            scene.flags[mujoco.mjtRndFlag.mjRND_SEGMENT] = segment
+            scene.flags[mujoco.mjtRndFlag.mjRND_IDCOLOR] = segment
+            if not segment:
+                mujoco.mjv_makeLights(self.model, data, scene)
+            rows, cols = self._tile(k)
+            viewport = mujoco.MjrRect(cols.start, rows.start, self.width, self.height)
+            mujoco.mjr_render(viewport, scene, self.context)
+
+    def render(
+        self, data: mujoco.MjData, poses: np.ndarray, depth: np.ndarray, instance: np.ndarray,
+        category: np.ndarray, rgb: np.ndarray | None = None,
+    ) -> None:
+        """Render every camera into the (N, H, W[, 3]) output arrays (rows top-down).
+
+        poses: (N, 3) camera x, y, yaw in the world (to pick the culled scene). depth: metres
+        along the optical axis, 0 where nothing lies within the far plane.
+        """
+        scenes = self.scenes_for(poses)
+        self._draw(data, scenes, segment=True)
+        mujoco.mjr_readPixels(self._rgb, self._depth, self.full_viewport, self.context)
+        np.bitwise_or(self._rgb[..., 0], self._rgb[..., 1].astype(np.int32) << 8, out=self._ids)
+        for k, scene in enumerate(scenes):
+            rows, cols = self._tile(k)
+            inst_lut, cat_lut = self.luts[id(scene)]
+            ids = np.minimum(self._ids[rows, cols][::-1], len(inst_lut) - 1)
+            np.take(inst_lut, ids, out=instance[k])
+            np.take(cat_lut, ids, out=category[k])
+            z = self._depth[rows, cols][::-1]
+            self._linear_depth(z, out=depth[k])
+        if rgb is not None:
+            self._draw(data, scenes, segment=False)
+            mujoco.mjr_readPixels(self._rgb, None, self.full_viewport, self.context)
+            for k in range(len(scenes)):
+                rows, cols = self._tile(k)
+                rgb[k] = self._rgb[rows, cols][::-1]
+
+    def _linear_depth(self, z: np.ndarray, out: np.ndarray) -> None:
+        """MuJoCo's reversed depth buffer (1 at the near plane, 0 at the far one) → metres."""
+        n, f = self.near, self.far
+        np.multiply(z, -(1.0 - n / f), out=out)
+        out += 1.0
+        np.divide(n, out, out=out)
+        out[z <= 0.0] = 0.0
+
+    def close(self) -> None:
+        self.context.free()
+        self.gl.free()
+
+
+def wrap(a: np.ndarray) -> np.ndarray:
+    return (np.asarray(a) + np.pi) % (2 * np.pi) - np.pi
+
+
+def build_renderer(world, camera_ids: list[int], width: int, height: int, cull: bool = True) -> BatchRenderer:
+    """A renderer for the agent cameras of a :class:`~mjnav.sim.world.World`."""
+    bundle, model = world.bundle, world.model
+    geom_instance = np.zeros(model.ngeom, np.int32)
+    geom_category = np.zeros(model.ngeom, np.uint8)
+    geom_room = np.full(model.ngeom, -1, np.int32)
+    for g in bundle.manifest["geoms"]:  # by name: the world adds agents (and maybe more) to the scene
+        gid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, g["name"])
+        obj = bundle.objects[g["object_id"]]
+        geom_instance[gid] = obj["id"]
+        geom_category[gid] = bundle.object_category_id[obj["id"]]
+        geom_room[gid] = -1 if obj["room_id"] is None else obj["room_id"]
+    rooms = bundle.manifest["rooms"] if cull else None
+    pvs = potentially_visible_rooms(bundle) if cull else None
+    return BatchRenderer(
+        model, camera_ids, width, height, geom_instance, geom_category, geom_room, rooms, pvs,
+        hfov_deg=world.cfg.hfov_deg,
+    )

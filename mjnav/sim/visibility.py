@@ -1,0 +1,91 @@
+"""Potentially visible sets: which rooms a camera anywhere in a room can see, through doors.
+
+Rays are cast in 2-D from points across each room against the walls (structure cells of the
+bundle's semantic grid; furniture is ignored, so the sets are conservative). The renderer then
+draws, for a camera in room r, only the geoms of the rooms in ``pvs[r]`` (and the structure).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from mjnav.categories import CATEGORY_ID
+from mjnav.scene.loader import SceneBundle
+
+
+def room_index_grid(bundle: SceneBundle) -> np.ndarray:
+    """(R, C) int: room id of each semantic-grid cell centre, -1 outside every room."""
+    centres = bundle.sem_spec.centres()
+    grid = np.full(bundle.semantic.shape, -1, dtype=np.int32)
+    for room in bundle.manifest["rooms"]:
+        x0, y0, x1, y1 = room["rect"]
+        inside = (centres[..., 0] >= x0) & (centres[..., 0] < x1) & (centres[..., 1] >= y0) & (centres[..., 1] < y1)
+        grid[inside] = room["id"]
+    return grid
+
+
+def room_of(bundle_rooms: list[dict], xy: np.ndarray) -> np.ndarray:
+    """(N,) room id containing each point (N, 2); -1 where none does."""
+    out = np.full(len(xy), -1, dtype=np.int32)
+    for room in bundle_rooms:
+        x0, y0, x1, y1 = room["rect"]
+        inside = (xy[:, 0] >= x0) & (xy[:, 0] < x1) & (xy[:, 1] >= y0) & (xy[:, 1] < y1)
+        out[inside & (out < 0)] = room["id"]
+    return out
+
+
+def potentially_visible_rooms(
+    bundle: SceneBundle, spacing_m: float = 0.5, rays: int = 240, max_range_m: float = 25.0
+) -> dict[int, set[int]]:
+    """Room id → ids of the rooms visible from somewhere in it (itself included)."""
+    spec = bundle.sem_spec
+    walls = bundle.semantic == CATEGORY_ID["structure"]
+    rooms = room_index_grid(bundle)
+    angles = np.linspace(0, 2 * np.pi, rays, endpoint=False)
+    dirs = np.stack([np.cos(angles), np.sin(angles)], 1)  # (A, 2)
+    steps = np.arange(0, max_range_m, spec.cell_m)  # (S,): walls are thicker than a cell
+    out: dict[int, set[int]] = {}
+    for room in bundle.manifest["rooms"]:
+        x0, y0, x1, y1 = room["rect"]
+        xs = np.arange(x0 + 0.15, x1 - 0.1, spacing_m)
+        ys = np.arange(y0 + 0.15, y1 - 0.1, spacing_m)
+        origins = np.stack(np.meshgrid(xs, ys), -1).reshape(-1, 2)  # (P, 2)
+        seen = {room["id"]}
+        for o in origins:
+            pts = o + steps[None, :, None] * dirs[:, None, :]  # (A, S, 2)
+            rc = spec.to_cell(pts)
+            valid = (rc[..., 0] >= 0) & (rc[..., 0] < spec.shape[0]) & (rc[..., 1] >= 0) & (rc[..., 1] < spec.shape[1])
+            rc = np.clip(rc, 0, np.array(spec.shape) - 1)
+            blocked = walls[rc[..., 0], rc[..., 1]] | ~valid
+            first_wall = np.where(blocked.any(1), blocked.argmax(1), len(steps))  # (A,)
+            before = np.arange(len(steps))[None, :] < first_wall[:, None]
+            ids = rooms[rc[..., 0], rc[..., 1]][before]
+            seen |= set(np.unique(ids[ids >= 0]).tolist())
+        out[room["id"]] = seen
+    return out
+
+
+def direction_interval(room_rect: np.ndarray, box: np.ndarray) -> tuple[float, float] | None:
+    """Directions (rad, an interval [lo, hi] with hi - lo < 2π) in which a point of the 2-D box
+    ``box`` (x0, y0, x1, y1) can lie as seen from some point of ``room_rect``; None: any direction
+    (they overlap)."""
+    # The vectors b - a form the Minkowski difference, itself an axis-aligned rectangle.
+    dx0, dx1 = box[0] - room_rect[2], box[2] - room_rect[0]
+    dy0, dy1 = box[1] - room_rect[3], box[3] - room_rect[1]
+    if dx0 <= 0 <= dx1 and dy0 <= 0 <= dy1:
+        return None
+    corners = np.array([[dx0, dy0], [dx1, dy0], [dx0, dy1], [dx1, dy1]])
+    angles = np.arctan2(corners[:, 1], corners[:, 0])
+    centre = np.arctan2(corners[:, 1].mean(), corners[:, 0].mean())
+    rel = (angles - centre + np.pi) % (2 * np.pi) - np.pi  # the origin is outside: span < π
+    return float(centre + rel.min()), float(centre + rel.max())
+
+
+def in_view(interval: tuple[float, float] | None, heading: float, half_width: float) -> bool:
+    """Whether the direction interval meets [heading - half_width, heading + half_width]."""
+    if interval is None:
+        return True
+    lo, hi = interval
+    mid, half = (lo + hi) / 2, (hi - lo) / 2
+    gap = abs((mid - heading + np.pi) % (2 * np.pi) - np.pi)
+    return gap <= half + half_width

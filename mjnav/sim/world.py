@@ -1,0 +1,145 @@
+"""A world: one scene bundle with N agents in one MuJoCo model, stepped by a closed-loop
+controller that turns the thesis's discrete actions (or continuous (v, ω) commands) into wheel
+speeds over physics sub-steps."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from mjnav.errors import ConfigError
+from mjnav.scene.loader import SceneBundle
+from mjnav.sim.agent import AgentConfig, AgentHandles, prepare_world_spec
+
+STOP, MOVE_FORWARD, TURN_LEFT, TURN_RIGHT = 0, 1, 2, 3
+ACTION_NAMES = ("stop", "move_forward", "turn_left", "turn_right")
+POSITION_TOL_M = 0.003
+YAW_TOL_RAD = np.deg2rad(0.2)
+SETTLED_SPEED = 0.1
+
+
+def wrap_angle(a: np.ndarray | float) -> np.ndarray:
+    """Angles (rad) wrapped to [-π, π)."""
+    return (np.asarray(a) + np.pi) % (2 * np.pi) - np.pi
+
+
+@dataclass
+class StepResult:
+    collided: np.ndarray  # (N,) bool: the action met an obstacle
+    substeps: int
+
+
+class World:
+    """One scene with ``num_agents`` agents. Agents are invisible to each other's cameras."""
+
+    def __init__(self, bundle: SceneBundle, num_agents: int, cfg: AgentConfig, spec: mujoco.MjSpec | None = None):
+        if num_agents < 1:
+            raise ConfigError(f"a world needs at least one agent, got {num_agents}")
+        self.bundle, self.cfg, self.num_agents = bundle, cfg, num_agents
+        spec = spec or mujoco.MjSpec.from_file(str(bundle.path / "scene.xml"))
+        prepare_world_spec(spec, num_agents, cfg)
+        self.spec = spec
+        self.model = spec.compile()
+        self.data = mujoco.MjData(self.model)
+        self.agents = [AgentHandles.find(self.model, k) for k in range(num_agents)]
+        self._qpos = np.stack([a.qpos for a in self.agents])  # (N, 3)
+        self._qvel = np.stack([a.qvel for a in self.agents])
+        self._ctrl = np.stack([a.ctrl for a in self.agents])
+        self._agent_geom = {a.geom: k for k, a in enumerate(self.agents)}
+        mujoco.mj_forward(self.model, self.data)
+
+    # -- state ---------------------------------------------------------------------------------
+    @property
+    def poses(self) -> np.ndarray:
+        """(N, 3) true poses x, y (m) and yaw (rad, wrapped)."""
+        p = self.data.qpos[self._qpos].copy()
+        p[:, 2] = wrap_angle(p[:, 2])
+        return p
+
+    def set_pose(self, agent: int, x: float, y: float, yaw: float) -> None:
+        self.data.qpos[self._qpos[agent]] = [x, y, yaw]
+        self.data.qvel[self._qvel[agent]] = 0.0
+        self.data.ctrl[self._ctrl[agent]] = 0.0
+        mujoco.mj_forward(self.model, self.data)
+
+    def _contacts(self) -> np.ndarray:
+        """(N,) bool: agents touching something this sub-step."""
+        hit = np.zeros(self.num_agents, dtype=bool)
+        for c in range(self.data.ncon):
+            for g in self.data.contact.geom[c]:
+                k = self._agent_geom.get(int(g))
+                if k is not None:
+                    hit[k] = True
+        return hit
+
+    # -- control -------------------------------------------------------------------------------
+    def _command(self, v: np.ndarray, omega: np.ndarray, yaw: np.ndarray) -> None:
+        """Diff-drive: forward speed ``v`` (m/s) along the heading, turn rate ``omega`` (rad/s)."""
+        ctrl = np.stack([v * np.cos(yaw), v * np.sin(yaw), omega], 1)
+        self.data.ctrl[self._ctrl] = ctrl
+
+    def step_actions(self, actions: np.ndarray, distance_m: np.ndarray | None = None, turn_rad: np.ndarray | None = None) -> StepResult:
+        """Execute one discrete action per agent (stop, move_forward, turn_left, turn_right).
+
+        ``distance_m`` / ``turn_rad`` (N,) override the nominal 0.25 m / 10° (actuation noise).
+        Returns which agents collided; a colliding move ends where physics left the agent.
+        """
+        actions = np.asarray(actions)
+        cfg, dt = self.cfg, self.cfg.timestep_s
+        start = self.poses
+        dist = np.where(actions == MOVE_FORWARD, cfg.forward_m if distance_m is None else distance_m, 0.0)
+        turn = np.deg2rad(cfg.turn_deg) if turn_rad is None else np.asarray(turn_rad)
+        dyaw = np.where(actions == TURN_LEFT, turn, np.where(actions == TURN_RIGHT, -turn, 0.0))
+        heading = start[:, 2]
+        target_xy = start[:, :2] + dist[:, None] * np.stack([np.cos(heading), np.sin(heading)], 1)
+        target_yaw = self.data.qpos[self._qpos[:, 2]] + dyaw  # unwrapped
+        active = actions != STOP
+        collided = np.zeros(self.num_agents, dtype=bool)
+        vmax, wmax = cfg.max_speed_mps, np.deg2rad(cfg.max_turn_rate_dps)
+        limit = int(np.ceil(cfg.forward_m / vmax / dt + np.deg2rad(cfg.turn_deg) / wmax / dt)) + 25
+        last_err = np.full(self.num_agents, np.inf)
+        n = 0
+        for n in range(1, limit + 1):
+            q = self.data.qpos[self._qpos]
+            err_xy = target_xy - q[:, :2]
+            err_f = np.einsum("ij,ij->i", err_xy, np.stack([np.cos(heading), np.sin(heading)], 1))
+            err_yaw = target_yaw - q[:, 2]
+            v = np.where(active, np.clip(err_f / (2 * dt), -vmax, vmax), 0.0)
+            w = np.where(active, np.clip(err_yaw / (2 * dt), -wmax, wmax), 0.0)
+            self._command(v, w, q[:, 2])
+            mujoco.mj_step(self.model, self.data)
+            touching = self._contacts()
+            err = np.abs(err_f) + np.abs(err_yaw) * cfg.radius_m
+            stalled = touching & active & (last_err - err < 5e-4)
+            collided |= stalled | (touching & active)
+            last_err = err
+            speed = np.abs(self.data.qvel[self._qvel]).max(axis=1)
+            done = (np.abs(err_f) < POSITION_TOL_M) & (np.abs(err_yaw) < YAW_TOL_RAD) & (speed < SETTLED_SPEED)
+            active &= ~(done | stalled)
+            if not active.any():
+                break
+        self._halt()
+        return StepResult(collided, n)
+
+    def step_velocity(self, v: np.ndarray, omega: np.ndarray, duration_s: float) -> StepResult:
+        """Drive each agent at forward speed ``v`` (m/s) and turn rate ``omega`` (rad/s) for
+        ``duration_s``; speeds are clipped to the agent's limits."""
+        v = np.clip(np.asarray(v, float), -self.cfg.max_speed_mps, self.cfg.max_speed_mps)
+        wmax = np.deg2rad(self.cfg.max_turn_rate_dps)
+        omega = np.clip(np.asarray(omega, float), -wmax, wmax)
+        collided = np.zeros(self.num_agents, dtype=bool)
+        steps = max(1, int(round(duration_s / self.cfg.timestep_s)))
+        for _ in range(steps):
+            self._command(v, omega, self.data.qpos[self._qpos[:, 2]])
+            mujoco.mj_step(self.model, self.data)
+            collided |= self._contacts()
+        return StepResult(collided, steps)
+
+    def _halt(self) -> None:
+        """Zero commands and residual speeds between actions (the discrete actions are
+        stop-and-go)."""
+        self.data.ctrl[self._ctrl] = 0.0
+        self.data.qvel[self._qvel] = 0.0
+        mujoco.mj_forward(self.model, self.data)
