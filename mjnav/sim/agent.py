@@ -19,6 +19,7 @@ from mjnav.camera import camera_quat, intrinsics, vertical_fov_deg
 from mjnav.errors import ConfigError
 
 AGENT_GROUP = 4
+SERVO_STIFFNESS = 4.0
 MAX_FRAMEBUFFER = (640, 480)
 
 
@@ -34,11 +35,12 @@ class AgentConfig:
     height: int = 128
     forward_m: float = 0.25
     turn_deg: float = 10.0
-    max_speed_mps: float = 0.5
-    max_turn_rate_dps: float = 90.0
+    max_speed_mps: float = 1.5
+    max_turn_rate_dps: float = 180.0
     mass_kg: float = 20.0
-    max_force_n: float = 150.0
-    timestep_s: float = 0.025
+    max_force_n: float = 1000.0
+    timestep_s: float = 0.05
+    action_substeps: int = 6  # physics steps per discrete action (0.3 s at 0.05 s)
     near_m: float = 0.01
     min_depth_m: float = 0.0
     max_depth_m: float = 10.0
@@ -78,8 +80,8 @@ def add_agent(spec: mujoco.MjSpec, index: int, cfg: AgentConfig) -> None:
     inertia_yaw = 0.5 * cfg.mass_kg * cfg.radius_m**2
     for name, gain in (("x", cfg.mass_kg), ("y", cfg.mass_kg), ("yaw", inertia_yaw)):
         act = spec.add_actuator(name=p + "v" + name, target=p + name, trntype=mujoco.mjtTrn.mjTRN_JOINT)
-        # Velocity servo that reaches its command in about two timesteps.
-        act.set_to_velocity(kv=gain / (2 * cfg.timestep_s))
+        # A stiff velocity servo; implicit integration keeps it stable at a 0.05 s timestep.
+        act.set_to_velocity(kv=SERVO_STIFFNESS * gain / cfg.timestep_s)
         act.forcelimited = True
         limit = cfg.max_force_n if name != "yaw" else cfg.max_force_n * cfg.radius_m
         act.forcerange = [-limit, limit]

@@ -81,7 +81,13 @@ class BatchRenderer:
         self.full_viewport = mujoco.MjrRect(0, 0, fb_w, fb_h)
         self._rgb = np.zeros((fb_h, fb_w, 3), np.uint8)
         self._depth = np.zeros((fb_h, fb_w), np.float32)
-        self._ids = np.zeros((fb_h, fb_w), np.int32)
+        # segid + 1 = r + 256 g (fewer than 65,535 geoms): a little-endian uint16 view of the
+        # first two bytes of each pixel, read in place
+        self._segids = np.ndarray((fb_h, fb_w), np.uint16, buffer=self._rgb, strides=(fb_w * 3, 3))
+        self._inst_fb = np.zeros((fb_h, fb_w), np.int32)
+        self._cat_fb = np.zeros((fb_h, fb_w), np.uint8)
+        if model.ngeom >= 65535:
+            raise MjnavError(f"{model.ngeom} geoms: segmentation decoding supports fewer than 65,535")
         self.option = mujoco.MjvOption()
         self.option.geomgroup[:] = 0
         self.option.geomgroup[VISUAL_GROUP] = 1
@@ -95,9 +101,12 @@ class BatchRenderer:
         self.dynamic = bool(np.any(model.body_dofnum[model.geom_bodyid[visual]] > 0))
         self.data0 = mujoco.MjData(model)
         mujoco.mj_forward(model, self.data0)
+        # segid + 1 → instance / category, with segid = the model's geom id in every scene
+        self.inst_lut = np.zeros(65536, np.int32)
+        self.cat_lut = np.zeros(65536, np.uint8)
+        self.inst_lut[1 : len(geom_instance) + 1] = geom_instance
+        self.cat_lut[1 : len(geom_category) + 1] = geom_category
         self.scenes: dict[tuple[int, int], mujoco.MjvScene] = {(-1, -1): self._new_scene(None)}
-        self.luts: dict[int, tuple[np.ndarray, np.ndarray]] = {}
-        self.luts[id(self.scenes[(-1, -1)])] = self._segment_lut(self.scenes[(-1, -1)])
         if not self.dynamic and geom_room is not None and pvs:
             self._build_culled_scenes(geom_room, pvs)
         extent = model.stat.extent
@@ -126,9 +135,7 @@ class BatchRenderer:
                 keep = np.zeros(self.model.ngeom, dtype=bool)
                 for g in candidates:
                     keep[g] = geom_room[g] < 0 or in_view(intervals[g], heading, half)
-                scene = self._new_scene(keep)
-                self.scenes[(room["id"], b)] = scene
-                self.luts[id(scene)] = self._segment_lut(scene)
+                self.scenes[(room["id"], b)] = self._new_scene(keep)
 
     def _new_scene(self, keep: np.ndarray | None) -> mujoco.MjvScene:
         n = self.model.ngeom if keep is None else int(keep.sum())
@@ -140,18 +147,15 @@ class BatchRenderer:
             mujoco.mjv_updateScene(self.model, self.data0, self.option, None, self.camera, mujoco.mjtCatBit.mjCAT_ALL, scene)
         finally:
             self.model.geom_group[:] = saved
+        self._global_segids(scene)
         return scene
 
-    def _segment_lut(self, scene: mujoco.MjvScene) -> tuple[np.ndarray, np.ndarray]:
-        """segid + 1 → (instance id, category id); 0 → nothing."""
-        inst = np.zeros(scene.ngeom + 1, np.int32)
-        cat = np.zeros(scene.ngeom + 1, np.uint8)
+    @staticmethod
+    def _global_segids(scene: mujoco.MjvScene) -> None:
+        """Make each drawn geom's segmentation id its model geom id (-1 for non-geoms)."""
         for i in range(scene.ngeom):
             g = scene.geoms[i]
-            if g.segid >= 0 and g.objtype == mujoco.mjtObj.mjOBJ_GEOM:
-                inst[g.segid + 1] = self.geom_instance[g.objid]
-                cat[g.segid + 1] = self.geom_category[g.objid]
-        return inst, cat
+            g.segid = g.objid if g.objtype == mujoco.mjtObj.mjOBJ_GEOM else -1
 
     def scenes_for(self, poses: np.ndarray) -> list[mujoco.MjvScene]:
         """The pre-built scene for each camera pose (N, 3) x, y, yaw."""
@@ -172,7 +176,7 @@ class BatchRenderer:
     def _draw(self, data: mujoco.MjData, scenes: list[mujoco.MjvScene], segment: bool) -> None:
         if self.dynamic:
             mujoco.mjv_updateScene(self.model, data, self.option, None, self.camera, mujoco.mjtCatBit.mjCAT_ALL, scenes[0])
-            self.luts[id(scenes[0])] = self._segment_lut(scenes[0])
+            self._global_segids(scenes[0])
         for k, (cam, scene) in enumerate(zip(self.cameras, scenes, strict=True)):
             self.camera.fixedcamid = cam
             mujoco.mjv_updateCamera(self.model, data, self.camera, scene)
@@ -196,15 +200,13 @@ class BatchRenderer:
         scenes = self.scenes_for(poses)
         self._draw(data, scenes, segment=True)
         mujoco.mjr_readPixels(self._rgb, self._depth, self.full_viewport, self.context)
-        np.bitwise_or(self._rgb[..., 0], self._rgb[..., 1].astype(np.int32) << 8, out=self._ids)
-        for k, scene in enumerate(scenes):
+        np.take(self.inst_lut, self._segids, out=self._inst_fb)
+        np.take(self.cat_lut, self._segids, out=self._cat_fb)
+        for k in range(len(scenes)):
             rows, cols = self._tile(k)
-            inst_lut, cat_lut = self.luts[id(scene)]
-            ids = np.minimum(self._ids[rows, cols][::-1], len(inst_lut) - 1)
-            np.take(inst_lut, ids, out=instance[k])
-            np.take(cat_lut, ids, out=category[k])
-            z = self._depth[rows, cols][::-1]
-            self._linear_depth(z, out=depth[k])
+            instance[k] = self._inst_fb[rows, cols][::-1]
+            category[k] = self._cat_fb[rows, cols][::-1]
+            self._linear_depth(self._depth[rows, cols][::-1], out=depth[k])
         if rgb is not None:
             self._draw(data, scenes, segment=False)
             mujoco.mjr_readPixels(self._rgb, None, self.full_viewport, self.context)

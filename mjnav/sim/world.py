@@ -15,9 +15,6 @@ from mjnav.sim.agent import AgentConfig, AgentHandles, prepare_world_spec
 
 STOP, MOVE_FORWARD, TURN_LEFT, TURN_RIGHT = 0, 1, 2, 3
 ACTION_NAMES = ("stop", "move_forward", "turn_left", "turn_right")
-POSITION_TOL_M = 0.003
-YAW_TOL_RAD = np.deg2rad(0.2)
-SETTLED_SPEED = 0.1
 
 
 def wrap_angle(a: np.ndarray | float) -> np.ndarray:
@@ -47,7 +44,9 @@ class World:
         self._qpos = np.stack([a.qpos for a in self.agents])  # (N, 3)
         self._qvel = np.stack([a.qvel for a in self.agents])
         self._ctrl = np.stack([a.ctrl for a in self.agents])
-        self._agent_geom = {a.geom: k for k, a in enumerate(self.agents)}
+        self._geom_agent = np.full(self.model.ngeom, -1, dtype=np.int64)  # geom id → agent index
+        for k, a in enumerate(self.agents):
+            self._geom_agent[a.geom] = k
         mujoco.mj_forward(self.model, self.data)
 
     # -- state ---------------------------------------------------------------------------------
@@ -67,11 +66,9 @@ class World:
     def _contacts(self) -> np.ndarray:
         """(N,) bool: agents touching something this sub-step."""
         hit = np.zeros(self.num_agents, dtype=bool)
-        for c in range(self.data.ncon):
-            for g in self.data.contact.geom[c]:
-                k = self._agent_geom.get(int(g))
-                if k is not None:
-                    hit[k] = True
+        if self.data.ncon:
+            geoms = self.data.contact.geom[: self.data.ncon].ravel()
+            hit[self._geom_agent[geoms][self._geom_agent[geoms] >= 0]] = True
         return hit
 
     # -- control -------------------------------------------------------------------------------
@@ -83,41 +80,41 @@ class World:
     def step_actions(self, actions: np.ndarray, distance_m: np.ndarray | None = None, turn_rad: np.ndarray | None = None) -> StepResult:
         """Execute one discrete action per agent (stop, move_forward, turn_left, turn_right).
 
+        Over ``action_substeps`` physics steps each agent is commanded the speed that reaches its
+        target in the time left (diff-drive: along its heading, no sideways motion). An agent
+        whose motion stalls against an obstacle stops there and is reported as collided.
         ``distance_m`` / ``turn_rad`` (N,) override the nominal 0.25 m / 10° (actuation noise).
-        Returns which agents collided; a colliding move ends where physics left the agent.
         """
         actions = np.asarray(actions)
         cfg, dt = self.cfg, self.cfg.timestep_s
-        start = self.poses
+        q0 = self.data.qpos[self._qpos].copy()
         dist = np.where(actions == MOVE_FORWARD, cfg.forward_m if distance_m is None else distance_m, 0.0)
         turn = np.deg2rad(cfg.turn_deg) if turn_rad is None else np.asarray(turn_rad)
         dyaw = np.where(actions == TURN_LEFT, turn, np.where(actions == TURN_RIGHT, -turn, 0.0))
-        heading = start[:, 2]
-        target_xy = start[:, :2] + dist[:, None] * np.stack([np.cos(heading), np.sin(heading)], 1)
-        target_yaw = self.data.qpos[self._qpos[:, 2]] + dyaw  # unwrapped
+        heading = np.stack([np.cos(q0[:, 2]), np.sin(q0[:, 2])], 1)
+        target_xy = q0[:, :2] + dist[:, None] * heading
+        target_yaw = q0[:, 2] + dyaw
         active = actions != STOP
         collided = np.zeros(self.num_agents, dtype=bool)
         vmax, wmax = cfg.max_speed_mps, np.deg2rad(cfg.max_turn_rate_dps)
-        limit = int(np.ceil(cfg.forward_m / vmax / dt + np.deg2rad(cfg.turn_deg) / wmax / dt)) + 25
+        horizon = cfg.action_substeps
         last_err = np.full(self.num_agents, np.inf)
         n = 0
-        for n in range(1, limit + 1):
+        for n in range(1, horizon + 1):
             q = self.data.qpos[self._qpos]
-            err_xy = target_xy - q[:, :2]
-            err_f = np.einsum("ij,ij->i", err_xy, np.stack([np.cos(heading), np.sin(heading)], 1))
+            err_f = np.einsum("ij,ij->i", target_xy - q[:, :2], heading)
             err_yaw = target_yaw - q[:, 2]
-            v = np.where(active, np.clip(err_f / (2 * dt), -vmax, vmax), 0.0)
-            w = np.where(active, np.clip(err_yaw / (2 * dt), -wmax, wmax), 0.0)
+            left = (horizon - n + 1) * dt
+            v = np.where(active, np.clip(err_f / left, -vmax, vmax), 0.0)
+            w = np.where(active, np.clip(err_yaw / left, -wmax, wmax), 0.0)
             self._command(v, w, q[:, 2])
             mujoco.mj_step(self.model, self.data)
-            touching = self._contacts()
+            touching = self._contacts() & active
             err = np.abs(err_f) + np.abs(err_yaw) * cfg.radius_m
-            stalled = touching & active & (last_err - err < 5e-4)
-            collided |= stalled | (touching & active)
+            stalled = touching & (last_err - err < 1e-3)
+            collided |= touching
             last_err = err
-            speed = np.abs(self.data.qvel[self._qvel]).max(axis=1)
-            done = (np.abs(err_f) < POSITION_TOL_M) & (np.abs(err_yaw) < YAW_TOL_RAD) & (speed < SETTLED_SPEED)
-            active &= ~(done | stalled)
+            active &= ~stalled
             if not active.any():
                 break
         self._halt()

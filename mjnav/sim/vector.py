@@ -1,0 +1,281 @@
+"""N environments behind one Gymnasium-compatible API, rendered by spawned worker processes.
+
+Envs are split into contiguous chunks, one per worker; each worker owns one EGL context and
+renders its envs as tiles of one framebuffer (:mod:`mjnav.sim.render`) straight into shared
+memory, so frames are never pickled. Workers are *spawned* (``fork`` after GL start-up hangs)
+with ``LP_NUM_THREADS=0`` (llvmpipe rasterises in the calling thread: one process per core beat
+llvmpipe's own threads here). ``num_workers=0`` runs everything in the calling process.
+
+No autoreset: an episode ends when the caller says so (the task layer decides); partial resets
+by index, as ``reset(options={"indices": [...]})``.
+"""
+
+from __future__ import annotations
+
+import multiprocessing as mp
+import os
+import traceback
+from multiprocessing import shared_memory
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+from gymnasium.vector import AutoresetMode
+
+from mjnav.categories import NUM_CATEGORIES
+from mjnav.errors import ConfigError, MjnavError
+from mjnav.scene.loader import load_bundle
+from mjnav.sim.envs import EnvGroup, SimConfig, buffer_specs, check_actions
+from mjnav.sim.world import ACTION_NAMES, STOP
+
+
+class WorkerError(MjnavError, RuntimeError):
+    """A render worker crashed, failed or did not answer in time."""
+
+
+def _worker_main(conn, scenes: list[str], cfg: SimConfig, shm_specs: dict, lo: int, hi: int) -> None:
+    """A render worker: envs lo..hi-1 of the shared buffers."""
+    blocks, buffers = [], {}
+    try:
+        for key, (name, shape, dtype) in shm_specs.items():
+            shm = shared_memory.SharedMemory(name=name)
+            blocks.append(shm)
+            buffers[key] = np.ndarray(shape, dtype=dtype, buffer=shm.buf)[lo:hi]
+        group = EnvGroup(scenes, cfg, buffers)
+        group.open_renderers()
+        conn.send(("ready", None))
+        while True:
+            cmd, args = conn.recv()
+            if cmd == "close":
+                break
+            getattr(group, cmd)(*args)
+            conn.send(("ok", None))
+        group.close()
+    except Exception as e:  # noqa: BLE001 - reported to the parent, which raises
+        conn.send(("error", f"{type(e).__name__}: {e}\n{traceback.format_exc()}"))
+    finally:
+        del buffers
+        for shm in blocks:
+            shm.close()
+
+
+class MjNavVectorEnv(gym.vector.VectorEnv):
+    """``len(scenes)`` environments; ``scenes[i]`` is env i's bundle folder (repeat a path to put
+    several agents in one house).
+
+    Observations: dict of batch-first arrays — depth (N, H, W) float32 m (0: no valid return),
+    semantic (N, H, W) uint8 category ids, instance (N, H, W) int32 object ids, rgb (N, H, W, 3)
+    uint8 when ``"rgb" in cfg.modalities``, gps (N, 2) (forward, left) m and compass (N, 1) rad
+    relative to the episode start. ``info`` has the true pose (N, 3), ``collided`` (N,) and K.
+    The arrays are reused between steps: copy what you keep.
+    """
+
+    metadata = {"autoreset_mode": AutoresetMode.DISABLED, "render_modes": []}
+
+    def __init__(self, scenes: list[str | Path], cfg: SimConfig | None = None):
+        self.cfg = cfg or SimConfig()
+        self.cfg.validate()
+        if not scenes:
+            raise ConfigError("MjNavVectorEnv needs at least one scene")
+        self.scenes = [str(s) for s in scenes]
+        for s in dict.fromkeys(self.scenes):
+            load_bundle(s)  # fail here, with the bundle's own message, not in a worker
+        self.num_envs = len(self.scenes)
+        self.K = self.cfg.agent.K
+        self._define_spaces()
+        self._specs = buffer_specs(self.num_envs, self.cfg)
+        self._blocks: list[shared_memory.SharedMemory] = []
+        self.buffers: dict[str, np.ndarray] = {}
+        self.workers: list[tuple[mp.Process, object, int, int]] = []
+        self.group: EnvGroup | None = None
+        self.steps = np.zeros(self.num_envs, dtype=np.int64)
+        self._closed = False
+        if self.cfg.num_workers == 0:
+            self.buffers = {k: np.zeros(shape, dtype) for k, (shape, dtype) in self._specs.items()}
+            self.group = EnvGroup(self.scenes, self.cfg, self.buffers)
+            self.group.open_renderers()
+        else:
+            self._start_workers()
+
+    # -- set-up ------------------------------------------------------------------------------------
+    def _define_spaces(self) -> None:
+        h, w = self.cfg.agent.height, self.cfg.agent.width
+        single = {
+            "depth": spaces.Box(0.0, self.cfg.agent.max_depth_m, (h, w), np.float32),
+            "semantic": spaces.Box(0, NUM_CATEGORIES - 1, (h, w), np.uint8),
+            "instance": spaces.Box(0, np.iinfo(np.int32).max, (h, w), np.int32),
+            "gps": spaces.Box(-np.inf, np.inf, (2,), np.float32),
+            "compass": spaces.Box(-np.pi, np.pi, (1,), np.float32),
+        }
+        if "rgb" in self.cfg.modalities:
+            single["rgb"] = spaces.Box(0, 255, (h, w, 3), np.uint8)
+        self.single_observation_space = spaces.Dict(single)
+        self.single_action_space = spaces.Discrete(len(ACTION_NAMES))
+        self.observation_space = gym.vector.utils.batch_space(self.single_observation_space, self.num_envs)
+        self.action_space = gym.vector.utils.batch_space(self.single_action_space, self.num_envs)
+
+    def _start_workers(self) -> None:
+        shm_specs = {}
+        for key, (shape, dtype) in self._specs.items():
+            shm = shared_memory.SharedMemory(create=True, size=max(1, int(np.prod(shape)) * dtype.itemsize))
+            self._blocks.append(shm)
+            self.buffers[key] = np.ndarray(shape, dtype=dtype, buffer=shm.buf)
+            self.buffers[key][:] = 0
+            shm_specs[key] = (shm.name, shape, dtype)
+        n_workers = min(self.cfg.num_workers, self.num_envs)
+        bounds = np.linspace(0, self.num_envs, n_workers + 1).round().astype(int)
+        ctx = mp.get_context("spawn")
+        saved = os.environ.get("LP_NUM_THREADS")
+        os.environ["LP_NUM_THREADS"] = "0"  # inherited by the spawned workers
+        try:
+            for lo, hi in zip(bounds[:-1], bounds[1:], strict=True):
+                parent, child = ctx.Pipe()
+                proc = ctx.Process(target=_worker_main, args=(child, self.scenes[lo:hi], self.cfg, shm_specs, lo, hi), daemon=True)
+                proc.start()
+                child.close()
+                self.workers.append((proc, parent, int(lo), int(hi)))
+        finally:
+            if saved is None:
+                os.environ.pop("LP_NUM_THREADS", None)
+            else:
+                os.environ["LP_NUM_THREADS"] = saved
+        self._collect("start-up")
+
+    def _collect(self, what: str) -> None:
+        """Wait for every worker's answer; a dead or failing worker raises WorkerError."""
+        for proc, conn, lo, hi in self.workers:
+            if not conn.poll(self.cfg.step_timeout_s):
+                state = "died" if not proc.is_alive() else "did not answer"
+                raise WorkerError(f"render worker for envs {lo}..{hi - 1} {state} during {what} (exit code {proc.exitcode}); raise sim.step_timeout_s if it is only slow")
+            try:
+                status, payload = conn.recv()
+            except EOFError:
+                raise WorkerError(f"render worker for envs {lo}..{hi - 1} died during {what} (exit code {proc.exitcode})") from None
+            if status == "error":
+                raise WorkerError(f"render worker for envs {lo}..{hi - 1} failed during {what}: {payload}")
+
+    def _call(self, cmd: str, per_worker_args) -> None:
+        if self._closed:
+            raise MjnavError("the environment is closed")
+        if self.group is not None:
+            getattr(self.group, cmd)(*per_worker_args(0, self.num_envs))
+            return
+        for proc, conn, lo, hi in self.workers:
+            conn.send((cmd, per_worker_args(lo, hi)))
+        self._collect(cmd)
+
+    # -- the API -----------------------------------------------------------------------------------
+    def reset(self, *, seed: int | list[int] | None = None, options: dict | None = None):
+        """Reset all envs, or ``options["indices"]``; ``options["poses"]`` (len(indices), 3)
+        places them, else each starts at a random free pose drawn from its seeded generator."""
+        options = options or {}
+        indices = np.arange(self.num_envs) if options.get("indices") is None else np.asarray(options["indices"], dtype=int)
+        if indices.size and (indices.min() < 0 or indices.max() >= self.num_envs):
+            raise ConfigError(f"env index out of range 0..{self.num_envs - 1}: {indices.tolist()}")
+        seeds = self._seeds(seed, indices)
+        poses = options.get("poses")
+        poses = None if poses is None else np.asarray(poses, float).reshape(len(indices), 3)
+
+        def args(lo: int, hi: int):
+            mine = (indices >= lo) & (indices < hi)
+            local = (indices[mine] - lo).tolist()
+            return (local, [seeds[j] for j in np.nonzero(mine)[0]], None if poses is None else poses[mine])
+
+        self._call("reset", args)
+        self.steps[indices] = 0
+        return self._observations(), self._info()
+
+    def _seeds(self, seed, indices: np.ndarray) -> list[int | None]:
+        if seed is None:
+            return [None] * len(indices)
+        if isinstance(seed, int | np.integer):
+            return [int(seed) * 100_003 + int(i) for i in indices]
+        if len(seed) != len(indices):
+            raise ConfigError(f"{len(seed)} seeds for {len(indices)} envs")
+        return [int(s) for s in seed]
+
+    def step(self, actions):
+        actions = check_actions(actions, self.num_envs)
+        self._call("step", lambda lo, hi: (actions[lo:hi],))
+        self.steps += 1
+        terminated = actions == STOP
+        truncated = self.steps >= self.cfg.max_episode_steps
+        return self._observations(), np.zeros(self.num_envs), terminated, truncated, self._info()
+
+    def step_velocity(self, v, omega, duration_s: float):
+        """Continuous control: forward speed ``v`` (N,) m/s, turn rate ``omega`` (N,) rad/s for
+        ``duration_s`` seconds."""
+        v, omega = np.asarray(v, float), np.asarray(omega, float)
+        if v.shape != (self.num_envs,) or omega.shape != (self.num_envs,):
+            raise ConfigError(f"v and omega must have shape ({self.num_envs},); got {v.shape}, {omega.shape}")
+        self._call("step_velocity", lambda lo, hi: (v[lo:hi], omega[lo:hi], duration_s))
+        return self._observations(), self._info()
+
+    def _observations(self) -> dict[str, np.ndarray]:
+        keys = ["depth", "semantic", "instance", "gps", "compass"] + (["rgb"] if "rgb" in self.buffers else [])
+        return {k: self.buffers[k] for k in keys}
+
+    def _info(self) -> dict:
+        return {"pose": self.buffers["pose"], "collided": self.buffers["collided"], "K": self.K}
+
+    def close(self, **kwargs) -> None:
+        if self._closed:
+            return
+        self._closed = True
+        if self.group is not None:
+            self.group.close()
+        for proc, conn, _, _ in self.workers:
+            try:
+                conn.send(("close", None))
+            except (BrokenPipeError, OSError):
+                pass
+        for proc, conn, _, _ in self.workers:
+            proc.join(timeout=10)
+            if proc.is_alive():
+                proc.terminate()
+                proc.join(timeout=5)
+            conn.close()
+        self.buffers = {}
+        for shm in self._blocks:
+            shm.close()
+            shm.unlink()
+        self._blocks = []
+
+    def __del__(self):
+        try:
+            self.close()
+        except Exception:  # noqa: BLE001 - interpreter shutdown
+            pass
+
+
+class MjNavEnv(gym.Env):
+    """One environment: the N = 1 case of :class:`MjNavVectorEnv`, rendered in this process."""
+
+    metadata = {"render_modes": []}
+
+    def __init__(self, scene: str | Path, cfg: SimConfig | None = None):
+        cfg = cfg or SimConfig()
+        cfg.num_workers = 0
+        self.vec = MjNavVectorEnv([scene], cfg)
+        self.observation_space = self.vec.single_observation_space
+        self.action_space = self.vec.single_action_space
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        opts = dict(options or {})
+        if "pose" in opts:
+            opts["poses"] = [opts.pop("pose")]
+        obs, info = self.vec.reset(seed=None if seed is None else [seed], options={**opts, "indices": [0]})
+        return _first(obs), _first(info)
+
+    def step(self, action):
+        obs, r, term, trunc, info = self.vec.step(np.array([action]))
+        return _first(obs), float(r[0]), bool(term[0]), bool(trunc[0]), _first(info)
+
+    def close(self) -> None:
+        self.vec.close()
+
+
+def _first(d: dict) -> dict:
+    return {k: (v if k == "K" else v[0]) for k, v in d.items()}
