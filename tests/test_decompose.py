@@ -52,7 +52,9 @@ def test_second_decomposition_comes_from_the_cache(tmp_path):
     second = decompose(mesh, cfg)
     warm = time.perf_counter() - t0
     assert len(list(tmp_path.glob("*.npz"))) == 1
-    assert len(first) == len(second) and all(np.allclose(a, b) for a, b in zip(first, second, strict=False))
+    assert len(first) == len(second) and all(
+        np.allclose(a, b) for a, b in zip(first, second, strict=False)
+    )
     assert warm < cold / 5
     # other settings are another cache entry
     decompose(mesh, CoacdConfig(cache_dir=str(tmp_path), threshold=0.2))

@@ -30,7 +30,11 @@ def _compose(name: str, schema, overrides: list[str]):
 
 def test_generate_houses_composes_resumes_and_keeps_finished_bundles(tmp_path, coacd_cache):
     out = tmp_path / "val"
-    cfg = _compose("generate_houses", GenerateConfig, ["split=val", "num_houses=2", f"output={out}", "progress=false", "house.num_rooms_max=4"])
+    cfg = _compose(
+        "generate_houses",
+        GenerateConfig,
+        ["split=val", "num_houses=2", f"output={out}", "progress=false", "house.num_rooms_max=4"],
+    )
     assert isinstance(cfg, GenerateConfig) and cfg.house.num_rooms_max == 4
     cfg.coacd = coacd_cache
     first = generate(cfg)
@@ -46,7 +50,15 @@ def test_generate_houses_composes_resumes_and_keeps_finished_bundles(tmp_path, c
 def test_shards_split_the_work(tmp_path, coacd_cache):
     paths = []
     for shard in (0, 1):
-        cfg = GenerateConfig(split="test", num_houses=3, output=str(tmp_path), shard=shard, num_shards=2, progress=False, coacd=coacd_cache)
+        cfg = GenerateConfig(
+            split="test",
+            num_houses=3,
+            output=str(tmp_path),
+            shard=shard,
+            num_shards=2,
+            progress=False,
+            coacd=coacd_cache,
+        )
         paths.append([p.name for p in generate(cfg)])
     assert paths == [["test_00000", "test_00002"], ["test_00001"]]
     with pytest.raises(ConfigError, match="shard"):
@@ -54,8 +66,16 @@ def test_shards_split_the_work(tmp_path, coacd_cache):
 
 
 def test_house_stats_reads_bundles_and_writes_table_and_plot(tmp_path, coacd_cache):
-    generate(GenerateConfig(split="val", num_houses=3, output=str(tmp_path / "b"), progress=False, coacd=coacd_cache))
-    cfg = _compose("house_stats", HouseStatsConfig, [f"input={tmp_path / 'b'}", f"output={tmp_path / 'out'}", "split=val"])
+    generate(
+        GenerateConfig(
+            split="val", num_houses=3, output=str(tmp_path / "b"), progress=False, coacd=coacd_cache
+        )
+    )
+    cfg = _compose(
+        "house_stats",
+        HouseStatsConfig,
+        [f"input={tmp_path / 'b'}", f"output={tmp_path / 'out'}", "split=val"],
+    )
     stats = house_stats(cfg)
     assert stats["source"].startswith("3 bundles")
     assert (tmp_path / "out" / "house_stats.png").stat().st_size > 10_000
@@ -66,8 +86,15 @@ def test_house_stats_reads_bundles_and_writes_table_and_plot(tmp_path, coacd_cac
 
 def test_generate_houses_cli_reports_bad_input_in_one_line(tmp_path):
     proc = subprocess.run(
-        [sys.executable, str(ROOT / "tools" / "generate_houses.py"), "split=nope", f"output={tmp_path}"],
-        capture_output=True, text=True, cwd=tmp_path,
+        [
+            sys.executable,
+            str(ROOT / "tools" / "generate_houses.py"),
+            "split=nope",
+            f"output={tmp_path}",
+        ],
+        capture_output=True,
+        text=True,
+        cwd=tmp_path,
     )
     assert proc.returncode == 1
     assert "split='nope' is not one of train, val, test" in proc.stderr

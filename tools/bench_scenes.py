@@ -95,7 +95,9 @@ def bench_house_stats(cfg: BenchScenesConfig, tmp: Path) -> dict:
     for i in range(cfg.num_houses):
         house = generate_house(split_seed(cfg.split, i), library=library)
         path = write_bundle(house_scene(house), tmp / f"h{i}")
-        _, compile_s = _timed(lambda path=path: mujoco.MjModel.from_xml_path(str(path / "scene.xml")))
+        _, compile_s = _timed(
+            lambda path=path: mujoco.MjModel.from_xml_path(str(path / "scene.xml"))
+        )
         stats = load_bundle(path).manifest["stats"]
         model = load_bundle(path).model
         rows.append(

@@ -282,7 +282,9 @@ def _write_into(scene: SceneDescription, tmp: Path, cfg: BundleConfig) -> None:
 def _manifest(
     scene: SceneDescription, cfg: BundleConfig, geoms: list[dict], grids: dict, model
 ) -> dict:
-    vp_counts = dict(zip(grids["vp_ids"].tolist(), np.diff(grids["vp_offsets"]).tolist(), strict=False))
+    vp_counts = dict(
+        zip(grids["vp_ids"].tolist(), np.diff(grids["vp_offsets"]).tolist(), strict=False)
+    )
     objects = []
     for o in scene.objects:
         entry = o.manifest_entry()

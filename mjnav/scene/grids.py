@@ -15,7 +15,8 @@ from mjnav.categories import CATEGORY_ID, FREE_SPACE, VOID
 from mjnav.scene.columns import cells_in_bounds, column_intervals
 from mjnav.scene.objects import SceneObject
 
-FLOOR_CLEARANCE_M = 0.02  # parts that end below this height (the floor slab) do not block
+OBSTACLE_MIN_HEIGHT_M = 0.05  # parts lower than this pass under the agent (its ground clearance)
+SEMANTIC_MIN_HEIGHT_M = 0.02  # parts lower than this do not show on the semantic map
 
 
 @dataclass
@@ -80,7 +81,7 @@ def obstacle_mask(objects: list[SceneObject], spec: GridSpec, body_height_m: flo
     for obj in objects:
         for rows, cols, bottom, top in _columns(obj, spec):
             mask[rows, cols] |= (
-                (bottom <= top) & (bottom < body_height_m) & (top > FLOOR_CLEARANCE_M)
+                (bottom <= top) & (bottom < body_height_m) & (top > OBSTACLE_MIN_HEIGHT_M)
             )
     return mask
 
@@ -111,7 +112,7 @@ def semantic_grid(
         cid = CATEGORY_ID[obj.category]
         for rows, cols, bottom, top in _columns(obj, spec):
             top_in = np.minimum(top, body_height_m)
-            hit = (bottom <= top) & (bottom < body_height_m) & (top_in > FLOOR_CLEARANCE_M)
+            hit = (bottom <= top) & (bottom < body_height_m) & (top_in > SEMANTIC_MIN_HEIGHT_M)
             win = hit & (top_in > height[rows, cols])
             height[rows, cols] = np.where(win, top_in, height[rows, cols])
             grid[rows, cols] = np.where(win, cid, grid[rows, cols])

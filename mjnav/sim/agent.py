@@ -19,7 +19,8 @@ from mjnav.camera import camera_quat, intrinsics, vertical_fov_deg
 from mjnav.errors import ConfigError
 
 AGENT_GROUP = 4
-SERVO_STIFFNESS = 4.0
+SERVO_STIFFNESS = 2.0
+SENSOR_CONTYPE = 4  # nonzero, so MuJoCo keeps the shell in the body's collision BVH
 MAX_FRAMEBUFFER = (640, 480)
 
 
@@ -35,12 +36,14 @@ class AgentConfig:
     height: int = 128
     forward_m: float = 0.25
     turn_deg: float = 10.0
-    max_speed_mps: float = 1.5
+    max_speed_mps: float = 0.85
     max_turn_rate_dps: float = 180.0
+    ground_clearance_m: float = 0.05  # obstacles lower than this pass under the base
+    lookahead_m: float = 0.045  # static obstacles are sensed this early (> a sub-step's travel)
     mass_kg: float = 20.0
-    max_force_n: float = 1000.0
+    max_force_n: float = 1500.0
     timestep_s: float = 0.05
-    action_substeps: int = 6  # physics steps per discrete action (0.3 s at 0.05 s)
+    action_substeps: int = 8  # physics steps per discrete action (0.4 s at 0.05 s)
     near_m: float = 0.01
     min_depth_m: float = 0.0
     max_depth_m: float = 10.0
@@ -55,6 +58,20 @@ class AgentConfig:
             raise ConfigError(f"agent.hfov_deg={self.hfov_deg} must lie in [1, 170]")
         if not 0 < self.camera_height_m <= self.body_height_m + 0.5:
             raise ConfigError(f"agent.camera_height_m={self.camera_height_m} is off the body")
+        if self.max_speed_mps * self.timestep_s >= self.lookahead_m:
+            raise ConfigError(
+                f"agent.max_speed_mps × agent.timestep_s = {self.max_speed_mps * self.timestep_s:.3f} m "
+                f"per sub-step must stay below agent.lookahead_m = {self.lookahead_m}"
+            )
+        if self.lookahead_m >= self.ground_clearance_m:
+            raise ConfigError(
+                "agent.lookahead_m must be smaller than agent.ground_clearance_m (the floor)"
+            )
+        if self.forward_m / (self.action_substeps * self.timestep_s) > self.max_speed_mps:
+            raise ConfigError(
+                f"a {self.forward_m} m move in {self.action_substeps} sub-steps of {self.timestep_s} s "
+                f"needs more than agent.max_speed_mps = {self.max_speed_mps}; raise action_substeps"
+            )
 
     @property
     def K(self) -> np.ndarray:
@@ -65,21 +82,53 @@ def add_agent(spec: mujoco.MjSpec, index: int, cfg: AgentConfig) -> None:
     """Add agent ``index`` (bodies, joints, actuators, camera named ``agent<i>_*``) to ``spec``."""
     p = f"agent{index}_"
     body = spec.worldbody.add_body(name=p + "base", pos=[0.0, 0.0, 0.0])
-    for name, kind, axis in (("x", mujoco.mjtJoint.mjJNT_SLIDE, [1, 0, 0]), ("y", mujoco.mjtJoint.mjJNT_SLIDE, [0, 1, 0]), ("yaw", mujoco.mjtJoint.mjJNT_HINGE, [0, 0, 1])):
+    for name, kind, axis in (
+        ("x", mujoco.mjtJoint.mjJNT_SLIDE, [1, 0, 0]),
+        ("y", mujoco.mjtJoint.mjJNT_SLIDE, [0, 1, 0]),
+        ("yaw", mujoco.mjtJoint.mjJNT_HINGE, [0, 0, 1]),
+    ):
         body.add_joint(name=p + name, type=kind, axis=axis, armature=0.01)
     body.add_geom(
-        name=p + "body", type=mujoco.mjtGeom.mjGEOM_CYLINDER,
-        size=[cfg.radius_m, cfg.body_height_m / 2 - 0.01, 0], pos=[0, 0, cfg.body_height_m / 2 + 0.01],
-        mass=cfg.mass_kg, contype=2, conaffinity=1, group=AGENT_GROUP, rgba=[0.9, 0.3, 0.1, 1],
+        name=p + "body",
+        type=mujoco.mjtGeom.mjGEOM_CYLINDER,
+        size=[cfg.radius_m, (cfg.body_height_m - cfg.ground_clearance_m) / 2, 0],
+        pos=[0, 0, (cfg.body_height_m + cfg.ground_clearance_m) / 2],
+        mass=cfg.mass_kg,
+        contype=2,
+        conaffinity=1,
+        group=AGENT_GROUP,
+        rgba=[0.9, 0.3, 0.1, 1],
         friction=[0.3, 0.005, 0.0001],
     )
+    # A sensing shell ``lookahead_m`` wider than the body. It takes no part in the physics
+    # (contype 4 meets no conaffinity bit of the scene); the world switches it on for a
+    # separate collision pass that
+    # tells the controller how close static obstacles are before the body reaches them, so a
+    # sub-step never carries the base into a wall. (A margin on the body would not do: MuJoCo 4
+    # makes contacts inside the margin active, and they push the body off walls.)
+    body.add_geom(
+        name=p + "sensor",
+        type=mujoco.mjtGeom.mjGEOM_CYLINDER,
+        size=[cfg.radius_m + cfg.lookahead_m, (cfg.body_height_m - cfg.ground_clearance_m) / 2, 0],
+        pos=[0, 0, (cfg.body_height_m + cfg.ground_clearance_m) / 2],
+        mass=0.0,
+        density=0.0,
+        contype=SENSOR_CONTYPE,
+        conaffinity=0,
+        group=AGENT_GROUP,
+        rgba=[0, 0, 0, 0],
+    )
     body.add_camera(
-        name=p + "camera", pos=[0.0, 0.0, cfg.camera_height_m], quat=list(camera_quat(0.0)),
+        name=p + "camera",
+        pos=[0.0, 0.0, cfg.camera_height_m],
+        quat=list(camera_quat(0.0)),
         fovy=vertical_fov_deg(cfg.hfov_deg, cfg.width, cfg.height),
     )
     inertia_yaw = 0.5 * cfg.mass_kg * cfg.radius_m**2
     for name, gain in (("x", cfg.mass_kg), ("y", cfg.mass_kg), ("yaw", inertia_yaw)):
-        act = spec.add_actuator(name=p + "v" + name, target=p + name, trntype=mujoco.mjtTrn.mjTRN_JOINT)
+        act = spec.add_actuator(
+            name=p + "v" + name, target=p + name, trntype=mujoco.mjtTrn.mjTRN_JOINT
+        )
         # A stiff velocity servo; implicit integration keeps it stable at a 0.05 s timestep.
         act.set_to_velocity(kv=SERVO_STIFFNESS * gain / cfg.timestep_s)
         act.forcelimited = True
@@ -107,19 +156,28 @@ class AgentHandles:
     qvel: np.ndarray  # (3,)
     ctrl: np.ndarray  # (3,) actuator ids
     geom: int
+    sensor: int
     camera: int
     body: int
 
     @classmethod
     def find(cls, model: mujoco.MjModel, index: int) -> AgentHandles:
         p = f"agent{index}_"
-        joints = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, p + n) for n in ("x", "y", "yaw")]
+        joints = [
+            mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, p + n) for n in ("x", "y", "yaw")
+        ]
         if min(joints) < 0:
             raise ConfigError(f"the model has no agent {index}")
-        acts = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, p + "v" + n) for n in ("x", "y", "yaw")]
+        acts = [
+            mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, p + "v" + n)
+            for n in ("x", "y", "yaw")
+        ]
         return cls(
-            np.array([model.jnt_qposadr[j] for j in joints]), np.array([model.jnt_dofadr[j] for j in joints]),
-            np.array(acts), mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, p + "body"),
+            np.array([model.jnt_qposadr[j] for j in joints]),
+            np.array([model.jnt_dofadr[j] for j in joints]),
+            np.array(acts),
+            mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, p + "body"),
+            mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, p + "sensor"),
             mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, p + "camera"),
             mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, p + "base"),
         )

@@ -80,7 +80,9 @@ def check_actions(actions: np.ndarray, num_envs: int) -> np.ndarray:
     if a.shape != (num_envs,):
         raise ConfigError(f"actions must have shape ({num_envs},), one per env; got {a.shape}")
     if not np.issubdtype(a.dtype, np.integer):
-        raise ConfigError(f"actions must be integers 0..3 ({', '.join(ACTION_NAMES)}); got dtype {a.dtype}")
+        raise ConfigError(
+            f"actions must be integers 0..3 ({', '.join(ACTION_NAMES)}); got dtype {a.dtype}"
+        )
     bad = a[(a < 0) | (a >= len(ACTION_NAMES))]
     if bad.size:
         allowed = ", ".join(f"{i}={n}" for i, n in enumerate(ACTION_NAMES))
@@ -107,7 +109,9 @@ class EnvGroup:
             self.worlds.append(world)
             for a, env in enumerate(envs):
                 self.slots[env] = (w, a)
-        self.env_of = [[e for e in range(self.n) if self.slots[e][0] == w] for w in range(len(self.worlds))]
+        self.env_of = [
+            [e for e in range(self.n) if self.slots[e][0] == w] for w in range(len(self.worlds))
+        ]
         self.start = np.zeros((self.n, 3))
         self.rngs = [np.random.default_rng(i) for i in range(self.n)]
         self._starts = [self._start_cells(w) for w in self.worlds]
@@ -117,7 +121,9 @@ class EnvGroup:
         cfg = self.cfg.agent
         for world in self.worlds:
             cams = [a.camera for a in world.agents]
-            self.renderers.append(build_renderer(world, cams, cfg.width, cfg.height, cull=self.cfg.cull))
+            self.renderers.append(
+                build_renderer(world, cams, cfg.width, cfg.height, cull=self.cfg.cull)
+            )
 
     def _start_cells(self, world: World) -> np.ndarray:
         """World x, y of navigable cells with ``start_clearance_m`` of free space, in the main
@@ -166,7 +172,9 @@ class EnvGroup:
     def step_velocity(self, v: np.ndarray, omega: np.ndarray, duration_s: float) -> None:
         for w, world in enumerate(self.worlds):
             envs = self.env_of[w]
-            self.buffers["collided"][envs] = world.step_velocity(v[envs], omega[envs], duration_s).collided
+            self.buffers["collided"][envs] = world.step_velocity(
+                v[envs], omega[envs], duration_s
+            ).collided
         self.observe()
 
     # -- observations ----------------------------------------------------------------------------
@@ -184,7 +192,9 @@ class EnvGroup:
             contiguous = envs == list(range(envs[0], envs[-1] + 1))
             idx = slice(envs[0], envs[-1] + 1) if contiguous else envs
             out = {k: b[k][idx] if contiguous else np.empty_like(b[k][idx]) for k in names}
-            self.renderers[w].render(world.data, poses, out["depth"], out["instance"], out["semantic"], out.get("rgb"))
+            self.renderers[w].render(
+                world.data, poses, out["depth"], out["instance"], out["semantic"], out.get("rgb")
+            )
             self._finish_depth(envs, out["depth"])
             if not contiguous:  # scenes interleaved across envs: scatter
                 for k in names:
@@ -200,9 +210,15 @@ class EnvGroup:
         compass = wrap_angle(poses[:, 2] - start[:, 2])[:, None]
         n = self.cfg.noise
         if n.gps_m > 0 or n.compass_deg > 0:
-            gps = gps + np.stack([self.rngs[e].normal(0, n.gps_m, 2) for e in envs]) if n.gps_m > 0 else gps
+            gps = (
+                gps + np.stack([self.rngs[e].normal(0, n.gps_m, 2) for e in envs])
+                if n.gps_m > 0
+                else gps
+            )
             if n.compass_deg > 0:
-                compass = compass + np.deg2rad(n.compass_deg) * np.array([[self.rngs[e].standard_normal()] for e in envs])
+                compass = compass + np.deg2rad(n.compass_deg) * np.array(
+                    [[self.rngs[e].standard_normal()] for e in envs]
+                )
         return gps, compass
 
     def _finish_depth(self, envs: list[int], depth: np.ndarray) -> None:
@@ -210,11 +226,12 @@ class EnvGroup:
         cfg, n = self.cfg.agent, self.cfg.noise
         if n.depth_frac > 0:
             for j, e in enumerate(envs):
-                depth[j] *= 1 + n.depth_frac * self.rngs[e].standard_normal(depth[j].shape).astype(np.float32)
+                depth[j] *= 1 + n.depth_frac * self.rngs[e].standard_normal(depth[j].shape).astype(
+                    np.float32
+                )
         depth[(depth < cfg.min_depth_m) | (depth > cfg.max_depth_m)] = 0.0
 
     def close(self) -> None:
         for r in self.renderers:
             r.close()
         self.renderers = []
-

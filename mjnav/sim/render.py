@@ -51,7 +51,9 @@ def tile_layout(n: int, width: int, height: int, max_size: int = 4096) -> tuple[
         cols -= 1
     rows = math.ceil(n / cols)
     if rows * height > max_size:
-        raise MjnavError(f"{n} views of {width}×{height} do not fit a {max_size}² framebuffer; use more workers")
+        raise MjnavError(
+            f"{n} views of {width}×{height} do not fit a {max_size}² framebuffer; use more workers"
+        )
     return cols, rows
 
 
@@ -65,10 +67,18 @@ class BatchRenderer:
     """
 
     def __init__(
-        self, model: mujoco.MjModel, camera_ids: list[int], width: int, height: int,
-        geom_instance: np.ndarray, geom_category: np.ndarray, geom_room: np.ndarray | None = None,
-        rooms: list[dict] | None = None, pvs: dict[int, set[int]] | None = None,
-        hfov_deg: float = 79.0, heading_bins: int = 36,
+        self,
+        model: mujoco.MjModel,
+        camera_ids: list[int],
+        width: int,
+        height: int,
+        geom_instance: np.ndarray,
+        geom_category: np.ndarray,
+        geom_room: np.ndarray | None = None,
+        rooms: list[dict] | None = None,
+        pvs: dict[int, set[int]] | None = None,
+        hfov_deg: float = 79.0,
+        heading_bins: int = 36,
     ):
         self.model, self.cameras, self.width, self.height = model, camera_ids, width, height
         self.cols, self.rows = tile_layout(len(camera_ids), width, height)
@@ -87,7 +97,9 @@ class BatchRenderer:
         self._inst_fb = np.zeros((fb_h, fb_w), np.int32)
         self._cat_fb = np.zeros((fb_h, fb_w), np.uint8)
         if model.ngeom >= 65535:
-            raise MjnavError(f"{model.ngeom} geoms: segmentation decoding supports fewer than 65,535")
+            raise MjnavError(
+                f"{model.ngeom} geoms: segmentation decoding supports fewer than 65,535"
+            )
         self.option = mujoco.MjvOption()
         self.option.geomgroup[:] = 0
         self.option.geomgroup[VISUAL_GROUP] = 1
@@ -116,7 +128,9 @@ class BatchRenderer:
     def _geom_boxes(self) -> np.ndarray:
         """(ngeom, 4) world x0, y0, x1, y1 of every geom (static scenes)."""
         d, m = self.data0, self.model
-        centre = d.geom_xpos + np.einsum("gij,gj->gi", d.geom_xmat.reshape(-1, 3, 3), m.geom_aabb[:, :3])
+        centre = d.geom_xpos + np.einsum(
+            "gij,gj->gi", d.geom_xmat.reshape(-1, 3, 3), m.geom_aabb[:, :3]
+        )
         half = np.einsum("gij,gj->gi", np.abs(d.geom_xmat.reshape(-1, 3, 3)), m.geom_aabb[:, 3:])
         return np.concatenate([centre[:, :2] - half[:, :2], centre[:, :2] + half[:, :2]], 1)
 
@@ -128,7 +142,9 @@ class BatchRenderer:
         for room in self.rooms:
             rect = np.array(room["rect"])
             visible = pvs.get(room["id"], set())
-            candidates = np.nonzero(visual & ((geom_room < 0) | np.isin(geom_room, list(visible))))[0]
+            candidates = np.nonzero(visual & ((geom_room < 0) | np.isin(geom_room, list(visible))))[
+                0
+            ]
             intervals = {g: direction_interval(rect, boxes[g]) for g in candidates}
             for b in range(self.heading_bins):
                 heading = -np.pi + (b + 0.5) * bin_w
@@ -144,7 +160,15 @@ class BatchRenderer:
         if keep is not None:  # hide what this view cannot see, for this one scene update
             self.model.geom_group[~keep & (saved == VISUAL_GROUP)] = 5
         try:
-            mujoco.mjv_updateScene(self.model, self.data0, self.option, None, self.camera, mujoco.mjtCatBit.mjCAT_ALL, scene)
+            mujoco.mjv_updateScene(
+                self.model,
+                self.data0,
+                self.option,
+                None,
+                self.camera,
+                mujoco.mjtCatBit.mjCAT_ALL,
+                scene,
+            )
         finally:
             self.model.geom_group[:] = saved
         self._global_segids(scene)
@@ -163,7 +187,10 @@ class BatchRenderer:
         if self.dynamic or len(self.scenes) == 1:
             return [full] * len(poses)
         rooms = room_of(self.rooms, poses[:, :2])
-        bins = np.floor((wrap(poses[:, 2]) + np.pi) / (2 * np.pi / self.heading_bins)).astype(int) % self.heading_bins
+        bins = (
+            np.floor((wrap(poses[:, 2]) + np.pi) / (2 * np.pi / self.heading_bins)).astype(int)
+            % self.heading_bins
+        )
         return [self.scenes.get((int(r), int(b)), full) for r, b in zip(rooms, bins, strict=True)]
 
     # -- rendering -------------------------------------------------------------------------------
@@ -175,7 +202,15 @@ class BatchRenderer:
 
     def _draw(self, data: mujoco.MjData, scenes: list[mujoco.MjvScene], segment: bool) -> None:
         if self.dynamic:
-            mujoco.mjv_updateScene(self.model, data, self.option, None, self.camera, mujoco.mjtCatBit.mjCAT_ALL, scenes[0])
+            mujoco.mjv_updateScene(
+                self.model,
+                data,
+                self.option,
+                None,
+                self.camera,
+                mujoco.mjtCatBit.mjCAT_ALL,
+                scenes[0],
+            )
             self._global_segids(scenes[0])
         for k, (cam, scene) in enumerate(zip(self.cameras, scenes, strict=True)):
             self.camera.fixedcamid = cam
@@ -189,8 +224,13 @@ class BatchRenderer:
             mujoco.mjr_render(viewport, scene, self.context)
 
     def render(
-        self, data: mujoco.MjData, poses: np.ndarray, depth: np.ndarray, instance: np.ndarray,
-        category: np.ndarray, rgb: np.ndarray | None = None,
+        self,
+        data: mujoco.MjData,
+        poses: np.ndarray,
+        depth: np.ndarray,
+        instance: np.ndarray,
+        category: np.ndarray,
+        rgb: np.ndarray | None = None,
     ) -> None:
         """Render every camera into the (N, H, W[, 3]) output arrays (rows top-down).
 
@@ -231,13 +271,17 @@ def wrap(a: np.ndarray) -> np.ndarray:
     return (np.asarray(a) + np.pi) % (2 * np.pi) - np.pi
 
 
-def build_renderer(world, camera_ids: list[int], width: int, height: int, cull: bool = True) -> BatchRenderer:
+def build_renderer(
+    world, camera_ids: list[int], width: int, height: int, cull: bool = True
+) -> BatchRenderer:
     """A renderer for the agent cameras of a :class:`~mjnav.sim.world.World`."""
     bundle, model = world.bundle, world.model
     geom_instance = np.zeros(model.ngeom, np.int32)
     geom_category = np.zeros(model.ngeom, np.uint8)
     geom_room = np.full(model.ngeom, -1, np.int32)
-    for g in bundle.manifest["geoms"]:  # by name: the world adds agents (and maybe more) to the scene
+    for g in bundle.manifest[
+        "geoms"
+    ]:  # by name: the world adds agents (and maybe more) to the scene
         gid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, g["name"])
         obj = bundle.objects[g["object_id"]]
         geom_instance[gid] = obj["id"]
@@ -246,6 +290,14 @@ def build_renderer(world, camera_ids: list[int], width: int, height: int, cull: 
     rooms = bundle.manifest["rooms"] if cull else None
     pvs = potentially_visible_rooms(bundle) if cull else None
     return BatchRenderer(
-        model, camera_ids, width, height, geom_instance, geom_category, geom_room, rooms, pvs,
+        model,
+        camera_ids,
+        width,
+        height,
+        geom_instance,
+        geom_category,
+        geom_room,
+        rooms,
+        pvs,
         hfov_deg=world.cfg.hfov_deg,
     )

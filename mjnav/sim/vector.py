@@ -34,7 +34,9 @@ class WorkerError(MjnavError, RuntimeError):
     """A render worker crashed, failed or did not answer in time."""
 
 
-def _worker_main(conn, scenes: list[str], cfg: SimConfig, shm_specs: dict, lo: int, hi: int) -> None:
+def _worker_main(
+    conn, scenes: list[str], cfg: SimConfig, shm_specs: dict, lo: int, hi: int
+) -> None:
     """A render worker: envs lo..hi-1 of the shared buffers."""
     blocks, buffers = [], {}
     try:
@@ -112,13 +114,17 @@ class MjNavVectorEnv(gym.vector.VectorEnv):
             single["rgb"] = spaces.Box(0, 255, (h, w, 3), np.uint8)
         self.single_observation_space = spaces.Dict(single)
         self.single_action_space = spaces.Discrete(len(ACTION_NAMES))
-        self.observation_space = gym.vector.utils.batch_space(self.single_observation_space, self.num_envs)
+        self.observation_space = gym.vector.utils.batch_space(
+            self.single_observation_space, self.num_envs
+        )
         self.action_space = gym.vector.utils.batch_space(self.single_action_space, self.num_envs)
 
     def _start_workers(self) -> None:
         shm_specs = {}
         for key, (shape, dtype) in self._specs.items():
-            shm = shared_memory.SharedMemory(create=True, size=max(1, int(np.prod(shape)) * dtype.itemsize))
+            shm = shared_memory.SharedMemory(
+                create=True, size=max(1, int(np.prod(shape)) * dtype.itemsize)
+            )
             self._blocks.append(shm)
             self.buffers[key] = np.ndarray(shape, dtype=dtype, buffer=shm.buf)
             self.buffers[key][:] = 0
@@ -131,7 +137,11 @@ class MjNavVectorEnv(gym.vector.VectorEnv):
         try:
             for lo, hi in zip(bounds[:-1], bounds[1:], strict=True):
                 parent, child = ctx.Pipe()
-                proc = ctx.Process(target=_worker_main, args=(child, self.scenes[lo:hi], self.cfg, shm_specs, lo, hi), daemon=True)
+                proc = ctx.Process(
+                    target=_worker_main,
+                    args=(child, self.scenes[lo:hi], self.cfg, shm_specs, lo, hi),
+                    daemon=True,
+                )
                 proc.start()
                 child.close()
                 self.workers.append((proc, parent, int(lo), int(hi)))
@@ -147,13 +157,19 @@ class MjNavVectorEnv(gym.vector.VectorEnv):
         for proc, conn, lo, hi in self.workers:
             if not conn.poll(self.cfg.step_timeout_s):
                 state = "died" if not proc.is_alive() else "did not answer"
-                raise WorkerError(f"render worker for envs {lo}..{hi - 1} {state} during {what} (exit code {proc.exitcode}); raise sim.step_timeout_s if it is only slow")
+                raise WorkerError(
+                    f"render worker for envs {lo}..{hi - 1} {state} during {what} (exit code {proc.exitcode}); raise sim.step_timeout_s if it is only slow"
+                )
             try:
                 status, payload = conn.recv()
             except EOFError:
-                raise WorkerError(f"render worker for envs {lo}..{hi - 1} died during {what} (exit code {proc.exitcode})") from None
+                raise WorkerError(
+                    f"render worker for envs {lo}..{hi - 1} died during {what} (exit code {proc.exitcode})"
+                ) from None
             if status == "error":
-                raise WorkerError(f"render worker for envs {lo}..{hi - 1} failed during {what}: {payload}")
+                raise WorkerError(
+                    f"render worker for envs {lo}..{hi - 1} failed during {what}: {payload}"
+                )
 
     def _call(self, cmd: str, per_worker_args) -> None:
         if self._closed:
@@ -162,7 +178,12 @@ class MjNavVectorEnv(gym.vector.VectorEnv):
             getattr(self.group, cmd)(*per_worker_args(0, self.num_envs))
             return
         for proc, conn, lo, hi in self.workers:
-            conn.send((cmd, per_worker_args(lo, hi)))
+            try:
+                conn.send((cmd, per_worker_args(lo, hi)))
+            except (BrokenPipeError, EOFError, OSError):
+                raise WorkerError(
+                    f"render worker for envs {lo}..{hi - 1} died before {cmd} (exit code {proc.exitcode})"
+                ) from None
         self._collect(cmd)
 
     # -- the API -----------------------------------------------------------------------------------
@@ -170,7 +191,11 @@ class MjNavVectorEnv(gym.vector.VectorEnv):
         """Reset all envs, or ``options["indices"]``; ``options["poses"]`` (len(indices), 3)
         places them, else each starts at a random free pose drawn from its seeded generator."""
         options = options or {}
-        indices = np.arange(self.num_envs) if options.get("indices") is None else np.asarray(options["indices"], dtype=int)
+        indices = (
+            np.arange(self.num_envs)
+            if options.get("indices") is None
+            else np.asarray(options["indices"], dtype=int)
+        )
         if indices.size and (indices.min() < 0 or indices.max() >= self.num_envs):
             raise ConfigError(f"env index out of range 0..{self.num_envs - 1}: {indices.tolist()}")
         seeds = self._seeds(seed, indices)
@@ -180,7 +205,11 @@ class MjNavVectorEnv(gym.vector.VectorEnv):
         def args(lo: int, hi: int):
             mine = (indices >= lo) & (indices < hi)
             local = (indices[mine] - lo).tolist()
-            return (local, [seeds[j] for j in np.nonzero(mine)[0]], None if poses is None else poses[mine])
+            return (
+                local,
+                [seeds[j] for j in np.nonzero(mine)[0]],
+                None if poses is None else poses[mine],
+            )
 
         self._call("reset", args)
         self.steps[indices] = 0
@@ -208,12 +237,16 @@ class MjNavVectorEnv(gym.vector.VectorEnv):
         ``duration_s`` seconds."""
         v, omega = np.asarray(v, float), np.asarray(omega, float)
         if v.shape != (self.num_envs,) or omega.shape != (self.num_envs,):
-            raise ConfigError(f"v and omega must have shape ({self.num_envs},); got {v.shape}, {omega.shape}")
+            raise ConfigError(
+                f"v and omega must have shape ({self.num_envs},); got {v.shape}, {omega.shape}"
+            )
         self._call("step_velocity", lambda lo, hi: (v[lo:hi], omega[lo:hi], duration_s))
         return self._observations(), self._info()
 
     def _observations(self) -> dict[str, np.ndarray]:
-        keys = ["depth", "semantic", "instance", "gps", "compass"] + (["rgb"] if "rgb" in self.buffers else [])
+        keys = ["depth", "semantic", "instance", "gps", "compass"] + (
+            ["rgb"] if "rgb" in self.buffers else []
+        )
         return {k: self.buffers[k] for k in keys}
 
     def _info(self) -> dict:
@@ -266,7 +299,9 @@ class MjNavEnv(gym.Env):
         opts = dict(options or {})
         if "pose" in opts:
             opts["poses"] = [opts.pop("pose")]
-        obs, info = self.vec.reset(seed=None if seed is None else [seed], options={**opts, "indices": [0]})
+        obs, info = self.vec.reset(
+            seed=None if seed is None else [seed], options={**opts, "indices": [0]}
+        )
         return _first(obs), _first(info)
 
     def step(self, action):

@@ -19,7 +19,12 @@ def room_index_grid(bundle: SceneBundle) -> np.ndarray:
     grid = np.full(bundle.semantic.shape, -1, dtype=np.int32)
     for room in bundle.manifest["rooms"]:
         x0, y0, x1, y1 = room["rect"]
-        inside = (centres[..., 0] >= x0) & (centres[..., 0] < x1) & (centres[..., 1] >= y0) & (centres[..., 1] < y1)
+        inside = (
+            (centres[..., 0] >= x0)
+            & (centres[..., 0] < x1)
+            & (centres[..., 1] >= y0)
+            & (centres[..., 1] < y1)
+        )
         grid[inside] = room["id"]
     return grid
 
@@ -54,7 +59,12 @@ def potentially_visible_rooms(
         for o in origins:
             pts = o + steps[None, :, None] * dirs[:, None, :]  # (A, S, 2)
             rc = spec.to_cell(pts)
-            valid = (rc[..., 0] >= 0) & (rc[..., 0] < spec.shape[0]) & (rc[..., 1] >= 0) & (rc[..., 1] < spec.shape[1])
+            valid = (
+                (rc[..., 0] >= 0)
+                & (rc[..., 0] < spec.shape[0])
+                & (rc[..., 1] >= 0)
+                & (rc[..., 1] < spec.shape[1])
+            )
             rc = np.clip(rc, 0, np.array(spec.shape) - 1)
             blocked = walls[rc[..., 0], rc[..., 1]] | ~valid
             first_wall = np.where(blocked.any(1), blocked.argmax(1), len(steps))  # (A,)

@@ -14,6 +14,8 @@ from mjnav.scene.loader import SceneBundle
 from mjnav.sim.agent import AgentConfig, AgentHandles, prepare_world_spec
 
 STOP, MOVE_FORWARD, TURN_LEFT, TURN_RIGHT = 0, 1, 2, 3
+CONTACT_M = 0.003  # closer than this counts as touching
+CLEARANCE_M = 0.002  # how close the controller lets the base come to a static obstacle
 ACTION_NAMES = ("stop", "move_forward", "turn_left", "turn_right")
 
 
@@ -31,7 +33,13 @@ class StepResult:
 class World:
     """One scene with ``num_agents`` agents. Agents are invisible to each other's cameras."""
 
-    def __init__(self, bundle: SceneBundle, num_agents: int, cfg: AgentConfig, spec: mujoco.MjSpec | None = None):
+    def __init__(
+        self,
+        bundle: SceneBundle,
+        num_agents: int,
+        cfg: AgentConfig,
+        spec: mujoco.MjSpec | None = None,
+    ):
         if num_agents < 1:
             raise ConfigError(f"a world needs at least one agent, got {num_agents}")
         self.bundle, self.cfg, self.num_agents = bundle, cfg, num_agents
@@ -44,9 +52,14 @@ class World:
         self._qpos = np.stack([a.qpos for a in self.agents])  # (N, 3)
         self._qvel = np.stack([a.qvel for a in self.agents])
         self._ctrl = np.stack([a.ctrl for a in self.agents])
-        self._geom_agent = np.full(self.model.ngeom, -1, dtype=np.int64)  # geom id → agent index
+        self._geom_agent = np.full(self.model.ngeom, -1, dtype=np.int64)  # body geom → agent
+        self._sensor_agent = np.full(self.model.ngeom, -1, dtype=np.int64)  # sensing shell → agent
         for k, a in enumerate(self.agents):
             self._geom_agent[a.geom] = k
+            self._sensor_agent[a.sensor] = k
+        self._bodies = np.array([a.geom for a in self.agents])
+        self._sensors = np.array([a.sensor for a in self.agents])
+        self._probe = mujoco.MjData(self.model)
         mujoco.mj_forward(self.model, self.data)
 
     # -- state ---------------------------------------------------------------------------------
@@ -64,12 +77,63 @@ class World:
         mujoco.mj_forward(self.model, self.data)
 
     def _contacts(self) -> np.ndarray:
-        """(N,) bool: agents touching something this sub-step."""
+        """(N,) bool: agents touching (within 3 mm of) something this sub-step."""
         hit = np.zeros(self.num_agents, dtype=bool)
-        if self.data.ncon:
-            geoms = self.data.contact.geom[: self.data.ncon].ravel()
+        n = self.data.ncon
+        if n:
+            c = self.data.contact
+            near = c.dist[:n] < CONTACT_M
+            geoms = c.geom[:n][near].ravel()
             hit[self._geom_agent[geoms][self._geom_agent[geoms] >= 0]] = True
         return hit
+
+    def _probe_contacts(self) -> mujoco.MjData:
+        """Collide the agents' sensing shells (not their bodies) at the current pose, in a
+        separate MjData so the physics is untouched."""
+        m, probe = self.model, self._probe
+        probe.qpos[:] = self.data.qpos
+        saved = m.geom_contype[self._bodies].copy(), m.geom_conaffinity[self._bodies].copy()
+        m.geom_contype[self._bodies] = m.geom_conaffinity[self._bodies] = 0
+        m.geom_conaffinity[self._sensors] = 1
+        try:
+            mujoco.mj_kinematics(m, probe)
+            mujoco.mj_collision(m, probe)
+        finally:
+            m.geom_conaffinity[self._sensors] = 0
+            m.geom_contype[self._bodies], m.geom_conaffinity[self._bodies] = saved
+        return probe
+
+    def _limit_to_static_obstacles(
+        self, v: np.ndarray, yaw: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Cap each agent's forward speed so that one sub-step does not carry it into a static
+        obstacle ahead (its sensing shell meets them ``lookahead_m`` early); loose objects are
+        not avoided, they are pushed. Returns the speeds and which agents were blocked."""
+        blocked = np.zeros(self.num_agents, dtype=bool)
+        if not np.any(v):
+            return v, blocked
+        probe = self._probe_contacts()
+        n = probe.ncon
+        if not n:
+            return v, blocked
+        c, dt = probe.contact, self.cfg.timestep_s
+        g1, g2 = c.geom[:n, 0], c.geom[:n, 1]
+        lookahead = self.cfg.lookahead_m
+        for i in np.nonzero((self._sensor_agent[g1] >= 0) | (self._sensor_agent[g2] >= 0))[0]:
+            a1, a2 = self._sensor_agent[g1[i]], self._sensor_agent[g2[i]]
+            k, other = (a1, g2[i]) if a1 >= 0 else (a2, g1[i])
+            if self.model.body_dofnum[self.model.geom_bodyid[other]] > 0 or v[k] == 0:
+                continue  # loose objects are pushed, not avoided
+            normal = c.frame[i, :3] * (1.0 if a1 >= 0 else -1.0)  # from the agent to the obstacle
+            approach = (np.cos(yaw[k]) * normal[0] + np.sin(yaw[k]) * normal[1]) * np.sign(v[k])
+            if approach <= 0.05:
+                continue
+            gap = c.dist[i] + lookahead  # from the body itself
+            room = max(gap - CLEARANCE_M, 0.0) / approach
+            if abs(v[k]) * dt > room:
+                v[k] = np.sign(v[k]) * room / dt
+                blocked[k] = True
+        return v, blocked
 
     # -- control -------------------------------------------------------------------------------
     def _command(self, v: np.ndarray, omega: np.ndarray, yaw: np.ndarray) -> None:
@@ -77,18 +141,25 @@ class World:
         ctrl = np.stack([v * np.cos(yaw), v * np.sin(yaw), omega], 1)
         self.data.ctrl[self._ctrl] = ctrl
 
-    def step_actions(self, actions: np.ndarray, distance_m: np.ndarray | None = None, turn_rad: np.ndarray | None = None) -> StepResult:
+    def step_actions(
+        self,
+        actions: np.ndarray,
+        distance_m: np.ndarray | None = None,
+        turn_rad: np.ndarray | None = None,
+    ) -> StepResult:
         """Execute one discrete action per agent (stop, move_forward, turn_left, turn_right).
 
         Over ``action_substeps`` physics steps each agent is commanded the speed that reaches its
         target in the time left (diff-drive: along its heading, no sideways motion). An agent
-        whose motion stalls against an obstacle stops there and is reported as collided.
+        that touches an obstacle stops there (its action ends early) and is reported as collided.
         ``distance_m`` / ``turn_rad`` (N,) override the nominal 0.25 m / 10° (actuation noise).
         """
         actions = np.asarray(actions)
         cfg, dt = self.cfg, self.cfg.timestep_s
         q0 = self.data.qpos[self._qpos].copy()
-        dist = np.where(actions == MOVE_FORWARD, cfg.forward_m if distance_m is None else distance_m, 0.0)
+        dist = np.where(
+            actions == MOVE_FORWARD, cfg.forward_m if distance_m is None else distance_m, 0.0
+        )
         turn = np.deg2rad(cfg.turn_deg) if turn_rad is None else np.asarray(turn_rad)
         dyaw = np.where(actions == TURN_LEFT, turn, np.where(actions == TURN_RIGHT, -turn, 0.0))
         heading = np.stack([np.cos(q0[:, 2]), np.sin(q0[:, 2])], 1)
@@ -98,7 +169,6 @@ class World:
         collided = np.zeros(self.num_agents, dtype=bool)
         vmax, wmax = cfg.max_speed_mps, np.deg2rad(cfg.max_turn_rate_dps)
         horizon = cfg.action_substeps
-        last_err = np.full(self.num_agents, np.inf)
         n = 0
         for n in range(1, horizon + 1):
             q = self.data.qpos[self._qpos]
@@ -107,14 +177,12 @@ class World:
             left = (horizon - n + 1) * dt
             v = np.where(active, np.clip(err_f / left, -vmax, vmax), 0.0)
             w = np.where(active, np.clip(err_yaw / left, -wmax, wmax), 0.0)
+            v, blocked = self._limit_to_static_obstacles(v, q[:, 2])
             self._command(v, w, q[:, 2])
             mujoco.mj_step(self.model, self.data)
-            touching = self._contacts() & active
-            err = np.abs(err_f) + np.abs(err_yaw) * cfg.radius_m
-            stalled = touching & (last_err - err < 1e-3)
-            collided |= touching
-            last_err = err
-            active &= ~stalled
+            hit = (blocked | self._contacts()) & active & (np.abs(err_f) > CONTACT_M)
+            collided |= hit
+            active &= ~(hit & (np.abs(w) < 1e-9))  # an obstacle ends a move where it stopped
             if not active.any():
                 break
         self._halt()
@@ -129,9 +197,11 @@ class World:
         collided = np.zeros(self.num_agents, dtype=bool)
         steps = max(1, int(round(duration_s / self.cfg.timestep_s)))
         for _ in range(steps):
-            self._command(v, omega, self.data.qpos[self._qpos[:, 2]])
+            yaw = self.data.qpos[self._qpos[:, 2]]
+            limited, blocked = self._limit_to_static_obstacles(v.copy(), yaw)
+            self._command(limited, omega, yaw)
             mujoco.mj_step(self.model, self.data)
-            collided |= self._contacts()
+            collided |= blocked | self._contacts()
         return StepResult(collided, steps)
 
     def _halt(self) -> None:
