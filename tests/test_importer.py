@@ -17,6 +17,7 @@ import pytest
 import trimesh
 
 from mjnav.errors import BundleError, ConfigError, MeshImportError
+from mjnav.scene import atlas
 from mjnav.scene.importer import (
     ConvertConfig,
     import_gltf_scene,
@@ -132,7 +133,10 @@ def test_gltf_scene_objects_categories_and_y_up(tmp_path, coacd_cache):
     np.testing.assert_allclose(chair["bbox_max"], [-0.7, -1.7, 0.9], atol=1e-3)
     np.testing.assert_allclose(objects["Nightstand"]["position"], [1.0, 0.0, 0.2], atol=1e-3)
     np.testing.assert_allclose(objects["blob"]["position"], [0.0, 1.0, 0.3], atol=1e-3)
-    assert "fabric_red" in (out / "scene.xml").read_text()  # the chair's colour → nearest palette
+    # the chair's colour → the nearest palette material, drawn from its block of the colour atlas
+    u, v = atlas.texcoord("fabric_red")
+    chair_obj = (out / "assets" / f"o{chair['id']}_v0.obj").read_text()
+    assert f"vt {u:.6f} {v:.6f}" in chair_obj
 
 
 def test_gltf_scene_mapping_file_overrides_names(tmp_path, coacd_cache):

@@ -69,6 +69,7 @@ def _free_travel(world, xy, yaw: float, heights=(0.06, 0.3, 0.7, 1.1, 1.45)) -> 
             )
             if d >= 0:
                 dists.append(d - np.sqrt(0.18**2 - side**2))  # the rim is that far ahead
+    world.model.geom_rgba[:, 3] = saved
     return min(dists)
 
 
@@ -162,10 +163,12 @@ def test_depth_and_segmentation_agree_with_ray_casting(bundle, width, height):
             ray_depth, ray_cat, ray_geom = _ray_frame(env, k, cfg.agent)
             depth, cat = obs["depth"][k], obs["semantic"][k]
             assert (cat == ray_cat).mean() >= 0.99
-            # silhouette edges: another geom within a pixel, or a depth jump of over 5 %
+            # Silhouette edges: another geom within a pixel, or a kink in inverse depth (which is
+            # affine in the image over any plane, so its second differences vanish there).
             edges = ndimage.maximum_filter(ray_geom, 3) != ndimage.minimum_filter(ray_geom, 3)
-            jump = ndimage.maximum_filter(ray_depth, 3) - ndimage.minimum_filter(ray_depth, 3)
-            edges |= jump > 0.05 * np.maximum(ray_depth, 0.1)
+            inv = 1.0 / np.maximum(ray_depth, 1e-3)
+            kink = np.abs(ndimage.laplace(inv)) > 0.01 * inv
+            edges |= ndimage.binary_dilation(kink, iterations=1)
             inner = ~edges & (ray_depth > 0)
             assert inner.mean() > 0.5  # most of the frame is away from silhouettes
             assert np.abs(depth[inner] - ray_depth[inner]).max() < 0.01
@@ -247,11 +250,12 @@ def test_batched_workers_give_what_single_envs_give(bundle):
             for k, env in enumerate(singles):
                 single, _, _, _, single_info = env.step(int(actions[k]))
                 assert np.array_equal(info["pose"][k], single_info["pose"])
-                for key in ("semantic", "instance", "rgb", "gps", "compass"):
+                for key in ("semantic", "instance", "gps", "compass"):
                     assert np.array_equal(obs[key][k], single[key]), key
-                # the depth buffer's interpolation depends on the tile's place in the
-                # framebuffer by a few hundredths of a millimetre
+                # Rasterisation depends a little on a tile's place in the framebuffer: depth by
+                # hundredths of a millimetre, colour on a few silhouette pixels.
                 assert np.abs(obs["depth"][k] - single["depth"]).max() < 1e-3
+                assert (obs["rgb"][k] != single["rgb"]).any(-1).mean() < 0.01
     finally:
         vec.close()
         for env in singles:

@@ -25,17 +25,19 @@ import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
+import cv2
 import mujoco
 import numpy as np
 import trimesh
 
 from mjnav.categories import CATEGORIES, CATEGORY_ID
 from mjnav.errors import BundleError
+from mjnav.scene import atlas
 from mjnav.scene.grids import GridSpec, grid_for_bounds, navigation_grid, semantic_grid, view_points
 from mjnav.scene.materials import PALETTE
 from mjnav.scene.objects import SceneObject
 
-BUNDLE_FORMAT = 1
+BUNDLE_FORMAT = 2  # 2: atlas-textured visuals, 5 cm obstacle height
 VISUAL_GROUP, COLLISION_GROUP = 2, 3
 
 
@@ -71,10 +73,14 @@ class SceneDescription:
         return [tuple(r["rect"]) for r in self.rooms]
 
 
-def _obj_text(mesh: trimesh.Trimesh) -> str:
+def _obj_text(mesh: trimesh.Trimesh, uv: np.ndarray | None = None) -> str:
     v = "\n".join(f"v {x:.5f} {y:.5f} {z:.5f}" for x, y, z in mesh.vertices)
-    f = "\n".join(f"f {a + 1} {b + 1} {c + 1}" for a, b, c in mesh.faces)
-    return v + "\n" + f + "\n"
+    if uv is None:
+        f = "\n".join(f"f {a + 1} {b + 1} {c + 1}" for a, b, c in mesh.faces)
+        return v + "\n" + f + "\n"
+    vt = "\n".join(f"vt {a:.6f} {b:.6f}" for a, b in uv)
+    f = "\n".join(f"f {a + 1}/{a + 1} {b + 1}/{b + 1} {c + 1}/{c + 1}" for a, b, c in mesh.faces)
+    return v + "\n" + vt + "\n" + f + "\n"
 
 
 def _quat_yaw(yaw: float) -> list[float]:
@@ -113,7 +119,10 @@ def build_spec(
     lo = np.min([o.aabb[0] for o in scene.objects], axis=0)
     hi = np.max([o.aabb[1] for o in scene.objects], axis=0)
     _configure_visual(spec, cfg, float(np.linalg.norm(hi - lo)) or 1.0, (lo + hi) / 2)
-    for name in sorted({m for o in scene.objects for m in o.model.visuals}):
+    _add_atlas(spec, assets)
+    for name in sorted(
+        {m for o in scene.objects for m in o.model.visuals if not atlas.is_opaque(m)}
+    ):
         spec.add_material(name=name, rgba=list(PALETTE[name]))
     geoms: list[dict] = []
     for obj in scene.objects:
@@ -122,22 +131,53 @@ def build_spec(
 
 
 def _add_mesh_file(
-    spec: mujoco.MjSpec, assets: Path, name: str, mesh: trimesh.Trimesh, shell: bool
+    spec: mujoco.MjSpec,
+    assets: Path,
+    name: str,
+    mesh: trimesh.Trimesh,
+    shell: bool,
+    uv: np.ndarray | None = None,
 ) -> None:
-    (assets / f"{name}.obj").write_text(_obj_text(mesh))
+    (assets / f"{name}.obj").write_text(_obj_text(mesh, uv))
     m = spec.add_mesh(name=name, file=f"{name}.obj")
     if shell:  # merged visual meshes need not be closed
         m.inertia = mujoco.mjtMeshInertia.mjMESH_INERTIA_SHELL
 
 
-def _add_object(spec: mujoco.MjSpec, obj: SceneObject, assets: Path, geoms: list[dict]) -> None:
+def _add_atlas(spec: mujoco.MjSpec, assets: Path) -> None:
+    """The colour atlas texture (assets/palette.png) and the one material that uses it."""
+    cv2.imwrite(str(assets / "palette.png"), atlas.atlas_image()[..., ::-1])
+    spec.texturedir = str(assets)
+    spec.add_texture(
+        name=atlas.TEXTURE_NAME, type=mujoco.mjtTexture.mjTEXTURE_2D, file="palette.png"
+    )
+    material = spec.add_material(
+        name=atlas.MATERIAL_NAME, rgba=[1.0, 1.0, 1.0, 1.0], specular=0.3, shininess=0.3
+    )
+    material.textures[mujoco.mjtTextureRole.mjTEXROLE_RGB] = atlas.TEXTURE_NAME
+
+
+def _visual_meshes(obj: SceneObject) -> list[tuple[str, trimesh.Trimesh, np.ndarray | None]]:
+    """(material, world-frame mesh, texture coordinates): the opaque parts merged into one
+    atlas-textured mesh, each transparent material a mesh of its own."""
     T = np.eye(4)
     T[:3, :3], T[:3, 3] = obj.rotation, obj.pos
-    for k, (material, mesh) in enumerate(sorted(obj.model.visuals.items())):
+    out = []
+    merged = atlas.merge_opaque(obj.model.visuals)
+    if merged is not None:
+        out.append((atlas.MATERIAL_NAME, merged[0], merged[1]))
+    out += [
+        (m, mesh, None) for m, mesh in sorted(obj.model.visuals.items()) if not atlas.is_opaque(m)
+    ]
+    for _, mesh, _ in out:
+        mesh.apply_transform(T)
+    return out
+
+
+def _add_object(spec: mujoco.MjSpec, obj: SceneObject, assets: Path, geoms: list[dict]) -> None:
+    for k, (material, mesh, uv) in enumerate(_visual_meshes(obj)):
         name = f"o{obj.id}_v{k}"
-        world = mesh.copy()
-        world.apply_transform(T)
-        _add_mesh_file(spec, assets, name, world, shell=True)
+        _add_mesh_file(spec, assets, name, mesh, shell=True, uv=uv)
         spec.worldbody.add_geom(
             name=name,
             type=mujoco.mjtGeom.mjGEOM_MESH,
@@ -259,6 +299,7 @@ def _write_into(scene: SceneDescription, tmp: Path, cfg: BundleConfig) -> None:
     except ValueError as e:
         raise BundleError(f"MJCF of scene '{scene.name}' does not compile: {e}") from e
     xml = re.sub(r'meshdir="[^"]*"', 'meshdir="assets"', spec.to_xml(), count=1)  # relocatable
+    xml = re.sub(r'texturedir="[^"]*"', 'texturedir="assets"', xml, count=1)
     (tmp / "scene.xml").write_text(xml)
     compile_s = time.perf_counter() - t0
     grids = _grids(scene, cfg)

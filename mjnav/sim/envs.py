@@ -179,7 +179,7 @@ class EnvGroup:
 
     # -- observations ----------------------------------------------------------------------------
     def observe(self) -> None:
-        b, cfg = self.buffers, self.cfg
+        b = self.buffers
         for w, world in enumerate(self.worlds):
             envs = self.env_of[w]
             poses = world.poses

@@ -243,6 +243,11 @@ class MjNavVectorEnv(gym.vector.VectorEnv):
         self._call("step_velocity", lambda lo, hi: (v[lo:hi], omega[lo:hi], duration_s))
         return self._observations(), self._info()
 
+    def render(self) -> dict[str, np.ndarray]:
+        """Render the current state again (no physics step); returns the observations."""
+        self._call("observe", lambda lo, hi: ())
+        return self._observations()
+
     def _observations(self) -> dict[str, np.ndarray]:
         keys = ["depth", "semantic", "instance", "gps", "compass"] + (
             ["rgb"] if "rgb" in self.buffers else []
@@ -258,7 +263,7 @@ class MjNavVectorEnv(gym.vector.VectorEnv):
         self._closed = True
         if self.group is not None:
             self.group.close()
-        for proc, conn, _, _ in self.workers:
+        for _, conn, _, _ in self.workers:
             try:
                 conn.send(("close", None))
             except (BrokenPipeError, OSError):

@@ -1,0 +1,178 @@
+"""Benchmark the simulator; prints JSON.
+
+    MUJOCO_GL=egl python tools/bench_sim.py [steps=100] [sizes=[1,4,16,64]] [num_workers=2]
+
+For a default generated house at 128×128 with depth + semantics: env-steps/s (one discrete
+action with its physics sub-steps plus the observation) for N = 1, 4, 16, 64 and frames/s of
+rendering alone; the same with RGB; N = 16 spread over 4 houses; and, in the same run on the
+same house, the naive baseline — one ``mujoco.Renderer`` per env with its segmentation and depth
+modes, stepped in a Python loop.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import platform
+import time
+from dataclasses import dataclass, field
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+import hydra  # noqa: E402
+import mujoco  # noqa: E402
+import numpy as np  # noqa: E402
+from hydra.core.config_store import ConfigStore  # noqa: E402
+from omegaconf import DictConfig, OmegaConf  # noqa: E402
+
+from mjnav.scene.generate import GenerateConfig  # noqa: E402
+from mjnav.scene.generate import run as generate  # noqa: E402
+from mjnav.scene.loader import load_bundle  # noqa: E402
+from mjnav.sim.agent import AgentConfig  # noqa: E402
+from mjnav.sim.envs import SimConfig  # noqa: E402
+from mjnav.sim.vector import MjNavVectorEnv  # noqa: E402
+from mjnav.sim.world import World  # noqa: E402
+
+
+@dataclass
+class BenchSimConfig:
+    steps: int = 100
+    sizes: list[int] = field(default_factory=lambda: [1, 4, 16, 64])
+    num_workers: int = 2
+    naive_envs: int = 16
+
+
+def _actions(rng: np.random.Generator, n: int, collided: np.ndarray | None = None) -> np.ndarray:
+    """A random walk that turns away after a collision (so agents explore, not push walls)."""
+    actions = rng.choice([1, 1, 1, 1, 1, 1, 2, 3], size=n)
+    if collided is not None:
+        actions = np.where(collided, rng.choice([2, 3], size=n), actions)
+    return actions
+
+
+def bench_vector(scenes: list[str], cfg: BenchSimConfig, modalities: list[str]) -> dict:
+    workers = 0 if len(scenes) == 1 else cfg.num_workers
+    env = MjNavVectorEnv(scenes, SimConfig(num_workers=workers, modalities=modalities))
+    try:
+        _, info = env.reset(seed=0)
+        rng = np.random.default_rng(0)
+        for _ in range(5):
+            _, _, _, _, info = env.step(_actions(rng, len(scenes), info["collided"]))
+        collisions = 0
+        t0 = time.perf_counter()
+        for _ in range(cfg.steps):
+            _, _, _, _, info = env.step(_actions(rng, len(scenes), info["collided"].copy()))
+            collisions += int(info["collided"].sum())
+        step_s = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        for _ in range(cfg.steps):
+            env.render()
+        render_s = time.perf_counter() - t0
+    finally:
+        env.close()
+    n = len(scenes)
+    return {
+        "env_steps_per_s": round(n * cfg.steps / step_s, 1),
+        "render_frames_per_s": round(n * cfg.steps / render_s, 1),
+        "workers": workers,
+        "collision_rate": round(collisions / (n * cfg.steps), 3),
+    }
+
+
+def bench_naive(scene: str, cfg: BenchSimConfig, rgb: bool) -> dict:
+    """One World and one mujoco.Renderer per env, in a Python loop (a typical first version)."""
+    bundle = load_bundle(scene)
+    agent = AgentConfig()
+    worlds, renderers = [], []
+    rng = np.random.default_rng(0)
+    free = np.argwhere(bundle.navigation)
+    for k in range(cfg.naive_envs):
+        w = World(bundle, 1, agent)
+        x, y = bundle.nav_spec.to_world(free[rng.integers(len(free))])
+        w.set_pose(0, x, y, rng.uniform(-np.pi, np.pi))
+        worlds.append(w)
+        renderers.append(mujoco.Renderer(w.model, agent.height, agent.width))
+    option = mujoco.MjvOption()
+    option.geomgroup[:] = 0
+    option.geomgroup[2] = 1
+
+    collided = [np.zeros(1, bool) for _ in worlds]
+
+    def step_all():
+        for k, (w, r) in enumerate(zip(worlds, renderers, strict=True)):
+            collided[k] = w.step_actions(_actions(rng, 1, collided[k])).collided
+            cam = w.agents[0].camera
+            r.enable_segmentation_rendering()
+            r.update_scene(w.data, camera=cam, scene_option=option)
+            r.render()
+            r.disable_segmentation_rendering()
+            r.enable_depth_rendering()
+            r.update_scene(w.data, camera=cam, scene_option=option)
+            r.render()
+            r.disable_depth_rendering()
+            if rgb:
+                r.update_scene(w.data, camera=cam, scene_option=option)
+                r.render()
+
+    step_all()
+    t0 = time.perf_counter()
+    steps = max(10, cfg.steps // 4)
+    for _ in range(steps):
+        step_all()
+    dt = time.perf_counter() - t0
+    for r in renderers:
+        r.close()
+    return {"env_steps_per_s": round(cfg.naive_envs * steps / dt, 1), "envs": cfg.naive_envs}
+
+
+def run(cfg: BenchSimConfig) -> dict:
+    houses = [str(p) for p in generate(GenerateConfig(split="val", num_houses=4, progress=False))]
+    house = houses[0]
+    stats = load_bundle(house).manifest["stats"]
+    out: dict = {
+        "machine": {
+            "cpu_count": os.cpu_count(),
+            "platform": platform.platform(),
+            "mujoco": mujoco.__version__,
+            "MUJOCO_GL": os.environ.get("MUJOCO_GL"),
+        },
+        "house": {"bundle": house, **stats},
+        "resolution": [128, 128],
+    }
+    for name, modalities in (
+        ("depth_semantic", ["depth", "semantic"]),
+        ("depth_semantic_rgb", ["depth", "semantic", "rgb"]),
+    ):
+        out[name] = {f"N={n}": bench_vector([house] * n, cfg, modalities) for n in cfg.sizes}
+        out[name]["N=16_over_4_houses"] = bench_vector(
+            [h for h in houses for _ in range(4)], cfg, modalities
+        )
+    out["naive_baseline"] = {
+        "depth_semantic": bench_naive(house, cfg, rgb=False),
+        "depth_semantic_rgb": bench_naive(house, cfg, rgb=True),
+    }
+    ours = out["depth_semantic"].get("N=16", {}).get("env_steps_per_s")
+    if ours:
+        out["speedup_vs_naive_N16"] = {
+            "depth_semantic": round(
+                ours / out["naive_baseline"]["depth_semantic"]["env_steps_per_s"], 2
+            ),
+            "depth_semantic_rgb": round(
+                out["depth_semantic_rgb"]["N=16"]["env_steps_per_s"]
+                / out["naive_baseline"]["depth_semantic_rgb"]["env_steps_per_s"],
+                2,
+            ),
+        }
+    return out
+
+
+ConfigStore.instance().store(name="bench_sim_schema", node=BenchSimConfig)
+
+
+@hydra.main(version_base="1.3", config_path="../conf", config_name="bench_sim")
+def main(cfg: DictConfig) -> None:
+    print(json.dumps(run(OmegaConf.to_object(cfg)), indent=1))
+
+
+if __name__ == "__main__":
+    main()
