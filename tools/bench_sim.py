@@ -37,6 +37,7 @@ from mjnav.sim.world import World  # noqa: E402
 @dataclass
 class BenchSimConfig:
     steps: int = 100
+    warmup_steps: int = 40
     sizes: list[int] = field(default_factory=lambda: [1, 4, 16, 64])
     num_workers: int = 2
     naive_envs: int = 16
@@ -56,7 +57,7 @@ def bench_vector(scenes: list[str], cfg: BenchSimConfig, modalities: list[str]) 
     try:
         _, info = env.reset(seed=0)
         rng = np.random.default_rng(0)
-        for _ in range(5):
+        for _ in range(cfg.warmup_steps):  # also fills the renderers' culled-scene caches
             _, _, _, _, info = env.step(_actions(rng, len(scenes), info["collided"]))
         collisions = 0
         t0 = time.perf_counter()
@@ -86,7 +87,7 @@ def bench_naive(scene: str, cfg: BenchSimConfig, rgb: bool) -> dict:
     worlds, renderers = [], []
     rng = np.random.default_rng(0)
     free = np.argwhere(bundle.navigation)
-    for k in range(cfg.naive_envs):
+    for _k in range(cfg.naive_envs):
         w = World(bundle, 1, agent)
         x, y = bundle.nav_spec.to_world(free[rng.integers(len(free))])
         w.set_pose(0, x, y, rng.uniform(-np.pi, np.pi))

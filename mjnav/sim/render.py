@@ -14,13 +14,14 @@ from __future__ import annotations
 
 import math
 import os
+from collections import OrderedDict
 
 import mujoco
 import numpy as np
 
 from mjnav.errors import MjnavError
 from mjnav.scene.bundle import VISUAL_GROUP
-from mjnav.sim.visibility import direction_interval, in_view, potentially_visible_rooms, room_of
+from mjnav.sim.visibility import potentially_visible_rooms, room_of, visible_in_wedge
 
 BACKEND_PACKAGES = {"egl": "libegl1 (and libgl1)", "osmesa": "libosmesa6"}
 
@@ -78,7 +79,9 @@ class BatchRenderer:
         rooms: list[dict] | None = None,
         pvs: dict[int, set[int]] | None = None,
         hfov_deg: float = 79.0,
-        heading_bins: int = 36,
+        heading_bins: int = 18,
+        cell_m: float = 1.5,
+        cache_size: int = 1024,
     ):
         self.model, self.cameras, self.width, self.height = model, camera_ids, width, height
         self.cols, self.rows = tile_layout(len(camera_ids), width, height)
@@ -94,8 +97,6 @@ class BatchRenderer:
         # segid + 1 = r + 256 g (fewer than 65,535 geoms): a little-endian uint16 view of the
         # first two bytes of each pixel, read in place
         self._segids = np.ndarray((fb_h, fb_w), np.uint16, buffer=self._rgb, strides=(fb_w * 3, 3))
-        self._inst_fb = np.zeros((fb_h, fb_w), np.int32)
-        self._cat_fb = np.zeros((fb_h, fb_w), np.uint8)
         if model.ngeom >= 65535:
             raise MjnavError(
                 f"{model.ngeom} geoms: segmentation decoding supports fewer than 65,535"
@@ -109,6 +110,7 @@ class BatchRenderer:
         self.geom_instance, self.geom_category = geom_instance, geom_category
         self.rooms = rooms or []
         self.heading_bins, self.hfov = heading_bins, np.deg2rad(hfov_deg)
+        self.cell_m, self.cache_size = cell_m, cache_size
         visual = model.geom_group == VISUAL_GROUP
         self.dynamic = bool(np.any(model.body_dofnum[model.geom_bodyid[visual]] > 0))
         self.data0 = mujoco.MjData(model)
@@ -119,8 +121,12 @@ class BatchRenderer:
         self.inst_lut[1 : len(geom_instance) + 1] = geom_instance
         self.cat_lut[1 : len(geom_category) + 1] = geom_category
         self.scenes: dict[tuple[int, int], mujoco.MjvScene] = {(-1, -1): self._new_scene(None)}
-        if not self.dynamic and geom_room is not None and pvs:
-            self._build_culled_scenes(geom_room, pvs)
+        self.cull = bool(not self.dynamic and geom_room is not None and pvs and self.rooms)
+        if self.cull:
+            self._geom_room, self._pvs, self._boxes = geom_room, pvs, self._geom_boxes()
+            self._visual = model.geom_group == VISUAL_GROUP
+            self._room_by_id = {r["id"]: r for r in self.rooms}
+        self._cache: OrderedDict = OrderedDict()
         extent = model.stat.extent
         self.near, self.far = model.vis.map.znear * extent, model.vis.map.zfar * extent
 
@@ -134,24 +140,42 @@ class BatchRenderer:
         half = np.einsum("gij,gj->gi", np.abs(d.geom_xmat.reshape(-1, 3, 3)), m.geom_aabb[:, 3:])
         return np.concatenate([centre[:, :2] - half[:, :2], centre[:, :2] + half[:, :2]], 1)
 
-    def _build_culled_scenes(self, geom_room: np.ndarray, pvs: dict[int, set[int]]) -> None:
-        boxes = self._geom_boxes()
-        visual = self.model.geom_group == VISUAL_GROUP
-        bin_w = 2 * np.pi / self.heading_bins
-        half = self.hfov / 2 + bin_w / 2 + np.deg2rad(1.0)
-        for room in self.rooms:
-            rect = np.array(room["rect"])
-            visible = pvs.get(room["id"], set())
-            candidates = np.nonzero(visual & ((geom_room < 0) | np.isin(geom_room, list(visible))))[
-                0
+    def _culled_scene(
+        self, room_id: int, cell: tuple[int, int], heading_bin: int
+    ) -> mujoco.MjvScene:
+        """The scene for cameras in ``cell`` of room ``room_id`` facing into ``heading_bin``:
+        the structure, and the geoms of the rooms visible from there that lie in the wedge of
+        directions such a camera can see. Built on first use, kept in a bounded cache."""
+        key = (room_id, cell, heading_bin)
+        scene = self._cache.get(key)
+        if scene is not None:
+            self._cache.move_to_end(key)
+            return scene
+        room = self._room_by_id[room_id]
+        x0, y0, x1, y1 = room["rect"]
+        c = self.cell_m
+        rect = np.array(
+            [
+                max(x0, cell[0] * c),
+                max(y0, cell[1] * c),
+                min(x1, (cell[0] + 1) * c),
+                min(y1, (cell[1] + 1) * c),
             ]
-            intervals = {g: direction_interval(rect, boxes[g]) for g in candidates}
-            for b in range(self.heading_bins):
-                heading = -np.pi + (b + 0.5) * bin_w
-                keep = np.zeros(self.model.ngeom, dtype=bool)
-                for g in candidates:
-                    keep[g] = geom_room[g] < 0 or in_view(intervals[g], heading, half)
-                self.scenes[(room["id"], b)] = self._new_scene(keep)
+        )
+        bin_w = 2 * np.pi / self.heading_bins
+        heading = -np.pi + (heading_bin + 0.5) * bin_w
+        half = self.hfov / 2 + bin_w / 2 + np.deg2rad(1.0)
+        candidates = self._visual & (
+            (self._geom_room < 0) | np.isin(self._geom_room, list(self._pvs.get(room_id, ())))
+        )
+        keep = candidates & (
+            (self._geom_room < 0) | visible_in_wedge(rect, self._boxes, heading, half)
+        )
+        scene = self._new_scene(keep)
+        self._cache[key] = scene
+        if len(self._cache) > self.cache_size:
+            self._cache.popitem(last=False)
+        return scene
 
     def _new_scene(self, keep: np.ndarray | None) -> mujoco.MjvScene:
         n = self.model.ngeom if keep is None else int(keep.sum())
@@ -182,16 +206,20 @@ class BatchRenderer:
             g.segid = g.objid if g.objtype == mujoco.mjtObj.mjOBJ_GEOM else -1
 
     def scenes_for(self, poses: np.ndarray) -> list[mujoco.MjvScene]:
-        """The pre-built scene for each camera pose (N, 3) x, y, yaw."""
+        """The scene to draw for each camera pose (N, 3) x, y, yaw."""
         full = self.scenes[(-1, -1)]
-        if self.dynamic or len(self.scenes) == 1:
+        if not self.cull:
             return [full] * len(poses)
         rooms = room_of(self.rooms, poses[:, :2])
+        cells = np.floor(poses[:, :2] / self.cell_m).astype(int)
         bins = (
             np.floor((wrap(poses[:, 2]) + np.pi) / (2 * np.pi / self.heading_bins)).astype(int)
             % self.heading_bins
         )
-        return [self.scenes.get((int(r), int(b)), full) for r, b in zip(rooms, bins, strict=True)]
+        return [
+            full if r < 0 else self._culled_scene(int(r), (int(c[0]), int(c[1])), int(b))
+            for r, c, b in zip(rooms, cells, bins, strict=True)
+        ]
 
     # -- rendering -------------------------------------------------------------------------------
     def _tile(self, k: int) -> tuple[slice, slice]:
@@ -240,12 +268,11 @@ class BatchRenderer:
         scenes = self.scenes_for(poses)
         self._draw(data, scenes, segment=True)
         mujoco.mjr_readPixels(self._rgb, self._depth, self.full_viewport, self.context)
-        np.take(self.inst_lut, self._segids, out=self._inst_fb)
-        np.take(self.cat_lut, self._segids, out=self._cat_fb)
-        for k in range(len(scenes)):
+        for k in range(len(scenes)):  # straight from the framebuffer into the outputs
             rows, cols = self._tile(k)
-            instance[k] = self._inst_fb[rows, cols][::-1]
-            category[k] = self._cat_fb[rows, cols][::-1]
+            ids = self._segids[rows, cols][::-1]
+            np.take(self.inst_lut, ids, out=instance[k])
+            np.take(self.cat_lut, ids, out=category[k])
             self._linear_depth(self._depth[rows, cols][::-1], out=depth[k])
         if rgb is not None:
             self._draw(data, scenes, segment=False)

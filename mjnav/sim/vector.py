@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import multiprocessing as mp
 import os
+import time
 import traceback
 from multiprocessing import shared_memory
 from pathlib import Path
@@ -51,8 +52,9 @@ def _worker_main(
             cmd, args = conn.recv()
             if cmd == "close":
                 break
+            t0 = time.perf_counter()
             getattr(group, cmd)(*args)
-            conn.send(("ok", None))
+            conn.send(("ok", time.perf_counter() - t0))
         group.close()
     except Exception as e:  # noqa: BLE001 - reported to the parent, which raises
         conn.send(("error", f"{type(e).__name__}: {e}\n{traceback.format_exc()}"))
@@ -90,6 +92,7 @@ class MjNavVectorEnv(gym.vector.VectorEnv):
         self._blocks: list[shared_memory.SharedMemory] = []
         self.buffers: dict[str, np.ndarray] = {}
         self.workers: list[tuple[mp.Process, object, int, int]] = []
+        self.worker_seconds: dict[tuple[int, int], float] = {}  # time each worker spent working
         self.group: EnvGroup | None = None
         self.steps = np.zeros(self.num_envs, dtype=np.int64)
         self._closed = False
@@ -170,6 +173,9 @@ class MjNavVectorEnv(gym.vector.VectorEnv):
                 raise WorkerError(
                     f"render worker for envs {lo}..{hi - 1} failed during {what}: {payload}"
                 )
+            self.worker_seconds[(lo, hi)] = self.worker_seconds.get((lo, hi), 0.0) + (
+                payload or 0.0
+            )
 
     def _call(self, cmd: str, per_worker_args) -> None:
         if self._closed:

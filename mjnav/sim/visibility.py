@@ -75,27 +75,22 @@ def potentially_visible_rooms(
     return out
 
 
-def direction_interval(room_rect: np.ndarray, box: np.ndarray) -> tuple[float, float] | None:
-    """Directions (rad, an interval [lo, hi] with hi - lo < 2π) in which a point of the 2-D box
-    ``box`` (x0, y0, x1, y1) can lie as seen from some point of ``room_rect``; None: any direction
-    (they overlap)."""
-    # The vectors b - a form the Minkowski difference, itself an axis-aligned rectangle.
-    dx0, dx1 = box[0] - room_rect[2], box[2] - room_rect[0]
-    dy0, dy1 = box[1] - room_rect[3], box[3] - room_rect[1]
-    if dx0 <= 0 <= dx1 and dy0 <= 0 <= dy1:
-        return None
-    corners = np.array([[dx0, dy0], [dx1, dy0], [dx0, dy1], [dx1, dy1]])
-    angles = np.arctan2(corners[:, 1], corners[:, 0])
-    centre = np.arctan2(corners[:, 1].mean(), corners[:, 0].mean())
-    rel = (angles - centre + np.pi) % (2 * np.pi) - np.pi  # the origin is outside: span < π
-    return float(centre + rel.min()), float(centre + rel.max())
-
-
-def in_view(interval: tuple[float, float] | None, heading: float, half_width: float) -> bool:
-    """Whether the direction interval meets [heading - half_width, heading + half_width]."""
-    if interval is None:
-        return True
-    lo, hi = interval
-    mid, half = (lo + hi) / 2, (hi - lo) / 2
-    gap = abs((mid - heading + np.pi) % (2 * np.pi) - np.pi)
-    return gap <= half + half_width
+def visible_in_wedge(
+    rect: np.ndarray, boxes: np.ndarray, heading: float, half_width: float
+) -> np.ndarray:
+    """(G,) bool: whether some point of each 2-D box (G, 4) x0, y0, x1, y1 lies within
+    ``half_width`` (rad) of ``heading`` as seen from some point of ``rect`` — i.e. may be in the
+    horizontal field of view of a level camera anywhere in ``rect``."""
+    # The vectors b - a (a in rect, b in a box) form an axis-aligned rectangle per box.
+    dx0, dx1 = boxes[:, 0] - rect[2], boxes[:, 2] - rect[0]
+    dy0, dy1 = boxes[:, 1] - rect[3], boxes[:, 3] - rect[1]
+    overlap = (dx0 <= 0) & (dx1 >= 0) & (dy0 <= 0) & (dy1 >= 0)
+    cx = np.stack([dx0, dx1, dx0, dx1], 1)
+    cy = np.stack([dy0, dy0, dy1, dy1], 1)
+    angles = np.arctan2(cy, cx)  # (G, 4): the directions of the corners
+    centre = np.arctan2(cy.mean(1), cx.mean(1))
+    rel = (angles - centre[:, None] + np.pi) % (2 * np.pi) - np.pi  # span < π off overlap
+    mid = centre + (rel.max(1) + rel.min(1)) / 2
+    half_span = (rel.max(1) - rel.min(1)) / 2
+    gap = np.abs((mid - heading + np.pi) % (2 * np.pi) - np.pi)
+    return overlap | (gap <= half_span + half_width)

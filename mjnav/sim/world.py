@@ -8,6 +8,7 @@ from dataclasses import dataclass
 
 import mujoco
 import numpy as np
+from scipy import ndimage
 
 from mjnav.errors import ConfigError
 from mjnav.scene.loader import SceneBundle
@@ -57,6 +58,12 @@ class World:
         for k, a in enumerate(self.agents):
             self._geom_agent[a.geom] = k
             self._sensor_agent[a.sensor] = k
+        # Free space around each navigation cell (m): where it exceeds what one sub-step can
+        # close, the sensing pass is skipped.
+        nav = bundle.navigation
+        self._clearance = (
+            ndimage.distance_transform_edt(nav) * bundle.nav_spec.cell_m + cfg.radius_m
+        )
         self._bodies = np.array([a.geom for a in self.agents])
         self._sensors = np.array([a.sensor for a in self.agents])
         self._probe = mujoco.MjData(self.model)
@@ -87,6 +94,26 @@ class World:
             hit[self._geom_agent[geoms][self._geom_agent[geoms] >= 0]] = True
         return hit
 
+    def _near_obstacles(self, v: np.ndarray) -> bool:
+        """Whether any moving agent may reach a static obstacle this sub-step (by the bundle's
+        navigation grid: distance to the nearest obstacle cell, conservatively)."""
+        spec = self.bundle.nav_spec
+        xy = self.data.qpos[self._qpos[:, :2]]
+        rc = spec.to_cell(xy)
+        inside = (
+            (rc[:, 0] >= 0)
+            & (rc[:, 0] < spec.shape[0])
+            & (rc[:, 1] >= 0)
+            & (rc[:, 1] < spec.shape[1])
+        )
+        rc = np.clip(rc, 0, np.array(spec.shape) - 1)
+        free = np.where(inside, self._clearance[rc[:, 0], rc[:, 1]], 0.0)
+        # a cell's centre may be half a cell's diagonal off the agent's centre
+        reach = (
+            self.cfg.radius_m + np.abs(v) * self.cfg.timestep_s + self.cfg.lookahead_m + spec.cell_m
+        )
+        return bool(np.any((v != 0) & (free <= reach)))
+
     def _probe_contacts(self) -> mujoco.MjData:
         """Collide the agents' sensing shells (not their bodies) at the current pose, in a
         separate MjData so the physics is untouched."""
@@ -110,7 +137,7 @@ class World:
         obstacle ahead (its sensing shell meets them ``lookahead_m`` early); loose objects are
         not avoided, they are pushed. Returns the speeds and which agents were blocked."""
         blocked = np.zeros(self.num_agents, dtype=bool)
-        if not np.any(v):
+        if not np.any(v) or not self._near_obstacles(v):
             return v, blocked
         probe = self._probe_contacts()
         n = probe.ncon
