@@ -10,13 +10,14 @@ share one world. Camera on the body at ``camera_height_m``, looking along the bo
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import mujoco
 import numpy as np
 
 from mjnav.camera import camera_quat, intrinsics, vertical_fov_deg
 from mjnav.errors import ConfigError
+from mjnav.sim.robot import RobotConfig, attach_robot
 
 AGENT_GROUP = 4
 SERVO_STIFFNESS = 2.0
@@ -47,6 +48,7 @@ class AgentConfig:
     near_m: float = 0.01
     min_depth_m: float = 0.0
     max_depth_m: float = 10.0
+    robot: RobotConfig = field(default_factory=RobotConfig)  # a user robot instead of the base
 
     def validate(self) -> None:
         if not (1 <= self.width <= MAX_FRAMEBUFFER[0] and 1 <= self.height <= MAX_FRAMEBUFFER[1]):
@@ -137,15 +139,19 @@ def add_agent(spec: mujoco.MjSpec, index: int, cfg: AgentConfig) -> None:
 
 
 def prepare_world_spec(spec: mujoco.MjSpec, num_agents: int, cfg: AgentConfig) -> None:
-    """Physics and visual settings for a world with ``num_agents`` agents."""
+    """Physics and visual settings for a world with ``num_agents`` agents (the built-in base, or
+    the user robot of ``cfg.robot``)."""
     cfg.validate()
-    spec.option.timestep = cfg.timestep_s
+    spec.option.timestep = cfg.timestep_s if not cfg.robot.enabled else min(cfg.timestep_s, 0.005)
     spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
     spec.option.gravity = [0.0, 0.0, -9.81]
     extent = spec.stat.extent if spec.stat.extent > 0 else 20.0
     spec.visual.map.znear = cfg.near_m / extent
     for k in range(num_agents):
-        add_agent(spec, k, cfg)
+        if cfg.robot.enabled:
+            attach_robot(spec, k, cfg.robot)
+        else:
+            add_agent(spec, k, cfg)
 
 
 @dataclass

@@ -13,10 +13,13 @@ from scipy import ndimage
 from mjnav.errors import ConfigError
 from mjnav.scene.loader import SceneBundle
 from mjnav.sim.agent import AgentConfig, AgentHandles, prepare_world_spec
+from mjnav.sim.robot import RobotHandles, wheel_speeds, yaw_of
 
 STOP, MOVE_FORWARD, TURN_LEFT, TURN_RIGHT = 0, 1, 2, 3
 CONTACT_M = 0.003  # closer than this counts as touching
 CLEARANCE_M = 0.002  # how close the controller lets the base come to a static obstacle
+SETTLED_M, SETTLED_RAD = 0.003, np.deg2rad(0.2)  # when a user robot's action is done
+SETTLE_TIME_S = 0.05  # P-control time constant of that last phase
 ACTION_NAMES = ("stop", "move_forward", "turn_left", "turn_right")
 
 
@@ -49,38 +52,88 @@ class World:
         self.spec = spec
         self.model = spec.compile()
         self.data = mujoco.MjData(self.model)
-        self.agents = [AgentHandles.find(self.model, k) for k in range(num_agents)]
+        self.robot = cfg.robot if cfg.robot.enabled else None
+        self._geom_agent = np.full(self.model.ngeom, -1, dtype=np.int64)  # body geom → agent
+        self._sensor_agent = np.full(self.model.ngeom, -1, dtype=np.int64)  # sensing shell → agent
+        if self.robot is not None:
+            self._init_robots()
+        else:
+            self._init_bases()
+        mujoco.mj_forward(self.model, self.data)
+
+    def _init_bases(self) -> None:
+        self.agents = [AgentHandles.find(self.model, k) for k in range(self.num_agents)]
         self._qpos = np.stack([a.qpos for a in self.agents])  # (N, 3)
         self._qvel = np.stack([a.qvel for a in self.agents])
         self._ctrl = np.stack([a.ctrl for a in self.agents])
-        self._geom_agent = np.full(self.model.ngeom, -1, dtype=np.int64)  # body geom → agent
-        self._sensor_agent = np.full(self.model.ngeom, -1, dtype=np.int64)  # sensing shell → agent
         for k, a in enumerate(self.agents):
             self._geom_agent[a.geom] = k
             self._sensor_agent[a.sensor] = k
         # Free space around each navigation cell (m): where it exceeds what one sub-step can
         # close, the sensing pass is skipped.
-        nav = bundle.navigation
-        self._clearance = (
-            ndimage.distance_transform_edt(nav) * bundle.nav_spec.cell_m + cfg.radius_m
-        )
+        nav, spec = self.bundle.navigation, self.bundle.nav_spec
+        self._clearance = ndimage.distance_transform_edt(nav) * spec.cell_m + self.cfg.radius_m
         self._bodies = np.array([a.geom for a in self.agents])
         self._sensors = np.array([a.sensor for a in self.agents])
         self._probe = mujoco.MjData(self.model)
-        mujoco.mj_forward(self.model, self.data)
+
+    def _init_robots(self) -> None:
+        self.agents = [RobotHandles.find(self.model, k, self.robot) for k in range(self.num_agents)]
+        for k, a in enumerate(self.agents):
+            self._geom_agent[a.geoms] = k
+        floor = {
+            f"o{o['id']}_c"
+            for o in self.bundle.manifest["objects"]
+            if o["category"] == "free-space"
+        }
+        self._floor = np.array(
+            [
+                g
+                for g in range(self.model.ngeom)
+                if (mujoco.mj_id2name(self.model, mujoco.mjtObj.mjOBJ_GEOM, g) or "").rsplit(
+                    "c", 1
+                )[0]
+                + "c"
+                in floor
+            ],
+            dtype=np.int64,
+        )
 
     # -- state ---------------------------------------------------------------------------------
     @property
     def poses(self) -> np.ndarray:
         """(N, 3) true poses x, y (m) and yaw (rad, wrapped)."""
-        p = self.data.qpos[self._qpos].copy()
+        p = self._state()
         p[:, 2] = wrap_angle(p[:, 2])
         return p
 
+    def _state(self) -> np.ndarray:
+        """(N, 3) x, y, yaw; the base's yaw is its hinge angle (not wrapped)."""
+        if self.robot is None:
+            return self.data.qpos[self._qpos].copy()
+        bodies = [a.body for a in self.agents]
+        return np.concatenate(
+            [self.data.xpos[bodies][:, :2], yaw_of(self.data.xquat[bodies])[:, None]], 1
+        )
+
     def set_pose(self, agent: int, x: float, y: float, yaw: float) -> None:
-        self.data.qpos[self._qpos[agent]] = [x, y, yaw]
-        self.data.qvel[self._qvel[agent]] = 0.0
-        self.data.ctrl[self._ctrl[agent]] = 0.0
+        if self.robot is None:
+            self.data.qpos[self._qpos[agent]] = [x, y, yaw]
+            self.data.qvel[self._qvel[agent]] = 0.0
+            self.data.ctrl[self._ctrl[agent]] = 0.0
+        else:
+            a = self.agents[agent]
+            self.data.qpos[a.qpos : a.qpos + 7] = [
+                x,
+                y,
+                a.z0,
+                np.cos(yaw / 2),
+                0.0,
+                0.0,
+                np.sin(yaw / 2),
+            ]
+            self.data.qvel[a.dofs] = 0.0
+            self.data.ctrl[[a.left, a.right]] = 0.0
         mujoco.mj_forward(self.model, self.data)
 
     def _contacts(self) -> np.ndarray:
@@ -89,8 +142,11 @@ class World:
         n = self.data.ncon
         if n:
             c = self.data.contact
+            pairs = c.geom[:n]
             near = c.dist[:n] < CONTACT_M
-            geoms = c.geom[:n][near].ravel()
+            if self.robot is not None:  # wheels and casters on the floor are not collisions
+                near &= ~np.isin(pairs, self._floor).any(1)
+            geoms = pairs[near].ravel()
             hit[self._geom_agent[geoms][self._geom_agent[geoms] >= 0]] = True
         return hit
 
@@ -98,7 +154,7 @@ class World:
         """Whether any moving agent may reach a static obstacle this sub-step (by the bundle's
         navigation grid: distance to the nearest obstacle cell, conservatively)."""
         spec = self.bundle.nav_spec
-        xy = self.data.qpos[self._qpos[:, :2]]
+        xy = self._state()[:, :2]
         rc = spec.to_cell(xy)
         inside = (
             (rc[:, 0] >= 0)
@@ -137,8 +193,8 @@ class World:
         obstacle ahead (its sensing shell meets them ``lookahead_m`` early); loose objects are
         not avoided, they are pushed. Returns the speeds and which agents were blocked."""
         blocked = np.zeros(self.num_agents, dtype=bool)
-        if not np.any(v) or not self._near_obstacles(v):
-            return v, blocked
+        if self.robot is not None or not np.any(v) or not self._near_obstacles(v):
+            return v, blocked  # a user robot has no sensing shell: its own physics stops it
         probe = self._probe_contacts()
         n = probe.ncon
         if not n:
@@ -165,6 +221,11 @@ class World:
     # -- control -------------------------------------------------------------------------------
     def _command(self, v: np.ndarray, omega: np.ndarray, yaw: np.ndarray) -> None:
         """Diff-drive: forward speed ``v`` (m/s) along the heading, turn rate ``omega`` (rad/s)."""
+        if self.robot is not None:
+            left, right = wheel_speeds(v, omega, self.robot)
+            self.data.ctrl[[a.left for a in self.agents]] = left
+            self.data.ctrl[[a.right for a in self.agents]] = right
+            return
         ctrl = np.stack([v * np.cos(yaw), v * np.sin(yaw), omega], 1)
         self.data.ctrl[self._ctrl] = ctrl
 
@@ -182,8 +243,8 @@ class World:
         ``distance_m`` / ``turn_rad`` (N,) override the nominal 0.25 m / 10° (actuation noise).
         """
         actions = np.asarray(actions)
-        cfg, dt = self.cfg, self.cfg.timestep_s
-        q0 = self.data.qpos[self._qpos].copy()
+        cfg, dt = self.cfg, self.model.opt.timestep
+        q0 = self._state()
         dist = np.where(
             actions == MOVE_FORWARD, cfg.forward_m if distance_m is None else distance_m, 0.0
         )
@@ -195,13 +256,16 @@ class World:
         active = actions != STOP
         collided = np.zeros(self.num_agents, dtype=bool)
         vmax, wmax = cfg.max_speed_mps, np.deg2rad(cfg.max_turn_rate_dps)
-        horizon = cfg.action_substeps
+        horizon = int(round(cfg.action_substeps * cfg.timestep_s / dt))
+        settle = self.robot.settle_substeps if self.robot is not None else 0
         n = 0
-        for n in range(1, horizon + 1):
-            q = self.data.qpos[self._qpos]
+        for n in range(1, horizon + settle + 1):
+            q = self._state()
             err_f = np.einsum("ij,ij->i", target_xy - q[:, :2], heading)
-            err_yaw = target_yaw - q[:, 2]
-            left = (horizon - n + 1) * dt
+            err_yaw = wrap_angle(target_yaw - q[:, 2])
+            if n > horizon:  # a user robot's own dynamics may need a few more steps: P-control
+                active &= (np.abs(err_f) > SETTLED_M) | (np.abs(err_yaw) > SETTLED_RAD)
+            left = (horizon - n + 1) * dt if n <= horizon else SETTLE_TIME_S
             v = np.where(active, np.clip(err_f / left, -vmax, vmax), 0.0)
             w = np.where(active, np.clip(err_yaw / left, -wmax, wmax), 0.0)
             v, blocked = self._limit_to_static_obstacles(v, q[:, 2])
@@ -222,9 +286,9 @@ class World:
         wmax = np.deg2rad(self.cfg.max_turn_rate_dps)
         omega = np.clip(np.asarray(omega, float), -wmax, wmax)
         collided = np.zeros(self.num_agents, dtype=bool)
-        steps = max(1, int(round(duration_s / self.cfg.timestep_s)))
+        steps = max(1, int(round(duration_s / self.model.opt.timestep)))
         for _ in range(steps):
-            yaw = self.data.qpos[self._qpos[:, 2]]
+            yaw = self._state()[:, 2]
             limited, blocked = self._limit_to_static_obstacles(v.copy(), yaw)
             self._command(limited, omega, yaw)
             mujoco.mj_step(self.model, self.data)
@@ -234,6 +298,11 @@ class World:
     def _halt(self) -> None:
         """Zero commands and residual speeds between actions (the discrete actions are
         stop-and-go)."""
-        self.data.ctrl[self._ctrl] = 0.0
-        self.data.qvel[self._qvel] = 0.0
+        if self.robot is None:
+            self.data.ctrl[self._ctrl] = 0.0
+            self.data.qvel[self._qvel] = 0.0
+        else:
+            for a in self.agents:
+                self.data.ctrl[[a.left, a.right]] = 0.0
+                self.data.qvel[a.dofs] = 0.0
         mujoco.mj_forward(self.model, self.data)
