@@ -100,3 +100,28 @@ def test_generate_houses_cli_reports_bad_input_in_one_line(tmp_path):
     assert "split='nope' is not one of train, val, test" in proc.stderr
     assert "Traceback" not in proc.stderr
     assert list(tmp_path.iterdir()) == []  # no Hydra output folders in the caller's cwd
+
+
+def test_sim_config_group_composes_into_the_drive_schema():
+    from mjnav.sim.drive import DriveConfig
+
+    cfg = _compose("drive", DriveConfig, ["sim=noisy", "steps=3"])
+    assert cfg.sim.noise.gps_m == 0.05 and cfg.sim.agent.width == 256
+    assert "rgb" in cfg.sim.modalities and cfg.steps == 3
+
+
+def test_drive_writes_a_video_of_the_requested_actions(bundle, tmp_path):
+    import cv2
+
+    from mjnav.sim.drive import DriveConfig
+    from mjnav.sim.drive import run as drive
+
+    cfg = _compose("drive", DriveConfig, [f"scene={bundle.path}", f"output={tmp_path / 'v.mp4'}", "actions=[move_forward,turn_left,move_forward]"])
+    cfg.sim.agent.width = cfg.sim.agent.height = 96
+    out = drive(cfg)
+    cap = cv2.VideoCapture(str(out))
+    frames = 0
+    while cap.read()[0]:
+        frames += 1
+    assert frames == 4  # the start and one frame per action
+    assert not list(tmp_path.glob("*.partial*"))
