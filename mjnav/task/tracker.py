@@ -1,0 +1,108 @@
+"""Running one episode of the multi-object task: which targets are reached, when it ends, why,
+and its metrics.
+
+Stop handling: with ``oracle_stop=false`` the agent must call stop on a view point of a remaining
+target category to register it, and a stop elsewhere ends the episode (as ObjectNav and MultiON
+do); with ``oracle_stop=true`` a category is registered as soon as the agent stands on one of its
+view points (the agent's own stops change nothing). The step budget is ``max_steps_per_target``
+× N (the thesis's text, 4.2.1) or, when set, ``max_steps_total`` (its table A.1: 500 in all).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from mjnav.errors import ConfigError
+from mjnav.task.episode import Episode
+from mjnav.task.goals import SceneGoals
+from mjnav.task.metrics import episode_metrics
+
+STOP = 0
+
+
+@dataclass
+class TaskConfig:
+    """Schema of ``conf/task/*.yaml``."""
+
+    oracle_stop: bool = False
+    max_steps_per_target: int = 500
+    max_steps_total: int = 0  # > 0 overrides the per-target budget (thesis table A.1: 500)
+
+    def budget(self, num_targets: int) -> int:
+        return self.max_steps_total if self.max_steps_total > 0 else self.max_steps_per_target * num_targets
+
+
+class EpisodeTracker:
+    """Feed it every step's action and the pose after it; read ``done`` and ``result()``."""
+
+    def __init__(self, episode: Episode, goals: SceneGoals, cfg: TaskConfig):
+        if episode.scene_id != goals.bundle.manifest["name"] and episode.scene_id != goals.bundle.path.name:
+            raise ConfigError(f"episode {episode.episode_id} is for scene {episode.scene_id}, not {goals.bundle.path.name}")
+        missing = [c for c in episode.object_categories if c not in goals.categories]
+        if missing:
+            raise ConfigError(f"episode {episode.episode_id}: scene {episode.scene_id} has no reachable {', '.join(missing)}")
+        self.episode, self.goals, self.cfg = episode, goals, cfg
+        self.remaining = list(episode.object_categories)
+        self.reached: list[str] = []
+        self.steps, self.path_m = 0, 0.0
+        self.failure: str | None = None
+        self.position = np.array(episode.start_position[:2], dtype=float)
+        self.budget = cfg.budget(len(episode.object_categories))
+        if cfg.oracle_stop:
+            self._register(self._cell(self.position), all_there=True)
+
+    @property
+    def done(self) -> bool:
+        return not self.remaining or self.failure is not None
+
+    def _cell(self, xy: np.ndarray) -> int:
+        spec = self.goals.bundle.nav_spec
+        r, c = spec.to_cell(xy)
+        r, c = int(np.clip(r, 0, spec.shape[0] - 1)), int(np.clip(c, 0, spec.shape[1] - 1))
+        return r * spec.shape[1] + c
+
+    def _register(self, cell: int, all_there: bool) -> bool:
+        hits = [c for c in self.remaining if self.goals.reached(c, cell)]
+        for c in hits if all_there else hits[:1]:
+            self.remaining.remove(c)
+            self.reached.append(c)
+        return bool(hits)
+
+    def step(self, action: int, pose: np.ndarray) -> bool:
+        """Account one step: ``action`` taken, ``pose`` (x, y, yaw) reached. Returns ``done``."""
+        if self.done:
+            raise ConfigError(f"episode {self.episode.episode_id} is over ({self.failure or 'success'}); reset it")
+        xy = np.asarray(pose, dtype=float)[:2]
+        self.path_m += float(np.linalg.norm(xy - self.position))
+        self.position = xy
+        self.steps += 1
+        cell = self._cell(xy)
+        if self.cfg.oracle_stop:
+            self._register(cell, all_there=True)
+        elif action == STOP and not self._register(cell, all_there=True):
+            self.failure = "wrong_stop"
+        if self.remaining and self.failure is None and self.steps >= self.budget:
+            self.failure = "step_budget"
+        return self.done
+
+    def fail(self, reason: str) -> None:
+        """End the episode for a reason the agent knows (stuck, no_path)."""
+        if not self.done:
+            self.failure = reason
+
+    def result(self) -> dict:
+        """Per-episode record: metrics, what was reached, why it ended."""
+        ep = self.episode
+        d_all = float(ep.info["geodesic_distance"])
+        start = self._cell(np.array(ep.start_position[:2]))
+        d_reached = self.goals.shortest_route(start, self.reached)[0] if self.reached else 0.0
+        metrics = episode_metrics(len(ep.object_categories), len(self.reached), self.path_m, d_all, d_reached)
+        return {
+            "episode_id": ep.episode_id, "scene_id": ep.scene_id, "categories": list(ep.object_categories),
+            "reached": list(self.reached), "steps": self.steps, "path_length_m": round(self.path_m, 4),
+            "geodesic_distance_m": d_all, "reached_route_m": round(d_reached, 4),
+            "failure": None if not self.remaining else (self.failure or "unfinished"),
+            "oracle_stop": self.cfg.oracle_stop, "step_budget": self.budget, **metrics,
+        }
