@@ -116,7 +116,15 @@ def test_drive_writes_a_video_of_the_requested_actions(bundle, tmp_path):
     from mjnav.sim.drive import DriveConfig
     from mjnav.sim.drive import run as drive
 
-    cfg = _compose("drive", DriveConfig, [f"scene={bundle.path}", f"output={tmp_path / 'v.mp4'}", "actions=[move_forward,turn_left,move_forward]"])
+    cfg = _compose(
+        "drive",
+        DriveConfig,
+        [
+            f"scene={bundle.path}",
+            f"output={tmp_path / 'v.mp4'}",
+            "actions=[move_forward,turn_left,move_forward]",
+        ],
+    )
     cfg.sim.agent.width = cfg.sim.agent.height = 96
     out = drive(cfg)
     cap = cv2.VideoCapture(str(out))

@@ -34,8 +34,12 @@ def main(cfg: DictConfig) -> None:
         print(f"error: {e}", file=sys.stderr)
         sys.exit(1)
     summary = json.loads((path.parent / "summary.json").read_text())
-    skipped = sum(len(s["missing"]) + len(s["unreachable_start"]) for s in summary["scenes"].values())
-    print(f"{summary['episodes']} episodes over {summary['scenes_done']}/{summary['scenes_total']} scenes in {path}; {skipped} scene-combinations skipped (see summary.json)")
+    skipped = sum(
+        len(s["missing"]) + len(s["unreachable_start"]) for s in summary["scenes"].values()
+    )
+    print(
+        f"{summary['episodes']} episodes over {summary['scenes_done']}/{summary['scenes_total']} scenes in {path}; {skipped} scene-combinations skipped (see summary.json)"
+    )
 
 
 if __name__ == "__main__":

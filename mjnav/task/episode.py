@@ -56,6 +56,10 @@ def load_episodes(path: str | Path) -> list[Episode]:
             data = json.load(f)
         return [Episode(**e) for e in data["episodes"]]
     except FileNotFoundError:
-        raise EpisodeFileError(f"episodes file {path} does not exist; make it with tools/generate_episodes.py") from None
+        raise EpisodeFileError(
+            f"episodes file {path} does not exist; make it with tools/generate_episodes.py"
+        ) from None
     except (OSError, EOFError, json.JSONDecodeError, KeyError, TypeError) as e:
-        raise EpisodeFileError(f"episodes file {path} is unreadable or not an episodes file ({type(e).__name__}: {e}); regenerate it") from None
+        raise EpisodeFileError(
+            f"episodes file {path} is unreadable or not an episodes file ({type(e).__name__}: {e}); regenerate it"
+        ) from None

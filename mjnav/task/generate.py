@@ -53,20 +53,30 @@ class EpisodesConfig:
         if len(set(self.categories)) != len(self.categories):
             raise ConfigError(f"categories repeat: {self.categories}")
         if not 1 <= self.num_targets <= len(self.categories):
-            raise ConfigError(f"num_targets={self.num_targets} must lie in 1..{len(self.categories)} (the categories given)")
+            raise ConfigError(
+                f"num_targets={self.num_targets} must lie in 1..{len(self.categories)} (the categories given)"
+            )
         if self.episodes_per_scene < 1 or self.num_scenes < 1:
             raise ConfigError("num_scenes and episodes_per_scene must be >= 1")
 
     def output_dir(self) -> Path:
-        return Path(self.output) if self.output else EPISODES_DIR / f"{self.split}_n{self.num_targets}"
+        return (
+            Path(self.output) if self.output else EPISODES_DIR / f"{self.split}_n{self.num_targets}"
+        )
 
 
-def scene_episodes(goals: SceneGoals, cfg: EpisodesConfig, rng: np.random.Generator) -> tuple[list[Episode], dict]:
+def scene_episodes(
+    goals: SceneGoals, cfg: EpisodesConfig, rng: np.random.Generator
+) -> tuple[list[Episode], dict]:
     """The episodes of one scene and a summary of its combinations (made, skipped and why)."""
     bundle, scene = goals.bundle, goals.bundle.path.name
     combos = list(itertools.combinations(cfg.categories, cfg.num_targets))
     supported = [c for c in combos if all(x in goals.categories for x in c)]
-    summary = {"combinations": len(combos), "missing": ["+".join(c) for c in combos if c not in supported], "unreachable_start": []}
+    summary = {
+        "combinations": len(combos),
+        "missing": ["+".join(c) for c in combos if c not in supported],
+        "unreachable_start": [],
+    }
     if not supported:
         return [], summary
     counts = np.full(len(supported), cfg.episodes_per_scene // len(supported))
@@ -75,7 +85,13 @@ def scene_episodes(goals: SceneGoals, cfg: EpisodesConfig, rng: np.random.Genera
     episodes = []
     for combo, count in zip(supported, counts, strict=True):
         fields = {c: goals.category_field(c) for c in combo}
-        far = np.all([np.isfinite(f.flat[cells]) & (f.flat[cells] >= cfg.min_start_distance_m) for f in fields.values()], axis=0)
+        far = np.all(
+            [
+                np.isfinite(f.flat[cells]) & (f.flat[cells] >= cfg.min_start_distance_m)
+                for f in fields.values()
+            ],
+            axis=0,
+        )
         candidates = cells[far]
         if len(candidates) == 0:
             summary["unreachable_start"].append("+".join(combo))
@@ -85,7 +101,11 @@ def scene_episodes(goals: SceneGoals, cfg: EpisodesConfig, rng: np.random.Genera
             length, order, instances = goals.shortest_route(start, list(combo))
             if not np.isfinite(length):
                 continue
-            episodes.append(_episode(bundle, scene, len(episodes), start, combo, goals, rng, length, order, instances))
+            episodes.append(
+                _episode(
+                    bundle, scene, len(episodes), start, combo, goals, rng, length, order, instances
+                )
+            )
     summary["episodes"] = len(episodes)
     return episodes, summary
 
@@ -94,11 +114,26 @@ def _episode(bundle, scene, k, start, combo, goals, rng, length, order, instance
     spec = bundle.nav_spec
     x, y = spec.to_world(np.array(np.unravel_index(start, spec.shape)))
     yaw = float(rng.uniform(-np.pi, np.pi))
-    goal_list = {c: [{"object_id": i.object_id, "position": [round(v, 4) for v in i.position]} for i in goals.instances[c]] for c in combo}
+    goal_list = {
+        c: [
+            {"object_id": i.object_id, "position": [round(v, 4) for v in i.position]}
+            for i in goals.instances[c]
+        ]
+        for c in combo
+    }
     return Episode(
-        episode_id=f"{scene}:{k:04d}", scene_id=scene, start_position=[round(float(x), 4), round(float(y), 4), 0.0],
-        start_rotation=[float(np.cos(yaw / 2)), 0.0, 0.0, float(np.sin(yaw / 2))], object_categories=list(combo),
-        goals=goal_list, info={"geodesic_distance": round(length, 4), "best_order": order, "best_instances": instances, "start_yaw": yaw},
+        episode_id=f"{scene}:{k:04d}",
+        scene_id=scene,
+        start_position=[round(float(x), 4), round(float(y), 4), 0.0],
+        start_rotation=[float(np.cos(yaw / 2)), 0.0, 0.0, float(np.sin(yaw / 2))],
+        object_categories=list(combo),
+        goals=goal_list,
+        info={
+            "geodesic_distance": round(length, 4),
+            "best_order": order,
+            "best_instances": instances,
+            "start_yaw": yaw,
+        },
     )
 
 
@@ -107,7 +142,9 @@ def run(cfg: EpisodesConfig) -> Path:
     cfg.validate()
     out = cfg.output_dir()
     (out / "content").mkdir(parents=True, exist_ok=True)
-    houses = GenerateConfig(split=cfg.split, num_houses=cfg.num_scenes, output=cfg.scenes_dir, progress=False)
+    houses = GenerateConfig(
+        split=cfg.split, num_houses=cfg.num_scenes, output=cfg.scenes_dir, progress=False
+    )
     names = [bundle_name(cfg.split, i) for i in range(cfg.num_scenes)]
     folder = split_dir(cfg.split, cfg.scenes_dir)
     if not all((folder / n / "manifest.json").exists() for n in names):
@@ -135,9 +172,23 @@ def merge(cfg: EpisodesConfig, names: list[str]) -> Path:
                 summaries[name] = json.load(f)["summary"]
     used = {c for e in episodes for c in e.object_categories}
     absent = [c for c in cfg.categories if c not in used and len(summaries) == len(names)]
-    summary = {"split": cfg.split, "num_targets": cfg.num_targets, "categories": cfg.categories, "scenes": summaries,
-               "episodes": len(episodes), "scenes_done": len(summaries), "scenes_total": len(names), "categories_absent": absent}
+    summary = {
+        "split": cfg.split,
+        "num_targets": cfg.num_targets,
+        "categories": cfg.categories,
+        "scenes": summaries,
+        "episodes": len(episodes),
+        "scenes_done": len(summaries),
+        "scenes_total": len(names),
+        "categories_absent": absent,
+    }
     (out / "summary.json").write_text(json.dumps(summary, indent=1))
     if absent:
-        raise ConfigError(f"no scene of split {cfg.split} has a reachable {', '.join(absent)}; drop it from categories")
-    return save_episodes(episodes, out / "episodes.json.gz", {"config": {"split": cfg.split, "num_targets": cfg.num_targets, "seed": cfg.seed}})
+        raise ConfigError(
+            f"no scene of split {cfg.split} has a reachable {', '.join(absent)}; drop it from categories"
+        )
+    return save_episodes(
+        episodes,
+        out / "episodes.json.gz",
+        {"config": {"split": cfg.split, "num_targets": cfg.num_targets, "seed": cfg.seed}},
+    )

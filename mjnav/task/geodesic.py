@@ -39,7 +39,9 @@ def geodesic_field(navigable: np.ndarray, targets: np.ndarray, cell_m: float) ->
     return out
 
 
-def nearest_navigable(navigable: np.ndarray, spec: GridSpec, xy: np.ndarray) -> tuple[int, int] | None:
+def nearest_navigable(
+    navigable: np.ndarray, spec: GridSpec, xy: np.ndarray
+) -> tuple[int, int] | None:
     """The navigable cell nearest to world point ``xy``, or None if there is none."""
     cells = np.argwhere(navigable)
     if len(cells) == 0:

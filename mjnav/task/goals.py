@@ -52,7 +52,9 @@ class SceneGoals:
             if len(cells) == 0:
                 continue  # never a target: no navigable path reaches it
             centre = ((np.array(obj["bbox_min"]) + np.array(obj["bbox_max"])) / 2).tolist()
-            goals.instances.setdefault(obj["category"], []).append(Instance(oid, obj["category"], centre, cells))
+            goals.instances.setdefault(obj["category"], []).append(
+                Instance(oid, obj["category"], centre, cells)
+            )
         return goals
 
     @property
@@ -63,7 +65,9 @@ class SceneGoals:
         """Geodesic distance (m) to the instance's view points, per navigation cell."""
         if inst.object_id not in self._fields:
             nav = self.main_component
-            self._fields[inst.object_id] = geodesic_field(nav, inst.cells, self.bundle.nav_spec.cell_m)
+            self._fields[inst.object_id] = geodesic_field(
+                nav, inst.cells, self.bundle.nav_spec.cell_m
+            )
         return self._fields[inst.object_id]
 
     @cached_property
@@ -78,7 +82,9 @@ class SceneGoals:
         """Whether the navigation cell ``cell_index`` (flat) is a view point of ``category``."""
         return any(cell_index in set(i.cells.tolist()) for i in self.instances.get(category, ()))
 
-    def shortest_route(self, start_cell: int, categories: list[str]) -> tuple[float, list[str], list[int]]:
+    def shortest_route(
+        self, start_cell: int, categories: list[str]
+    ) -> tuple[float, list[str], list[int]]:
         """(length m, order of categories, instance ids) of the shortest route from the flat
         cell ``start_cell`` through one instance of each category, in any order."""
         best = (np.inf, [], [])
@@ -110,7 +116,9 @@ def _cells_of(bundle: SceneBundle, object_id: int) -> np.ndarray:
     k = np.searchsorted(ids, object_id)
     if k >= len(ids) or ids[k] != object_id:
         return np.zeros(0, dtype=np.int64)
-    return bundle.view_point_cells[bundle.view_point_offsets[k] : bundle.view_point_offsets[k + 1]].astype(np.int64)
+    return bundle.view_point_cells[
+        bundle.view_point_offsets[k] : bundle.view_point_offsets[k + 1]
+    ].astype(np.int64)
 
 
 def check_category(name: str) -> str:

@@ -12,12 +12,18 @@ from collections import defaultdict
 import numpy as np
 
 
-def episode_metrics(num_targets: int, num_reached: int, path_m: float, d_all_m: float, d_reached_m: float) -> dict[str, float]:
+def episode_metrics(
+    num_targets: int, num_reached: int, path_m: float, d_all_m: float, d_reached_m: float
+) -> dict[str, float]:
     """The four metrics of one episode."""
     success = float(num_reached == num_targets)
     progress = num_reached / num_targets
     spl = success * d_all_m / max(path_m, d_all_m) if d_all_m > 0 else success
-    ppl = progress * d_reached_m / max(path_m, d_reached_m) if num_reached and d_reached_m > 0 else float(progress > 0)
+    ppl = (
+        progress * d_reached_m / max(path_m, d_reached_m)
+        if num_reached and d_reached_m > 0
+        else float(progress > 0)
+    )
     return {"success": success, "progress": progress, "spl": spl, "ppl": ppl}
 
 
@@ -39,6 +45,18 @@ def aggregate(results: list[dict]) -> dict:
     groups: dict[str, list[dict]] = defaultdict(list)
     for r in results:
         groups["+".join(sorted(r["categories"]))].append(r)
-    per_combo = {k: {m: mean_ci95([r[m] for r in v])[0] for m in METRICS} | {"episodes": len(v)} for k, v in sorted(groups.items())}
-    combo_mean = {m: float(np.mean([v[m] for v in per_combo.values()])) for m in METRICS} if per_combo else {}
-    return {"episodes": len(results), "overall": overall, "mean_over_combinations": combo_mean, "per_combination": per_combo}
+    per_combo = {
+        k: {m: mean_ci95([r[m] for r in v])[0] for m in METRICS} | {"episodes": len(v)}
+        for k, v in sorted(groups.items())
+    }
+    combo_mean = (
+        {m: float(np.mean([v[m] for v in per_combo.values()])) for m in METRICS}
+        if per_combo
+        else {}
+    )
+    return {
+        "episodes": len(results),
+        "overall": overall,
+        "mean_over_combinations": combo_mean,
+        "per_combination": per_combo,
+    }

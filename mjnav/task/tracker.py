@@ -31,18 +31,29 @@ class TaskConfig:
     max_steps_total: int = 0  # > 0 overrides the per-target budget (thesis table A.1: 500)
 
     def budget(self, num_targets: int) -> int:
-        return self.max_steps_total if self.max_steps_total > 0 else self.max_steps_per_target * num_targets
+        return (
+            self.max_steps_total
+            if self.max_steps_total > 0
+            else self.max_steps_per_target * num_targets
+        )
 
 
 class EpisodeTracker:
     """Feed it every step's action and the pose after it; read ``done`` and ``result()``."""
 
     def __init__(self, episode: Episode, goals: SceneGoals, cfg: TaskConfig):
-        if episode.scene_id != goals.bundle.manifest["name"] and episode.scene_id != goals.bundle.path.name:
-            raise ConfigError(f"episode {episode.episode_id} is for scene {episode.scene_id}, not {goals.bundle.path.name}")
+        if (
+            episode.scene_id != goals.bundle.manifest["name"]
+            and episode.scene_id != goals.bundle.path.name
+        ):
+            raise ConfigError(
+                f"episode {episode.episode_id} is for scene {episode.scene_id}, not {goals.bundle.path.name}"
+            )
         missing = [c for c in episode.object_categories if c not in goals.categories]
         if missing:
-            raise ConfigError(f"episode {episode.episode_id}: scene {episode.scene_id} has no reachable {', '.join(missing)}")
+            raise ConfigError(
+                f"episode {episode.episode_id}: scene {episode.scene_id} has no reachable {', '.join(missing)}"
+            )
         self.episode, self.goals, self.cfg = episode, goals, cfg
         self.remaining = list(episode.object_categories)
         self.reached: list[str] = []
@@ -73,7 +84,9 @@ class EpisodeTracker:
     def step(self, action: int, pose: np.ndarray) -> bool:
         """Account one step: ``action`` taken, ``pose`` (x, y, yaw) reached. Returns ``done``."""
         if self.done:
-            raise ConfigError(f"episode {self.episode.episode_id} is over ({self.failure or 'success'}); reset it")
+            raise ConfigError(
+                f"episode {self.episode.episode_id} is over ({self.failure or 'success'}); reset it"
+            )
         xy = np.asarray(pose, dtype=float)[:2]
         self.path_m += float(np.linalg.norm(xy - self.position))
         self.position = xy
@@ -98,11 +111,20 @@ class EpisodeTracker:
         d_all = float(ep.info["geodesic_distance"])
         start = self._cell(np.array(ep.start_position[:2]))
         d_reached = self.goals.shortest_route(start, self.reached)[0] if self.reached else 0.0
-        metrics = episode_metrics(len(ep.object_categories), len(self.reached), self.path_m, d_all, d_reached)
+        metrics = episode_metrics(
+            len(ep.object_categories), len(self.reached), self.path_m, d_all, d_reached
+        )
         return {
-            "episode_id": ep.episode_id, "scene_id": ep.scene_id, "categories": list(ep.object_categories),
-            "reached": list(self.reached), "steps": self.steps, "path_length_m": round(self.path_m, 4),
-            "geodesic_distance_m": d_all, "reached_route_m": round(d_reached, 4),
+            "episode_id": ep.episode_id,
+            "scene_id": ep.scene_id,
+            "categories": list(ep.object_categories),
+            "reached": list(self.reached),
+            "steps": self.steps,
+            "path_length_m": round(self.path_m, 4),
+            "geodesic_distance_m": d_all,
+            "reached_route_m": round(d_reached, 4),
             "failure": None if not self.remaining else (self.failure or "unfinished"),
-            "oracle_stop": self.cfg.oracle_stop, "step_budget": self.budget, **metrics,
+            "oracle_stop": self.cfg.oracle_stop,
+            "step_budget": self.budget,
+            **metrics,
         }
