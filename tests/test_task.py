@@ -292,3 +292,21 @@ def test_episode_config_errors():
         EpisodesConfig(categories=["chair", "bed"], num_targets=3).validate()
     with pytest.raises(Exception, match="not one of the 27 categories"):
         EpisodesConfig(categories=["chair", "unicorn"]).validate()
+
+
+def test_a_category_no_scene_can_reach_is_named(tmp_path, bundle):
+    import shutil
+
+    scenes = tmp_path / "scenes"
+    shutil.copytree(bundle.path, scenes / "val_00000")
+    cfg = EpisodesConfig(
+        num_scenes=1,
+        episodes_per_scene=4,
+        categories=["chair", "structure"],
+        num_targets=1,
+        scenes_dir=str(scenes),
+        output=str(tmp_path / "e"),
+        progress=False,
+    )
+    with pytest.raises(ConfigError, match="no scene of split val has a reachable structure"):
+        run(cfg)

@@ -1,0 +1,96 @@
+"""Benchmark episode generation and geodesics; prints JSON.
+
+    python tools/bench_episodes.py [num_scenes=10] [episodes_per_scene=68]
+
+Episodes generated per second for the default val set (the thesis's protocol: 10 scenes × 68
+episodes, 2 of the five target categories), cold (fresh output folder, houses already
+generated), and the time of one geodesic field on a default house.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import platform
+import tempfile
+import time
+from dataclasses import dataclass
+
+import hydra
+import numpy as np
+from hydra.core.config_store import ConfigStore
+from omegaconf import DictConfig, OmegaConf
+
+from mjnav.scene.generate import GenerateConfig
+from mjnav.scene.generate import run as generate_houses
+from mjnav.scene.loader import load_bundle
+from mjnav.task.episode import load_episodes
+from mjnav.task.generate import EpisodesConfig
+from mjnav.task.generate import run as generate_episodes
+from mjnav.task.geodesic import geodesic_field
+from mjnav.task.goals import SceneGoals
+
+
+@dataclass
+class BenchEpisodesConfig:
+    num_scenes: int = 10
+    episodes_per_scene: int = 68
+    repeats: int = 20
+
+
+def run(cfg: BenchEpisodesConfig) -> dict:
+    houses = generate_houses(GenerateConfig(split="val", num_houses=cfg.num_scenes, progress=False))
+    bundle = load_bundle(houses[0])
+    goals = SceneGoals.from_bundle(bundle)
+    target = next(iter(goals.instances.values()))[0]
+    t0 = time.perf_counter()
+    for _ in range(cfg.repeats):
+        geodesic_field(goals.main_component, target.cells, bundle.nav_spec.cell_m)
+    field_s = (time.perf_counter() - t0) / cfg.repeats
+    with tempfile.TemporaryDirectory() as tmp:
+        ecfg = EpisodesConfig(
+            num_scenes=cfg.num_scenes,
+            episodes_per_scene=cfg.episodes_per_scene,
+            output=tmp,
+            progress=False,
+        )
+        t0 = time.perf_counter()
+        path = generate_episodes(ecfg)
+        total_s = time.perf_counter() - t0
+        episodes = load_episodes(path)
+        summary = json.loads((path.parent / "summary.json").read_text())
+    lengths = np.array([e.info["geodesic_distance"] for e in episodes])
+    return {
+        "machine": {"cpu_count": os.cpu_count(), "platform": platform.platform()},
+        "geodesic_field": {
+            "grid": list(bundle.navigation.shape),
+            "cell_m": bundle.nav_spec.cell_m,
+            "seconds": round(field_s, 4),
+        },
+        "episode_generation": {
+            "scenes": cfg.num_scenes,
+            "episodes": len(episodes),
+            "seconds": round(total_s, 2),
+            "episodes_per_s": round(len(episodes) / total_s, 1),
+            "skipped_scene_combinations": sum(
+                len(s["missing"]) + len(s["unreachable_start"]) for s in summary["scenes"].values()
+            ),
+            "shortest_route_m": {
+                "median": round(float(np.median(lengths)), 2),
+                "p10": round(float(np.percentile(lengths, 10)), 2),
+                "p90": round(float(np.percentile(lengths, 90)), 2),
+            },
+        },
+    }
+
+
+ConfigStore.instance().store(name="bench_episodes_schema", node=BenchEpisodesConfig)
+
+
+@hydra.main(version_base="1.3", config_path="../conf", config_name="bench_episodes")
+def main(cfg: DictConfig) -> None:
+    print(json.dumps(run(OmegaConf.to_object(cfg)), indent=1))
+
+
+if __name__ == "__main__":
+    main()
