@@ -2,7 +2,7 @@
 
     python tools/generate_episodes.py split=val num_targets=2 categories=[chair,sofa,table,bed,cabinet] \\
         num_scenes=10 episodes_per_scene=68 [output=<dir>]
-    python tools/generate_episodes.py +preset=small
+    python tools/generate_episodes.py +experiment=episodes_small
     python tools/generate_episodes.py -m hydra/launcher=joblib num_shards=2 shard=0,1
 
 On SLURM: ``pip install hydra-submitit-launcher`` and ``-m hydra/launcher=submitit_slurm
