@@ -10,8 +10,6 @@ generated), and the time of one geodesic field on a default house.
 from __future__ import annotations
 
 import json
-import os
-import platform
 import tempfile
 import time
 from dataclasses import dataclass
@@ -21,6 +19,7 @@ import numpy as np
 from hydra.core.config_store import ConfigStore
 from omegaconf import DictConfig, OmegaConf
 
+from mjnav.cli import machine_info
 from mjnav.scene.generate import GenerateConfig
 from mjnav.scene.generate import run as generate_houses
 from mjnav.scene.loader import load_bundle
@@ -61,7 +60,7 @@ def run(cfg: BenchEpisodesConfig) -> dict:
         summary = json.loads((path.parent / "summary.json").read_text())
     lengths = np.array([e.info["geodesic_distance"] for e in episodes])
     return {
-        "machine": {"cpu_count": os.cpu_count(), "platform": platform.platform()},
+        "machine": machine_info(),
         "geodesic_field": {
             "grid": list(bundle.navigation.shape),
             "cell_m": bundle.nav_spec.cell_m,

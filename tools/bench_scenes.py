@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import json
 import os
-import platform
 import tempfile
 import time
 from dataclasses import dataclass
@@ -26,6 +25,7 @@ import numpy as np  # noqa: E402
 from hydra.core.config_store import ConfigStore  # noqa: E402
 from omegaconf import DictConfig, OmegaConf  # noqa: E402
 
+from mjnav.cli import machine_info  # noqa: E402
 from mjnav.scene.bundle import VISUAL_GROUP, write_bundle  # noqa: E402
 from mjnav.scene.decompose import CoacdConfig, decompose, symmetric_difference_fraction  # noqa: E402
 from mjnav.scene.furniture import FurnitureLibrary, _reference_mesh  # noqa: E402
@@ -137,12 +137,7 @@ def run(cfg: BenchScenesConfig) -> dict:
         tmp = Path(tmp)
         conversion = bench_conversion(split_seed(cfg.split, 0), tmp)
         result = {
-            "machine": {
-                "cpu_count": os.cpu_count(),
-                "platform": platform.platform(),
-                "mujoco": mujoco.__version__,
-                "MUJOCO_GL": os.environ.get("MUJOCO_GL"),
-            },
+            "machine": machine_info(),
             "conversion": {k: v for k, v in conversion.items() if k != "bundle"},
             "coacd_per_template_cold": bench_coacd(tmp),
             "per_house_mean": bench_house_stats(cfg, tmp),

@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import json
 import os
-import platform
 import time
 from dataclasses import dataclass, field
 
@@ -25,6 +24,7 @@ import numpy as np  # noqa: E402
 from hydra.core.config_store import ConfigStore  # noqa: E402
 from omegaconf import DictConfig, OmegaConf  # noqa: E402
 
+from mjnav.cli import machine_info  # noqa: E402
 from mjnav.scene.generate import GenerateConfig  # noqa: E402
 from mjnav.scene.generate import run as generate  # noqa: E402
 from mjnav.scene.loader import load_bundle  # noqa: E402
@@ -131,12 +131,7 @@ def run(cfg: BenchSimConfig) -> dict:
     house = houses[0]
     stats = load_bundle(house).manifest["stats"]
     out: dict = {
-        "machine": {
-            "cpu_count": os.cpu_count(),
-            "platform": platform.platform(),
-            "mujoco": mujoco.__version__,
-            "MUJOCO_GL": os.environ.get("MUJOCO_GL"),
-        },
+        "machine": machine_info(),
         "house": {"bundle": house, **stats},
         "resolution": [128, 128],
     }

@@ -9,13 +9,11 @@ thing to run to see the simulator work.
 
 from __future__ import annotations
 
-import sys
-
 import hydra
 from hydra.core.config_store import ConfigStore
-from omegaconf import DictConfig, OmegaConf
+from omegaconf import DictConfig
 
-from mjnav.errors import MjnavError
+from mjnav.cli import run_tool
 from mjnav.sim.drive import DriveConfig, run
 
 ConfigStore.instance().store(name="drive_schema", node=DriveConfig)
@@ -23,11 +21,7 @@ ConfigStore.instance().store(name="drive_schema", node=DriveConfig)
 
 @hydra.main(version_base="1.3", config_path="../conf", config_name="drive")
 def main(cfg: DictConfig) -> None:
-    try:
-        out = run(OmegaConf.to_object(cfg))
-    except MjnavError as e:
-        print(f"error: {e}", file=sys.stderr)
-        sys.exit(1)
+    out = run_tool(run, cfg)
     print(f"video written to {out.resolve()}")
 
 

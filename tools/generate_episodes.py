@@ -13,13 +13,12 @@ without -m to merge). Writes content/<scene>.json.gz, episodes.json.gz and summa
 from __future__ import annotations
 
 import json
-import sys
 
 import hydra
 from hydra.core.config_store import ConfigStore
-from omegaconf import DictConfig, OmegaConf
+from omegaconf import DictConfig
 
-from mjnav.errors import MjnavError
+from mjnav.cli import run_tool
 from mjnav.task.generate import EpisodesConfig, run
 
 ConfigStore.instance().store(name="generate_episodes_schema", node=EpisodesConfig)
@@ -27,12 +26,7 @@ ConfigStore.instance().store(name="generate_episodes_schema", node=EpisodesConfi
 
 @hydra.main(version_base="1.3", config_path="../conf", config_name="generate_episodes")
 def main(cfg: DictConfig) -> None:
-    conf: EpisodesConfig = OmegaConf.to_object(cfg)
-    try:
-        path = run(conf)
-    except MjnavError as e:
-        print(f"error: {e}", file=sys.stderr)
-        sys.exit(1)
+    path = run_tool(run, cfg)
     summary = json.loads((path.parent / "summary.json").read_text())
     skipped = sum(
         len(s["missing"]) + len(s["unreachable_start"]) for s in summary["scenes"].values()

@@ -9,13 +9,11 @@ splits use disjoint seed ranges (train / val / test), so evaluation houses are n
 
 from __future__ import annotations
 
-import sys
-
 import hydra
 from hydra.core.config_store import ConfigStore
-from omegaconf import DictConfig, OmegaConf
+from omegaconf import DictConfig
 
-from mjnav.errors import MjnavError
+from mjnav.cli import run_tool
 from mjnav.scene.generate import GenerateConfig, run
 
 ConfigStore.instance().store(name="generate_houses_schema", node=GenerateConfig)
@@ -23,11 +21,7 @@ ConfigStore.instance().store(name="generate_houses_schema", node=GenerateConfig)
 
 @hydra.main(version_base="1.3", config_path="../conf", config_name="generate_houses")
 def main(cfg: DictConfig) -> None:
-    try:
-        paths = run(OmegaConf.to_object(cfg))
-    except MjnavError as e:
-        print(f"error: {e}", file=sys.stderr)
-        sys.exit(1)
+    paths = run_tool(run, cfg)
     print(f"{len(paths)} bundles in {paths[0].parent}" if paths else "no bundles")
 
 

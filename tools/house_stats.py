@@ -8,13 +8,11 @@ Reads the split's bundles (scenes/<split>/ by default) or, where there are none,
 
 from __future__ import annotations
 
-import sys
-
 import hydra
 from hydra.core.config_store import ConfigStore
-from omegaconf import DictConfig, OmegaConf
+from omegaconf import DictConfig
 
-from mjnav.errors import MjnavError
+from mjnav.cli import run_tool
 from mjnav.scene.stats_report import HouseStatsConfig, run
 
 ConfigStore.instance().store(name="house_stats_schema", node=HouseStatsConfig)
@@ -22,14 +20,9 @@ ConfigStore.instance().store(name="house_stats_schema", node=HouseStatsConfig)
 
 @hydra.main(version_base="1.3", config_path="../conf", config_name="house_stats")
 def main(cfg: DictConfig) -> None:
-    conf: HouseStatsConfig = OmegaConf.to_object(cfg)
-    try:
-        stats = run(conf)
-    except MjnavError as e:
-        print(f"error: {e}", file=sys.stderr)
-        sys.exit(1)
+    stats = run_tool(run, cfg)
     print(stats["report"])
-    print(f"written to {conf.output}/ (stats.json, stats.md, house_stats.png)")
+    print(f"written to {cfg.output}/ (stats.json, stats.md, house_stats.png)")
 
 
 if __name__ == "__main__":

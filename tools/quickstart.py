@@ -8,14 +8,13 @@ Writes, per house, <name>_views.png (RGB | depth | semantics for each view) and
 
 from __future__ import annotations
 
-import sys
 import time
 
 import hydra
 from hydra.core.config_store import ConfigStore
-from omegaconf import DictConfig, OmegaConf
+from omegaconf import DictConfig
 
-from mjnav.errors import MjnavError
+from mjnav.cli import run_tool
 from mjnav.quickstart import QuickstartConfig, run
 
 ConfigStore.instance().store(name="quickstart_schema", node=QuickstartConfig)
@@ -24,11 +23,7 @@ ConfigStore.instance().store(name="quickstart_schema", node=QuickstartConfig)
 @hydra.main(version_base="1.3", config_path="../conf", config_name="quickstart")
 def main(cfg: DictConfig) -> None:
     t0 = time.perf_counter()
-    try:
-        out = run(OmegaConf.to_object(cfg))
-    except MjnavError as e:
-        print(f"error: {e}", file=sys.stderr)
-        sys.exit(1)
+    out = run_tool(run, cfg)
     files = sorted(p.name for p in out.iterdir())
     print(f"done in {time.perf_counter() - t0:.1f} s; {len(files)} images in {out.resolve()}")
     for name in files:
