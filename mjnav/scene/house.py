@@ -5,7 +5,6 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-import trimesh
 
 from mjnav.errors import ConfigError
 from mjnav.scene.bundle import SceneDescription
@@ -13,7 +12,7 @@ from mjnav.scene.decompose import CoacdConfig
 from mjnav.scene.furniture import FurnitureLibrary
 from mjnav.scene.layout import Layout, generate_layout
 from mjnav.scene.objects import SceneObject
-from mjnav.scene.parts import FurnitureModel, Part, box, model_from_parts
+from mjnav.scene.parts import Part, box, model_from_parts
 from mjnav.scene.placement import PlacementRules, RoomFurnisher
 from mjnav.scene.recipes import RECIPES
 from mjnav.scene.templates_primitive import door_frame
@@ -169,27 +168,6 @@ def generate_house(
         objects += furnisher.objects
         next_id = furnisher.next_id
     return House(seed, layout, objects, cfg)
-
-
-def structure_mesh(obj: SceneObject) -> dict[str, trimesh.Trimesh]:
-    """The world-frame visual meshes of an object, by material."""
-    out = {}
-    for material, mesh in obj.model.visuals.items():
-        m = mesh.copy()
-        m.apply_transform(_pose_matrix(obj))
-        out[material] = m
-    return out
-
-
-def _pose_matrix(obj: SceneObject) -> np.ndarray:
-    T = np.eye(4)
-    T[:3, :3] = obj.rotation
-    T[:3, 3] = obj.pos
-    return T
-
-
-def model_summary(model: FurnitureModel) -> dict:
-    return {"template": model.template, "extents": np.round(model.extents, 3).tolist()}
 
 
 def house_scene(house: House, name: str | None = None) -> SceneDescription:

@@ -10,8 +10,6 @@ from __future__ import annotations
 import numpy as np
 import skfmm
 
-from mjnav.scene.grids import GridSpec
-
 
 def geodesic_field(navigable: np.ndarray, targets: np.ndarray, cell_m: float) -> np.ndarray:
     """(R, C) float64 path length (m) from each cell to the nearest cell of ``targets`` (bool
@@ -37,23 +35,3 @@ def geodesic_field(navigable: np.ndarray, targets: np.ndarray, cell_m: float) ->
     out[reached] = values[reached] + cell_m / 2
     out[target_mask] = 0.0
     return out
-
-
-def nearest_navigable(
-    navigable: np.ndarray, spec: GridSpec, xy: np.ndarray
-) -> tuple[int, int] | None:
-    """The navigable cell nearest to world point ``xy``, or None if there is none."""
-    cells = np.argwhere(navigable)
-    if len(cells) == 0:
-        return None
-    centres = spec.to_world(cells)
-    k = int(np.argmin(np.linalg.norm(centres - np.asarray(xy)[:2], axis=1)))
-    return int(cells[k, 0]), int(cells[k, 1])
-
-
-def value_at(field: np.ndarray, spec: GridSpec, xy: np.ndarray) -> float:
-    """The field at the cell under world point ``xy`` (inf outside the grid)."""
-    r, c = spec.to_cell(np.asarray(xy)[:2])
-    if not (0 <= r < field.shape[0] and 0 <= c < field.shape[1]):
-        return float("inf")
-    return float(field[r, c])

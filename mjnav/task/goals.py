@@ -11,11 +11,9 @@ from __future__ import annotations
 
 import itertools
 from dataclasses import dataclass, field
-from functools import cached_property
 
 import numpy as np
 
-from mjnav.categories import category_id
 from mjnav.scene.loader import SceneBundle
 from mjnav.task.geodesic import geodesic_field
 
@@ -70,10 +68,6 @@ class SceneGoals:
             )
         return self._fields[inst.object_id]
 
-    @cached_property
-    def cell_m(self) -> float:
-        return self.bundle.nav_spec.cell_m
-
     def category_field(self, category: str) -> np.ndarray:
         """Distance to the nearest view point of any instance of ``category``."""
         return np.min([self.field(i) for i in self.instances[category]], axis=0)
@@ -119,9 +113,3 @@ def _cells_of(bundle: SceneBundle, object_id: int) -> np.ndarray:
     return bundle.view_point_cells[
         bundle.view_point_offsets[k] : bundle.view_point_offsets[k + 1]
     ].astype(np.int64)
-
-
-def check_category(name: str) -> str:
-    """A vocabulary name, or a clear error listing the valid ones."""
-    category_id(name)
-    return name
