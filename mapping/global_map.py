@@ -1,0 +1,129 @@
+"""Global maps (eq. 2.5): egocentric predictions registered into geocentric grids with the
+agent's pose. Class probabilities are multiplied in (a Bayes update, as L2M does), uncertainty is
+averaged, and cells the agent observed get zero uncertainty.
+
+Egocentric crops follow :mod:`mapping.projection` (S × S, ``cell_m``, agent at the centre facing
+up). The global grid is rows = y, cols = x from ``origin`` (world x, y of its lower-left corner),
+like the scene bundles' grids.
+"""
+
+from __future__ import annotations
+
+import math
+
+import torch
+from torch.nn import functional as F
+
+
+def ego_to_global_grid(
+    pose: torch.Tensor, crop: int, cell_m: float, origin: torch.Tensor, shape: tuple[int, int]
+) -> torch.Tensor:
+    """Sampling grid (B, H, W, 2) for ``grid_sample`` that reads an egocentric crop (B, C, S, S)
+    at every global cell (normalised crop coordinates; outside the crop → out of range)."""
+    b = pose.shape[0]
+    h, w = shape
+    ys = origin[1] + (torch.arange(h, dtype=torch.float32) + 0.5) * cell_m
+    xs = origin[0] + (torch.arange(w, dtype=torch.float32) + 0.5) * cell_m
+    gy, gx = torch.meshgrid(ys, xs, indexing="ij")
+    dx = gx.unsqueeze(0) - pose[:, 0].view(b, 1, 1)
+    dy = gy.unsqueeze(0) - pose[:, 1].view(b, 1, 1)
+    c, s = torch.cos(pose[:, 2]).view(b, 1, 1), torch.sin(pose[:, 2]).view(b, 1, 1)
+    fwd = c * dx + s * dy  # agent frame: forward, left
+    left = -s * dx + c * dy
+    half = crop * cell_m / 2
+    # crop column grows to the right (−left), row grows backwards (−forward)
+    u = -left / half
+    v = -fwd / half
+    return torch.stack([u, v], -1)
+
+
+def register(
+    crop: torch.Tensor,
+    pose: torch.Tensor,
+    cell_m: float,
+    origin: torch.Tensor,
+    shape: tuple[int, int],
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """Egocentric crops (B, C, S, S) → global (B, C, H, W) by bilinear sampling, and the mask of
+    global cells the crop covers (B, H, W)."""
+    grid = ego_to_global_grid(pose, crop.shape[-1], cell_m, origin, shape)
+    out = F.grid_sample(crop, grid, mode="bilinear", padding_mode="zeros", align_corners=False)
+    inside = (grid.abs() <= 1 - 1e-6).all(-1)
+    return out, inside
+
+
+def global_to_ego(
+    global_map: torch.Tensor, pose: torch.Tensor, crop: int, cell_m: float, origin: torch.Tensor
+) -> torch.Tensor:
+    """The egocentric crop (B, C, S, S) of global maps (B, C, H, W) at ``pose`` (B, 3)."""
+    b = pose.shape[0]
+    h, w = global_map.shape[-2:]
+    r = (torch.arange(crop, dtype=torch.float32) + 0.5 - crop / 2) * cell_m  # crop row/col offsets
+    rows, cols = torch.meshgrid(r, r, indexing="ij")
+    fwd, left = -rows, -cols
+    c, s = torch.cos(pose[:, 2]).view(b, 1, 1), torch.sin(pose[:, 2]).view(b, 1, 1)
+    x = pose[:, 0].view(b, 1, 1) + c * fwd - s * left
+    y = pose[:, 1].view(b, 1, 1) + s * fwd + c * left
+    u = (x - origin[0]) / (w * cell_m) * 2 - 1
+    v = (y - origin[1]) / (h * cell_m) * 2 - 1
+    return F.grid_sample(
+        global_map,
+        torch.stack([u, v], -1),
+        mode="bilinear",
+        padding_mode="zeros",
+        align_corners=False,
+    )
+
+
+class GlobalMaps:
+    """Running global occupancy, semantic and uncertainty maps of B agents."""
+
+    def __init__(
+        self,
+        batch: int,
+        num_classes: int,
+        shape: tuple[int, int],
+        origin: tuple[float, float],
+        cell_m: float = 0.1,
+    ):
+        self.shape, self.cell_m = shape, cell_m
+        self.origin = torch.tensor(origin, dtype=torch.float32)
+        self.semantic = torch.full((batch, num_classes, *shape), 1.0 / num_classes)
+        self.occupancy = torch.full((batch, 3, *shape), 1.0 / 3)
+        self.uncertainty = torch.zeros(batch, num_classes, *shape)
+        self.seen = torch.zeros(batch, *shape, dtype=torch.bool)
+
+    def update(
+        self,
+        pose: torch.Tensor,
+        occupancy: torch.Tensor,
+        semantic: torch.Tensor,
+        variance: torch.Tensor,
+        observed: torch.Tensor,
+    ) -> None:
+        """Register one step's egocentric predictions (B, C, S, S) and the crop's observed cells
+        (B, S, S) at ``pose`` (B, 3)."""
+        occ, inside = register(occupancy, pose, self.cell_m, self.origin, self.shape)
+        sem, _ = register(semantic, pose, self.cell_m, self.origin, self.shape)
+        var, _ = register(variance, pose, self.cell_m, self.origin, self.shape)
+        obs, _ = register(observed.float().unsqueeze(1), pose, self.cell_m, self.origin, self.shape)
+        m = inside.unsqueeze(1)
+        self.occupancy = torch.where(m, _bayes(self.occupancy, occ), self.occupancy)
+        self.semantic = torch.where(m, _bayes(self.semantic, sem), self.semantic)
+        first = m & ~(self.seen.unsqueeze(1))
+        self.uncertainty = torch.where(
+            first, var, torch.where(m, (self.uncertainty + var) / 2, self.uncertainty)
+        )
+        self.seen |= inside
+        self.uncertainty = torch.where(
+            obs > 0.5, torch.zeros_like(self.uncertainty), self.uncertainty
+        )
+
+
+def _bayes(prior: torch.Tensor, likelihood: torch.Tensor, eps: float = 1e-4) -> torch.Tensor:
+    post = prior * likelihood.clamp(min=eps)
+    return post / post.sum(1, keepdim=True).clamp(min=1e-12)
+
+
+def crop_cells(radius_m: float, cell_m: float) -> int:
+    return int(math.ceil(2 * radius_m / cell_m))

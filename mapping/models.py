@@ -1,0 +1,193 @@
+"""L2M's networks: a UNet with a ResNet-18-style encoder, an optional convolutional LSTM at the
+bottleneck (thesis figure A.1), the hierarchical occupancy → semantics model (eq. 2.1) and the
+ensemble whose variance is the uncertainty (eq. 2.2).
+
+Shapes: inputs (B, T, C, S, S) windows of T steps (T = 1 for single frames); outputs logits of
+the same batch and time layout. ``width`` scales every layer: 64 is ResNet-18's (L2M's full
+model), the default 8 trains on a CPU.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+from torch import nn
+from torch.nn import functional as F
+
+
+@dataclass
+class UNetConfig:
+    """Schema of ``conf/mapping/model.yaml``."""
+
+    width: int = 8  # 4 members ≈ 1.7 M parameters; 64 is L2M's full width (GPU)
+    lstm: bool = False
+    squeeze_semantic: int = 8  # 1×1 conv channels for the 27-class projection (0: none)
+
+
+class BasicBlock(nn.Module):
+    """ResNet's basic residual block."""
+
+    def __init__(self, cin: int, cout: int, stride: int):
+        super().__init__()
+        self.conv1 = nn.Conv2d(cin, cout, 3, stride, 1, bias=False)
+        self.bn1 = nn.BatchNorm2d(cout)
+        self.conv2 = nn.Conv2d(cout, cout, 3, 1, 1, bias=False)
+        self.bn2 = nn.BatchNorm2d(cout)
+        self.skip = None
+        if stride != 1 or cin != cout:
+            self.skip = nn.Sequential(
+                nn.Conv2d(cin, cout, 1, stride, bias=False), nn.BatchNorm2d(cout)
+            )
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        y = F.relu(self.bn1(self.conv1(x)))
+        y = self.bn2(self.conv2(y))
+        return F.relu(y + (x if self.skip is None else self.skip(x)))
+
+
+class ResNetEncoder(nn.Module):
+    """ResNet-18's layout (stem + 4 stages of 2 blocks) at ``width`` base channels; returns the
+    feature maps at strides 1 (stem, no down-sampling for small crops), 2, 4, 8, 16."""
+
+    def __init__(self, cin: int, width: int):
+        super().__init__()
+        w = width
+        self.stem = nn.Sequential(
+            nn.Conv2d(cin, w, 3, 1, 1, bias=False), nn.BatchNorm2d(w), nn.ReLU(inplace=True)
+        )
+        chans = [w, 2 * w, 4 * w, 8 * w]
+        stages, prev = [], w
+        for c in chans:
+            stages.append(nn.Sequential(BasicBlock(prev, c, 2), BasicBlock(c, c, 1)))
+            prev = c
+        self.stages = nn.ModuleList(stages)
+        self.channels = [w] + chans
+
+    def forward(self, x: torch.Tensor) -> list[torch.Tensor]:
+        feats = [self.stem(x)]
+        for stage in self.stages:
+            feats.append(stage(feats[-1]))
+        return feats
+
+
+class ConvLSTMCell(nn.Module):
+    """A convolutional LSTM cell (3×3 gates)."""
+
+    def __init__(self, channels: int):
+        super().__init__()
+        self.gates = nn.Conv2d(2 * channels, 4 * channels, 3, 1, 1)
+
+    def forward(self, x: torch.Tensor, state: tuple[torch.Tensor, torch.Tensor] | None):
+        h, c = state if state is not None else (torch.zeros_like(x), torch.zeros_like(x))
+        i, f, o, g = self.gates(torch.cat([x, h], 1)).chunk(4, 1)
+        c = torch.sigmoid(f) * c + torch.sigmoid(i) * torch.tanh(g)
+        h = torch.sigmoid(o) * torch.tanh(c)
+        return h, (h, c)
+
+
+class UNet(nn.Module):
+    """ResNet-UNet mapping (B, T, cin, S, S) → (B, T, cout, S, S) logits; with ``lstm`` the
+    bottleneck features run through a ConvLSTM over the T steps."""
+
+    def __init__(self, cin: int, cout: int, cfg: UNetConfig):
+        super().__init__()
+        self.encoder = ResNetEncoder(cin, cfg.width)
+        ch = self.encoder.channels  # [w, w, 2w, 4w, 8w]
+        self.lstm = ConvLSTMCell(ch[-1]) if cfg.lstm else None
+        ups = []
+        prev = ch[-1]
+        for skip in reversed(ch[:-1]):
+            ups.append(
+                nn.Sequential(
+                    nn.Conv2d(prev + skip, skip, 3, 1, 1, bias=False),
+                    nn.BatchNorm2d(skip),
+                    nn.ReLU(inplace=True),
+                )
+            )
+            prev = skip
+        self.ups = nn.ModuleList(ups)
+        self.head = nn.Conv2d(prev, cout, 1)
+
+    def forward(self, x: torch.Tensor, state=None, return_state: bool = False):
+        b, t = x.shape[:2]
+        feats = self.encoder(x.flatten(0, 1))
+        bottom = feats[-1]
+        if self.lstm is not None:
+            seq = bottom.view(b, t, *bottom.shape[1:])
+            outs = []
+            for k in range(t):
+                h, state = self.lstm(seq[:, k], state)
+                outs.append(h)
+            bottom = torch.stack(outs, 1).flatten(0, 1)
+        y = bottom
+        for up, skip in zip(self.ups, reversed(feats[:-1]), strict=True):
+            y = F.interpolate(y, size=skip.shape[-2:], mode="bilinear", align_corners=False)
+            y = up(torch.cat([y, skip], 1))
+        out = self.head(y).view(b, t, -1, *x.shape[-2:])
+        return (out, state) if return_state else out
+
+
+class HierarchicalMapper(nn.Module):
+    """f = (F^o, F^s) (eq. 2.1): F^o maps the projected occupancy (3 channels) to occupancy over
+    the whole crop; F^s maps F^o's probabilities ⊕ the semantic projection (C channels, first
+    squeezed by a 1×1 conv: most of the 27 channels are empty in any one crop, and the squeeze
+    keeps F^s's first layer small) to C-class semantics."""
+
+    def __init__(self, num_classes: int = 27, cfg: UNetConfig | None = None):
+        super().__init__()
+        cfg = cfg or UNetConfig()
+        self.num_classes = num_classes
+        self.occupancy = UNet(3, 3, cfg)
+        sq = cfg.squeeze_semantic
+        self.squeeze = nn.Conv2d(num_classes, sq, 1) if sq else None
+        self.semantic = UNet(3 + (sq or num_classes), num_classes, cfg)
+
+    def forward(self, spatial: torch.Tensor, semantic: torch.Tensor, states=(None, None)):
+        """spatial (B, T, 3, S, S), semantic (B, T, C, S, S) → (occupancy logits, semantic
+        logits, states); ``states`` carry the LSTMs across calls (a sliding window)."""
+        occ, s_o = self.occupancy(spatial, states[0], return_state=True)
+        sem_in = semantic
+        if self.squeeze is not None:
+            sem_in = self.squeeze(semantic.flatten(0, 1)).view(
+                *semantic.shape[:2], -1, *semantic.shape[-2:]
+            )
+        x = torch.cat([occ.softmax(2), sem_in], 2)
+        sem, s_s = self.semantic(x, states[1], return_state=True)
+        return occ, sem, (s_o, s_s)
+
+
+class Ensemble(nn.Module):
+    """n independently initialised hierarchical mappers; mean probabilities and per-class
+    variance (eq. 2.2)."""
+
+    def __init__(
+        self, n: int = 4, num_classes: int = 27, cfg: UNetConfig | None = None, seed: int = 0
+    ):
+        super().__init__()
+        members = []
+        for i in range(n):
+            torch.manual_seed(seed + i)
+            members.append(HierarchicalMapper(num_classes, cfg))
+        self.members = nn.ModuleList(members)
+
+    @torch.no_grad()
+    def predict(self, spatial: torch.Tensor, semantic: torch.Tensor) -> dict[str, torch.Tensor]:
+        """Mean occupancy and semantic probabilities and their variances over the members:
+        occupancy (B, T, 3, S, S), semantic (B, T, C, S, S), *_var alike."""
+        occ, sem = [], []
+        for m in self.members:
+            o, s, _ = m(spatial, semantic)
+            occ.append(o.softmax(2))
+            sem.append(s.softmax(2))
+        occ, sem = torch.stack(occ), torch.stack(sem)  # (n, B, T, …)
+        return {
+            "occupancy": occ.mean(0),
+            "occupancy_var": occ.var(0, unbiased=False),
+            "semantic": sem.mean(0),
+            "semantic_var": sem.var(0, unbiased=False),
+        }
+
+
+def count_parameters(module: nn.Module) -> int:
+    return sum(p.numel() for p in module.parameters())

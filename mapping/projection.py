@@ -1,0 +1,151 @@
+"""Ground projection: depth + intrinsics K + pose → egocentric top-down grids (L2M's input).
+
+Conventions (batch-first, torch): depth (B, H, W) metres along the optical axis, 0 = invalid;
+K (3, 3) or (B, 3, 3); labels (B, H, W) long category ids; poses (B, 3) x, y, yaw in the world.
+The egocentric grid is ``size`` × ``size`` cells of ``cell_m`` with the agent at cell
+(size/2, size/2) facing up (row 0 is farthest ahead). Spatial classes: 0 unknown, 1 occupied,
+2 free. Points of the floor (below ``floor_band_m``) are free; points between it and
+``agent_height_m`` are occupied; points above are ignored (the ceiling).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+
+UNKNOWN, OCCUPIED, FREE = 0, 1, 2
+
+
+@dataclass
+class ProjectionConfig:
+    """Schema of ``conf/mapping/projection.yaml``."""
+
+    size: int = 64
+    cell_m: float = 0.1
+    camera_height_m: float = 1.25
+    floor_band_m: float = 0.1  # points below this height are floor (free)
+    agent_height_m: float = 1.5  # points above this are ignored
+    num_classes: int = 27
+
+
+def backproject(depth: torch.Tensor, K: torch.Tensor) -> torch.Tensor:
+    """(B, H, W) depth → (B, H, W, 3) points in the agent frame: x forward, y left, z up from the
+    camera (level camera). Invalid pixels (depth 0) give NaN."""
+    b, h, w = depth.shape
+    K = K.expand(b, 3, 3) if K.dim() == 3 else K.unsqueeze(0).expand(b, 3, 3)
+    v, u = torch.meshgrid(
+        torch.arange(h, dtype=depth.dtype), torch.arange(w, dtype=depth.dtype), indexing="ij"
+    )
+    u, v = u + 0.5, v + 0.5
+    fx, fy = K[:, 0, 0].view(b, 1, 1), K[:, 1, 1].view(b, 1, 1)
+    cx, cy = K[:, 0, 2].view(b, 1, 1), K[:, 1, 2].view(b, 1, 1)
+    z = torch.where(depth > 0, depth, torch.full_like(depth, float("nan")))
+    right = (u - cx) / fx * z
+    down = (v - cy) / fy * z
+    return torch.stack([z, -right, -down], -1)
+
+
+def to_cells(
+    points_xy: torch.Tensor, cfg: ProjectionConfig
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """Agent-frame x (forward), y (left) → (row, col, inside) of the egocentric grid."""
+    half = cfg.size // 2
+    row = half - 1 - torch.floor(points_xy[..., 0] / cfg.cell_m).long()
+    col = half - 1 - torch.floor(points_xy[..., 1] / cfg.cell_m).long()
+    inside = (row >= 0) & (row < cfg.size) & (col >= 0) & (col < cfg.size)
+    return row, col, inside
+
+
+def project(
+    depth: torch.Tensor,
+    K: torch.Tensor,
+    labels: torch.Tensor | None,
+    cfg: ProjectionConfig,
+    points: torch.Tensor | None = None,
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """One frame each → (counts (B, 3, S, S) of unknown/occupied/free hits per cell, semantic
+    histogram (B, C, S, S)); ``points`` overrides the back-projection (agent frame, z up from
+    the camera)."""
+    pts = backproject(depth, K) if points is None else points
+    b = pts.shape[0]
+    pts = pts.reshape(b, -1, 3)
+    height = pts[..., 2] + cfg.camera_height_m
+    valid = torch.isfinite(height) & (height <= cfg.agent_height_m)
+    row, col, inside = to_cells(torch.nan_to_num(pts[..., :2], nan=1e6), cfg)
+    keep = valid & inside
+    cls = torch.where(height < cfg.floor_band_m, FREE, OCCUPIED)
+    s = cfg.size
+    flat = (row * s + col).clamp(0, s * s - 1)
+    spatial = torch.zeros(b, 3, s * s, dtype=torch.float32)
+    batch = torch.arange(b).unsqueeze(1).expand_as(flat)
+    spatial.index_put_(
+        (batch[keep], cls[keep], flat[keep]), torch.ones(int(keep.sum())), accumulate=True
+    )
+    semantic = torch.zeros(b, cfg.num_classes, s * s, dtype=torch.float32)
+    if labels is not None:
+        lab = labels.reshape(b, -1).long()
+        semantic.index_put_(
+            (batch[keep], lab[keep], flat[keep]), torch.ones(int(keep.sum())), accumulate=True
+        )
+    return spatial.view(b, 3, s, s), semantic.view(b, cfg.num_classes, s, s)
+
+
+def relative_pose(from_pose: torch.Tensor, to_pose: torch.Tensor) -> torch.Tensor:
+    """(B, 3): the pose ``from_pose`` expressed in the frame of ``to_pose`` (x, y, yaw)."""
+    d = from_pose[:, :2] - to_pose[:, :2]
+    c, s = torch.cos(to_pose[:, 2]), torch.sin(to_pose[:, 2])
+    x = c * d[:, 0] + s * d[:, 1]
+    y = -s * d[:, 0] + c * d[:, 1]
+    return torch.stack([x, y, from_pose[:, 2] - to_pose[:, 2]], 1)
+
+
+def transform_points(points: torch.Tensor, rel: torch.Tensor) -> torch.Tensor:
+    """Agent-frame points (B, …, 3) of a past pose into the current frame (``rel`` (B, 3) from
+    :func:`relative_pose`)."""
+    shape = points.shape
+    p = points.reshape(shape[0], -1, 3)
+    c, s = torch.cos(rel[:, 2]).view(-1, 1), torch.sin(rel[:, 2]).view(-1, 1)
+    x = c * p[..., 0] - s * p[..., 1] + rel[:, 0:1]
+    y = s * p[..., 0] + c * p[..., 1] + rel[:, 1:2]
+    return torch.stack([x, y, p[..., 2]], -1).reshape(shape)
+
+
+def accumulated_projection(
+    depth: torch.Tensor,
+    K: torch.Tensor,
+    labels: torch.Tensor | None,
+    poses: torch.Tensor,
+    cfg: ProjectionConfig,
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """L2M's ``get_acc_proj_grid``: for a window (B, T, H, W) of frames and poses (B, T, 3), the
+    projection at each step t accumulated over steps 0..t, in the egocentric frame of step t.
+
+    Returns spatial (B, T, 3, S, S) as one-hot-ish class maps (occupied wins over free, unknown
+    where nothing was seen) and semantic (B, T, C, S, S) normalised class histograms.
+    """
+    b, t = depth.shape[:2]
+    pts = backproject(depth.flatten(0, 1), K).view(b, t, *depth.shape[2:], 3)
+    spatial_out, semantic_out = [], []
+    for now in range(t):
+        counts = torch.zeros(b, 3, cfg.size, cfg.size)
+        hist = torch.zeros(b, cfg.num_classes, cfg.size, cfg.size)
+        for past in range(now + 1):
+            rel = relative_pose(poses[:, past], poses[:, now])
+            moved = transform_points(pts[:, past], rel)
+            lab = labels[:, past] if labels is not None else None
+            sp, se = project(depth[:, past], K, lab, cfg, points=moved)
+            counts += sp
+            hist += se
+        spatial_out.append(spatial_classes(counts))
+        semantic_out.append(hist / hist.sum(1, keepdim=True).clamp(min=1.0))
+    return torch.stack(spatial_out, 1), torch.stack(semantic_out, 1)
+
+
+def spatial_classes(counts: torch.Tensor) -> torch.Tensor:
+    """(B, 3, S, S) hit counts → (B, 3, S, S) one-hot {unknown, occupied, free}: a cell with any
+    occupied hit is occupied, else free if any floor hit, else unknown."""
+    occupied = counts[:, OCCUPIED] > 0
+    free = (counts[:, FREE] > 0) & ~occupied
+    unknown = ~(occupied | free)
+    return torch.stack([unknown, occupied, free], 1).float()

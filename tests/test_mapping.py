@@ -1,0 +1,226 @@
+"""L2M mapping: projection, registration, losses, models, ensemble, training."""
+
+import numpy as np
+import pytest
+import torch
+from torch.nn import functional as F
+
+from mapping.global_map import GlobalMaps, global_to_ego, register
+from mapping.ground_truth import occupancy_from_semantic, semantic_crop
+from mapping.losses import LossConfig, focal_loss, mapping_loss
+from mapping.metrics import class_metrics, confusion
+from mapping.models import Ensemble, HierarchicalMapper, UNet, UNetConfig, count_parameters
+from mapping.projection import FREE, OCCUPIED, ProjectionConfig, accumulated_projection, project
+
+CFG = ProjectionConfig()
+
+
+def _K(w=128, h=128, hfov=79.0):
+    f = (w / 2) / np.tan(np.deg2rad(hfov) / 2)
+    return torch.tensor([[f, 0, w / 2], [0, f, h / 2], [0, 0, 1.0]], dtype=torch.float32)
+
+
+def test_a_wall_at_a_known_distance_fills_the_expected_cells():
+    K = _K()
+    for dist in (0.85, 1.55, 2.95):
+        depth = torch.full((1, 128, 128), dist)
+        spatial, _ = project(depth, K, None, CFG)
+        occupied = spatial[0, OCCUPIED] > 0
+        rows = torch.nonzero(occupied)[:, 0].unique()
+        assert rows.tolist() == [CFG.size // 2 - 1 - int(np.floor(dist / CFG.cell_m))]
+        cols = torch.nonzero(occupied)[:, 1]
+        half_width = dist * np.tan(np.deg2rad(79.0) / 2)
+        assert (cols.max() - cols.min() + 1) * CFG.cell_m == pytest.approx(
+            2 * half_width, abs=2 * CFG.cell_m
+        )
+
+
+def test_the_floor_is_free_and_the_ceiling_ignored():
+    K = _K()
+    h = 128
+    v = torch.arange(h) + 0.5
+    ray_down = (v - h / 2) / K[1, 1]  # per row: tan of the angle below the optical axis
+    depth = torch.where(
+        ray_down > 0.05, 1.25 / ray_down.clamp(min=1e-6), torch.full_like(ray_down, 0.0)
+    )
+    depth = depth.view(1, h, 1).expand(1, h, 128).contiguous()
+    depth[0, : h // 2 - 5] = 1.3 / ((h / 2 - v[: h // 2 - 5]) / K[1, 1]).view(
+        -1, 1
+    )  # a ceiling 1.3 m up
+    spatial, _ = project(depth.clamp(max=20.0), K, None, CFG)
+    assert spatial[0, FREE].sum() > 0 and spatial[0, OCCUPIED].sum() == 0
+
+
+def test_accumulated_projection_registers_past_frames_in_the_current_frame():
+    K = _K()
+    depth = torch.full((1, 2, 128, 128), 2.0)
+    labels = torch.full((1, 2, 128, 128), 3, dtype=torch.long)
+    for yaw in (0.0, 0.7, -2.0):
+        fwd = torch.tensor([np.cos(yaw), np.sin(yaw)], dtype=torch.float32)
+        start = torch.tensor([1.0, -2.0, yaw])
+        moved = torch.cat([start[:2] + 0.5 * fwd, start[2:]])
+        poses = torch.stack([start, moved]).unsqueeze(0)
+        # the second frame sees the same wall 0.5 m closer
+        depth[0, 1] = 1.5
+        spatial, semantic = accumulated_projection(depth, K, labels, poses, CFG)
+        rows_now = torch.nonzero(spatial[0, 1, OCCUPIED])[:, 0].unique().tolist()
+        assert rows_now == [CFG.size // 2 - 1 - 15]  # both frames' hits land on one row
+        assert semantic[0, 1, 3].max() == pytest.approx(1.0)
+
+
+def test_ego_to_global_registration_and_back_is_the_identity():
+    torch.manual_seed(0)
+    yy, xx = torch.meshgrid(torch.arange(32.0), torch.arange(32.0), indexing="ij")
+    smooth = torch.stack([torch.sin(xx / 5), torch.cos(yy / 7), torch.sin((xx + yy) / 9)])
+    crop = torch.stack([smooth, -smooth])
+    pose = torch.tensor([[4.0, 3.0, 0.6], [2.5, 5.0, -1.9]])
+    origin = torch.tensor([0.0, 0.0])
+    glob, inside = register(crop, pose, 0.1, origin, (90, 80))
+    back = global_to_ego(glob, pose, 32, 0.1, origin)
+    inner = slice(4, 28)
+    err = (back[..., inner, inner] - crop[..., inner, inner]).abs()
+    assert err.mean() < 0.02  # bilinear twice: a smooth map comes back unmoved
+    # a single hot cell comes back within one cell of where it was
+    hot = torch.zeros(1, 1, 32, 32)
+    hot[0, 0, 10, 21] = 1.0
+    g, _ = register(hot, pose[:1], 0.1, origin, (90, 80))
+    b = global_to_ego(g, pose[:1], 32, 0.1, origin)[0, 0]
+    r, c = np.unravel_index(int(b.argmax()), b.shape)
+    assert abs(r - 10) <= 1 and abs(c - 21) <= 1
+
+
+def test_ground_truth_crop_follows_the_pose():
+    grid = np.zeros((50, 60), dtype=np.uint8)
+    grid[30, 40] = 6  # a bed cell at world (4.05, 3.05)
+    # the agent at (4.0, 2.0) faces +y: the bed is 1.05 m ahead, 0.05 m to its right
+    crop = semantic_crop(grid, np.zeros(2), 0.1, np.array([4.0, 2.0, np.pi / 2]), 32)
+    assert [tuple(x) for x in np.argwhere(crop == 6)] == [(5, 16)]
+    occ = occupancy_from_semantic(np.array([[17, 0, 6]]))
+    assert occ.tolist() == [[FREE, 0, OCCUPIED]]
+
+
+def test_focal_loss_is_ce_at_gamma_zero_and_matches_eq_3_2():
+    logits = torch.tensor([[2.0, 0.5, -1.0], [0.1, 0.2, 3.0]])
+    target = torch.tensor([0, 1])
+    assert focal_loss(logits, target, 0.0) == pytest.approx(float(F.cross_entropy(logits, target)))
+    p = logits.softmax(1)
+    by_hand = (
+        -((1 - p[0, 0]) ** 2 * torch.log(p[0, 0]) + (1 - p[1, 1]) ** 2 * torch.log(p[1, 1])) / 2
+    )
+    assert focal_loss(logits, target, 2.0) == pytest.approx(float(by_hand), rel=1e-6)
+    assert focal_loss(logits, target, 2.0) < focal_loss(logits, target, 0.0)
+
+
+def test_weighted_loss_combines_the_heads():
+    occ = torch.randn(2, 3, 3, 8, 8)
+    sem = torch.randn(2, 3, 27, 8, 8)
+    to = torch.randint(0, 3, (2, 3, 8, 8))
+    ts = torch.randint(0, 27, (2, 3, 8, 8))
+    out = mapping_loss(occ, sem, to, ts, LossConfig(lambda_occupancy=0.1, lambda_semantic=10.0))
+    assert float(out["loss"]) == pytest.approx(
+        0.1 * float(out["occupancy"]) + 10 * float(out["semantic"]), rel=1e-5
+    )
+
+
+def test_ensemble_variance_is_zero_for_identical_members():
+    ens = Ensemble(n=3, cfg=UNetConfig(width=8))
+    for m in ens.members[1:]:
+        m.load_state_dict(ens.members[0].state_dict())
+    ens.eval()
+    out = ens.predict(torch.rand(1, 1, 3, 32, 32), torch.rand(1, 1, 27, 32, 32))
+    assert float(out["semantic_var"].max()) < 1e-10
+    different = Ensemble(n=3, cfg=UNetConfig(width=8)).eval()
+    assert (
+        float(
+            different.predict(torch.rand(1, 1, 3, 32, 32), torch.rand(1, 1, 27, 32, 32))[
+                "semantic_var"
+            ].max()
+        )
+        > 1e-6
+    )
+
+
+def test_lstm_keeps_state_across_a_window_and_histories_matter():
+    torch.manual_seed(0)
+    net = UNet(3, 3, UNetConfig(width=8, lstm=True))
+    x = torch.rand(1, 4, 3, 32, 32)
+    with torch.no_grad():  # calibrate batch-norm statistics, as training would
+        for _ in range(30):
+            net(torch.rand(2, 4, 3, 32, 32))
+    net.eval()
+    with torch.no_grad():
+        whole = net(x)
+        first, state = net(x[:, :2], return_state=True)
+        rest = net(x[:, 2:], state=state)
+        other = net(torch.cat([torch.rand(1, 2, 3, 32, 32), x[:, 2:]], 1))
+    assert torch.allclose(torch.cat([first, rest], 1), whole, atol=1e-5)  # state carried over
+    assert not torch.allclose(
+        other[:, 2:], whole[:, 2:], atol=1e-4
+    )  # a different past, another map
+
+
+def test_default_ensemble_is_small_and_a_tiny_training_run_lowers_the_loss():
+    ens = Ensemble(n=4)
+    assert count_parameters(ens) < 2_000_000
+    torch.manual_seed(0)
+    model = HierarchicalMapper(cfg=UNetConfig(width=8))
+    spatial = torch.zeros(4, 1, 3, 32, 32)
+    spatial[:, :, 2, 10:20] = 1
+    spatial[:, :, 1, 20:24] = 1
+    semantic = torch.zeros(4, 1, 27, 32, 32)
+    semantic[:, :, 5, 20:24] = 1
+    occ_t = spatial.argmax(2)
+    sem_t = torch.where(spatial[:, :, 1] > 0, 5, 17).long()
+    opt = torch.optim.Adam(model.parameters(), lr=5e-3)
+    losses = []
+    for _ in range(60):
+        o, s, _ = model(spatial, semantic)
+        loss = mapping_loss(o, s, occ_t, sem_t, LossConfig())["loss"]
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+        losses.append(float(loss.detach()))
+    assert losses[-1] < 0.5 * losses[0]
+
+
+def test_checkpoint_round_trip(tmp_path):
+    model = HierarchicalMapper(cfg=UNetConfig(width=8, lstm=True)).eval()
+    torch.save(
+        {"config": {"width": 8, "lstm": True}, "state": model.state_dict()}, tmp_path / "m.pt"
+    )
+    blob = torch.load(tmp_path / "m.pt")
+    again = HierarchicalMapper(cfg=UNetConfig(**blob["config"])).eval()
+    again.load_state_dict(blob["state"])
+    x, y = torch.rand(1, 2, 3, 32, 32), torch.rand(1, 2, 27, 32, 32)
+    with torch.no_grad():
+        assert torch.equal(model(x, y)[1], again(x, y)[1])
+
+
+def test_global_maps_bayes_update_and_zero_uncertainty_where_observed():
+    maps = GlobalMaps(1, 3, (40, 40), (0.0, 0.0), 0.1)
+    pose = torch.tensor([[2.0, 2.0, 0.0]])
+    sem = torch.zeros(1, 3, 16, 16)
+    sem[:, 1] = 0.8
+    sem[:, 0] = sem[:, 2] = 0.1
+    var = torch.full((1, 3, 16, 16), 0.2)
+    observed = torch.zeros(1, 16, 16, dtype=torch.bool)
+    observed[:, :8] = True
+    maps.update(pose, torch.full((1, 3, 16, 16), 1 / 3), sem, var, observed)
+    maps.update(pose, torch.full((1, 3, 16, 16), 1 / 3), sem, var, observed)
+    r, c = 20, 20
+    assert float(maps.semantic[0, 1, r, c]) > 0.9  # 0.8 twice, multiplied in
+    assert (
+        float(maps.uncertainty[0, :, r + 3, c].max()) == 0.0
+        or float(maps.uncertainty[0, :, r - 3, c].max()) == 0.0
+    )
+    assert float(maps.uncertainty.max()) == pytest.approx(0.2, abs=1e-4)
+
+
+def test_map_metrics_by_hand():
+    pred = np.array([0, 1, 1, 2, 2, 2])
+    truth = np.array([0, 1, 2, 2, 2, 1])
+    m = class_metrics(confusion(pred, truth, 4))
+    assert m["per_class"]["iou"][1] == pytest.approx(1 / 3)  # tp 1, fn 1, fp 1
+    assert m["per_class"]["f1"][2] == pytest.approx(2 * 2 / (3 + 3))
+    assert m["per_class"]["iou"][3] is None  # absent from the ground truth: not averaged
+    assert m["mean"]["accuracy"] == pytest.approx((1 + 0.5 + 2 / 3) / 3)
