@@ -1,0 +1,205 @@
+"""Training the L2M ensemble (thesis table A.2: Adam, lr 2e-4 decayed ×0.99 per epoch, batch 12,
+windows of 10 steps, 64×64 crops). Members are trained independently (their own seeds); each
+epoch ends with validation and a checkpoint that stores the config with the weights, so an
+interrupted run resumes where it stopped. Metrics go to ``metrics.jsonl`` per run.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+import torch
+from torch.utils.data import DataLoader
+
+from mapping.dataset import MapWindows, check_file
+from mapping.losses import LossConfig, mapping_loss
+from mapping.metrics import class_metrics, confusion
+from mapping.models import HierarchicalMapper, UNetConfig
+
+
+class TrainingError(RuntimeError):
+    """Training cannot go on: NaN loss, a checkpoint of another config, no data."""
+
+
+@dataclass
+class TrainConfig:
+    """Schema of ``conf/train_mapper.yaml``."""
+
+    data: str = "outputs/map_data/train.h5"
+    val_data: str = ""  # empty: hold out ``val_fraction`` of the windows
+    val_fraction: float = 0.1
+    ensemble: int = 4
+    members: list[int] = field(default_factory=list)  # train only these members (sweeps)
+    model: UNetConfig = field(default_factory=UNetConfig)
+    loss: LossConfig = field(default_factory=LossConfig)
+    epochs: int = 40
+    batch_size: int = 12
+    lr: float = 2e-4
+    lr_decay: float = 0.99
+    seed: int = 0
+    max_batches_per_epoch: int = 0  # 0: the whole dataset
+    num_threads: int = 0  # torch threads; 0: leave torch's default
+    loader_workers: int = 0
+    device: str = "auto"
+    output: str = "outputs/mapper"
+
+
+def _device(name: str) -> torch.device:
+    if name == "auto":
+        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    return torch.device(name)
+
+
+def _split(cfg: TrainConfig) -> tuple[MapWindows, MapWindows]:
+    if cfg.val_data:
+        return MapWindows(cfg.data), MapWindows(cfg.val_data)
+    n = int(check_file(cfg.data)["windows"])
+    if n < 2:
+        raise TrainingError(f"{cfg.data} holds {n} windows; collect more (at least 2)")
+    order = np.random.default_rng(cfg.seed).permutation(n)
+    n_val = max(1, int(round(n * cfg.val_fraction)))
+    return MapWindows(cfg.data, order[n_val:]), MapWindows(cfg.data, order[:n_val])
+
+
+def _identity(cfg: TrainConfig) -> dict:
+    """What a checkpoint must agree on to be resumed."""
+    return {
+        "model": asdict(cfg.model),
+        "loss": asdict(cfg.loss),
+        "lr": cfg.lr,
+        "batch_size": cfg.batch_size,
+        "data": str(cfg.data),
+    }
+
+
+def _save(path: Path, blob: dict) -> None:
+    tmp = path.with_suffix(f".{os.getpid()}.tmp")
+    torch.save(blob, tmp)
+    os.replace(tmp, path)
+
+
+def evaluate(
+    model: HierarchicalMapper, loader: DataLoader, cfg: TrainConfig, device: torch.device
+) -> dict:
+    """Validation loss and map metrics (occupancy, semantics)."""
+    model.eval()
+    n_cls = model.num_classes
+    cm_o, cm_s = np.zeros((3, 3), np.int64), np.zeros((n_cls, n_cls), np.int64)
+    losses = []
+    with torch.no_grad():
+        for batch in loader:
+            b = {k: v.to(device) for k, v in batch.items()}
+            occ, sem, _ = model(b["spatial"], b["semantic"])
+            losses.append(
+                float(
+                    mapping_loss(occ, sem, b["occupancy_target"], b["semantic_target"], cfg.loss)[
+                        "loss"
+                    ]
+                )
+            )
+            cm_o += confusion(occ.argmax(2).cpu().numpy(), b["occupancy_target"].cpu().numpy(), 3)
+            cm_s += confusion(
+                sem.argmax(2).cpu().numpy(), b["semantic_target"].cpu().numpy(), n_cls
+            )
+    return {
+        "val_loss": float(np.mean(losses)),
+        "occupancy": class_metrics(cm_o)["mean"],
+        "semantic": class_metrics(cm_s)["mean"],
+    }
+
+
+def train_member(
+    member: int, cfg: TrainConfig, train: MapWindows, val: MapWindows, out: Path
+) -> dict:
+    """Train (or resume) one ensemble member; returns its last validation record."""
+    device = _device(cfg.device)
+    ckpt_path = out / f"member{member}.pt"
+    torch.manual_seed(cfg.seed * 1000 + member)
+    model = HierarchicalMapper(train.cfg.num_classes, cfg.model).to(device)
+    opt = torch.optim.Adam(model.parameters(), lr=cfg.lr)
+    sched = torch.optim.lr_scheduler.ExponentialLR(opt, gamma=cfg.lr_decay)
+    start, last = 0, {}
+    if ckpt_path.exists():
+        blob = torch.load(ckpt_path, map_location=device)
+        if blob["identity"] != _identity(cfg):
+            raise TrainingError(
+                f"{ckpt_path} was trained with another config ({blob['identity']}); use another output folder"
+            )
+        model.load_state_dict(blob["model"])
+        opt.load_state_dict(blob["optimizer"])
+        sched.load_state_dict(blob["scheduler"])
+        start, last = blob["epoch"] + 1, blob.get("last", {})
+    g = torch.Generator().manual_seed(cfg.seed * 1000 + member)
+    loader = DataLoader(
+        train, batch_size=cfg.batch_size, shuffle=True, generator=g, num_workers=cfg.loader_workers
+    )
+    val_loader = DataLoader(val, batch_size=cfg.batch_size, num_workers=cfg.loader_workers)
+    for epoch in range(start, cfg.epochs):
+        model.train()
+        t0, seen, total = time.perf_counter(), 0, 0.0
+        for k, batch in enumerate(loader):
+            if cfg.max_batches_per_epoch and k >= cfg.max_batches_per_epoch:
+                break
+            b = {key: v.to(device) for key, v in batch.items()}
+            occ, sem, _ = model(b["spatial"], b["semantic"])
+            loss = mapping_loss(occ, sem, b["occupancy_target"], b["semantic_target"], cfg.loss)[
+                "loss"
+            ]
+            if not math.isfinite(float(loss.detach())):
+                raise TrainingError(
+                    f"member {member}, epoch {epoch}, batch {k}: the loss is {float(loss.detach())}; lower lr or check the data"
+                )
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+            seen += len(b["spatial"])
+            total += float(loss.detach()) * len(b["spatial"])
+        sched.step()
+        last = {
+            "member": member,
+            "epoch": epoch,
+            "train_loss": total / max(seen, 1),
+            "samples_per_s": seen / (time.perf_counter() - t0),
+            **evaluate(model, val_loader, cfg, device),
+        }
+        with open(out / "metrics.jsonl", "a") as f:
+            f.write(json.dumps(last) + "\n")
+        _save(
+            ckpt_path,
+            {
+                "identity": _identity(cfg),
+                "config": asdict(cfg),
+                "model": model.state_dict(),
+                "optimizer": opt.state_dict(),
+                "scheduler": sched.state_dict(),
+                "epoch": epoch,
+                "last": last,
+            },
+        )
+    return last
+
+
+def run(cfg: TrainConfig) -> dict:
+    """Train the ensemble's members (or ``cfg.members``); returns their last records."""
+    if cfg.num_threads:
+        torch.set_num_threads(cfg.num_threads)
+    out = Path(cfg.output)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "config.json").write_text(json.dumps(asdict(cfg), indent=1))
+    train, val = _split(cfg)
+    members = cfg.members or list(range(cfg.ensemble))
+    return {m: train_member(m, cfg, train, val, out) for m in members}
+
+
+def load_member(path: str | Path, num_classes: int = 27, device: str = "cpu") -> HierarchicalMapper:
+    """A trained member from its checkpoint, built from the config stored with it."""
+    blob = torch.load(path, map_location=device)
+    model = HierarchicalMapper(num_classes, UNetConfig(**blob["config"]["model"]))
+    model.load_state_dict(blob["model"])
+    return model.eval()

@@ -1,0 +1,105 @@
+"""Map data from the real simulator in HDF5, and training on it."""
+
+import json
+
+import h5py
+import numpy as np
+import pytest
+import torch
+
+from mapping.dataset import DatasetError, MapWindows, check_file
+from mapping.models import UNetConfig
+from mapping.train import TrainConfig, TrainingError, load_member, run
+from mjnav.datagen import CollectConfig, bytes_per_step, collect_house
+from mjnav.datagen import run as collect
+
+
+@pytest.fixture(scope="module")
+def map_data(bundle, tmp_path_factory):
+    out = tmp_path_factory.mktemp("map") / "tiny.h5"
+    cfg = CollectConfig(
+        scenes=[str(bundle.path)],
+        windows_per_house=6,
+        window=4,
+        crop_size=32,
+        output=str(out),
+        progress=False,
+    )
+    return collect(cfg), cfg
+
+
+def test_hdf5_round_trip_and_resume(map_data, bundle):
+    path, cfg = map_data
+    attrs = check_file(path)
+    assert attrs["windows"] == 6 and json.loads(attrs["scenes_done"]) == [bundle.path.name]
+    again = collect_house(
+        bundle.path, cfg, np.random.default_rng([cfg.seed, 0])
+    )  # same seed → same data
+    with h5py.File(path, "r") as f:
+        assert f["depth"].dtype == np.float16 and f["gt_semantic"].dtype == np.uint8
+        for k in ("depth", "semantic", "pose", "gt_semantic", "gt_occupancy"):
+            np.testing.assert_array_equal(f[k][:], again[k])
+        assert f["depth"].compression == "gzip"
+    collect(cfg)  # resuming: the house is done, nothing is appended
+    assert check_file(path)["windows"] == 6
+    assert 0 < bytes_per_step(path) < 20_000
+
+
+def test_items_hold_projections_and_targets(map_data):
+    path, _ = map_data
+    item = MapWindows(path)[1]
+    assert item["spatial"].shape == (4, 3, 32, 32) and item["semantic"].shape == (4, 27, 32, 32)
+    seen = 1 - item["spatial"][:, 0].mean((1, 2))  # share of non-unknown cells per step
+    assert torch.all(seen[1:] >= seen[:-1] - 0.05)  # accumulation grows (the agent may turn)
+    assert set(item["occupancy_target"].unique().tolist()) <= {0, 1, 2}
+    assert (item["semantic_target"] == 17).any()  # free-space on the ground truth
+
+
+def test_bad_files_are_named(tmp_path, map_data):
+    with pytest.raises(DatasetError, match="does not exist"):
+        check_file(tmp_path / "none.h5")
+    (tmp_path / "junk.h5").write_bytes(b"\x89HDF garbage")
+    with pytest.raises(DatasetError, match="corrupt or truncated"):
+        check_file(tmp_path / "junk.h5")
+    path, _ = map_data
+    bad = tmp_path / "short.h5"
+    with h5py.File(path, "r") as src, h5py.File(bad, "w") as dst:
+        for k in src:
+            dst.create_dataset(k, data=src[k][:] if k != "gt_semantic" else src[k][:3])
+        dst.attrs.update(dict(src.attrs))
+    with pytest.raises(DatasetError, match="truncated"):
+        check_file(bad)
+    with pytest.raises(DatasetError, match="classes"):
+        check_file(path, num_classes=40)
+
+
+def test_training_lowers_the_loss_checkpoints_and_resumes(map_data, tmp_path):
+    path, _ = map_data
+    cfg = TrainConfig(
+        data=str(path),
+        ensemble=1,
+        epochs=3,
+        batch_size=2,
+        lr=2e-3,
+        val_fraction=0.34,
+        model=UNetConfig(width=4),
+        output=str(tmp_path / "run"),
+    )
+    first = run(cfg)[0]
+    records = [
+        json.loads(line) for line in (tmp_path / "run" / "metrics.jsonl").read_text().splitlines()
+    ]
+    assert [r["epoch"] for r in records] == [0, 1, 2]
+    assert records[-1]["train_loss"] < records[0]["train_loss"]
+    assert 0.0 <= first["occupancy"]["f1"] <= 1.0
+    cfg.epochs = 4  # an interrupted run resumes at the next epoch
+    run(cfg)
+    records = [
+        json.loads(line) for line in (tmp_path / "run" / "metrics.jsonl").read_text().splitlines()
+    ]
+    assert [r["epoch"] for r in records] == [0, 1, 2, 3]
+    model = load_member(tmp_path / "run" / "member0.pt")
+    assert model.occupancy.encoder.channels[0] == 4
+    cfg.model = UNetConfig(width=8)
+    with pytest.raises(TrainingError, match="another config"):
+        run(cfg)
