@@ -72,11 +72,13 @@ class ResNetEncoder(nn.Module):
 
 
 class ConvLSTMCell(nn.Module):
-    """A convolutional LSTM cell (3×3 gates)."""
+    """A convolutional LSTM cell. At the bottleneck (4×4 cells for a 64×64 crop) the gates are
+    1×1 convolutions: spatial mixing is the encoder's and decoder's job, and 3×3 gates would
+    more than double the default ensemble's parameters."""
 
-    def __init__(self, channels: int):
+    def __init__(self, channels: int, kernel: int = 1):
         super().__init__()
-        self.gates = nn.Conv2d(2 * channels, 4 * channels, 3, 1, 1)
+        self.gates = nn.Conv2d(2 * channels, 4 * channels, kernel, 1, kernel // 2)
 
     def forward(self, x: torch.Tensor, state: tuple[torch.Tensor, torch.Tensor] | None):
         h, c = state if state is not None else (torch.zeros_like(x), torch.zeros_like(x))

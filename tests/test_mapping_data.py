@@ -103,3 +103,32 @@ def test_training_lowers_the_loss_checkpoints_and_resumes(map_data, tmp_path):
     cfg.model = UNetConfig(width=8)
     with pytest.raises(TrainingError, match="another config"):
         run(cfg)
+
+
+def test_auroc_by_hand_and_evaluation_reports_every_figure(map_data, tmp_path):
+    from mapping.evaluate import EvalConfig, auroc
+    from mapping.evaluate import run as evaluate
+
+    assert auroc(
+        np.array([0.1, 0.4, 0.35, 0.8]), np.array([False, False, True, True])
+    ) == pytest.approx(0.75)
+    assert auroc(np.array([1.0, 1.0]), np.array([True, False])) == pytest.approx(0.5)  # ties
+    path, _ = map_data
+    cfg = TrainConfig(
+        data=str(path),
+        ensemble=2,
+        epochs=1,
+        batch_size=2,
+        model=UNetConfig(width=4),
+        output=str(tmp_path / "ens"),
+    )
+    run(cfg)
+    result = evaluate(EvalConfig(checkpoints=str(tmp_path / "ens"), data=str(path)))
+    assert result["windows"] == 6
+    assert (
+        0 <= result["semantic"]["mean"]["f1"] <= 1
+        and 0 <= result["occupancy"]["overall_accuracy"] <= 1
+    )
+    assert set(result["unobserved_semantic_f1"]) == {"ensemble", "copy_projection"}
+    assert np.isnan(result["uncertainty_auroc"]) or 0 <= result["uncertainty_auroc"] <= 1
+    assert (tmp_path / "ens" / "eval.json").exists()

@@ -1,0 +1,4 @@
+# @package _global_
+loss:
+  occupancy: ce
+  semantic: ce

@@ -1,0 +1,14 @@
+# @package _global_
+# Figure 4.3: loss combinations {CE/CE, CE/focal, focal/focal} over 3 seeds.
+defaults:
+  - override /hydra/launcher: joblib
+ensemble: 1
+num_threads: 1
+output: ${hydra:sweep.dir}/${hydra:sweep.subdir}
+hydra:
+  launcher:
+    n_jobs: 2
+  sweeper:
+    params:
+      +combo: ce_ce,ce_focal,focal_focal
+      seed: 0,1,2

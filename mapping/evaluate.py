@@ -1,0 +1,93 @@
+"""Evaluating a trained ensemble on map data: the thesis's table 4.2 metrics (occupancy and
+semantics, per class and mean), F1 on cells the agent has not observed against simply copying
+the projection, and whether the ensemble's variance predicts its errors (AUROC)."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+from torch.utils.data import DataLoader
+
+from mapping.dataset import MapWindows
+from mapping.metrics import class_metrics, confusion
+from mapping.models import Ensemble
+from mapping.projection import UNKNOWN
+from mapping.train import load_member
+
+
+@dataclass
+class EvalConfig:
+    """Schema of ``conf/eval_mapper.yaml``."""
+
+    checkpoints: str = "outputs/mapper"  # a folder of member*.pt
+    data: str = "outputs/map_data/val.h5"
+    batch_size: int = 8
+    max_windows: int = 0
+    output: str = ""  # empty: <checkpoints>/eval.json
+
+
+def load_ensemble(folder: str | Path) -> Ensemble:
+    paths = sorted(Path(folder).glob("member*.pt"))
+    if not paths:
+        raise FileNotFoundError(f"no member*.pt in {folder}; train with tools/train_mapper.py")
+    ens = Ensemble(n=0)
+    ens.members = torch.nn.ModuleList([load_member(p) for p in paths])
+    return ens.eval()
+
+
+def auroc(scores: np.ndarray, positive: np.ndarray) -> float:
+    """Area under the ROC curve of ``scores`` for the ``positive`` labels (rank formula)."""
+    pos, neg = positive.sum(), (~positive).sum()
+    if pos == 0 or neg == 0:
+        return float("nan")
+    ranks = np.empty(len(scores))
+    order = np.argsort(scores, kind="mergesort")
+    ranks[order] = np.arange(1, len(scores) + 1)
+    # ties: average ranks
+    sorted_scores = scores[order]
+    _, start, counts = np.unique(sorted_scores, return_index=True, return_counts=True)
+    for s, c in zip(start, counts, strict=True):
+        if c > 1:
+            ranks[order[s : s + c]] = s + (c + 1) / 2
+    return float((ranks[positive].sum() - pos * (pos + 1) / 2) / (pos * neg))
+
+
+def run(cfg: EvalConfig) -> dict:
+    ens = load_ensemble(cfg.checkpoints)
+    data = MapWindows(cfg.data)
+    if cfg.max_windows:
+        data.indices = data.indices[: cfg.max_windows]
+    n_cls = ens.members[0].num_classes
+    cm_o, cm_s = np.zeros((3, 3), np.int64), np.zeros((n_cls, n_cls), np.int64)
+    cm_s_unobs, cm_copy_unobs = np.zeros_like(cm_s), np.zeros_like(cm_s)
+    sigma, wrong = [], []
+    for batch in DataLoader(data, batch_size=cfg.batch_size):
+        out = ens.predict(batch["spatial"], batch["semantic"])
+        occ_p, sem_p = out["occupancy"].argmax(2).numpy(), out["semantic"].argmax(2).numpy()
+        occ_t, sem_t = batch["occupancy_target"].numpy(), batch["semantic_target"].numpy()
+        cm_o += confusion(occ_p, occ_t, 3)
+        cm_s += confusion(sem_p, sem_t, n_cls)
+        unobserved = (batch["spatial"][:, :, UNKNOWN] > 0.5).numpy()
+        copied = batch["semantic"].argmax(2).numpy()  # copying the projection: its top class
+        cm_s_unobs += confusion(sem_p, sem_t, n_cls, unobserved)
+        cm_copy_unobs += confusion(copied, sem_t, n_cls, unobserved)
+        var = out["semantic_var"].gather(2, torch.from_numpy(sem_p).unsqueeze(2)).squeeze(2).numpy()
+        sigma.append(np.sqrt(var).ravel())
+        wrong.append((sem_p != sem_t).ravel())
+    result = {
+        "windows": len(data),
+        "occupancy": class_metrics(cm_o),
+        "semantic": class_metrics(cm_s),
+        "unobserved_semantic_f1": {
+            "ensemble": class_metrics(cm_s_unobs)["mean"]["f1"],
+            "copy_projection": class_metrics(cm_copy_unobs)["mean"]["f1"],
+        },
+        "uncertainty_auroc": auroc(np.concatenate(sigma), np.concatenate(wrong)),
+    }
+    out_path = Path(cfg.output) if cfg.output else Path(cfg.checkpoints) / "eval.json"
+    out_path.write_text(json.dumps(result, indent=1))
+    return result

@@ -1,0 +1,91 @@
+"""Benchmark the mapping ensemble on this CPU; prints JSON.
+
+    python tools/bench_mapping.py [threads=2]
+
+Ensemble inference latency per step (n = 4, 64×64, with and without the LSTM) for one env and
+per env with 16 envs batched, training samples/s (windows of 10 steps, batch 12), peak memory,
+and the time to build one window's inputs (accumulated projections) from depth.
+"""
+
+from __future__ import annotations
+
+import json
+import resource
+import time
+from dataclasses import dataclass
+
+import hydra
+import torch
+from hydra.core.config_store import ConfigStore
+from omegaconf import DictConfig, OmegaConf
+
+from mapping.losses import LossConfig, mapping_loss
+from mapping.models import Ensemble, HierarchicalMapper, UNetConfig, count_parameters
+from mapping.projection import ProjectionConfig, accumulated_projection
+from mjnav.cli import machine_info
+
+
+@dataclass
+class BenchMappingConfig:
+    threads: int = 2
+    repeats: int = 20
+
+
+def _latency(ens: Ensemble, batch: int, repeats: int) -> float:
+    x, y = torch.rand(batch, 1, 3, 64, 64), torch.rand(batch, 1, 27, 64, 64)
+    ens.predict(x, y)
+    t0 = time.perf_counter()
+    for _ in range(repeats):
+        ens.predict(x, y)
+    return (time.perf_counter() - t0) / repeats
+
+
+def run(cfg: BenchMappingConfig) -> dict:
+    torch.set_num_threads(cfg.threads)
+    out: dict = {"machine": machine_info(), "threads": cfg.threads}
+    for lstm in (False, True):
+        ens = Ensemble(4, cfg=UNetConfig(lstm=lstm)).eval()
+        one = _latency(ens, 1, cfg.repeats)
+        sixteen = _latency(ens, 16, max(3, cfg.repeats // 4))
+        out[f"inference_lstm_{lstm}"] = {
+            "parameters": count_parameters(ens),
+            "ms_per_step_1_env": round(one * 1e3, 2),
+            "ms_per_env_16_batched": round(sixteen / 16 * 1e3, 2),
+        }
+    model = HierarchicalMapper(cfg=UNetConfig(lstm=True))
+    opt = torch.optim.Adam(model.parameters(), lr=2e-4)
+    x, y = torch.rand(12, 10, 3, 64, 64), torch.rand(12, 10, 27, 64, 64)
+    to, ts = torch.randint(0, 3, (12, 10, 64, 64)), torch.randint(0, 27, (12, 10, 64, 64))
+    steps = 3
+    t0 = time.perf_counter()
+    for _ in range(steps):
+        o, s, _ = model(x, y)
+        loss = mapping_loss(o, s, to, ts, LossConfig())["loss"]
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+    out["training"] = {
+        "windows_per_s": round(12 * steps / (time.perf_counter() - t0), 2),
+        "member_parameters": count_parameters(model),
+    }
+    depth = torch.rand(1, 10, 128, 128) * 4 + 0.5
+    K = torch.tensor([[77.7, 0, 64], [0, 77.7, 64], [0, 0, 1.0]])
+    labels = torch.randint(0, 27, (1, 10, 128, 128))
+    poses = torch.cumsum(torch.rand(1, 10, 3) * 0.1, 1)
+    t0 = time.perf_counter()
+    accumulated_projection(depth, K, labels, poses, ProjectionConfig())
+    out["window_inputs_s"] = round(time.perf_counter() - t0, 3)
+    out["peak_rss_mb"] = round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 1)
+    return out
+
+
+ConfigStore.instance().store(name="bench_mapping_schema", node=BenchMappingConfig)
+
+
+@hydra.main(version_base="1.3", config_path="../conf", config_name="bench_mapping")
+def main(cfg: DictConfig) -> None:
+    print(json.dumps(run(OmegaConf.to_object(cfg)), indent=1))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,41 @@
+"""Evaluate a trained mapping ensemble on val map data: table 4.2 metrics (per class and mean,
+occupancy and semantics), F1 on unobserved cells against copying the projection, and the AUROC of
+the ensemble's σ for misclassified cells. Writes JSON and prints a table.
+
+    python tools/eval_mapper.py checkpoints=outputs/mapper data=outputs/map_data/val.h5
+"""
+
+from __future__ import annotations
+
+import hydra
+from hydra.core.config_store import ConfigStore
+from omegaconf import DictConfig
+
+from mapping.evaluate import EvalConfig, run
+from mjnav.categories import CATEGORIES
+from mjnav.cli import run_tool
+
+ConfigStore.instance().store(name="eval_mapper_schema", node=EvalConfig)
+
+
+@hydra.main(version_base="1.3", config_path="../conf", config_name="eval_mapper")
+def main(cfg: DictConfig) -> None:
+    r = run_tool(run, cfg)
+    print("| head | mean accuracy | mean IoU | mean F1 |\n|---|---|---|---|")
+    for head in ("occupancy", "semantic"):
+        m = r[head]["mean"]
+        print(f"| {head} | {m['accuracy']:.3f} | {m['iou']:.3f} | {m['f1']:.3f} |")
+    f1 = r["semantic"]["per_class"]["f1"]
+    print(
+        "per class F1: "
+        + ", ".join(f"{CATEGORIES[i]} {v:.2f}" for i, v in enumerate(f1) if v is not None)
+    )
+    u = r["unobserved_semantic_f1"]
+    print(
+        f"unobserved cells, semantic mean F1: ensemble {u['ensemble']:.3f} vs copying the projection {u['copy_projection']:.3f}"
+    )
+    print(f"AUROC of sigma for misclassified cells: {r['uncertainty_auroc']:.3f}")
+
+
+if __name__ == "__main__":
+    main()
