@@ -132,3 +132,37 @@ def test_auroc_by_hand_and_evaluation_reports_every_figure(map_data, tmp_path):
     assert set(result["unobserved_semantic_f1"]) == {"ensemble", "copy_projection"}
     assert np.isnan(result["uncertainty_auroc"]) or 0 <= result["uncertainty_auroc"] <= 1
     assert (tmp_path / "ens" / "eval.json").exists()
+
+
+def test_sweep_runs_are_grouped_by_setting_and_plotted(tmp_path):
+    from mapping.sweeps import plot, read_runs, summarise
+
+    for k, (lam, f1) in enumerate([(1.0, 0.2), (1.0, 0.4), (10.0, 0.6)]):
+        job = tmp_path / str(k)
+        job.mkdir()
+        (job / "config.json").write_text(
+            json.dumps(
+                {
+                    "loss": {
+                        "lambda_semantic": lam,
+                        "lambda_occupancy": 1.0,
+                        "occupancy": "ce",
+                        "semantic": "ce",
+                    },
+                    "model": {"lstm": False},
+                }
+            )
+        )
+        (job / "metrics.jsonl").write_text(
+            json.dumps({"epoch": 0, "occupancy": {"f1": 0.0}, "semantic": {"f1": 0.0}})
+            + "\n"
+            + json.dumps({"epoch": 1, "occupancy": {"f1": f1}, "semantic": {"f1": f1 / 2}})
+            + "\n"
+        )
+    summary = summarise(read_runs(tmp_path), "loss_weights")
+    assert (
+        summary["λs/λo=1"]["spatial_f1"] == pytest.approx(0.3) and summary["λs/λo=1"]["seeds"] == 2
+    )
+    assert summary["λs/λo=10"]["object_f1"] == pytest.approx(0.3)
+    plot(summary, "test", tmp_path / "fig.png")
+    assert (tmp_path / "fig.png").stat().st_size > 5000

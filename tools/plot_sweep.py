@@ -1,0 +1,57 @@
+"""Draw the thesis's figures 4.2–4.4 (mean F1, spatial and object, per setting) from sweep runs.
+
+    python tools/plot_sweep.py sweep_dir=outputs/sweeps/<stamp> kind=loss_weights   (or losses, lstm)
+
+Writes <sweep_dir>/<kind>.png and <kind>.json.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+import hydra
+from hydra.core.config_store import ConfigStore
+from omegaconf import DictConfig, OmegaConf
+
+from mapping.sweeps import SETTINGS, plot, read_runs, summarise
+
+TITLES = {
+    "loss_weights": "Figure 4.2: loss weights",
+    "losses": "Figure 4.3: loss functions",
+    "lstm": "Figure 4.4: LSTM",
+}
+
+
+@dataclass
+class PlotSweepConfig:
+    sweep_dir: str = "???"
+    kind: str = "loss_weights"
+
+
+ConfigStore.instance().store(name="plot_sweep_schema", node=PlotSweepConfig)
+
+
+@hydra.main(version_base="1.3", config_path="../conf", config_name="plot_sweep")
+def main(cfg: DictConfig) -> None:
+    c: PlotSweepConfig = OmegaConf.to_object(cfg)
+    if c.kind not in SETTINGS:
+        sys.exit(f"error: kind={c.kind!r} is not one of {', '.join(SETTINGS)}")
+    runs = read_runs(c.sweep_dir)
+    if not runs:
+        sys.exit(f"error: no finished runs (config.json + metrics.jsonl) below {c.sweep_dir}")
+    summary = summarise(runs, c.kind)
+    out = Path(c.sweep_dir)
+    plot(summary, TITLES[c.kind], out / f"{c.kind}.png")
+    (out / f"{c.kind}.json").write_text(json.dumps(summary, indent=1))
+    for name, s in summary.items():
+        print(
+            f"{name}: spatial F1 {s['spatial_f1']:.3f} ± {s['spatial_f1_std']:.3f}, object F1 {s['object_f1']:.3f} ± {s['object_f1_std']:.3f} ({s['seeds']} seeds)"
+        )
+    print(f"written to {out / (c.kind + '.png')}")
+
+
+if __name__ == "__main__":
+    main()
