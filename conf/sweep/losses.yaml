@@ -1,5 +1,5 @@
 # @package _global_
-# Figure 4.3: loss combinations {CE/CE, CE/focal, focal/focal} over 3 seeds.
+# Figure 4.3: loss combinations {CE/CE, CE/focal, focal/focal} (and focal/CE) over 3 seeds.
 defaults:
   - override /hydra/launcher: joblib
 ensemble: 1
@@ -10,5 +10,6 @@ hydra:
     n_jobs: 2
   sweeper:
     params:
-      +combo: ce_ce,ce_focal,focal_focal
+      loss.occupancy: ce,focal
+      loss.semantic: ce,focal
       seed: 0,1,2

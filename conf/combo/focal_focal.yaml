@@ -1,4 +1,0 @@
-# @package _global_
-loss:
-  occupancy: focal
-  semantic: focal
