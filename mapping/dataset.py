@@ -61,8 +61,17 @@ class MapWindows(Dataset):
     """Items: spatial (T, 3, S, S), semantic (T, C, S, S) accumulated projections, and targets
     occupancy (T, S, S), semantic (T, S, S) (long)."""
 
-    def __init__(self, path: str | Path, indices: np.ndarray | None = None, num_classes: int = 27):
+    def __init__(
+        self,
+        path: str | Path,
+        indices: np.ndarray | None = None,
+        num_classes: int = 27,
+        segmenter: torch.nn.Module | None = None,
+    ):
+        """``segmenter``: project its labels of the stored RGB (``segmentation=learned``)
+        instead of the simulator's (``gt``)."""
         self.path = Path(path)
+        self.segmenter = segmenter
         self.attrs = check_file(path, num_classes)
         self.indices = np.arange(self.attrs["windows"]) if indices is None else np.asarray(indices)
         self.K = torch.tensor(np.asarray(self.attrs["K"]), dtype=torch.float32)
@@ -85,7 +94,14 @@ class MapWindows(Dataset):
     def __getitem__(self, i: int) -> dict[str, torch.Tensor]:
         f, k = self._f(), int(self.indices[i])
         depth = torch.from_numpy(f["depth"][k].astype(np.float32)).unsqueeze(0)
-        labels = torch.from_numpy(f["semantic"][k].astype(np.int64)).unsqueeze(0)
+        if self.segmenter is not None:
+            if "rgb" not in f:
+                raise DatasetError(
+                    f"{self.path} has no RGB for the learned segmenter; collect with rgb=true"
+                )
+            labels = self.segmenter.labels(torch.from_numpy(f["rgb"][k])).unsqueeze(0)
+        else:
+            labels = torch.from_numpy(f["semantic"][k].astype(np.int64)).unsqueeze(0)
         poses = torch.from_numpy(f["pose"][k]).unsqueeze(0)
         spatial, semantic = accumulated_projection(depth, self.K, labels, poses, self.cfg)
         return {

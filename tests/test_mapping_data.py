@@ -166,3 +166,35 @@ def test_sweep_runs_are_grouped_by_setting_and_plotted(tmp_path):
     assert summary["λs/λo=10"]["object_f1"] == pytest.approx(0.3)
     plot(summary, "test", tmp_path / "fig.png")
     assert (tmp_path / "fig.png").stat().st_size > 5000
+
+
+def test_learned_segmenter_trains_and_feeds_the_projection(bundle, tmp_path):
+    from mapping.segmenter import SegmenterConfig, load_segmenter
+    from mapping.segmenter import run as train_segmenter
+
+    cfg = CollectConfig(
+        scenes=[str(bundle.path)],
+        windows_per_house=3,
+        window=3,
+        crop_size=32,
+        rgb=True,
+        output=str(tmp_path / "rgb.h5"),
+        progress=False,
+    )
+    path = collect(cfg)
+    last = train_segmenter(
+        SegmenterConfig(
+            data=str(path),
+            epochs=4,
+            batch_size=4,
+            model=UNetConfig(width=4),
+            output=str(tmp_path / "seg"),
+            val_fraction=0.2,
+        )
+    )
+    assert 0 <= last["pixel_accuracy"] <= 1
+    history = json.loads((tmp_path / "seg" / "metrics.json").read_text())
+    assert history[-1]["train_loss"] < history[0]["train_loss"]
+    seg = load_segmenter(tmp_path / "seg" / "segmenter.pt")
+    item = MapWindows(path, segmenter=seg)[0]
+    assert item["semantic"].shape == (3, 27, 32, 32)
