@@ -16,7 +16,7 @@ from mapping.dataset import MapWindows
 from mapping.metrics import class_metrics, confusion
 from mapping.models import Ensemble
 from mapping.projection import UNKNOWN
-from mapping.train import load_member
+from mapping.train import load_member, segmenter_for
 
 
 @dataclass
@@ -27,6 +27,8 @@ class EvalConfig:
     data: str = "outputs/map_data/val.h5"
     batch_size: int = 8
     max_windows: int = 0
+    segmentation: str = "gt"  # gt or learned (with ``segmenter``)
+    segmenter: str = "outputs/segmenter/segmenter.pt"
     output: str = ""  # empty: <checkpoints>/eval.json
 
 
@@ -58,7 +60,7 @@ def auroc(scores: np.ndarray, positive: np.ndarray) -> float:
 
 def run(cfg: EvalConfig) -> dict:
     ens = load_ensemble(cfg.checkpoints)
-    data = MapWindows(cfg.data)
+    data = MapWindows(cfg.data, segmenter=segmenter_for(cfg.segmentation, cfg.segmenter))
     if cfg.max_windows:
         data.indices = data.indices[: cfg.max_windows]
     n_cls = ens.members[0].num_classes

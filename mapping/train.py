@@ -33,6 +33,8 @@ class TrainConfig:
 
     data: str = "outputs/map_data/train.h5"
     val_data: str = ""  # empty: hold out ``val_fraction`` of the windows
+    segmentation: str = "gt"  # gt: the simulator's labels; learned: ``segmenter`` on the RGB
+    segmenter: str = "outputs/segmenter/segmenter.pt"
     val_fraction: float = 0.1
     ensemble: int = 4
     members: list[int] = field(default_factory=list)  # train only these members (sweeps)
@@ -56,15 +58,33 @@ def _device(name: str) -> torch.device:
     return torch.device(name)
 
 
+def segmenter_for(segmentation: str, path: str):
+    """None for ``gt``; the trained segmenter for ``learned``."""
+    if segmentation == "gt":
+        return None
+    if segmentation != "learned":
+        raise TrainingError(f"segmentation={segmentation!r}: use gt or learned")
+    from mapping.segmenter import load_segmenter
+
+    if not Path(path).exists():
+        raise TrainingError(
+            f"segmentation=learned needs {path}; train it with tools/train_segmenter.py"
+        )
+    return load_segmenter(path)
+
+
 def _split(cfg: TrainConfig) -> tuple[MapWindows, MapWindows]:
+    seg = segmenter_for(cfg.segmentation, cfg.segmenter)
     if cfg.val_data:
-        return MapWindows(cfg.data), MapWindows(cfg.val_data)
+        return MapWindows(cfg.data, segmenter=seg), MapWindows(cfg.val_data, segmenter=seg)
     n = int(check_file(cfg.data)["windows"])
     if n < 2:
         raise TrainingError(f"{cfg.data} holds {n} windows; collect more (at least 2)")
     order = np.random.default_rng(cfg.seed).permutation(n)
     n_val = max(1, int(round(n * cfg.val_fraction)))
-    return MapWindows(cfg.data, order[n_val:]), MapWindows(cfg.data, order[:n_val])
+    return MapWindows(cfg.data, order[n_val:], segmenter=seg), MapWindows(
+        cfg.data, order[:n_val], segmenter=seg
+    )
 
 
 def _identity(cfg: TrainConfig) -> dict:

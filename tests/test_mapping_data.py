@@ -198,3 +198,13 @@ def test_learned_segmenter_trains_and_feeds_the_projection(bundle, tmp_path):
     seg = load_segmenter(tmp_path / "seg" / "segmenter.pt")
     item = MapWindows(path, segmenter=seg)[0]
     assert item["semantic"].shape == (3, 27, 32, 32)
+
+
+def test_segmentation_option_is_checked(tmp_path):
+    from mapping.train import segmenter_for
+
+    assert segmenter_for("gt", "") is None
+    with pytest.raises(TrainingError, match="use gt or learned"):
+        segmenter_for("oracle", "")
+    with pytest.raises(TrainingError, match="train it with tools/train_segmenter.py"):
+        segmenter_for("learned", str(tmp_path / "none.pt"))
