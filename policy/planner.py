@@ -1,0 +1,112 @@
+"""Local navigation on the current occupancy map: fast marching on free space inflated by the
+agent's radius, turned into the next discrete action; recovery when the simulator reports a
+collision. Behind a small interface (``LocalPlanner.act``) so a learned policy can replace it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import skfmm
+from scipy import ndimage
+
+MOVE_FORWARD, TURN_LEFT, TURN_RIGHT = 1, 2, 3
+
+
+@dataclass
+class PlannerConfig:
+    """Schema of ``conf/policy/planner.yaml``."""
+
+    cell_m: float = 0.1
+    agent_radius_m: float = 0.18
+    lookahead_m: float = 0.5  # aim at the path's point this far ahead
+    turn_tolerance_deg: float = 12.0
+    recovery_steps: int = 11  # after a collision: turn (≈ 90°), then step clear, then replan
+
+
+def plan_field(free: np.ndarray, goal: tuple[int, int], cfg: PlannerConfig) -> np.ndarray:
+    """Path length (m) to ``goal`` through ``free`` (bool (H, W)) shrunk by the agent radius
+    (``agent_radius_m=0``: ``free`` is already where the agent's centre fits); inf where
+    unreachable. The goal cell itself is always allowed."""
+    # distance from a cell's centre to the nearest obstacle cell's centre, less the half cell to
+    # that obstacle's edge
+    if cfg.agent_radius_m > 0:
+        clearance = ndimage.distance_transform_edt(free) * cfg.cell_m - cfg.cell_m / 2
+        passable = clearance > cfg.agent_radius_m
+    else:  # a map already inflated by the agent's radius
+        passable = free.copy()
+    passable[goal] = True
+    phi = np.ma.MaskedArray(np.ones(free.shape), mask=~passable)
+    phi[goal] = -1.0
+    try:
+        d = skfmm.distance(phi, dx=cfg.cell_m)
+    except ValueError:
+        return np.full(free.shape, np.inf)
+    out = np.ma.filled(d, np.inf).astype(float)
+    out[goal] = 0.0
+    return out
+
+
+class LocalPlanner:
+    """FMM on the map → the next of forward / turn left / turn right. A collision marks the cell
+    ahead as an obstacle (the map missed it) and replans; a few turns get the agent clear."""
+
+    def __init__(self, cfg: PlannerConfig | None = None):
+        self.cfg = cfg or PlannerConfig()
+        self._recover = 0
+        self.free: np.ndarray | None = None
+        self.goal: tuple[int, int] | None = None
+        self.field: np.ndarray | None = None
+
+    def set_goal(self, free: np.ndarray, goal: tuple[int, int]) -> None:
+        """Plan to ``goal`` on the free-space map ``free`` (bool (H, W), cells of ``cell_m``)."""
+        self.free, self.goal = free.copy(), goal
+        self.field = plan_field(self.free, goal, self.cfg)
+
+    def _mark_blocked(self, cell: tuple[int, int], yaw: float) -> None:
+        ahead = (self.cfg.agent_radius_m + self.cfg.cell_m) / self.cfg.cell_m
+        r = int(round(cell[0] + ahead * np.sin(yaw)))
+        c = int(round(cell[1] + ahead * np.cos(yaw)))
+        h, w = self.free.shape
+        for dr in (-1, 0, 1):  # the contact may be off the heading: a 3 × 3 patch
+            for dc in (-1, 0, 1):
+                rr, cc = r + dr, c + dc
+                if (
+                    0 <= rr < h
+                    and 0 <= cc < w
+                    and (rr, cc) != self.goal
+                    and (rr, cc) != tuple(cell)
+                ):
+                    self.free[rr, cc] = False
+        self.field = plan_field(self.free, self.goal, self.cfg)
+
+    def act(self, cell: tuple[int, int], yaw: float, collided: bool) -> int | None:
+        """The next action from the agent's ``cell`` and heading ``yaw`` (rad; 0 = +col, π/2 =
+        +row); None when no path to the goal exists from the agent's surroundings (an agent that
+        the map puts in an obstacle's margin heads for the nearest cell with a path)."""
+        if self.field is None:
+            raise ValueError("LocalPlanner.act before set_goal")
+        if collided:
+            self._mark_blocked(cell, yaw)
+            self._recover = self.cfg.recovery_steps
+        r, c = cell
+        w = max(1, int(round(self.cfg.lookahead_m / self.cfg.cell_m)))
+        if not np.isfinite(self.field[max(r - w, 0) : r + w + 1, max(c - w, 0) : c + w + 1]).any():
+            return None  # no path from anywhere near the agent
+        if self._recover > 0:
+            self._recover -= 1
+            return TURN_LEFT if self._recover >= 2 else MOVE_FORWARD  # 9 turns, then 2 steps clear
+        return self._turn_towards_path(cell, yaw)
+
+    def _turn_towards_path(self, cell: tuple[int, int], yaw: float) -> int:
+        r, c = cell
+        w = max(1, int(round(self.cfg.lookahead_m / self.cfg.cell_m)))
+        r0, c0 = max(r - w, 0), max(c - w, 0)
+        patch = self.field[r0 : r + w + 1, c0 : c + w + 1]
+        tr, tc = np.unravel_index(int(np.argmin(patch)), patch.shape)
+        heading = np.arctan2(tr + r0 - r, tc + c0 - c)
+        err = (heading - yaw + np.pi) % (2 * np.pi) - np.pi
+        if abs(err) > np.deg2rad(self.cfg.turn_tolerance_deg):
+            return TURN_LEFT if err > 0 else TURN_RIGHT
+        return MOVE_FORWARD

@@ -1,0 +1,117 @@
+"""Goal selection (eq. 3.3) and the local planner."""
+
+import numpy as np
+import pytest
+
+from policy.goals import (
+    Candidate,
+    GoalConfig,
+    PolicyConfigError,
+    path_score,
+    select_path,
+    top_k_instances,
+    visiting_order,
+)
+from policy.planner import LocalPlanner, PlannerConfig, plan_field
+
+
+def _blob(m, rc, value, radius=1):
+    r, c = rc
+    m[max(r - radius, 0) : r + radius + 1, max(c - radius, 0) : c + radius + 1] = value
+
+
+def test_eq_3_3_picks_the_path_a_hand_computation_picks():
+    chair, table = 0, 1
+    mu = np.zeros((2, 60, 60))
+    sigma = np.zeros_like(mu)
+    _blob(mu[chair], (30, 35), 0.35)  # a weak chair right next to the agent
+    _blob(mu[chair], (30, 55), 0.9)  # a strong chair far away, beside the table
+    _blob(mu[table], (32, 57), 0.8)
+    cfg = GoalConfig(alpha0=2.0, alpha1=0.1, alpha2=0.01, k=2)
+    start = (30, 30)
+    path = select_path(start, mu, sigma, [chair, table], cfg)
+    # by hand: near chair first: 0.35 - 0.01*5 + (0.8 - 0.01*hypot(2, 22)) / 2 = 0.6896
+    #          far chair then table: 0.9 - 0.01*25 + (0.8 - 0.01*hypot(2, 2)) / 2 = 1.0359
+    near = 0.35 - 0.01 * 5 + (0.8 - 0.01 * np.hypot(2, 22)) / 2
+    far = 0.9 - 0.01 * 25 + (0.8 - 0.01 * np.hypot(2, 2)) / 2
+    assert far > near
+    assert [c.cell for c in path] == [(30, 55), (32, 57)]
+    assert path_score(np.array(start), path, cfg) == pytest.approx(far)
+
+
+def test_uncertainty_raises_a_candidate_by_alpha1_sigma():
+    mu, sigma = np.zeros((1, 20, 20)), np.zeros((1, 20, 20))
+    _blob(mu[0], (5, 5), 0.5)
+    _blob(mu[0], (15, 15), 0.47)
+    _blob(sigma[0], (15, 15), 0.4)  # unexplored, uncertain: 0.47 + 0.1 * 0.4 > 0.5
+    path = select_path((10, 10), mu, sigma, [0], GoalConfig(alpha1=0.1, alpha2=0.0, k=2))
+    assert path[0].cell == (15, 15)
+
+
+def test_top_k_returns_distinct_instances():
+    score = np.zeros((30, 30))
+    _blob(score, (10, 10), 0.9, radius=4)  # one large blob
+    score[10, 10] = 0.95
+    _blob(score, (25, 25), 0.6)
+    _blob(score, (3, 25), 0.5)
+    cands = top_k_instances(score, score, np.zeros_like(score), 0, k=2, min_score=0.1)
+    # the large blob once (at its centre), then the next instance — not a second cell of the first
+    assert [c.cell for c in cands] == [(10, 10), (25, 25)]
+
+
+def test_untraversable_candidates_are_dropped():
+    mu, sigma = np.zeros((1, 30, 30)), np.zeros((1, 30, 30))
+    _blob(mu[0], (5, 25), 0.9)  # the best, but behind a wall
+    _blob(mu[0], (25, 25), 0.5)
+    cfg = GoalConfig(k=2, alpha2=0.0)
+    assert select_path((15, 5), mu, sigma, [0], cfg)[0].cell == (5, 25)
+    blocked = lambda a, b: b != (5, 25)  # noqa: E731
+    assert select_path((15, 5), mu, sigma, [0], cfg, traversable=blocked)[0].cell == (25, 25)
+
+
+def test_visiting_order_is_the_shortest_straight_line_tour():
+    a, b = Candidate(0, (0, 10), 1, 0), Candidate(1, (0, 2), 1, 0)
+    assert [c.cell for c in visiting_order(np.array([0, 0]), [a, b])] == [(0, 2), (0, 10)]
+
+
+def test_bad_parameters_are_named():
+    with pytest.raises(PolicyConfigError, match="alpha0=1.0 must be > 1"):
+        GoalConfig(alpha0=1.0).validate()
+    with pytest.raises(PolicyConfigError, match="k=0"):
+        GoalConfig(k=0).validate()
+
+
+def test_the_planner_reaches_a_goal_around_an_obstacle_in_a_real_scene(bundle):
+    from mjnav.sim.agent import AgentConfig
+    from mjnav.sim.world import World
+
+    # the bundle's navigation grid: where the agent's centre fits (already inflated by its radius)
+    free, spec = bundle.navigation, bundle.nav_spec
+    cfg = PlannerConfig(cell_m=spec.cell_m, agent_radius_m=0.0)
+    world = World(bundle, 1, AgentConfig())
+    rng = np.random.default_rng(0)
+    cells = np.argwhere(bundle.navigation)
+    for _ in range(50):  # a start and goal 3–6 m apart whose straight line crosses an obstacle
+        s = bundle.nav_spec.to_world(cells[rng.integers(len(cells))])
+        g = bundle.nav_spec.to_world(cells[rng.integers(len(cells))])
+        rc = spec.to_cell(np.linspace(s, g, 120))
+        if 3 < np.linalg.norm(g - s) < 6 and not free[rc[:, 0], rc[:, 1]].all():
+            goal = tuple(int(v) for v in spec.to_cell(g))
+            field = plan_field(free, goal, cfg)
+            start_cell = tuple(int(v) for v in spec.to_cell(s))
+            if np.isfinite(field[start_cell]):
+                break
+    else:
+        pytest.skip("no start/goal pair around an obstacle in this house")
+    world.set_pose(0, s[0], s[1], 0.0)
+    planner = LocalPlanner(cfg)
+    planner.set_goal(free, goal)
+    collided = False
+    for _ in range(400):
+        x, y, yaw = world.poses[0]
+        if np.linalg.norm(np.array([x, y]) - g) < 0.35:
+            break
+        action = planner.act(tuple(int(v) for v in spec.to_cell(np.array([x, y]))), yaw, collided)
+        assert action is not None
+        collided = bool(world.step_actions(np.array([action])).collided[0])
+    assert np.linalg.norm(world.poses[0, :2] - g) < 0.35
