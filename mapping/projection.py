@@ -125,18 +125,20 @@ def accumulated_projection(
     where nothing was seen) and semantic (B, T, C, S, S) normalised class histograms.
     """
     b, t = depth.shape[:2]
-    pts = backproject(depth.flatten(0, 1), K).view(b, t, *depth.shape[2:], 3)
+    pts = backproject(depth.flatten(0, 1), K).view(b, t, -1, 3)  # (B, T, P, 3)
+    labs = labels.reshape(b, t, -1) if labels is not None else None
     spatial_out, semantic_out = [], []
     for now in range(t):
-        counts = torch.zeros(b, 3, cfg.size, cfg.size)
-        hist = torch.zeros(b, cfg.num_classes, cfg.size, cfg.size)
-        for past in range(now + 1):
-            rel = relative_pose(poses[:, past], poses[:, now])
-            moved = transform_points(pts[:, past], rel)
-            lab = labels[:, past] if labels is not None else None
-            sp, se = project(depth[:, past], K, lab, cfg, points=moved)
-            counts += sp
-            hist += se
+        # every point seen so far, in the frame of step ``now``: one projection per step
+        moved = torch.cat(
+            [
+                transform_points(pts[:, past], relative_pose(poses[:, past], poses[:, now]))
+                for past in range(now + 1)
+            ],
+            1,
+        )
+        lab = labs[:, : now + 1].reshape(b, -1) if labs is not None else None
+        counts, hist = project(depth[:, 0], K, lab, cfg, points=moved)
         spatial_out.append(spatial_classes(counts))
         semantic_out.append(hist / hist.sum(1, keepdim=True).clamp(min=1.0))
     return torch.stack(spatial_out, 1), torch.stack(semantic_out, 1)
