@@ -6,7 +6,6 @@ import torch
 from torch.nn import functional as F
 
 from mapping.global_map import GlobalMaps, global_to_ego, register
-from mapping.ground_truth import occupancy_from_semantic, semantic_crop
 from mapping.losses import LossConfig, focal_loss, mapping_loss
 from mapping.metrics import class_metrics, confusion
 from mapping.models import Ensemble, HierarchicalMapper, UNet, UNetConfig, count_parameters
@@ -87,16 +86,6 @@ def test_ego_to_global_registration_and_back_is_the_identity():
     b = global_to_ego(g, pose[:1], 32, 0.1, origin)[0, 0]
     r, c = np.unravel_index(int(b.argmax()), b.shape)
     assert abs(r - 10) <= 1 and abs(c - 21) <= 1
-
-
-def test_ground_truth_crop_follows_the_pose():
-    grid = np.zeros((50, 60), dtype=np.uint8)
-    grid[30, 40] = 6  # a bed cell at world (4.05, 3.05)
-    # the agent at (4.0, 2.0) faces +y: the bed is 1.05 m ahead, 0.05 m to its right
-    crop = semantic_crop(grid, np.zeros(2), 0.1, np.array([4.0, 2.0, np.pi / 2]), 32)
-    assert [tuple(x) for x in np.argwhere(crop == 6)] == [(5, 16)]
-    occ = occupancy_from_semantic(np.array([[17, 0, 6]]))
-    assert occ.tolist() == [[FREE, 0, OCCUPIED]]
 
 
 def test_focal_loss_is_ce_at_gamma_zero_and_matches_eq_3_2():

@@ -208,3 +208,30 @@ def test_segmentation_option_is_checked(tmp_path):
         segmenter_for("oracle", "")
     with pytest.raises(TrainingError, match="train it with tools/train_segmenter.py"):
         segmenter_for("learned", str(tmp_path / "none.pt"))
+
+
+def test_ground_truth_crop_follows_the_pose():
+    from pathlib import Path
+
+    from mjnav.datagen import occupancy_crop, semantic_crop
+    from mjnav.scene.grids import GridSpec
+    from mjnav.scene.loader import SceneBundle
+
+    grid = np.zeros((50, 60), dtype=np.uint8)
+    grid[30, 40] = 6  # a bed cell at world (4.05, 3.05)
+    spec = GridSpec(np.zeros(2), 0.1, grid.shape)
+    bundle = SceneBundle(
+        Path("x"),
+        {},
+        np.zeros((1, 1), bool),
+        grid,
+        spec,
+        spec,
+        np.zeros(0),
+        np.zeros(0),
+        np.zeros(1),
+    )
+    # the agent at (4.0, 2.0) faces +y: the bed is 1.05 m ahead, 0.05 m to its right
+    crop = semantic_crop(bundle, np.array([4.0, 2.0, np.pi / 2]), 32, 0.1)
+    assert [tuple(x) for x in np.argwhere(crop == 6)] == [(5, 16)]
+    assert occupancy_crop(np.array([[17, 0, 6]])).tolist() == [[2, 0, 1]]
