@@ -9,8 +9,6 @@ like the scene bundles' grids.
 
 from __future__ import annotations
 
-import math
-
 import torch
 from torch.nn import functional as F
 
@@ -123,7 +121,3 @@ class GlobalMaps:
 def _bayes(prior: torch.Tensor, likelihood: torch.Tensor, eps: float = 1e-4) -> torch.Tensor:
     post = prior * likelihood.clamp(min=eps)
     return post / post.sum(1, keepdim=True).clamp(min=1e-12)
-
-
-def crop_cells(radius_m: float, cell_m: float) -> int:
-    return int(math.ceil(2 * radius_m / cell_m))
