@@ -115,3 +115,47 @@ def test_the_planner_reaches_a_goal_around_an_obstacle_in_a_real_scene(bundle):
         assert action is not None
         collided = bool(world.step_actions(np.array([action])).collided[0])
     assert np.linalg.norm(world.poses[0, :2] - g) < 0.35
+
+
+def test_with_the_ground_truth_map_and_oracle_stop_the_agent_succeeds_on_easy_episodes(bundle):
+    from mjnav.categories import CATEGORY_ID, NUM_CATEGORIES
+    from mjnav.sim.agent import AgentConfig as SimAgentConfig
+    from mjnav.sim.world import World
+    from mjnav.task.generate import EpisodesConfig, scene_episodes
+    from mjnav.task.goals import SceneGoals
+    from mjnav.task.tracker import EpisodeTracker, TaskConfig
+    from policy.agent import AgentConfig, GridFrame, MultiObjectAgent
+
+    goals = SceneGoals.from_bundle(bundle)
+    episodes, _ = scene_episodes(
+        goals, EpisodesConfig(episodes_per_scene=30), np.random.default_rng(0)
+    )
+    easy = sorted(episodes, key=lambda e: e.info["geodesic_distance"])[:4]
+    mu = np.eye(NUM_CATEGORIES)[bundle.semantic].transpose(2, 0, 1)  # the oracle map
+    sigma = np.zeros_like(mu)
+    sem, nav = bundle.sem_spec, bundle.nav_spec
+    world = World(bundle, 1, SimAgentConfig())
+    successes = 0
+    for ep in easy:
+        world.set_pose(0, ep.start_position[0], ep.start_position[1], ep.start_yaw)
+        tracker = EpisodeTracker(ep, goals, TaskConfig(oracle_stop=True))
+        agent = MultiObjectAgent(
+            [CATEGORY_ID[c] for c in ep.object_categories],
+            GridFrame(sem.origin, sem.cell_m, sem.shape),
+            bundle.navigation,
+            GridFrame(nav.origin, nav.cell_m, nav.shape),
+            AgentConfig(planner=PlannerConfig(cell_m=nav.cell_m, agent_radius_m=0.0)),
+        )
+        collided = False
+        while not tracker.done:
+            pose = world.poses[0]
+            action = agent.act(pose, mu, sigma, collided, own_stop=False)
+            collided = bool(world.step_actions(np.array([action])).collided[0])
+            before = set(tracker.reached)
+            tracker.step(action, world.poses[0])
+            for c in set(tracker.reached) - before:
+                agent.target_reached(CATEGORY_ID[c])
+        result = tracker.result()
+        successes += int(result["success"])
+        assert result["path_length_m"] >= result["geodesic_distance_m"] - 0.3
+    assert successes >= 3

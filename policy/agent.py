@@ -1,0 +1,122 @@
+"""The multi-object agent: a semantic map (μ, σ per class), goal selection (eq. 3.3), the local
+planner, and the stop decision, turned into one action per step.
+
+Maps come from outside as plain arrays on a global grid (``origin``, ``cell_m``): the L2M
+ensemble's predictions, or the ground truth for the oracle baseline. Planning runs on a free-space
+map of the agent's own (which may be finer).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from policy.goals import Candidate, GoalConfig, select_path
+from policy.planner import LocalPlanner, PlannerConfig
+
+STOP = 0
+
+
+@dataclass
+class GridFrame:
+    """A grid's placement: rows = y, cols = x from ``origin`` (world x, y), ``cell_m``."""
+
+    origin: np.ndarray
+    cell_m: float
+    shape: tuple[int, int]
+
+    def cell(self, xy: np.ndarray) -> tuple[int, int]:
+        rc = np.floor((np.asarray(xy)[:2] - self.origin) / self.cell_m).astype(int)[::-1]
+        return int(np.clip(rc[0], 0, self.shape[0] - 1)), int(np.clip(rc[1], 0, self.shape[1] - 1))
+
+    def world(self, cell: tuple[int, int]) -> np.ndarray:
+        return self.origin + (np.array(cell[::-1], dtype=float) + 0.5) * self.cell_m
+
+
+@dataclass
+class AgentConfig:
+    """Schema of ``conf/policy/agent.yaml``."""
+
+    goals: GoalConfig = field(default_factory=GoalConfig)
+    planner: PlannerConfig = field(default_factory=PlannerConfig)
+    stop_threshold: float = 0.75  # μ_c needed to stop for a target (L2M's value)
+    success_distance_m: float = 1.0
+
+
+class MultiObjectAgent:
+    """One episode's agent. ``act`` takes the current maps and pose, returns an action."""
+
+    def __init__(
+        self,
+        targets: list[int],
+        map_frame: GridFrame,
+        free: np.ndarray,
+        free_frame: GridFrame,
+        cfg: AgentConfig | None = None,
+    ):
+        self.cfg = cfg or AgentConfig()
+        self.cfg.goals.validate()
+        self.remaining = list(targets)
+        self.map_frame, self.free, self.free_frame = map_frame, free, free_frame
+        self.planner = LocalPlanner(self.cfg.planner)
+        self.path: list[Candidate] = []
+        self.steps_since_plan = 0
+        self.failure: str | None = None
+
+    def target_reached(self, category: int) -> None:
+        """The task registered ``category``: drop it and re-plan."""
+        if category in self.remaining:
+            self.remaining.remove(category)
+        self.path = []
+
+    def _plan(self, pose: np.ndarray, mu: np.ndarray, sigma: np.ndarray) -> None:
+        start = self.map_frame.cell(pose)
+        self.path = select_path(start, mu, sigma, self.remaining, self.cfg.goals)
+        self.steps_since_plan = 0
+        if not self.path:
+            return
+        goal_xy = self.map_frame.world(self.path[0].cell)
+        free_cells = np.argwhere(self.free)
+        centres = self.free_frame.origin + (free_cells[:, ::-1] + 0.5) * self.free_frame.cell_m
+        goal = tuple(
+            int(v) for v in free_cells[np.argmin(np.linalg.norm(centres - goal_xy, axis=1))]
+        )
+        self.planner.set_goal(self.free, goal)
+
+    def should_stop(self, pose: np.ndarray, mu: np.ndarray) -> bool:
+        """The agent's own stop: its map says, with μ above the threshold, that a remaining
+        target lies within the success distance."""
+        r, c = self.map_frame.cell(pose)
+        rad = int(np.ceil(self.cfg.success_distance_m / self.map_frame.cell_m))
+        rr, cc = np.ogrid[-rad : rad + 1, -rad : rad + 1]
+        disc = rr**2 + cc**2 <= rad**2
+        r0, c0 = r - rad, c - rad
+        for cat in self.remaining:
+            window = np.zeros_like(disc, dtype=float)
+            sub = mu[cat, max(r0, 0) : r + rad + 1, max(c0, 0) : c + rad + 1]
+            window[
+                max(0, -r0) : max(0, -r0) + sub.shape[0], max(0, -c0) : max(0, -c0) + sub.shape[1]
+            ] = sub
+            if (window[disc] >= self.cfg.stop_threshold).any():
+                return True
+        return False
+
+    def act(
+        self, pose: np.ndarray, mu: np.ndarray, sigma: np.ndarray, collided: bool, own_stop: bool
+    ) -> int:
+        """The next action; with ``own_stop`` the agent decides when to stop."""
+        if own_stop and self.should_stop(pose, mu):
+            return STOP
+        if not self.path or self.steps_since_plan >= self.cfg.goals.replan_every:
+            self._plan(pose, mu, sigma)
+        self.steps_since_plan += 1
+        if not self.path:
+            self.failure = "no_target_seen"
+            return 3  # turn and look
+        action = self.planner.act(self.free_frame.cell(pose), float(pose[2]), collided)
+        if action is None:
+            self.failure = "no_path"
+            self.path = []
+            return 3
+        return action
