@@ -12,10 +12,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from policy.goals import Candidate, GoalConfig, select_path
+from policy.goals import Candidate, GoalConfig, PolicyConfigError, select_greedy, select_path
 from policy.planner import LocalPlanner, PlannerConfig
 
 STOP = 0
+SELECTORS = {"eq33": select_path, "greedy": select_greedy}
 
 
 @dataclass
@@ -40,6 +41,9 @@ class AgentConfig:
 
     goals: GoalConfig = field(default_factory=GoalConfig)
     planner: PlannerConfig = field(default_factory=PlannerConfig)
+    strategy: str = (
+        "eq33"  # eq33: the thesis's multi-object objective; greedy: one target at a time
+    )
     stop_threshold: float = 0.75  # μ_c needed to stop for a target (L2M's value)
     success_distance_m: float = 1.0
 
@@ -57,6 +61,10 @@ class MultiObjectAgent:
     ):
         self.cfg = cfg or AgentConfig()
         self.cfg.goals.validate()
+        if self.cfg.strategy not in SELECTORS:
+            raise PolicyConfigError(
+                f"policy.strategy={self.cfg.strategy!r}: use one of {', '.join(SELECTORS)}"
+            )
         self.remaining = list(targets)
         self.map_frame, self.free, self.free_frame = map_frame, free, free_frame
         self.planner = LocalPlanner(self.cfg.planner)
@@ -72,7 +80,7 @@ class MultiObjectAgent:
 
     def _plan(self, pose: np.ndarray, mu: np.ndarray, sigma: np.ndarray) -> None:
         start = self.map_frame.cell(pose)
-        self.path = select_path(start, mu, sigma, self.remaining, self.cfg.goals)
+        self.path = SELECTORS[self.cfg.strategy](start, mu, sigma, self.remaining, self.cfg.goals)
         self.steps_since_plan = 0
         if not self.path:
             return

@@ -129,3 +129,41 @@ def select_path(
         if s > best_score:
             best, best_score = path, s
     return best
+
+
+def select_greedy(
+    start: tuple[int, int], mu: np.ndarray, sigma: np.ndarray, targets: list[int], cfg: GoalConfig
+) -> list[Candidate]:
+    """Baseline: L2M's single-object policy applied to the targets one by one — the candidate
+    with the best μ + α1σ − α2·d over all remaining classes, alone (no look-ahead)."""
+    cfg.validate()
+    score = ucb_map(mu, sigma, cfg.alpha1)
+    best, best_score = [], -np.inf
+    for c in targets:
+        for cand in top_k_instances(score[c], mu[c], sigma[c], c, cfg.k, cfg.min_score):
+            s = cand.ucb(cfg.alpha1) - cfg.alpha2 * float(
+                np.linalg.norm(np.subtract(cand.cell, start))
+            )
+            if s > best_score:
+                best, best_score = [cand], s
+    return best
+
+
+def frontier_cells(free: np.ndarray, unknown: np.ndarray) -> np.ndarray:
+    """(K, 2) cells of observed free space next to unknown space."""
+    near_unknown = ndimage.binary_dilation(unknown, structure=np.ones((3, 3), dtype=bool))
+    return np.argwhere(free & near_unknown)
+
+
+def select_frontier(
+    start: tuple[int, int], free: np.ndarray, unknown: np.ndarray, min_distance_cells: int = 5
+) -> tuple[int, int] | None:
+    """Baseline without prediction: the nearest frontier cell at least ``min_distance_cells``
+    away (closer ones are explored by getting there); None when the map has no frontier."""
+    cells = frontier_cells(free, unknown)
+    if len(cells) == 0:
+        return None
+    d = np.linalg.norm(cells - np.asarray(start), axis=1)
+    far = d >= min_distance_cells
+    pick = cells[far][np.argmin(d[far])] if far.any() else cells[np.argmin(d)]
+    return int(pick[0]), int(pick[1])

@@ -159,3 +159,37 @@ def test_with_the_ground_truth_map_and_oracle_stop_the_agent_succeeds_on_easy_ep
         successes += int(result["success"])
         assert result["path_length_m"] >= result["geodesic_distance_m"] - 0.3
     assert successes >= 3
+
+
+def test_greedy_baseline_takes_the_single_best_target():
+    from policy.goals import select_greedy
+
+    mu, sigma = np.zeros((2, 40, 40)), np.zeros((2, 40, 40))
+    _blob(mu[0], (20, 25), 0.5)  # class 0: near, weaker
+    _blob(mu[1], (20, 38), 0.9)  # class 1: far, strong
+    path = select_greedy((20, 20), mu, sigma, [0, 1], GoalConfig(alpha2=0.01))
+    assert len(path) == 1 and path[0].category == 1  # 0.9 − 0.18 > 0.5 − 0.05
+    path = select_greedy((20, 20), mu, sigma, [0, 1], GoalConfig(alpha2=0.05))
+    assert path[0].category == 0  # with a stronger distance penalty the near one wins
+
+
+def test_frontier_baseline_goes_to_the_nearest_edge_of_the_known():
+    from policy.goals import frontier_cells, select_frontier
+
+    free = np.zeros((30, 30), dtype=bool)
+    free[10:20, 5:25] = True  # a known free room
+    unknown = ~free
+    unknown[:, :5] = False  # a wall on the west: known, not free
+    cells = frontier_cells(free, unknown)
+    assert len(cells) and all(free[r, c] for r, c in cells)
+    goal = select_frontier((15, 8), free, unknown)
+    assert goal is not None and free[goal] and np.linalg.norm(np.subtract(goal, (15, 8))) >= 5
+    assert select_frontier((15, 8), free, np.zeros_like(free)) is None
+
+
+def test_agent_strategy_is_checked():
+    from policy.agent import AgentConfig, GridFrame, MultiObjectAgent
+
+    frame = GridFrame(np.zeros(2), 0.1, (10, 10))
+    with pytest.raises(PolicyConfigError, match="strategy='random'"):
+        MultiObjectAgent([1], frame, np.ones((10, 10), bool), frame, AgentConfig(strategy="random"))
