@@ -6,7 +6,9 @@ import os
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
+import numpy as np  # noqa: E402
 import pytest  # noqa: E402
+from scipy import ndimage  # noqa: E402
 
 from mjnav.scene.bundle import BundleConfig, write_bundle  # noqa: E402
 from mjnav.scene.decompose import CoacdConfig  # noqa: E402
@@ -37,3 +39,10 @@ def bundle(house, tmp_path_factory):
         house_scene(house), tmp_path_factory.mktemp("bundles") / "house", BundleConfig()
     )
     return load_bundle(path)
+
+
+def open_spot(bundle, min_clearance_m: float = 1.0) -> np.ndarray:
+    """World x, y of the navigable cell farthest from any obstacle."""
+    clear = ndimage.distance_transform_edt(bundle.navigation) * bundle.nav_spec.cell_m
+    assert clear.max() >= min_clearance_m
+    return bundle.nav_spec.to_world(np.array(np.unravel_index(clear.argmax(), clear.shape)))

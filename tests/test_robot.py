@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+from conftest import open_spot
 
 from mjnav.errors import ConfigError
 from mjnav.sim.agent import AgentConfig
@@ -54,16 +55,9 @@ def robot_cfg(tmp_path) -> AgentConfig:
     return AgentConfig(robot=robot)
 
 
-def _open_spot(bundle):
-    from scipy import ndimage
-
-    clear = ndimage.distance_transform_edt(bundle.navigation)
-    return bundle.nav_spec.to_world(np.array(np.unravel_index(clear.argmax(), clear.shape)))
-
-
 def test_a_user_robot_drives_by_its_wheels_through_the_actions(bundle, robot_cfg):
     world = World(bundle, 1, robot_cfg)
-    x, y = _open_spot(bundle)
+    x, y = open_spot(bundle)
     world.set_pose(0, x, y, 0.5)
     for _ in range(20):  # let it settle on its wheels
         world.step_velocity(np.zeros(1), np.zeros(1), 0.05)

@@ -3,6 +3,7 @@
 import mujoco
 import numpy as np
 import pytest
+from conftest import open_spot
 from scipy import ndimage
 
 from mjnav.camera import optical_to_world, pixel_rays
@@ -14,18 +15,10 @@ from mjnav.sim.vector import MjNavEnv, MjNavVectorEnv, WorkerError
 from mjnav.sim.world import MOVE_FORWARD, TURN_LEFT, TURN_RIGHT, World, wrap_angle
 
 
-def _open_spot(bundle, min_clearance_m: float = 1.0) -> np.ndarray:
-    """World x, y of the navigable cell farthest from any obstacle."""
-    clear = ndimage.distance_transform_edt(bundle.navigation) * bundle.nav_spec.cell_m
-    assert clear.max() >= min_clearance_m
-    rc = np.array(np.unravel_index(clear.argmax(), clear.shape))
-    return bundle.nav_spec.to_world(rc)
-
-
 @pytest.mark.parametrize("heading", [0.0, 0.7, -2.4])
 def test_forward_moves_a_quarter_metre_and_turns_ten_degrees_on_open_floor(bundle, heading):
     world = World(bundle, 1, AgentConfig())
-    x, y = _open_spot(bundle)
+    x, y = open_spot(bundle)
     world.set_pose(0, x - 0.3 * np.cos(heading), y - 0.3 * np.sin(heading), heading)
     for action, dist, dyaw in (
         (MOVE_FORWARD, 0.25, 0),
@@ -76,7 +69,7 @@ def _free_travel(world, xy, yaw: float, heights=(0.06, 0.3, 0.7, 1.1, 1.45)) -> 
 @pytest.mark.parametrize("yaw", [np.pi, np.pi / 2, 0.4])
 def test_two_hundred_steps_into_a_wall_never_cross_it(bundle, yaw):
     world = World(bundle, 1, AgentConfig())
-    x, y = _open_spot(bundle)
+    x, y = open_spot(bundle)
     world.set_pose(0, x, y, yaw)
     free = _free_travel(world, (x, y), yaw)
     direction = np.array([np.cos(yaw), np.sin(yaw)])
@@ -96,7 +89,7 @@ def test_two_hundred_steps_into_a_wall_never_cross_it(bundle, yaw):
 
 def test_driving_into_a_loose_box_pushes_it(bundle):
     spec = mujoco.MjSpec.from_file(str(bundle.path / "scene.xml"))
-    x, y = _open_spot(bundle)
+    x, y = open_spot(bundle)
     box = spec.worldbody.add_body(name="loose_box", pos=[x + 0.6, y, 0.2])
     box.add_freejoint()
     box.add_geom(
@@ -306,7 +299,7 @@ def test_partial_reset_moves_only_the_chosen_envs(bundle):
     try:
         _, info = env.reset(seed=0)
         before = info["pose"].copy()
-        x, y = _open_spot(bundle)
+        x, y = open_spot(bundle)
         _, info = env.reset(options={"indices": [1], "poses": [[x, y, 0.5]]})
         np.testing.assert_allclose(info["pose"][1], [x, y, 0.5], atol=1e-6)
         np.testing.assert_array_equal(info["pose"][[0, 2]], before[[0, 2]])

@@ -60,11 +60,13 @@ def bench_vector(scenes: list[str], cfg: BenchSimConfig, modalities: list[str]) 
         for _ in range(cfg.warmup_steps):  # also fills the renderers' culled-scene caches
             _, _, _, _, info = env.step(_actions(rng, len(scenes), info["collided"]))
         collisions = 0
+        env.worker_seconds.clear()
         t0 = time.perf_counter()
         for _ in range(cfg.steps):
             _, _, _, _, info = env.step(_actions(rng, len(scenes), info["collided"].copy()))
             collisions += int(info["collided"].sum())
         step_s = time.perf_counter() - t0
+        busy = [round(v / step_s, 3) for v in env.worker_seconds.values()]
         t0 = time.perf_counter()
         for _ in range(cfg.steps):
             env.render()
@@ -77,6 +79,7 @@ def bench_vector(scenes: list[str], cfg: BenchSimConfig, modalities: list[str]) 
         "render_frames_per_s": round(n * cfg.steps / render_s, 1),
         "workers": workers,
         "collision_rate": round(collisions / (n * cfg.steps), 3),
+        "worker_busy_share": busy,  # each worker's stepping time / wall time (lock-step idle)
     }
 
 

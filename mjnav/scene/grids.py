@@ -152,3 +152,11 @@ def view_points(
 def connected_components(navigable: np.ndarray) -> tuple[np.ndarray, int]:
     """8-connected components of the navigable cells: (labels, count)."""
     return ndimage.label(navigable, structure=np.ones((3, 3), dtype=int))
+
+
+def main_component(navigable: np.ndarray) -> np.ndarray:
+    """(R, C) bool: the largest 8-connected region of navigable cells (all False if none)."""
+    labels, n = connected_components(navigable)
+    if n == 0:
+        return np.zeros_like(navigable, dtype=bool)
+    return labels == np.bincount(labels.ravel())[1:].argmax() + 1

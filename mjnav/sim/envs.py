@@ -14,6 +14,7 @@ import numpy as np
 from scipy import ndimage
 
 from mjnav.errors import ConfigError
+from mjnav.scene.grids import main_component
 from mjnav.scene.loader import load_bundle
 from mjnav.sim.agent import AgentConfig
 from mjnav.sim.render import build_renderer
@@ -129,9 +130,7 @@ class EnvGroup:
         """World x, y of navigable cells with ``start_clearance_m`` of free space, in the main
         connected component."""
         b = world.bundle
-        nav = b.navigation
-        labels, n = ndimage.label(nav, structure=np.ones((3, 3)))
-        main = labels == (np.bincount(labels.ravel())[1:].argmax() + 1) if n else nav
+        main = main_component(b.navigation)
         clear = ndimage.distance_transform_edt(main) * b.nav_spec.cell_m
         cells = np.argwhere(main & (clear >= self.cfg.start_clearance_m))
         if len(cells) == 0:

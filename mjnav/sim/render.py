@@ -120,7 +120,7 @@ class BatchRenderer:
         self.cat_lut = np.zeros(65536, np.uint8)
         self.inst_lut[1 : len(geom_instance) + 1] = geom_instance
         self.cat_lut[1 : len(geom_category) + 1] = geom_category
-        self.scenes: dict[tuple[int, int], mujoco.MjvScene] = {(-1, -1): self._new_scene(None)}
+        self.full_scene = self._new_scene(None)  # everything: dynamic worlds, or no culling
         self.cull = bool(not self.dynamic and geom_room is not None and pvs and self.rooms)
         if self.cull:
             self._geom_room, self._pvs, self._boxes = geom_room, pvs, self._geom_boxes()
@@ -207,7 +207,7 @@ class BatchRenderer:
 
     def scenes_for(self, poses: np.ndarray) -> list[mujoco.MjvScene]:
         """The scene to draw for each camera pose (N, 3) x, y, yaw."""
-        full = self.scenes[(-1, -1)]
+        full = self.full_scene
         if not self.cull:
             return [full] * len(poses)
         rooms = room_of(self.rooms, poses[:, :2])

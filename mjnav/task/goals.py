@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from mjnav.scene.grids import main_component
 from mjnav.scene.loader import SceneBundle
 from mjnav.task.geodesic import geodesic_field
 
@@ -37,11 +38,8 @@ class SceneGoals:
 
     @classmethod
     def from_bundle(cls, bundle: SceneBundle) -> SceneGoals:
-        from scipy import ndimage
-
-        labels, n = ndimage.label(bundle.navigation, structure=np.ones((3, 3), dtype=int))
-        main = labels == (np.bincount(labels.ravel())[1:].argmax() + 1) if n else bundle.navigation
-        goals = cls(bundle, main)
+        goals = cls(bundle, main_component(bundle.navigation))
+        main = goals.main_component
         for oid, obj in sorted(bundle.objects.items()):
             if obj["category"] in ("structure", "free-space", "void"):
                 continue
