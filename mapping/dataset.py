@@ -4,6 +4,11 @@ stored (L2M's ``get_acc_proj_grid``)."""
 
 from __future__ import annotations
 
+import hashlib
+import json
+import os
+import shutil
+from dataclasses import asdict
 from pathlib import Path
 
 import h5py
@@ -12,6 +17,8 @@ import torch
 from torch.utils.data import Dataset
 
 from mapping.projection import ProjectionConfig, accumulated_projection
+
+CACHE_FORMAT = 1
 
 REQUIRED = ("depth", "semantic", "pose", "gt_semantic", "gt_occupancy")
 
@@ -57,6 +64,109 @@ def check_file(path: str | Path, num_classes: int = 27) -> dict:
         raise DatasetError(f"map data {path} is corrupt or truncated ({e}); recollect it") from None
 
 
+def _projection_config(attrs: dict, num_classes: int) -> ProjectionConfig:
+    return ProjectionConfig(
+        size=int(attrs["crop_size"]),
+        cell_m=float(attrs["crop_cell_m"]),
+        camera_height_m=float(attrs.get("camera_height_m", 1.25)),
+        num_classes=num_classes,
+    )
+
+
+def _window_inputs(
+    f: h5py.File,
+    k: int | slice,
+    K: torch.Tensor,
+    cfg: ProjectionConfig,
+    segmenter: torch.nn.Module | None,
+    path: Path,
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """Accumulated projections (B, T, 3, S, S), (B, T, C, S, S) of window(s) ``k``."""
+    one = isinstance(k, int)
+    depth = torch.from_numpy(f["depth"][k].astype(np.float32))
+    if segmenter is not None:
+        if "rgb" not in f:
+            raise DatasetError(
+                f"{path} has no RGB for the learned segmenter; collect with rgb=true"
+            )
+        rgb = torch.from_numpy(f["rgb"][k])
+        with torch.no_grad():
+            labels = segmenter.labels(rgb.reshape(-1, *rgb.shape[-3:])).view(*depth.shape)
+    else:
+        labels = torch.from_numpy(f["semantic"][k].astype(np.int64))
+    poses = torch.from_numpy(f["pose"][k])
+    if one:
+        depth, labels, poses = depth[None], labels[None], poses[None]
+    return accumulated_projection(depth, K, labels, poses, cfg)
+
+
+def _segmenter_tag(segmenter: torch.nn.Module | None) -> str:
+    """What identifies the labels the inputs were projected from."""
+    if segmenter is None:
+        return "gt"
+    h = hashlib.sha256()
+    for name, t in sorted(segmenter.state_dict().items()):
+        h.update(name.encode())
+        h.update(t.detach().cpu().numpy().tobytes())
+    return "learned-" + h.hexdigest()[:16]
+
+
+def input_cache(
+    path: str | Path,
+    segmenter: torch.nn.Module | None = None,
+    num_classes: int = 27,
+    root: str | Path | None = None,
+    progress: bool = True,
+) -> Path:
+    """The model inputs of every window of ``path``, computed once and stored beside it (uint8:
+    the spatial class index and the class histograms ×255), so that the ensemble's members and
+    epochs read them instead of re-projecting. Keyed by the data file (size, mtime), the labels'
+    source and the projection config; built in a temporary folder and renamed, so an
+    interrupted build leaves nothing half-written. Returns the cache folder."""
+    path = Path(path)
+    attrs = check_file(path, num_classes)
+    cfg = _projection_config(attrs, num_classes)
+    st = path.stat()
+    key = json.dumps(
+        {
+            "file": str(path.resolve()),
+            "size": st.st_size,
+            "mtime_ns": st.st_mtime_ns,
+            "labels": _segmenter_tag(segmenter),
+            "projection": asdict(cfg),
+            "format": CACHE_FORMAT,
+        },
+        sort_keys=True,
+    )
+    root = Path(root) if root else path.parent / f"{path.stem}.cache"
+    folder = root / hashlib.sha256(key.encode()).hexdigest()[:16]
+    if (folder / "key.json").exists():
+        return folder
+    tmp = root / f".{folder.name}.{os.getpid()}.tmp"
+    shutil.rmtree(tmp, ignore_errors=True)
+    tmp.mkdir(parents=True)
+    n, t, s = attrs["windows"], int(attrs["window"]), cfg.size
+    spatial = np.lib.format.open_memmap(tmp / "spatial.npy", "w+", np.uint8, (n, t, s, s))
+    semantic = np.lib.format.open_memmap(
+        tmp / "semantic.npy", "w+", np.uint8, (n, t, num_classes, s, s)
+    )
+    K = torch.tensor(np.asarray(attrs["K"]), dtype=torch.float32)
+    from tqdm import tqdm
+
+    with h5py.File(path, "r") as f:
+        for a in tqdm(range(0, n, 8), desc="input cache", unit="x8 windows", disable=not progress):
+            sp, se = _window_inputs(f, slice(a, min(a + 8, n)), K, cfg, segmenter, path)
+            spatial[a : a + len(sp)] = sp.argmax(2).numpy().astype(np.uint8)
+            semantic[a : a + len(se)] = (se * 255).round().numpy().astype(np.uint8)
+    spatial.flush()
+    semantic.flush()
+    del spatial, semantic
+    (tmp / "key.json").write_text(key)
+    shutil.rmtree(folder, ignore_errors=True)
+    os.replace(tmp, folder)
+    return folder
+
+
 class MapWindows(Dataset):
     """Items: spatial (T, 3, S, S), semantic (T, C, S, S) accumulated projections, and targets
     occupancy (T, S, S), semantic (T, S, S) (long)."""
@@ -67,21 +177,20 @@ class MapWindows(Dataset):
         indices: np.ndarray | None = None,
         num_classes: int = 27,
         segmenter: torch.nn.Module | None = None,
+        cache: str | Path | None = None,
     ):
         """``segmenter``: project its labels of the stored RGB (``segmentation=learned``)
-        instead of the simulator's (``gt``)."""
+        instead of the simulator's (``gt``). ``cache``: a folder made by :func:`input_cache`
+        for this file and segmenter; the inputs are read from it instead of projected."""
         self.path = Path(path)
         self.segmenter = segmenter
         self.attrs = check_file(path, num_classes)
         self.indices = np.arange(self.attrs["windows"]) if indices is None else np.asarray(indices)
         self.K = torch.tensor(np.asarray(self.attrs["K"]), dtype=torch.float32)
-        self.cfg = ProjectionConfig(
-            size=int(self.attrs["crop_size"]),
-            cell_m=float(self.attrs["crop_cell_m"]),
-            camera_height_m=float(self.attrs.get("camera_height_m", 1.25)),
-            num_classes=num_classes,
-        )
+        self.cfg = _projection_config(self.attrs, num_classes)
+        self.cache = Path(cache) if cache else None
         self._file: h5py.File | None = None
+        self._cached: tuple[np.ndarray, np.ndarray] | None = None
 
     def __len__(self) -> int:
         return len(self.indices)
@@ -91,22 +200,26 @@ class MapWindows(Dataset):
             self._file = h5py.File(self.path, "r")
         return self._file
 
+    def _inputs(self, k: int) -> tuple[torch.Tensor, torch.Tensor]:
+        if self.cache is None:
+            sp, se = _window_inputs(self._f(), k, self.K, self.cfg, self.segmenter, self.path)
+            return sp[0], se[0]
+        if self._cached is None:
+            self._cached = (
+                np.load(self.cache / "spatial.npy", mmap_mode="r"),
+                np.load(self.cache / "semantic.npy", mmap_mode="r"),
+            )
+        idx = torch.from_numpy(self._cached[0][k].astype(np.int64))
+        spatial = torch.nn.functional.one_hot(idx, 3).permute(0, 3, 1, 2).float()
+        semantic = torch.from_numpy(self._cached[1][k].astype(np.float32)) / 255.0
+        return spatial, semantic
+
     def __getitem__(self, i: int) -> dict[str, torch.Tensor]:
         f, k = self._f(), int(self.indices[i])
-        depth = torch.from_numpy(f["depth"][k].astype(np.float32)).unsqueeze(0)
-        if self.segmenter is not None:
-            if "rgb" not in f:
-                raise DatasetError(
-                    f"{self.path} has no RGB for the learned segmenter; collect with rgb=true"
-                )
-            labels = self.segmenter.labels(torch.from_numpy(f["rgb"][k])).unsqueeze(0)
-        else:
-            labels = torch.from_numpy(f["semantic"][k].astype(np.int64)).unsqueeze(0)
-        poses = torch.from_numpy(f["pose"][k]).unsqueeze(0)
-        spatial, semantic = accumulated_projection(depth, self.K, labels, poses, self.cfg)
+        spatial, semantic = self._inputs(k)
         return {
-            "spatial": spatial[0],
-            "semantic": semantic[0],
+            "spatial": spatial,
+            "semantic": semantic,
             "occupancy_target": torch.from_numpy(f["gt_occupancy"][k].astype(np.int64)),
             "semantic_target": torch.from_numpy(f["gt_semantic"][k].astype(np.int64)),
         }

@@ -12,7 +12,7 @@ import numpy as np
 import torch
 from torch.utils.data import DataLoader
 
-from mapping.dataset import MapWindows
+from mapping.dataset import MapWindows, input_cache
 from mapping.metrics import class_metrics, confusion
 from mapping.models import Ensemble
 from mapping.projection import UNKNOWN
@@ -29,6 +29,7 @@ class EvalConfig:
     max_windows: int = 0
     segmentation: str = "gt"  # gt or learned (with ``segmenter``)
     segmenter: str = "outputs/segmenter/segmenter.pt"
+    cache: bool = True  # reuse (or build) the projected inputs beside the data file
     output: str = ""  # empty: <checkpoints>/eval.json
 
 
@@ -60,7 +61,9 @@ def auroc(scores: np.ndarray, positive: np.ndarray) -> float:
 
 def run(cfg: EvalConfig) -> dict:
     ens = load_ensemble(cfg.checkpoints)
-    data = MapWindows(cfg.data, segmenter=segmenter_for(cfg.segmentation, cfg.segmenter))
+    seg = segmenter_for(cfg.segmentation, cfg.segmenter)
+    cache = input_cache(cfg.data, seg) if cfg.cache else None
+    data = MapWindows(cfg.data, segmenter=seg, cache=cache)
     if cfg.max_windows:
         data.indices = data.indices[: cfg.max_windows]
     n_cls = ens.members[0].num_classes

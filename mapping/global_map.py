@@ -89,7 +89,8 @@ class GlobalMaps:
         self.semantic = torch.full((batch, num_classes, *shape), 1.0 / num_classes)
         self.occupancy = torch.full((batch, 3, *shape), 1.0 / 3)
         self.uncertainty = torch.zeros(batch, num_classes, *shape)
-        self.seen = torch.zeros(batch, *shape, dtype=torch.bool)
+        self.seen = torch.zeros(batch, *shape, dtype=torch.bool)  # covered by some crop
+        self.observed = torch.zeros(batch, *shape, dtype=torch.bool)  # in some projection
 
     def update(
         self,
@@ -113,6 +114,7 @@ class GlobalMaps:
             first, var, torch.where(m, (self.uncertainty + var) / 2, self.uncertainty)
         )
         self.seen |= inside
+        self.observed |= obs[:, 0] > 0.5
         self.uncertainty = torch.where(
             obs > 0.5, torch.zeros_like(self.uncertainty), self.uncertainty
         )

@@ -174,6 +174,30 @@ class Ensemble(nn.Module):
         self.members = nn.ModuleList(members)
 
     @torch.no_grad()
+    def step(self, spatial: torch.Tensor, semantic: torch.Tensor, states: list | None = None):
+        """One step (T = 1) of every member with its LSTM states carried: returns the
+        :meth:`predict` dict for (B, 3|C, S, S) inputs and the members' new states."""
+        states = states or [(None, None)] * len(self.members)
+        occ, sem, new = [], [], []
+        for m, st in zip(self.members, states, strict=True):
+            o, s, st = m(spatial.unsqueeze(1), semantic.unsqueeze(1), st)
+            occ.append(o[:, 0].softmax(1))
+            sem.append(s[:, 0].softmax(1))
+            new.append(st)
+        occ, sem = torch.stack(occ), torch.stack(sem)
+        out = {
+            "occupancy": occ.mean(0),
+            "occupancy_var": occ.var(0, unbiased=False),
+            "semantic": sem.mean(0),
+            "semantic_var": sem.var(0, unbiased=False),
+        }
+        return out, new
+
+    @property
+    def has_lstm(self) -> bool:
+        return self.members[0].occupancy.lstm is not None
+
+    @torch.no_grad()
     def predict(self, spatial: torch.Tensor, semantic: torch.Tensor) -> dict[str, torch.Tensor]:
         """Mean occupancy and semantic probabilities and their variances over the members:
         occupancy (B, T, 3, S, S), semantic (B, T, C, S, S), *_var alike."""

@@ -127,21 +127,38 @@ def accumulated_projection(
     b, t = depth.shape[:2]
     pts = backproject(depth.flatten(0, 1), K).view(b, t, -1, 3)  # (B, T, P, 3)
     labs = labels.reshape(b, t, -1) if labels is not None else None
-    spatial_out, semantic_out = [], []
-    for now in range(t):
-        # every point seen so far, in the frame of step ``now``: one projection per step
-        moved = torch.cat(
-            [
-                transform_points(pts[:, past], relative_pose(poses[:, past], poses[:, now]))
-                for past in range(now + 1)
-            ],
-            1,
-        )
-        lab = labs[:, : now + 1].reshape(b, -1) if labs is not None else None
-        counts, hist = project(depth[:, 0], K, lab, cfg, points=moved)
-        spatial_out.append(spatial_classes(counts))
-        semantic_out.append(hist / hist.sum(1, keepdim=True).clamp(min=1.0))
-    return torch.stack(spatial_out, 1), torch.stack(semantic_out, 1)
+    steps = [_accumulated_at(depth, pts, labs, poses, now, K, cfg) for now in range(t)]
+    return torch.stack([s[0] for s in steps], 1), torch.stack([s[1] for s in steps], 1)
+
+
+def projection_at_last(
+    depth: torch.Tensor,
+    K: torch.Tensor,
+    labels: torch.Tensor | None,
+    poses: torch.Tensor,
+    cfg: ProjectionConfig,
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """The last step of :func:`accumulated_projection` alone, (B, 3, S, S) and (B, C, S, S): what
+    an agent needs online, one step at a time."""
+    b, t = depth.shape[:2]
+    pts = backproject(depth.flatten(0, 1), K).view(b, t, -1, 3)
+    labs = labels.reshape(b, t, -1) if labels is not None else None
+    return _accumulated_at(depth, pts, labs, poses, t - 1, K, cfg)
+
+
+def _accumulated_at(depth, pts, labs, poses, now, K, cfg):
+    b = pts.shape[0]
+    # every point seen so far, in the frame of step ``now``: one projection per step
+    moved = torch.cat(
+        [
+            transform_points(pts[:, past], relative_pose(poses[:, past], poses[:, now]))
+            for past in range(now + 1)
+        ],
+        1,
+    )
+    lab = labs[:, : now + 1].reshape(b, -1) if labs is not None else None
+    counts, hist = project(depth[:, 0], K, lab, cfg, points=moved)
+    return spatial_classes(counts), hist / hist.sum(1, keepdim=True).clamp(min=1.0)
 
 
 def spatial_classes(counts: torch.Tensor) -> torch.Tensor:

@@ -27,6 +27,7 @@ class SegmenterConfig:
 
     data: str = "outputs/map_data/train_rgb.h5"
     val_fraction: float = 0.1
+    max_frames: int = 0  # train on this many random frames (0: all); validation is held out first
     model: UNetConfig = field(default_factory=lambda: UNetConfig(width=8))
     epochs: int = 10
     batch_size: int = 16
@@ -70,6 +71,8 @@ def run(cfg: SegmenterConfig) -> dict:
     order = rng.permutation(len(rgb))
     n_val = max(1, int(len(rgb) * cfg.val_fraction))
     val, train = order[:n_val], order[n_val:]
+    if cfg.max_frames:
+        train = train[: cfg.max_frames]
     torch.manual_seed(cfg.seed)
     model = Segmenter(cfg.num_classes, cfg.model)
     opt = torch.optim.Adam(model.parameters(), lr=cfg.lr)

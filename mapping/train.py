@@ -17,7 +17,7 @@ import numpy as np
 import torch
 from torch.utils.data import DataLoader
 
-from mapping.dataset import MapWindows, check_file
+from mapping.dataset import MapWindows, check_file, input_cache
 from mapping.losses import LossConfig, mapping_loss
 from mapping.metrics import class_metrics, confusion
 from mapping.models import HierarchicalMapper, UNetConfig
@@ -48,6 +48,7 @@ class TrainConfig:
     max_batches_per_epoch: int = 0  # 0: the whole dataset
     num_threads: int = 0  # torch threads; 0: leave torch's default
     loader_workers: int = 0
+    cache: bool = True  # project each window once into <data>.cache/ (uint8) and train from it
     device: str = "auto"
     output: str = "outputs/mapper"
 
@@ -75,16 +76,19 @@ def segmenter_for(segmentation: str, path: str):
 
 def _split(cfg: TrainConfig) -> tuple[MapWindows, MapWindows]:
     seg = segmenter_for(cfg.segmentation, cfg.segmenter)
+
+    def windows(path: str, indices=None) -> MapWindows:
+        cache = input_cache(path, seg) if cfg.cache else None
+        return MapWindows(path, indices, segmenter=seg, cache=cache)
+
     if cfg.val_data:
-        return MapWindows(cfg.data, segmenter=seg), MapWindows(cfg.val_data, segmenter=seg)
+        return windows(cfg.data), windows(cfg.val_data)
     n = int(check_file(cfg.data)["windows"])
     if n < 2:
         raise TrainingError(f"{cfg.data} holds {n} windows; collect more (at least 2)")
     order = np.random.default_rng(cfg.seed).permutation(n)
     n_val = max(1, int(round(n * cfg.val_fraction)))
-    return MapWindows(cfg.data, order[n_val:], segmenter=seg), MapWindows(
-        cfg.data, order[:n_val], segmenter=seg
-    )
+    return windows(cfg.data, order[n_val:]), windows(cfg.data, order[:n_val])
 
 
 def _identity(cfg: TrainConfig) -> dict:

@@ -12,11 +12,19 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from policy.goals import Candidate, GoalConfig, PolicyConfigError, select_greedy, select_path
-from policy.planner import LocalPlanner, PlannerConfig
+from policy.goals import (
+    Candidate,
+    GoalConfig,
+    PolicyConfigError,
+    select_frontier,
+    select_greedy,
+    select_path,
+)
+from policy.planner import LocalPlanner, PlannerConfig, reachable_goal
 
 STOP = 0
-SELECTORS = {"eq33": select_path, "greedy": select_greedy}
+FRONTIER = -1  # the category of a frontier goal (exploration, not a target)
+SELECTORS = {"eq33": select_path, "greedy": select_greedy, "frontier": select_greedy}
 
 
 @dataclass
@@ -41,9 +49,9 @@ class AgentConfig:
 
     goals: GoalConfig = field(default_factory=GoalConfig)
     planner: PlannerConfig = field(default_factory=PlannerConfig)
-    strategy: str = (
-        "eq33"  # eq33: the thesis's multi-object objective; greedy: one target at a time
-    )
+    # eq33: the thesis's multi-object objective; greedy: one target at a time; frontier: the
+    # nearest frontier until a target is seen (maps without prediction)
+    strategy: str = "eq33"
     stop_threshold: float = 0.75  # μ_c needed to stop for a target (L2M's value)
     success_distance_m: float = 1.0
 
@@ -78,18 +86,33 @@ class MultiObjectAgent:
             self.remaining.remove(category)
         self.path = []
 
-    def _plan(self, pose: np.ndarray, mu: np.ndarray, sigma: np.ndarray) -> None:
+    def update_free(self, free: np.ndarray) -> None:
+        """A new free-space map (same frame) for the next plan."""
+        self.free = free
+
+    def _plan(
+        self, pose: np.ndarray, mu: np.ndarray, sigma: np.ndarray, unknown: np.ndarray | None
+    ) -> None:
         start = self.map_frame.cell(pose)
         self.path = SELECTORS[self.cfg.strategy](start, mu, sigma, self.remaining, self.cfg.goals)
+        if self.cfg.strategy == "frontier":
+            # only targets the map has actually seen; else explore
+            self.path = [c for c in self.path if c.mu >= self.cfg.stop_threshold]
+            if not self.path and unknown is not None:
+                cell = select_frontier(self.free_frame.cell(pose), self.free & ~unknown, unknown)
+                if cell is not None:
+                    xy = self.free_frame.world(cell)
+                    self.path = [Candidate(FRONTIER, self.map_frame.cell(xy), 0.0, 0.0)]
         self.steps_since_plan = 0
         if not self.path:
             return
         goal_xy = self.map_frame.world(self.path[0].cell)
-        free_cells = np.argwhere(self.free)
-        centres = self.free_frame.origin + (free_cells[:, ::-1] + 0.5) * self.free_frame.cell_m
-        goal = tuple(
-            int(v) for v in free_cells[np.argmin(np.linalg.norm(centres - goal_xy, axis=1))]
+        goal = reachable_goal(
+            self.free, self.free_frame.cell(pose), self.free_frame.cell(goal_xy), self.cfg.planner
         )
+        if goal is None:
+            self.path = []
+            return
         self.planner.set_goal(self.free, goal)
 
     def should_stop(self, pose: np.ndarray, mu: np.ndarray) -> bool:
@@ -111,13 +134,20 @@ class MultiObjectAgent:
         return False
 
     def act(
-        self, pose: np.ndarray, mu: np.ndarray, sigma: np.ndarray, collided: bool, own_stop: bool
+        self,
+        pose: np.ndarray,
+        mu: np.ndarray,
+        sigma: np.ndarray,
+        collided: bool,
+        own_stop: bool,
+        unknown: np.ndarray | None = None,
     ) -> int:
-        """The next action; with ``own_stop`` the agent decides when to stop."""
+        """The next action; with ``own_stop`` the agent decides when to stop. ``unknown``:
+        cells of the free-space frame never observed (the frontier strategy explores them)."""
         if own_stop and self.should_stop(pose, mu):
             return STOP
         if not self.path or self.steps_since_plan >= self.cfg.goals.replan_every:
-            self._plan(pose, mu, sigma)
+            self._plan(pose, mu, sigma, unknown)
         self.steps_since_plan += 1
         if not self.path:
             self.failure = "no_target_seen"

@@ -23,24 +23,55 @@ class PlannerConfig:
     lookahead_m: float = 0.5  # aim at the path's point this far ahead
     turn_tolerance_deg: float = 12.0
     recovery_steps: int = 11  # after a collision: turn (≈ 90°), then step clear, then replan
+    comfort_m: float = 0.2  # paths closer than this to an obstacle (beyond the radius) are slower
+
+
+def passable(free: np.ndarray, cfg: PlannerConfig) -> np.ndarray:
+    """Cells where the agent's centre fits: ``free`` (bool (H, W)) shrunk by the agent radius
+    (``agent_radius_m=0``: ``free`` is already where the agent's centre fits)."""
+    if cfg.agent_radius_m <= 0:  # a map already inflated by the agent's radius
+        return free.copy()
+    # distance from a cell's centre to the nearest obstacle cell's centre, less the half cell to
+    # that obstacle's edge
+    clearance = ndimage.distance_transform_edt(free) * cfg.cell_m - cfg.cell_m / 2
+    return clearance > cfg.agent_radius_m
+
+
+def reachable_goal(
+    free: np.ndarray, start: tuple[int, int], goal: tuple[int, int], cfg: PlannerConfig
+) -> tuple[int, int] | None:
+    """The cell the agent can reach that lies nearest (straight line) to ``goal`` — the goal
+    itself when it is reachable; None when nothing is reachable from ``start``."""
+    ok = passable(free, cfg)
+    if not ok.any():
+        return None
+    cells = np.argwhere(ok)
+    s = tuple(
+        cells[np.argmin(np.abs(cells - np.asarray(start)).sum(1))]
+    )  # start may be in a margin
+    field = plan_field(ok, s, PlannerConfig(**{**vars(cfg), "agent_radius_m": 0.0}))
+    reach = np.argwhere(np.isfinite(field) & ok)
+    if len(reach) == 0:
+        return None
+    return tuple(int(v) for v in reach[np.argmin(np.linalg.norm(reach - np.asarray(goal), axis=1))])
 
 
 def plan_field(free: np.ndarray, goal: tuple[int, int], cfg: PlannerConfig) -> np.ndarray:
-    """Path length (m) to ``goal`` through ``free`` (bool (H, W)) shrunk by the agent radius
-    (``agent_radius_m=0``: ``free`` is already where the agent's centre fits); inf where
-    unreachable. The goal cell itself is always allowed."""
-    # distance from a cell's centre to the nearest obstacle cell's centre, less the half cell to
-    # that obstacle's edge
-    if cfg.agent_radius_m > 0:
-        clearance = ndimage.distance_transform_edt(free) * cfg.cell_m - cfg.cell_m / 2
-        passable = clearance > cfg.agent_radius_m
-    else:  # a map already inflated by the agent's radius
-        passable = free.copy()
-    passable[goal] = True
-    phi = np.ma.MaskedArray(np.ones(free.shape), mask=~passable)
+    """Travel cost (m at full speed) to ``goal`` through ``free`` (bool (H, W)) shrunk by the
+    agent radius (see :func:`passable`); inf where unreachable. Within ``comfort_m`` of the
+    shrunk free space's edge the speed drops (to 0.2 at the edge), so paths keep to the middle
+    of gaps and doors instead of grazing their frames. The goal cell itself is always allowed."""
+    passable_ = passable(free, cfg)
+    passable_[goal] = True
+    phi = np.ma.MaskedArray(np.ones(free.shape), mask=~passable_)
     phi[goal] = -1.0
     try:
-        d = skfmm.distance(phi, dx=cfg.cell_m)
+        if cfg.comfort_m > 0:
+            margin = ndimage.distance_transform_edt(passable_) * cfg.cell_m
+            speed = np.clip(margin / cfg.comfort_m, 0.2, 1.0)
+            d = skfmm.travel_time(phi, speed, dx=cfg.cell_m)
+        else:
+            d = skfmm.distance(phi, dx=cfg.cell_m)
     except ValueError:
         return np.full(free.shape, np.inf)
     out = np.ma.filled(d, np.inf).astype(float)

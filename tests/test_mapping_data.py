@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 import torch
 
-from mapping.dataset import DatasetError, MapWindows, check_file
+from mapping.dataset import DatasetError, MapWindows, check_file, input_cache
 from mapping.models import UNetConfig
 from mapping.train import TrainConfig, TrainingError, load_member, run
 from mjnav.datagen import CollectConfig, bytes_per_step, collect_house
@@ -53,6 +53,28 @@ def test_items_hold_projections_and_targets(map_data):
     assert torch.all(seen[1:] >= seen[:-1] - 0.05)  # accumulation grows (the agent may turn)
     assert set(item["occupancy_target"].unique().tolist()) <= {0, 1, 2}
     assert (item["semantic_target"] == 17).any()  # free-space on the ground truth
+
+
+def test_input_cache_matches_the_projection_and_follows_the_file(map_data, tmp_path):
+    path, _ = map_data
+    folder = input_cache(path, root=tmp_path / "cache", progress=False)
+    assert input_cache(path, root=tmp_path / "cache", progress=False) == folder  # reused
+    direct, cached = MapWindows(path), MapWindows(path, cache=folder)
+    for i in range(len(direct)):
+        a, b = direct[i], cached[i]
+        assert torch.equal(a["spatial"], b["spatial"])
+        assert (a["semantic"] - b["semantic"]).abs().max() <= 0.5 / 255 + 1e-6
+        assert torch.equal(a["semantic_target"], b["semantic_target"])
+    assert not list((tmp_path / "cache").glob(".*.tmp"))  # built then renamed
+    # another segmenter (labels) or a changed file gets its own cache
+    seg = torch.nn.Module()
+    seg.register_buffer("w", torch.ones(1))
+    seg.labels = lambda rgb: torch.zeros(rgb.shape[:3], dtype=torch.long)
+    copy = tmp_path / "copy.h5"
+    copy.write_bytes(path.read_bytes())
+    assert input_cache(copy, root=tmp_path / "cache", progress=False) != folder
+    with pytest.raises(DatasetError, match="no RGB"):
+        input_cache(path, seg, root=tmp_path / "cache", progress=False)
 
 
 def test_bad_files_are_named(tmp_path, map_data):

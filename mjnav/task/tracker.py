@@ -87,7 +87,7 @@ class EpisodeTracker:
             raise ConfigError(
                 f"episode {self.episode.episode_id} is over ({self.failure or 'success'}); reset it"
             )
-        xy = np.asarray(pose, dtype=float)[:2]
+        xy = np.array(pose, dtype=float)[:2]  # a copy: env buffers are reused
         self.path_m += float(np.linalg.norm(xy - self.position))
         self.position = xy
         self.steps += 1

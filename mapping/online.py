@@ -1,0 +1,142 @@
+"""The mapper online: the L2M ensemble run along B agents' trajectories, one step at a time, its
+egocentric predictions registered into each agent's global maps (eq. 2.5).
+
+Steps are grouped in windows of ``window`` steps exactly as in training (thesis table A.2,
+episode length 10): at step k of a window the input is the projection accumulated over the
+window's steps 0..k and the LSTM state is the one carried from the window's first step; both
+restart with the next window. The global maps keep the memory across windows.
+
+Without an ensemble (``ensemble=None``) the maps hold the projection alone — the frontier
+baseline's map, with no prediction beyond what the camera saw.
+"""
+
+from __future__ import annotations
+
+import torch
+
+from mapping.global_map import GlobalMaps
+from mapping.models import Ensemble
+from mapping.projection import UNKNOWN, ProjectionConfig, projection_at_last
+
+
+def _rows(tree, idx: torch.Tensor):
+    """Select batch rows of nested (tuples of) tensors; None stays None."""
+    if tree is None:
+        return None
+    if isinstance(tree, torch.Tensor):
+        return tree[idx]
+    return type(tree)(_rows(t, idx) for t in tree)
+
+
+def _put_rows(dst, src, idx: torch.Tensor, batch: int):
+    """Write ``src``'s rows into ``dst`` at ``idx`` (allocating zeros for a None ``dst``)."""
+    if src is None:
+        return dst
+    if isinstance(src, torch.Tensor):
+        if dst is None:
+            dst = torch.zeros((batch, *src.shape[1:]), dtype=src.dtype)
+        dst[idx] = src
+        return dst
+    dst = dst if dst is not None else [None] * len(src)
+    return type(src)(_put_rows(d, s, idx, batch) for d, s in zip(dst, src, strict=True))
+
+
+def _zero_rows(tree, i: int) -> None:
+    if tree is None:
+        return
+    if isinstance(tree, torch.Tensor):
+        tree[i] = 0
+        return
+    for t in tree:
+        _zero_rows(t, i)
+
+
+class OnlineMapper:
+    """Global maps of ``batch`` agents, updated from each step's depth, labels and pose."""
+
+    def __init__(
+        self,
+        batch: int,
+        K,
+        proj: ProjectionConfig,
+        ensemble: Ensemble | None = None,
+        window: int = 10,
+        segmenter: torch.nn.Module | None = None,
+    ):
+        self.batch, self.proj, self.ensemble, self.window = batch, proj, ensemble, window
+        self.K = torch.as_tensor(K, dtype=torch.float32)
+        self.segmenter = segmenter
+        self.maps: list[GlobalMaps | None] = [None] * batch
+        self._frames: list[list[tuple[torch.Tensor, torch.Tensor, torch.Tensor]]] = [
+            [] for _ in range(batch)
+        ]
+        self.states = None  # per member (occupancy, semantic) LSTM states, rows = agents
+        self.last: dict[str, torch.Tensor] = {}  # the latest egocentric predictions, rows = agents
+
+    def reset(self, i: int, origin: tuple[float, float], shape: tuple[int, int]) -> None:
+        """Agent ``i`` starts a new episode on a global grid at ``origin`` of ``shape`` cells."""
+        n = self.proj.num_classes
+        self.maps[i] = GlobalMaps(1, n, shape, origin, self.proj.cell_m)
+        self._frames[i] = []
+        _zero_rows(self.states, i)
+
+    def labels(self, rgb, semantic):
+        """The label images the projection uses: the segmenter's from RGB, or the given ones."""
+        if self.segmenter is None:
+            return torch.as_tensor(semantic).long()
+        with torch.no_grad():
+            return self.segmenter.labels(torch.as_tensor(rgb))
+
+    def step(self, agents: list[int], depth, labels, poses) -> None:
+        """One step of ``agents`` (indices into the batch): depth (A, H, W) m, labels (A, H, W)
+        category ids, poses (A, 3); updates their global maps."""
+        if not agents:
+            return
+        depth = torch.as_tensor(depth, dtype=torch.float32)
+        labels = torch.as_tensor(labels).long()
+        poses = torch.as_tensor(poses, dtype=torch.float32)
+        spatial, semantic = [], []
+        for j, i in enumerate(agents):
+            if len(self._frames[i]) == self.window:  # a new window: accumulation and LSTM restart
+                self._frames[i] = []
+                _zero_rows(self.states, i)
+            self._frames[i].append((depth[j], labels[j], poses[j]))
+            d, lab, p = (torch.stack(x)[None] for x in zip(*self._frames[i], strict=True))
+            sp, se = projection_at_last(d, self.K, lab, p, self.proj)
+            spatial.append(sp[0])
+            semantic.append(se[0])
+        spatial, semantic = torch.stack(spatial), torch.stack(semantic)
+        observed = spatial[:, UNKNOWN] < 0.5
+        if self.ensemble is not None:
+            idx = torch.as_tensor(agents)
+            states = None if self.states is None else [_rows(s, idx) for s in self.states]
+            out, new = self.ensemble.step(spatial, semantic, states)
+            if self.ensemble.has_lstm:
+                self.states = [
+                    _put_rows(None if self.states is None else self.states[m], s, idx, self.batch)
+                    for m, s in enumerate(new)
+                ]
+            occ, sem, var = out["occupancy"], out["semantic"], out["semantic_var"]
+        else:  # the projection alone: uniform (no evidence) where nothing was observed
+            n = semantic.shape[1]
+            obs = observed.unsqueeze(1)
+            occ = torch.where(obs, 0.9 * spatial + 0.1 / 3, torch.full_like(spatial, 1 / 3))
+            sem = torch.where(
+                obs & (semantic.sum(1, keepdim=True) > 0), 0.9 * semantic + 0.1 / n, 1 / n
+            )
+            var = torch.zeros_like(sem)
+        self.last = {
+            "spatial": spatial,
+            "semantic_in": semantic,
+            "occupancy": occ,
+            "semantic": sem,
+            "variance": var,
+        }
+        for j, i in enumerate(agents):
+            self.maps[i].update(
+                poses[j : j + 1],
+                occ[j : j + 1],
+                sem[j : j + 1],
+                var[j : j + 1],
+                observed[j : j + 1],
+            )

@@ -1,0 +1,103 @@
+"""Navigation results for people: the thesis's table of section 4.2.3 (Success, Progress, SPL,
+PPL with 95 % intervals, per stop mode) and the per-combination bar plots of figures 4.5 / 4.6."""
+
+from __future__ import annotations
+
+import json
+from collections import defaultdict
+from pathlib import Path
+
+import numpy as np
+
+from mjnav.task.metrics import METRICS, aggregate
+
+STOP_MODES = {False: "oracle_stop=false", True: "oracle_stop=true"}
+
+
+def read_results(path: str | Path) -> list[dict]:
+    """Per-episode records of a results.jsonl (a torn last line from an interruption is skipped)."""
+    path = Path(path)
+    if not path.exists():
+        return []
+    out = []
+    for line in path.read_text().splitlines():
+        try:
+            out.append(json.loads(line))
+        except json.JSONDecodeError:
+            continue
+    return out
+
+
+def by_stop_mode(results: list[dict]) -> dict[bool, list[dict]]:
+    groups: dict[bool, list[dict]] = defaultdict(list)
+    for r in results:
+        groups[bool(r["oracle_stop"])].append(r)
+    return dict(sorted(groups.items()))
+
+
+def summary(results: list[dict]) -> dict:
+    """``aggregate`` per stop mode, keyed by the mode's name, plus failure reasons."""
+    out = {}
+    for mode, rs in by_stop_mode(results).items():
+        agg = aggregate(rs)
+        reasons: dict[str, int] = defaultdict(int)
+        for r in rs:
+            reasons[r["failure"] or "success"] += 1
+        agg["outcomes"] = dict(sorted(reasons.items()))
+        out[STOP_MODES[mode]] = agg
+    return out
+
+
+def fmt(mean: float, half: float) -> str:
+    if not np.isfinite(mean):
+        return "—"
+    return f"{mean:.3f} ± {half:.3f}" if np.isfinite(half) else f"{mean:.3f}"
+
+
+def table(rows: dict[str, dict]) -> str:
+    """Markdown table: one row per (name, stop mode) of ``rows`` = {name: summary(...)}."""
+    lines = [
+        "| method | stop | episodes | Success | Progress | SPL | PPL |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for name, summ in rows.items():
+        for mode, agg in summ.items():
+            cells = [fmt(*agg["overall"][m]) for m in METRICS]
+            lines.append(
+                f"| {name} | {mode.split('=')[1]} | {agg['episodes']} | " + " | ".join(cells) + " |"
+            )
+    return "\n".join(lines)
+
+
+def combination_plots(results: list[dict], out_dir: str | Path, title: str = "") -> list[Path]:
+    """Figures 4.5 (success) and 4.6 (progress): one bar per target combination, a bar colour per
+    stop mode. Returns the PNG paths."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    modes = by_stop_mode(results)
+    combos = sorted({"+".join(sorted(r["categories"])) for r in results})
+    paths = []
+    for metric, fig_no in (("success", "4.5"), ("progress", "4.6")):
+        fig, ax = plt.subplots(figsize=(max(6, 0.6 * len(combos) + 2), 4))
+        width = 0.8 / max(len(modes), 1)
+        for k, (mode, rs) in enumerate(modes.items()):
+            per = aggregate(rs)["per_combination"]
+            vals = [per.get(c, {}).get(metric, np.nan) for c in combos]
+            ax.bar(np.arange(len(combos)) + k * width, vals, width, label=STOP_MODES[mode])
+        ax.set_xticks(np.arange(len(combos)) + width * (len(modes) - 1) / 2)
+        ax.set_xticklabels(combos, rotation=45, ha="right", fontsize=8)
+        ax.set_ylim(0, 1)
+        ax.set_ylabel(metric)
+        ax.set_title(f"{title} {metric} per target combination (thesis fig. {fig_no})".strip())
+        ax.legend(fontsize=8)
+        fig.tight_layout()
+        path = out_dir / f"{metric}_per_combination.png"
+        fig.savefig(path, dpi=110)
+        plt.close(fig)
+        paths.append(path)
+    return paths
