@@ -31,9 +31,10 @@ class SegmenterConfig:
     model: UNetConfig = field(default_factory=lambda: UNetConfig(width=8))
     epochs: int = 10
     batch_size: int = 16
-    lr: float = 1e-3
+    lr: float = 5e-4
     seed: int = 0
     num_classes: int = 27
+    progress: bool = True
     output: str = "outputs/segmenter"
 
 
@@ -77,11 +78,18 @@ def run(cfg: SegmenterConfig) -> dict:
     model = Segmenter(cfg.num_classes, cfg.model)
     opt = torch.optim.Adam(model.parameters(), lr=cfg.lr)
     history = []
+    out = Path(cfg.output)
+    out.mkdir(parents=True, exist_ok=True)
+    from tqdm import tqdm
+
     for epoch in range(cfg.epochs):
         model.train()
         rng.shuffle(train)
         losses = []
-        for s in range(0, len(train), cfg.batch_size):
+        starts = range(0, len(train), cfg.batch_size)
+        for s in tqdm(
+            starts, desc=f"segmenter epoch {epoch}", unit="batch", disable=not cfg.progress
+        ):
             idx = np.sort(train[s : s + cfg.batch_size])
             logits = model(torch.from_numpy(rgb[idx]))
             loss = F.cross_entropy(logits, torch.from_numpy(sem[idx].astype(np.int64)))
@@ -96,13 +104,13 @@ def run(cfg: SegmenterConfig) -> dict:
                 **evaluate(model, rgb[val], sem[val], cfg.num_classes),
             }
         )
-    out = Path(cfg.output)
-    out.mkdir(parents=True, exist_ok=True)
-    tmp = out / f".segmenter.{os.getpid()}.pt"
-    torch.save({"config": asdict(cfg), "model": model.state_dict()}, tmp)
-    os.replace(tmp, out / "segmenter.pt")
-    (out / "metrics.json").write_text(json.dumps(history, indent=1))
-    return history[-1]
+        # keep the epoch with the best held-out mean IoU (later epochs can get worse)
+        if history[-1]["mean_iou"] >= max(h["mean_iou"] for h in history):
+            tmp = out / f".segmenter.{os.getpid()}.pt"
+            torch.save({"config": asdict(cfg), "model": model.state_dict(), "epoch": epoch}, tmp)
+            os.replace(tmp, out / "segmenter.pt")
+        (out / "metrics.json").write_text(json.dumps(history, indent=1))
+    return max(history, key=lambda h: h["mean_iou"])
 
 
 def evaluate(model: Segmenter, rgb: np.ndarray, sem: np.ndarray, num_classes: int) -> dict:

@@ -20,7 +20,9 @@ from policy.goals import (
     select_greedy,
     select_path,
 )
-from policy.planner import LocalPlanner, PlannerConfig, reachable_goal
+from scipy import ndimage
+
+from policy.planner import LocalPlanner, PlannerConfig, goal_region, reachable_goal
 
 STOP = 0
 FRONTIER = -1  # the category of a frontier goal (exploration, not a target)
@@ -54,6 +56,8 @@ class AgentConfig:
     strategy: str = "eq33"
     stop_threshold: float = 0.75  # μ_c needed to stop for a target (L2M's value)
     success_distance_m: float = 1.0
+    approach_m: float = 0.7  # head for the reachable cells this close to the chosen instance
+    stop_distance_m: float = 0.9  # own stop: a confident target cell this close (< success)
 
 
 class MultiObjectAgent:
@@ -106,20 +110,56 @@ class MultiObjectAgent:
         self.steps_since_plan = 0
         if not self.path:
             return
-        goal_xy = self.map_frame.world(self.path[0].cell)
-        goal = reachable_goal(
-            self.free, self.free_frame.cell(pose), self.free_frame.cell(goal_xy), self.cfg.planner
-        )
+        first = self.path[0]
+        start_free = self.free_frame.cell(pose)
+        goal = None
+        if first.category != FRONTIER:
+            target = self._instance_cells(first, mu)
+            goal = goal_region(self.free, start_free, target, self.cfg.approach_m, self.cfg.planner)
+        if goal is None:
+            goal_xy = self.map_frame.world(first.cell)
+            goal = reachable_goal(
+                self.free, start_free, self.free_frame.cell(goal_xy), self.cfg.planner
+            )
         if goal is None:
             self.path = []
             return
         self.planner.set_goal(self.free, goal)
 
+    def _instance_cells(self, cand: Candidate, mu: np.ndarray) -> np.ndarray:
+        """The chosen instance's cells (its blob of μ around the candidate cell), on the
+        free-space frame."""
+        blob = mu[cand.category] >= max(self.cfg.goals.min_score, 0.5 * cand.mu)
+        labels, _ = ndimage.label(blob, structure=np.ones((3, 3), dtype=int))
+        mine = labels == labels[cand.cell] if labels[cand.cell] else np.zeros_like(blob)
+        mine[cand.cell] = True
+        same = (
+            self.free_frame.cell_m == self.map_frame.cell_m
+            and tuple(self.free_frame.shape) == tuple(mine.shape)
+            and np.allclose(self.free_frame.origin, self.map_frame.origin)
+        )
+        if same:
+            return mine
+        h, w = self.free.shape
+        rows = self.free_frame.origin[1] + (np.arange(h) + 0.5) * self.free_frame.cell_m
+        cols = self.free_frame.origin[0] + (np.arange(w) + 0.5) * self.free_frame.cell_m
+        r = np.clip(
+            ((rows - self.map_frame.origin[1]) / self.map_frame.cell_m).astype(int),
+            0,
+            mine.shape[0] - 1,
+        )
+        c = np.clip(
+            ((cols - self.map_frame.origin[0]) / self.map_frame.cell_m).astype(int),
+            0,
+            mine.shape[1] - 1,
+        )
+        return mine[r[:, None], c[None, :]]
+
     def should_stop(self, pose: np.ndarray, mu: np.ndarray) -> bool:
         """The agent's own stop: its map says, with μ above the threshold, that a remaining
         target lies within the success distance."""
         r, c = self.map_frame.cell(pose)
-        rad = int(np.ceil(self.cfg.success_distance_m / self.map_frame.cell_m))
+        rad = int(np.ceil(self.cfg.stop_distance_m / self.map_frame.cell_m))
         rr, cc = np.ogrid[-rad : rad + 1, -rad : rad + 1]
         disc = rr**2 + cc**2 <= rad**2
         r0, c0 = r - rad, c - rad

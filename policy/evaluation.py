@@ -46,6 +46,8 @@ class Slot:
 class LoopConfig:
     stuck_collisions: int = 40  # this many collided steps in a row: failed, "stuck"
     no_path_steps: int = 60  # this many steps without a path or goal in a row: failed, "no_path"
+    stuck_window: int = 100  # moved less than ``stuck_distance_m`` over this many steps: "stuck"
+    stuck_distance_m: float = 0.5
     occupied_threshold: float = 0.5  # map cells at least this likely occupied are not free
 
 
@@ -128,6 +130,7 @@ def run_slots(
     active = list(range(n))
     collided = np.zeros(n, bool)
     bumps, lost = np.zeros(n, int), np.zeros(n, int)
+    trail: list[list[np.ndarray]] = [[] for _ in range(n)]
     while active:
         pose = pose_from_gps(starts, np.asarray(obs["gps"]), np.asarray(obs["compass"]))
         if mapper is not None:
@@ -172,6 +175,13 @@ def run_slots(
             if not done and bumps[i] >= cfg.stuck_collisions:
                 tr.fail("stuck")
                 done = True
+            trail[i].append(np.array(info["pose"][i][:2]))
+            if len(trail[i]) > cfg.stuck_window:
+                trail[i].pop(0)
+                recent = np.stack(trail[i])
+                if not done and np.linalg.norm(recent - recent[-1], axis=1).max() < cfg.stuck_distance_m:
+                    tr.fail("stuck")
+                    done = True
             if not done and lost[i] >= cfg.no_path_steps:
                 tr.fail(agents[i].failure)
                 done = True

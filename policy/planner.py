@@ -56,15 +56,27 @@ def reachable_goal(
     return tuple(int(v) for v in reach[np.argmin(np.linalg.norm(reach - np.asarray(goal), axis=1))])
 
 
-def plan_field(free: np.ndarray, goal: tuple[int, int], cfg: PlannerConfig) -> np.ndarray:
+Goal = tuple[int, int] | np.ndarray  # one cell, or a bool (H, W) mask of goal cells
+
+
+def _goal_mask(goal: Goal, shape: tuple[int, int]) -> np.ndarray:
+    if isinstance(goal, np.ndarray) and goal.dtype == bool:
+        return goal
+    mask = np.zeros(shape, bool)
+    mask[goal] = True
+    return mask
+
+
+def plan_field(free: np.ndarray, goal: Goal, cfg: PlannerConfig) -> np.ndarray:
     """Travel cost (m at full speed) to ``goal`` through ``free`` (bool (H, W)) shrunk by the
     agent radius (see :func:`passable`); inf where unreachable. Within ``comfort_m`` of the
     shrunk free space's edge the speed drops (to 0.2 at the edge), so paths keep to the middle
-    of gaps and doors instead of grazing their frames. The goal cell itself is always allowed."""
-    passable_ = passable(free, cfg)
-    passable_[goal] = True
+    of gaps and doors instead of grazing their frames. ``goal``: a cell, or a mask of cells (the
+    field then leads to the nearest); goal cells are always allowed."""
+    goal_mask = _goal_mask(goal, free.shape)
+    passable_ = passable(free, cfg) | goal_mask
     phi = np.ma.MaskedArray(np.ones(free.shape), mask=~passable_)
-    phi[goal] = -1.0
+    phi[goal_mask] = -1.0
     try:
         if cfg.comfort_m > 0:
             margin = ndimage.distance_transform_edt(passable_) * cfg.cell_m
@@ -75,8 +87,31 @@ def plan_field(free: np.ndarray, goal: tuple[int, int], cfg: PlannerConfig) -> n
     except ValueError:
         return np.full(free.shape, np.inf)
     out = np.ma.filled(d, np.inf).astype(float)
-    out[goal] = 0.0
+    out[goal_mask] = 0.0
     return out
+
+
+def goal_region(
+    free: np.ndarray,
+    start: tuple[int, int],
+    target: np.ndarray,
+    approach_m: float,
+    cfg: PlannerConfig,
+) -> np.ndarray | None:
+    """The cells the agent can reach within ``approach_m`` of the ``target`` cells (bool (H, W):
+    an object's predicted cells): where to go to be near the object, whichever side is
+    nearest. None when no such cell is reachable."""
+    ok = passable(free, cfg)
+    near = ndimage.distance_transform_edt(~target) * cfg.cell_m <= approach_m
+    cells = np.argwhere(ok)
+    if len(cells) == 0:
+        return None
+    s = tuple(cells[np.argmin(np.abs(cells - np.asarray(start)).sum(1))])
+    field = plan_field(
+        ok, s, PlannerConfig(**{**vars(cfg), "agent_radius_m": 0.0, "comfort_m": 0.0})
+    )
+    region = near & ok & np.isfinite(field)
+    return region if region.any() else None
 
 
 class LocalPlanner:
@@ -90,9 +125,11 @@ class LocalPlanner:
         self.goal: tuple[int, int] | None = None
         self.field: np.ndarray | None = None
 
-    def set_goal(self, free: np.ndarray, goal: tuple[int, int]) -> None:
-        """Plan to ``goal`` on the free-space map ``free`` (bool (H, W), cells of ``cell_m``)."""
+    def set_goal(self, free: np.ndarray, goal: Goal) -> None:
+        """Plan to ``goal`` (a cell or a mask of cells) on the free-space map ``free`` (bool
+        (H, W), cells of ``cell_m``)."""
         self.free, self.goal = free.copy(), goal
+        self._goal_mask = _goal_mask(goal, free.shape)
         self.field = plan_field(self.free, goal, self.cfg)
 
     def _mark_blocked(self, cell: tuple[int, int], yaw: float) -> None:
@@ -106,7 +143,7 @@ class LocalPlanner:
                 if (
                     0 <= rr < h
                     and 0 <= cc < w
-                    and (rr, cc) != self.goal
+                    and not self._goal_mask[rr, cc]
                     and (rr, cc) != tuple(cell)
                 ):
                     self.free[rr, cc] = False

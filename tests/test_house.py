@@ -140,3 +140,40 @@ def test_curved_and_hollow_furniture_goes_through_coacd(hundred_houses):
 def test_house_config_is_validated():
     with pytest.raises(Exception, match="num_rooms"):
         HouseConfig(num_rooms_min=2).validate()
+
+
+def test_view_points_are_not_behind_walls(house, bundle):
+    """Success is judged within 1 m of an object *around* walls: the cells the plain Euclidean
+    rule would add on the far side of a wall are dropped, and they lie in another room."""
+    from mjnav.scene.grids import obstacle_mask, view_points
+
+    spec = bundle.nav_spec
+    walls = obstacle_mask([o for o in house.objects if o.category == "structure"], spec, 1.0)
+    rooms = bundle.manifest["rooms"]
+    centres = spec.centres()
+
+    def room_of(cells):
+        xy = centres.reshape(-1, 2)[cells]
+        out = np.full(len(cells), -1)
+        for k, r in enumerate(rooms):
+            x0, y0, x1, y1 = r["rect"]
+            out[(xy[:, 0] > x0) & (xy[:, 0] < x1) & (xy[:, 1] > y0) & (xy[:, 1] < y1)] = k
+        return out
+
+    dropped_any, other_room, dropped_total = 0, 0, 0
+    for o in house.objects:
+        if o.category in ("structure", "free-space", "door", "window"):  # those span two rooms
+            continue
+        plain = set(view_points(o, bundle.navigation, spec, 1.0).tolist())
+        rc = spec.to_cell(bundle.view_points(o.id))
+        around = set((rc[:, 0] * spec.shape[1] + rc[:, 1]).tolist())
+        assert around <= plain
+        dropped = np.array(sorted(plain - around), dtype=int)
+        if len(dropped) and len(around):
+            dropped_any += 1
+            rooms_around = room_of(np.array(sorted(around)))
+            home = np.bincount(rooms_around[rooms_around >= 0]).argmax()
+            other_room += int((room_of(dropped) != home).sum())
+            dropped_total += len(dropped)
+    assert dropped_any > 0
+    assert other_room >= 0.7 * dropped_total  # the rest: round a door jamb, more than 1 m

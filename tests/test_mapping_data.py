@@ -212,6 +212,7 @@ def test_learned_segmenter_trains_and_feeds_the_projection(bundle, tmp_path):
             model=UNetConfig(width=4),
             output=str(tmp_path / "seg"),
             val_fraction=0.2,
+            progress=False,
         )
     )
     assert 0 <= last["pixel_accuracy"] <= 1

@@ -65,6 +65,7 @@ class EvaluateConfig:
     scenes_dir: str = ""  # where the episodes' scenes are; empty: scenes/<split>
     per_combination: int = 2  # episodes per target combination (0: all)
     num_episodes: int = 0  # at most this many (0: no limit)
+    episode_ids: list[str] = field(default_factory=list)  # only these (e.g. to look at failures)
     oracle_stop: list[bool] = field(default_factory=lambda: [False, True])
     batch: int = 8  # envs stepped together (episodes of one house)
     shard: int = 0
@@ -83,35 +84,36 @@ ConfigStore.instance().store(name="evaluate_schema", node=EvaluateConfig)
 
 
 def select_episodes(episodes: list[Episode], per_combination: int, limit: int) -> list[Episode]:
-    """``per_combination`` episodes of each target combination, taken round-robin over the
-    scenes (so a small set still spans the houses); then at most ``limit``."""
+    """``per_combination`` episodes of each target combination, the scenes taken in turn and
+    the starting scene moved on from one combination to the next (so a small set still spans
+    the houses); then at most ``limit``."""
     if per_combination > 0:
         by_combo: dict[str, dict[str, list[Episode]]] = defaultdict(lambda: defaultdict(list))
         for e in episodes:
             by_combo["+".join(sorted(e.object_categories))][e.scene_id].append(e)
-        chosen = []
+        chosen, turn = [], 0
         for combo in sorted(by_combo):
-            scenes = by_combo[combo]
-            k = 0
-            while (
-                sum(1 for e in chosen if "+".join(sorted(e.object_categories)) == combo)
-                < per_combination
-            ):
-                row = [s[k] for s in scenes.values() if k < len(s)]
-                if not row:
-                    break
-                need = per_combination - sum(
-                    1 for e in chosen if "+".join(sorted(e.object_categories)) == combo
-                )
-                chosen += row[:need]
-                k += 1
+            lists = [by_combo[combo][s] for s in sorted(by_combo[combo])]
+            picked, depth = [], 0
+            while len(picked) < per_combination and depth < max(map(len, lists)):
+                for j in range(len(lists)):
+                    s = lists[(turn + j) % len(lists)]
+                    if depth < len(s) and len(picked) < per_combination:
+                        picked.append(s[depth])
+                depth += 1
+            turn += per_combination
+            chosen += picked
         episodes = chosen
     return episodes[:limit] if limit > 0 else episodes
 
 
 def _episodes(cfg: EvaluateConfig) -> tuple[list[Episode], Path]:
     path = Path(cfg.episodes) if cfg.episodes else generate_episodes(cfg.generate)
-    eps = select_episodes(load_episodes(path), cfg.per_combination, cfg.num_episodes)
+    eps = load_episodes(path)
+    if cfg.episode_ids:
+        eps = [e for e in eps if e.episode_id in set(cfg.episode_ids)]
+    else:
+        eps = select_episodes(eps, cfg.per_combination, cfg.num_episodes)
     scenes = Path(cfg.scenes_dir) if cfg.scenes_dir else Path("scenes") / cfg.generate.split
     if cfg.episodes and not cfg.scenes_dir:
         scenes = Path("scenes") / eps[0].scene_id.rsplit("_", 1)[0] if eps else scenes
@@ -156,7 +158,7 @@ class Recorder:
             )
             h = img.shape[0]
 
-            def px(xy):
+            def px(xy, h=h):
                 rc = (np.asarray(xy) - frame.origin) / frame.cell_m
                 return int(rc[0] * self.scale), int(h - rc[1] * self.scale)
 

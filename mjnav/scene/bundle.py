@@ -33,11 +33,20 @@ import trimesh
 from mjnav.categories import CATEGORIES, CATEGORY_ID
 from mjnav.errors import BundleError
 from mjnav.scene import atlas
-from mjnav.scene.grids import GridSpec, grid_for_bounds, navigation_grid, semantic_grid, view_points
+from mjnav.scene.grids import (
+    GridSpec,
+    grid_for_bounds,
+    navigation_grid,
+    obstacle_mask,
+    semantic_grid,
+    view_points,
+)
 from mjnav.scene.materials import PALETTE
 from mjnav.scene.objects import SceneObject
 
-BUNDLE_FORMAT = 2  # 2: atlas-textured visuals, 5 cm obstacle height
+BUNDLE_FORMAT = (
+    3  # 2: atlas-textured visuals, 5 cm obstacle height; 3: view points not through walls
+)
 VISUAL_GROUP, COLLISION_GROUP = 2, 3
 
 
@@ -235,7 +244,10 @@ def _grids(scene: SceneDescription, cfg: BundleConfig) -> dict:
     nav = navigation_grid(solid, floors, nav_spec, cfg.agent_radius_m, cfg.body_height_m)
     sem = semantic_grid(scene.objects, floors, sem_spec, cfg.body_height_m)
     targets = [o for o in scene.objects if o.category not in ("structure", "free-space")]
-    vps = [view_points(o, nav, nav_spec, cfg.success_distance_m) for o in targets]
+    walls = obstacle_mask(
+        [o for o in scene.objects if o.category == "structure"], nav_spec, cfg.body_height_m
+    )
+    vps = [view_points(o, nav, nav_spec, cfg.success_distance_m, walls) for o in targets]
     offsets = np.cumsum([0] + [len(v) for v in vps])
     return {
         "nav": nav,

@@ -133,9 +133,15 @@ def object_footprint(obj: SceneObject, spec: GridSpec) -> np.ndarray:
 
 
 def view_points(
-    obj: SceneObject, navigable: np.ndarray, spec: GridSpec, success_distance_m: float
+    obj: SceneObject,
+    navigable: np.ndarray,
+    spec: GridSpec,
+    success_distance_m: float,
+    walls: np.ndarray | None = None,
 ) -> np.ndarray:
-    """Flat indices of navigable cells within ``success_distance_m`` of ``obj``'s footprint."""
+    """Flat indices of navigable cells within ``success_distance_m`` of ``obj``'s footprint. With
+    ``walls`` ((R, C) bool, the structure's cells) the distance is measured around them, so a
+    cell on the other side of a wall is not a view point of the object behind it."""
     footprint = object_footprint(obj, spec)
     if not footprint.any():
         return np.zeros(0, dtype=np.int64)
@@ -143,7 +149,16 @@ def view_points(
     rr, cc = np.nonzero(footprint)
     r0, r1 = max(rr.min() - pad, 0), min(rr.max() + pad + 1, spec.shape[0])
     c0, c1 = max(cc.min() - pad, 0), min(cc.max() + pad + 1, spec.shape[1])
-    dist_m = ndimage.distance_transform_edt(~footprint[r0:r1, c0:c1]) * spec.cell_m
+    fp = footprint[r0:r1, c0:c1]
+    dist_m = ndimage.distance_transform_edt(~fp) * spec.cell_m
+    if walls is not None:
+        import skfmm
+
+        phi = np.ma.MaskedArray(np.where(fp, -1.0, 1.0), mask=walls[r0:r1, c0:c1] & ~fp)
+        # FMM's zero level lies half a cell outside the footprint's cells
+        d = skfmm.distance(phi, dx=spec.cell_m) + spec.cell_m / 2
+        # never nearer than the straight line
+        dist_m = np.maximum(dist_m, np.where(fp, 0.0, np.ma.filled(d, np.inf)))
     near = (dist_m <= success_distance_m) & navigable[r0:r1, c0:c1]
     lr, lc = np.nonzero(near)
     return np.ravel_multi_index((lr + r0, lc + c0), spec.shape)
