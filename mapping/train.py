@@ -23,7 +23,7 @@ from mapping.metrics import class_metrics, confusion
 from mapping.models import HierarchicalMapper, UNetConfig
 
 
-class TrainingError(RuntimeError):
+class TrainingError(ValueError):
     """Training cannot go on: NaN loss, a checkpoint of another config, no data."""
 
 

@@ -15,10 +15,14 @@ from mjnav.errors import MjnavError
 
 
 def run_tool(run: Callable[[Any], Any], cfg: DictConfig) -> Any:
-    """``run(OmegaConf.to_object(cfg))``; an MjnavError prints ``error: …`` and exits with 1."""
+    """``run(OmegaConf.to_object(cfg))``; a bad-input error (mjnav's, a ValueError such as a
+    policy parameter out of range, a missing file) prints ``error: …`` and exits with 1.
+    ``MJNAV_TRACEBACK=1`` shows the traceback instead."""
     try:
         return run(OmegaConf.to_object(cfg))
-    except MjnavError as e:
+    except (MjnavError, ValueError, FileNotFoundError) as e:
+        if os.environ.get("MJNAV_TRACEBACK"):
+            raise
         print(f"error: {e}", file=sys.stderr)
         sys.exit(1)
 

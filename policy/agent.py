@@ -11,6 +11,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+import skfmm
+from scipy import ndimage
 
 from policy.goals import (
     Candidate,
@@ -20,8 +22,6 @@ from policy.goals import (
     select_greedy,
     select_path,
 )
-from scipy import ndimage
-
 from policy.planner import LocalPlanner, PlannerConfig, goal_region, reachable_goal
 
 STOP = 0
@@ -157,19 +157,33 @@ class MultiObjectAgent:
 
     def should_stop(self, pose: np.ndarray, mu: np.ndarray) -> bool:
         """The agent's own stop: its map says, with μ above the threshold, that a remaining
-        target lies within the success distance."""
+        target lies within ``stop_distance_m`` — measured around the obstacles of its free-space
+        map where that map shares the semantic map's grid (not through a wall)."""
         r, c = self.map_frame.cell(pose)
         rad = int(np.ceil(self.cfg.stop_distance_m / self.map_frame.cell_m))
-        rr, cc = np.ogrid[-rad : rad + 1, -rad : rad + 1]
-        disc = rr**2 + cc**2 <= rad**2
-        r0, c0 = r - rad, c - rad
-        for cat in self.remaining:
-            window = np.zeros_like(disc, dtype=float)
-            sub = mu[cat, max(r0, 0) : r + rad + 1, max(c0, 0) : c + rad + 1]
-            window[
-                max(0, -r0) : max(0, -r0) + sub.shape[0], max(0, -c0) : max(0, -c0) + sub.shape[1]
-            ] = sub
-            if (window[disc] >= self.cfg.stop_threshold).any():
+        h, w = mu.shape[1:]
+        r0, r1, c0, c1 = max(r - rad, 0), min(r + rad + 1, h), max(c - rad, 0), min(c + rad + 1, w)
+        rr, cc = np.ogrid[r0 - r : r1 - r, c0 - c : c1 - c]
+        near = (rr**2 + cc**2) * self.map_frame.cell_m**2 <= self.cfg.stop_distance_m**2
+        confident = [
+            cat
+            for cat in self.remaining
+            if (mu[cat, r0:r1, c0:c1][near] >= self.cfg.stop_threshold).any()
+        ]
+        if not confident or self.free.shape != mu.shape[1:]:
+            return bool(confident)
+        # distance from the agent through free space (the target's own cells are entered)
+        free = self.free[r0:r1, c0:c1].copy()
+        free[r - r0, c - c0] = True
+        for cat in confident:
+            hit = mu[cat, r0:r1, c0:c1] >= self.cfg.stop_threshold
+            phi = np.ma.MaskedArray(np.ones(free.shape), mask=~(free | hit))
+            phi[r - r0, c - c0] = -1.0
+            try:
+                d = np.ma.filled(skfmm.distance(phi, dx=self.map_frame.cell_m), np.inf)
+            except ValueError:
+                continue
+            if (hit & near & (d <= self.cfg.stop_distance_m)).any():
                 return True
         return False
 

@@ -179,7 +179,10 @@ def run_slots(
             if len(trail[i]) > cfg.stuck_window:
                 trail[i].pop(0)
                 recent = np.stack(trail[i])
-                if not done and np.linalg.norm(recent - recent[-1], axis=1).max() < cfg.stuck_distance_m:
+                if (
+                    not done
+                    and np.linalg.norm(recent - recent[-1], axis=1).max() < cfg.stuck_distance_m
+                ):
                     tr.fail("stuck")
                     done = True
             if not done and lost[i] >= cfg.no_path_steps:

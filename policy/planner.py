@@ -102,7 +102,13 @@ def goal_region(
     an object's predicted cells): where to go to be near the object, whichever side is
     nearest. None when no such cell is reachable."""
     ok = passable(free, cfg)
-    near = ndimage.distance_transform_edt(~target) * cfg.cell_m <= approach_m
+    # near the object around obstacles, not through a wall: distance through free space
+    phi = np.ma.MaskedArray(np.where(target, -1.0, 1.0), mask=~(free | target))
+    try:
+        d = np.ma.filled(skfmm.distance(phi, dx=cfg.cell_m), np.inf) + cfg.cell_m / 2
+    except ValueError:  # no target cell
+        return None
+    near = target | (d <= approach_m)
     cells = np.argwhere(ok)
     if len(cells) == 0:
         return None

@@ -30,14 +30,14 @@ def episodes_file(bundle, tmp_path_factory):
 
 def _cfg(bundle, episodes_file, tmp_path, **kw):
     path, _ = episodes_file
-    return evaluate_tool.EvaluateConfig(
+    base = dict(
         episodes=str(path),
         scenes_dir=str(bundle.path.parent),
         per_combination=0,
         output=str(tmp_path / "out"),
         progress=False,
-        **kw,
     )
+    return evaluate_tool.EvaluateConfig(**{**base, **kw})
 
 
 def test_oracle_map_agent_succeeds_and_the_run_resumes(bundle, episodes_file, tmp_path):
@@ -100,7 +100,7 @@ def test_l2m_and_frontier_agents_run_with_real_maps(bundle, episodes_file, tmp_p
         assert timing["share"]["mapping"] > 0 and timing["env_steps"] == r["steps"]
 
 
-def test_online_mapper_matches_the_training_windows(map_data_small=None):
+def test_online_mapper_matches_the_training_windows():
     """Online, step k of a window sees the projection accumulated over the window so far and the
     LSTM state carried from the window start: the same outputs as the model on the whole window."""
     torch.manual_seed(0)

@@ -145,10 +145,9 @@ def test_house_config_is_validated():
 def test_view_points_are_not_behind_walls(house, bundle):
     """Success is judged within 1 m of an object *around* walls: the cells the plain Euclidean
     rule would add on the far side of a wall are dropped, and they lie in another room."""
-    from mjnav.scene.grids import obstacle_mask, view_points
+    from mjnav.scene.grids import view_points
 
     spec = bundle.nav_spec
-    walls = obstacle_mask([o for o in house.objects if o.category == "structure"], spec, 1.0)
     rooms = bundle.manifest["rooms"]
     centres = spec.centres()
 

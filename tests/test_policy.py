@@ -193,3 +193,18 @@ def test_agent_strategy_is_checked():
     frame = GridFrame(np.zeros(2), 0.1, (10, 10))
     with pytest.raises(PolicyConfigError, match="strategy='random'"):
         MultiObjectAgent([1], frame, np.ones((10, 10), bool), frame, AgentConfig(strategy="random"))
+
+
+def test_goal_region_is_near_the_object_around_walls_not_through_them():
+    from policy.planner import goal_region
+
+    free = np.ones((40, 40), bool)
+    free[:, 20] = False  # a wall…
+    free[:4, 20] = True  # …with a door at the top
+    target = np.zeros_like(free)
+    target[30, 22] = True  # an object just right of the wall
+    cfg = PlannerConfig(cell_m=0.1, agent_radius_m=0.0, comfort_m=0.0)
+    region = goal_region(free, (30, 5), target, 0.7, cfg)
+    cols = np.argwhere(region)[:, 1]
+    assert region.any() and cols.min() > 20  # only the object's side, reached through the door
+    assert region[30, 23] and not region[30, 18]

@@ -16,6 +16,7 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+import evaluate as evaluate_tool  # tools/evaluate.py, beside this file
 import hydra
 import numpy as np
 import torch
@@ -28,8 +29,6 @@ from mjnav.scene.generate import GenerateConfig, generate_houses
 from mjnav.scene.loader import load_bundle
 from policy.goals import GoalConfig, select_path
 from policy.planner import LocalPlanner, PlannerConfig, reachable_goal
-
-import evaluate as evaluate_tool  # tools/evaluate.py, beside this file
 
 
 @dataclass

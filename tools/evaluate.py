@@ -71,6 +71,7 @@ class EvaluateConfig:
     shard: int = 0
     num_shards: int = 1
     videos: int = 1  # top-down videos of the first episodes
+    report_only: bool = False  # run nothing: merge output/ and output/shard*/ results, report
     output: str = "outputs/eval/l2m"
     threads: int = 0  # torch threads (0: torch's default)
     progress: bool = True
@@ -217,7 +218,31 @@ def _slots(eps_modes, bundle, goals, frame, cfg, record_keys) -> list[Slot]:
     return out
 
 
+def report(out: Path, method: str, results: list[dict], timing: dict | None = None) -> None:
+    """summary.json, table.md and the per-combination plots of ``results`` into ``out``."""
+    summ = summary(results)
+    (out / "summary.json").write_text(json.dumps(summ, indent=1))
+    (out / "table.md").write_text(table({method: summ}) + "\n")
+    combination_plots(results, out, title=method)
+    if timing:
+        (out / "timing.json").write_text(json.dumps(timing, indent=1))
+
+
+def merge_shards(cfg: EvaluateConfig) -> Path:
+    """The report over every shard's results (``num_shards`` runs of one ``output``)."""
+    out = Path(cfg.output)
+    results = read_results(out / "results.jsonl")
+    for shard in sorted(out.glob("shard*/results.jsonl")):
+        results += read_results(shard)
+    if not results:
+        raise ConfigError(f"no results.jsonl in {out} or {out}/shard*/; run the evaluation first")
+    report(out, cfg.method, results)
+    return out
+
+
 def run(cfg: EvaluateConfig) -> Path:
+    if cfg.report_only:
+        return merge_shards(cfg)
     if cfg.method not in METHODS:
         raise ConfigError(f"method={cfg.method!r}: use one of {', '.join(METHODS)}")
     cfg.agent.goals.validate()
@@ -291,23 +316,15 @@ def run(cfg: EvaluateConfig) -> Path:
             recorder.write()
     bar.close()
     wall = time.perf_counter() - t_start
-    results = read_results(results_path)
-    summ = summary(results)
-    (out / "summary.json").write_text(json.dumps(summ, indent=1))
-    (out / "table.md").write_text(table({cfg.method: summ}) + "\n")
-    combination_plots(results, out, title=cfg.method)
+    timing_json = None
     if timing.env_steps:
-        (out / "timing.json").write_text(
-            json.dumps(
-                {
-                    "wall_s": wall,
-                    "env_steps": timing.env_steps,
-                    "env_steps_per_s": timing.env_steps / wall,
-                    "share": {k: getattr(timing, k) / wall for k in ("sim", "mapping", "planning")},
-                },
-                indent=1,
-            )
-        )
+        timing_json = {
+            "wall_s": wall,
+            "env_steps": timing.env_steps,
+            "env_steps_per_s": timing.env_steps / wall,
+            "share": {k: getattr(timing, k) / wall for k in ("sim", "mapping", "planning")},
+        }
+    report(out, cfg.method, read_results(results_path), timing_json)
     return out
 
 

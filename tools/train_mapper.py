@@ -12,6 +12,8 @@ resumes an interrupted run. CUDA is used when present. On SLURM use Hydra's subm
 from __future__ import annotations
 
 import json
+import sys
+from pathlib import Path
 
 import hydra
 from hydra.core.config_store import ConfigStore
@@ -25,6 +27,11 @@ ConfigStore.instance().store(name="train_mapper_schema", node=TrainConfig)
 
 @hydra.main(version_base="1.3", config_path="../conf", config_name="train_mapper")
 def main(cfg: DictConfig) -> None:
+    out = Path(cfg.output)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "command.txt").write_text(
+        "python tools/train_mapper.py " + " ".join(sys.argv[1:]) + "\n"
+    )
     records = run_tool(run, cfg)
     print(json.dumps({str(k): v for k, v in records.items()}, indent=1))
 

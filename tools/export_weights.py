@@ -1,0 +1,84 @@
+"""Export trained checkpoints for shipping: model weights and config only (no optimizer
+state), float16, into ``output`` — a few MB that ``tools/evaluate.py checkpoints=<output>``
+loads like the originals.
+
+    python tools/export_weights.py source=outputs/mapper2/best output=weights/l2m_best
+    python tools/export_weights.py source=outputs/segmenter2/segmenter.pt output=weights/segmenter.pt
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+import hydra
+import torch
+from hydra.core.config_store import ConfigStore
+from omegaconf import DictConfig
+
+from mjnav.cli import run_tool
+
+
+@dataclass
+class ExportConfig:
+    source: str = "outputs/mapper/best"  # a folder of member*.pt, or one .pt file
+    output: str = "weights/l2m_best"
+
+
+def _slim(blob: dict) -> dict:
+    keep = {k: blob[k] for k in ("config", "identity", "epoch", "last") if k in blob}
+    keep["model"] = {k: v.half() if v.is_floating_point() else v for k, v in blob["model"].items()}
+    return keep
+
+
+def _save(blob: dict, path: Path) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    torch.save(blob, tmp)
+    os.replace(tmp, path)
+
+
+def run(cfg: ExportConfig) -> list[str]:
+    src, out = Path(cfg.source), Path(cfg.output)
+    if src.is_file():
+        _save(_slim(torch.load(src, map_location="cpu")), out)
+        return [str(out)]
+    paths = sorted(src.glob("member*.pt"))
+    if not paths:
+        raise FileNotFoundError(f"no member*.pt in {src}; train with tools/train_mapper.py")
+    written = []
+    for p in paths:
+        _save(_slim(torch.load(p, map_location="cpu")), out / p.name)
+        written.append(str(out / p.name))
+    if (src / "config.json").exists():
+        (out / "train_config.json").write_text((src / "config.json").read_text())
+    if (src / "eval.json").exists():
+        ev = json.loads((src / "eval.json").read_text())
+        (out / "eval_summary.json").write_text(
+            json.dumps(
+                {
+                    "occupancy_mean": ev["occupancy"]["mean"],
+                    "semantic_mean": ev["semantic"]["mean"],
+                    "unobserved_semantic_f1": ev["unobserved_semantic_f1"],
+                    "uncertainty_auroc": ev["uncertainty_auroc"],
+                    "windows": ev["windows"],
+                },
+                indent=1,
+            )
+        )
+    return written
+
+
+ConfigStore.instance().store(name="export_weights_schema", node=ExportConfig)
+
+
+@hydra.main(version_base="1.3", config_path="../conf", config_name="export_weights")
+def main(cfg: DictConfig) -> None:
+    for p in run_tool(run, cfg):
+        print(p, f"{Path(p).stat().st_size / 1e6:.2f} MB")
+
+
+if __name__ == "__main__":
+    main()
