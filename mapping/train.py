@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 import torch
 from torch.utils.data import DataLoader
+from tqdm import tqdm
 
 from mapping.dataset import MapWindows, check_file, input_cache
 from mapping.losses import LossConfig, mapping_loss
@@ -49,6 +50,7 @@ class TrainConfig:
     num_threads: int = 0  # torch threads; 0: leave torch's default
     loader_workers: int = 0
     cache: bool = True  # project each window once into <data>.cache/ (uint8) and train from it
+    progress: bool = True
     device: str = "auto"
     output: str = "outputs/mapper"
 
@@ -167,7 +169,14 @@ def train_member(
     for epoch in range(start, cfg.epochs):
         model.train()
         t0, seen, total = time.perf_counter(), 0, 0.0
-        for k, batch in enumerate(loader):
+        bar = tqdm(
+            loader,
+            desc=f"member {member} epoch {epoch}",
+            unit="batch",
+            disable=not cfg.progress,
+            total=min(len(loader), cfg.max_batches_per_epoch or len(loader)),
+        )
+        for k, batch in enumerate(bar):
             if cfg.max_batches_per_epoch and k >= cfg.max_batches_per_epoch:
                 break
             b = {key: v.to(device) for key, v in batch.items()}

@@ -90,6 +90,11 @@ class MultiObjectAgent:
             self.remaining.remove(category)
         self.path = []
 
+    @property
+    def will_plan(self) -> bool:
+        """Whether the next ``act`` selects goals (and so needs σ)."""
+        return not self.path or self.steps_since_plan >= self.cfg.goals.replan_every
+
     def update_free(self, free: np.ndarray) -> None:
         """A new free-space map (same frame) for the next plan."""
         self.free = free
@@ -200,8 +205,8 @@ class MultiObjectAgent:
         cells of the free-space frame never observed (the frontier strategy explores them)."""
         if own_stop and self.should_stop(pose, mu):
             return STOP
-        if not self.path or self.steps_since_plan >= self.cfg.goals.replan_every:
-            self._plan(pose, mu, sigma, unknown)
+        if self.will_plan:
+            self._plan(pose, mu, sigma if sigma is not None else np.zeros_like(mu), unknown)
         self.steps_since_plan += 1
         if not self.path:
             self.failure = "no_target_seen"

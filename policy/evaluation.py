@@ -72,15 +72,21 @@ def pose_from_gps(start: np.ndarray, gps: np.ndarray, compass: np.ndarray) -> np
 
 
 def map_views(
-    slot: Slot, mapper: OnlineMapper | None, i: int, method: str, cfg: LoopConfig
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray | None]:
-    """(μ (C, H, W), σ (C, H, W), free (H, W), unknown (H, W) or None) for agent ``i``."""
+    slot: Slot,
+    mapper: OnlineMapper | None,
+    i: int,
+    method: str,
+    cfg: LoopConfig,
+    sigma: bool = True,
+) -> tuple[np.ndarray, np.ndarray | None, np.ndarray, np.ndarray | None]:
+    """(μ (C, H, W), σ (C, H, W) (None unless ``sigma``), free (H, W), unknown (H, W) or None)
+    for agent ``i``."""
     if method == "oracle":
         mu = slot.oracle_mu
         return mu, np.zeros_like(mu), slot.oracle_free, None
     gm = mapper.maps[i]
     mu = gm.semantic[0].numpy()
-    sigma = gm.uncertainty[0].clamp(min=0).sqrt().numpy()
+    sigma = gm.uncertainty[0].clamp(min=0).sqrt().numpy() if sigma else None
     free = (gm.occupancy[0, OCCUPIED] < cfg.occupied_threshold).numpy()
     unknown = (~gm.observed[0]).numpy()
     return mu, sigma, free, unknown
@@ -141,7 +147,8 @@ def run_slots(
         t0 = time.perf_counter()
         actions = np.full(n, STOP, dtype=np.int64)
         for i in active:
-            mu, sigma, free, unknown = map_views(slots[i], mapper, i, method, cfg)
+            need_sigma = agents[i].will_plan or (on_step is not None and slots[i].record)
+            mu, sigma, free, unknown = map_views(slots[i], mapper, i, method, cfg, need_sigma)
             if method != "oracle":
                 agents[i].update_free(free)
             agents[i].failure = None

@@ -213,3 +213,29 @@ def test_map_metrics_by_hand():
     assert m["per_class"]["f1"][2] == pytest.approx(2 * 2 / (3 + 3))
     assert m["per_class"]["iou"][3] is None  # absent from the ground truth: not averaged
     assert m["mean"]["accuracy"] == pytest.approx((1 + 0.5 + 2 / 3) / 3)
+
+
+def test_global_update_touches_only_the_crops_reach_and_equals_a_full_map_update():
+    torch.manual_seed(0)
+    shape, origin = (120, 150), (-2.0, -1.0)
+    gm = GlobalMaps(1, 5, shape, origin, cell_m=0.1)
+    pose = torch.tensor([[4.0, 3.0, 0.7]])
+    sem = torch.softmax(torch.randn(1, 5, 32, 32), 1)
+    occ = torch.softmax(torch.randn(1, 3, 32, 32), 1)
+    var = torch.rand(1, 5, 32, 32) * 0.1
+    observed = torch.rand(1, 32, 32) > 0.7
+    gm.update(pose, occ, sem, var, observed)
+    # reference: the same registration over the whole map
+    o = torch.tensor(origin)
+    s_full, inside = register(sem, pose, 0.1, o, shape)
+    prior = torch.full((1, 5, *shape), 0.2)
+    post = prior * s_full.clamp(min=1e-4)
+    post = post / post.sum(1, keepdim=True)
+    ref = torch.where(inside.unsqueeze(1), post, prior)
+    torch.testing.assert_close(gm.semantic, ref, atol=2e-5, rtol=1e-4)  # float sampling grids
+    assert torch.equal(gm.seen, inside)
+    assert gm.observed.sum() > 0 and not gm.observed[~inside].any()
+    # a pose off the map changes nothing
+    before = gm.semantic.clone()
+    gm.update(torch.tensor([[100.0, 100.0, 0.0]]), occ, sem, var, observed)
+    assert torch.equal(gm.semantic, before)
