@@ -210,7 +210,8 @@ class MapWindows(Dataset):
                 np.load(self.cache / "semantic.npy", mmap_mode="r"),
             )
         idx = torch.from_numpy(self._cached[0][k].astype(np.int64))
-        spatial = torch.nn.functional.one_hot(idx, 3).permute(0, 3, 1, 2).float()
+        # contiguous: this torch build crashes in backward on permuted views
+        spatial = torch.nn.functional.one_hot(idx, 3).permute(0, 3, 1, 2).float().contiguous()
         semantic = torch.from_numpy(self._cached[1][k].astype(np.float32)) / 255.0
         return spatial, semantic
 

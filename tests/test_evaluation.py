@@ -148,3 +148,22 @@ def test_bad_input_is_named(bundle, episodes_file, tmp_path):
         evaluate_tool.run(cfg)
     with pytest.raises(ConfigError, match="method"):
         evaluate_tool.run(_cfg(bundle, episodes_file, tmp_path, method="random"))
+
+
+def test_episode_selection_spans_houses_and_grows_by_extension():
+    from mjnav.task.episode import Episode
+
+    pairs = [("bed", "chair"), ("chair", "sofa"), ("bed", "sofa")]
+    eps = [
+        Episode(f"s{s}:{k}", f"s{s}", [0, 0, 0], [1, 0, 0, 0], list(p), {}, {"start_yaw": 0.0})
+        for s in range(4)
+        for k, p in enumerate(pairs * 2)
+    ]
+    one = evaluate_tool.select_episodes(eps, 1, 0)
+    two = evaluate_tool.select_episodes(eps, 2, 0)
+    assert len(one) == 3 and len(two) == 6
+    assert {e.episode_id for e in one} <= {e.episode_id for e in two}
+    assert len({e.scene_id for e in one}) == 3  # one house per pair, not all from the first
+    for p in pairs:
+        assert sum(sorted(e.object_categories) == sorted(p) for e in two) == 2
+    assert len(evaluate_tool.select_episodes(eps, 2, 4)) == 4

@@ -63,7 +63,7 @@ class EvaluateConfig:
     episodes: str = ""  # an episodes file; empty: generate ``generate`` (cached)
     generate: EpisodesConfig = field(default_factory=lambda: EpisodesConfig(split="val"))
     scenes_dir: str = ""  # where the episodes' scenes are; empty: scenes/<split>
-    per_combination: int = 2  # episodes per target combination (0: all)
+    per_combination: int = 1  # episodes per target combination (0: all)
     num_episodes: int = 0  # at most this many (0: no limit)
     episode_ids: list[str] = field(default_factory=list)  # only these (e.g. to look at failures)
     oracle_stop: list[bool] = field(default_factory=lambda: [False, True])
@@ -86,8 +86,9 @@ ConfigStore.instance().store(name="evaluate_schema", node=EvaluateConfig)
 
 def select_episodes(episodes: list[Episode], per_combination: int, limit: int) -> list[Episode]:
     """``per_combination`` episodes of each target combination, the scenes taken in turn and
-    the starting scene moved on from one combination to the next (so a small set still spans
-    the houses); then at most ``limit``."""
+    the starting scene moved on by one from one combination to the next (so a small set still
+    spans the houses, and a larger ``per_combination`` extends a smaller one's selection: a run
+    resumed with more episodes keeps what it has); then at most ``limit``."""
     if per_combination > 0:
         by_combo: dict[str, dict[str, list[Episode]]] = defaultdict(lambda: defaultdict(list))
         for e in episodes:
@@ -102,7 +103,7 @@ def select_episodes(episodes: list[Episode], per_combination: int, limit: int) -
                     if depth < len(s) and len(picked) < per_combination:
                         picked.append(s[depth])
                 depth += 1
-            turn += per_combination
+            turn += 1  # so a larger per_combination extends a smaller one's selection
             chosen += picked
         episodes = chosen
     return episodes[:limit] if limit > 0 else episodes
