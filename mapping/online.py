@@ -117,12 +117,14 @@ class OnlineMapper:
                     for m, s in enumerate(new)
                 ]
             occ, sem, var = out["occupancy"], out["semantic"], out["semantic_var"]
-        else:  # the projection alone: uniform (no evidence) where nothing was observed
+        else:  # the projection alone: uniform (no evidence) where nothing was observed; one
+            # observation of a class gives it ≈ 0.5 (several agreeing ones are needed to pass the
+            # stop threshold: a single mislabelled frame should not stop the agent)
             n = semantic.shape[1]
             obs = observed.unsqueeze(1)
             occ = torch.where(obs, 0.9 * spatial + 0.1 / 3, torch.full_like(spatial, 1 / 3))
             sem = torch.where(
-                obs & (semantic.sum(1, keepdim=True) > 0), 0.9 * semantic + 0.1 / n, 1 / n
+                obs & (semantic.sum(1, keepdim=True) > 0), 0.5 * semantic + 0.5 / n, 1 / n
             )
             var = torch.zeros_like(sem)
         self.last = {

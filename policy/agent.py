@@ -57,6 +57,7 @@ class AgentConfig:
     stop_threshold: float = 0.75  # μ_c needed to stop for a target (L2M's value)
     success_distance_m: float = 1.0
     approach_m: float = 0.7  # head for the reachable cells this close to the chosen instance
+    explore_m: float = 1.0  # frontier: cells the agent came this close to count as explored
     stop_distance_m: float = 0.9  # own stop: a confident target cell this close (< success)
 
 
@@ -83,6 +84,8 @@ class MultiObjectAgent:
         self.path: list[Candidate] = []
         self.steps_since_plan = 0
         self.failure: str | None = None
+        self._frontier: tuple[int, int] | None = None  # the frontier being explored
+        self._near: np.ndarray | None = None  # cells the agent has been within explore_m of
 
     def target_reached(self, category: int) -> None:
         """The task registered ``category``: drop it and re-plan."""
@@ -108,7 +111,15 @@ class MultiObjectAgent:
             # only targets the map has actually seen; else explore
             self.path = [c for c in self.path if c.mu >= self.cfg.stop_threshold]
             if not self.path and unknown is not None:
-                cell = select_frontier(self.free_frame.cell(pose), self.free & ~unknown, unknown)
+                cell = self._kept_frontier(pose, unknown)
+                if cell is None:
+                    cell = select_frontier(
+                        self.free_frame.cell(pose),
+                        self.free & ~unknown,
+                        unknown,
+                        yaw=float(pose[2]),
+                    )
+                self._frontier = cell
                 if cell is not None:
                     xy = self.free_frame.world(cell)
                     self.path = [Candidate(FRONTIER, self.map_frame.cell(xy), 0.0, 0.0)]
@@ -130,6 +141,36 @@ class MultiObjectAgent:
             self.path = []
             return
         self.planner.set_goal(self.free, goal)
+
+    def _passed(self, pose: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
+        if self._near is None or self._near.shape != shape:
+            self._near = np.zeros(shape, bool)
+        r, c = self.free_frame.cell(pose)
+        k = int(np.ceil(self.cfg.explore_m / self.free_frame.cell_m))
+        rr, cc = np.ogrid[-k : k + 1, -k : k + 1]
+        disc = rr**2 + cc**2 <= k**2
+        r0, c0 = r - k, c - k
+        sub = self._near[max(r0, 0) : r + k + 1, max(c0, 0) : c + k + 1]
+        sub |= disc[
+            max(0, -r0) : max(0, -r0) + sub.shape[0], max(0, -c0) : max(0, -c0) + sub.shape[1]
+        ]
+        return self._near
+
+    def _kept_frontier(self, pose: np.ndarray, unknown: np.ndarray) -> tuple[int, int] | None:
+        """The frontier being explored, while it still borders the unknown and is not reached
+        (committing to it avoids swinging between frontiers as the map grows)."""
+        cell = self._frontier
+        if cell is None:
+            return None
+        here = np.asarray(self.free_frame.cell(pose))
+        r, c = cell
+        near_unknown = unknown[max(r - 1, 0) : r + 2, max(c - 1, 0) : c + 2].any()
+        if (
+            not near_unknown
+            or np.linalg.norm(here - np.asarray(cell)) * self.free_frame.cell_m < 0.5
+        ):
+            return None
+        return cell
 
     def _instance_cells(self, cand: Candidate, mu: np.ndarray) -> np.ndarray:
         """The chosen instance's cells (its blob of μ around the candidate cell), on the
@@ -202,7 +243,11 @@ class MultiObjectAgent:
         unknown: np.ndarray | None = None,
     ) -> int:
         """The next action; with ``own_stop`` the agent decides when to stop. ``unknown``:
-        cells of the free-space frame never observed (the frontier strategy explores them)."""
+        cells of the free-space frame never observed (the frontier strategy explores them;
+        cells the agent passed within ``explore_m`` of count as explored even if the camera never
+        saw them — the floor right beside furniture is below its field of view)."""
+        if unknown is not None:
+            unknown = unknown & ~self._passed(pose, unknown.shape)
         if own_stop and self.should_stop(pose, mu):
             return STOP
         if self.will_plan:

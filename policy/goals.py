@@ -156,14 +156,26 @@ def frontier_cells(free: np.ndarray, unknown: np.ndarray) -> np.ndarray:
 
 
 def select_frontier(
-    start: tuple[int, int], free: np.ndarray, unknown: np.ndarray, min_distance_cells: int = 5
+    start: tuple[int, int],
+    free: np.ndarray,
+    unknown: np.ndarray,
+    min_distance_cells: int = 10,
+    yaw: float | None = None,
+    turn_cost_cells: float = 10.0,
 ) -> tuple[int, int] | None:
     """Baseline without prediction: the nearest frontier cell at least ``min_distance_cells``
-    away (closer ones are explored by getting there); None when the map has no frontier."""
+    away (closer ones are explored by getting there); with ``yaw`` (rad, 0 = +col, π/2 = +row)
+    turning to face it costs up to ``turn_cost_cells`` more, so the agent keeps going rather
+    than swinging round to a frontier just behind it. None when the map has no frontier."""
     cells = frontier_cells(free, unknown)
     if len(cells) == 0:
         return None
-    d = np.linalg.norm(cells - np.asarray(start), axis=1)
+    delta = cells - np.asarray(start)
+    d = np.linalg.norm(delta, axis=1)
+    cost = d.copy()
+    if yaw is not None:
+        turn = np.abs((np.arctan2(delta[:, 0], delta[:, 1]) - yaw + np.pi) % (2 * np.pi) - np.pi)
+        cost = cost + turn_cost_cells * turn / np.pi
     far = d >= min_distance_cells
-    pick = cells[far][np.argmin(d[far])] if far.any() else cells[np.argmin(d)]
+    pick = cells[far][np.argmin(cost[far])] if far.any() else cells[np.argmin(d)]
     return int(pick[0]), int(pick[1])

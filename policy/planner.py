@@ -19,10 +19,12 @@ class PlannerConfig:
     """Schema of ``conf/policy/planner.yaml``."""
 
     cell_m: float = 0.1
-    agent_radius_m: float = 0.18
+    agent_radius_m: float = (
+        0.25  # the body (0.18 m) plus where in its 0.1 m cell an obstacle may lie
+    )
     lookahead_m: float = 0.5  # aim at the path's point this far ahead
     turn_tolerance_deg: float = 12.0
-    recovery_steps: int = 11  # after a collision: turn (≈ 90°), then step clear, then replan
+    recovery_steps: int = 36  # after a collision: turn (at most a full turn) until the way is clear
     comfort_m: float = 0.2  # paths closer than this to an obstacle (beyond the radius) are slower
 
 
@@ -127,14 +129,18 @@ class LocalPlanner:
     def __init__(self, cfg: PlannerConfig | None = None):
         self.cfg = cfg or PlannerConfig()
         self._recover = 0
+        self._step_out = 0
         self.free: np.ndarray | None = None
         self.goal: tuple[int, int] | None = None
+        self.blocked: np.ndarray | None = None  # cells collisions showed to be obstacles (kept)
         self.field: np.ndarray | None = None
 
     def set_goal(self, free: np.ndarray, goal: Goal) -> None:
         """Plan to ``goal`` (a cell or a mask of cells) on the free-space map ``free`` (bool
         (H, W), cells of ``cell_m``)."""
-        self.free, self.goal = free.copy(), goal
+        if self.blocked is None or self.blocked.shape != free.shape:
+            self.blocked = np.zeros(free.shape, bool)
+        self.free, self.goal = free & ~self.blocked, goal
         self._goal_mask = _goal_mask(goal, free.shape)
         self.field = plan_field(self.free, goal, self.cfg)
 
@@ -153,6 +159,7 @@ class LocalPlanner:
                     and (rr, cc) != tuple(cell)
                 ):
                     self.free[rr, cc] = False
+                    self.blocked[rr, cc] = True  # remembered across new goals and maps
         self.field = plan_field(self.free, self.goal, self.cfg)
 
     def act(self, cell: tuple[int, int], yaw: float, collided: bool) -> int | None:
@@ -168,10 +175,32 @@ class LocalPlanner:
         w = max(1, int(round(self.cfg.lookahead_m / self.cfg.cell_m)))
         if not np.isfinite(self.field[max(r - w, 0) : r + w + 1, max(c - w, 0) : c + w + 1]).any():
             return None  # no path from anywhere near the agent
+        if self._step_out > 0:  # after turning clear: a couple of steps away from the contact
+            self._step_out -= 1
+            if self._clear_ahead(cell, yaw):
+                return MOVE_FORWARD
+            self._step_out = 0
         if self._recover > 0:
+            # turn until the way ahead is clear on the (updated) map, then step out; a full turn
+            # without a clear heading gives up and follows the field again
             self._recover -= 1
-            return TURN_LEFT if self._recover >= 2 else MOVE_FORWARD  # 9 turns, then 2 steps clear
+            if self._clear_ahead(cell, yaw):
+                self._recover, self._step_out = 0, 1
+                return MOVE_FORWARD
+            return TURN_LEFT
         return self._turn_towards_path(cell, yaw)
+
+    def _clear_ahead(self, cell: tuple[int, int], yaw: float) -> bool:
+        """Whether the cells along one step (0.25 m) plus the body ahead are free and not
+        blocked."""
+        h, w = self.free.shape
+        reach = 0.25 + self.cfg.agent_radius_m
+        for dist in np.arange(self.cfg.cell_m, reach + 1e-9, self.cfg.cell_m / 2):
+            r = int(round(cell[0] + dist / self.cfg.cell_m * np.sin(yaw)))
+            c = int(round(cell[1] + dist / self.cfg.cell_m * np.cos(yaw)))
+            if not (0 <= r < h and 0 <= c < w) or not self.free[r, c]:
+                return False
+        return True
 
     def _turn_towards_path(self, cell: tuple[int, int], yaw: float) -> int:
         r, c = cell

@@ -183,8 +183,15 @@ def test_frontier_baseline_goes_to_the_nearest_edge_of_the_known():
     cells = frontier_cells(free, unknown)
     assert len(cells) and all(free[r, c] for r, c in cells)
     goal = select_frontier((15, 8), free, unknown)
-    assert goal is not None and free[goal] and np.linalg.norm(np.subtract(goal, (15, 8))) >= 5
+    assert goal is not None and free[goal] and np.linalg.norm(np.subtract(goal, (15, 8))) >= 10
     assert select_frontier((15, 8), free, np.zeros_like(free)) is None
+    # facing east (+col) the agent prefers a frontier ahead to an equally near one behind it
+    free2 = np.zeros((40, 40), dtype=bool)
+    free2[18:23, 5:36] = True  # a corridor open at both ends
+    unknown2 = ~free2
+    ahead = select_frontier((20, 20), free2, unknown2, yaw=0.0)
+    behind = select_frontier((20, 20), free2, unknown2, yaw=np.pi)
+    assert ahead[1] > 20 and behind[1] < 20
 
 
 def test_agent_strategy_is_checked():
