@@ -9,7 +9,7 @@ mappers:
   L2M baseline: outputs/mapper2/baseline/eval.json
   focal + λ + LSTM: outputs/mapper2/best/eval.json
 navigation:
-  focal + λ + LSTM, learned seg.: outputs/eval/l2m_best
+  focal + λ + LSTM, learned seg.: outputs/eval/l2m
   L2M baseline, learned seg.: outputs/eval/l2m_baseline
   focal + λ + LSTM, simulator labels (upper bound): outputs/eval/l2m_best_gt
   frontier exploration (no prediction): outputs/eval/frontier

@@ -163,9 +163,9 @@ def _nav_section(cfg: ReportConfig, missing: list[str]) -> tuple[list[str], dict
         )
         hashes = []
         for s in scenes:
-            try:
+            if (scene_dir / s / "manifest.json").exists():
                 hashes.append(f"{s} {content_hash(scene_dir / s)[:12]}")
-            except (OSError, ValueError):
+            else:
                 hashes.append(f"{s} (not on disk)")
         provenance.append(
             f"- **{name}**: `{folder}`; method {conf.get('method')}, checkpoints `{conf.get('checkpoints')}`, "
