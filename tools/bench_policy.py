@@ -25,7 +25,8 @@ from omegaconf import DictConfig
 
 from mjnav.categories import CATEGORY_ID, NUM_CATEGORIES, TARGET_CATEGORIES
 from mjnav.cli import machine_info, run_tool
-from mjnav.scene.generate import GenerateConfig, generate_houses
+from mjnav.scene.generate import GenerateConfig
+from mjnav.scene.generate import run as generate_houses
 from mjnav.scene.loader import load_bundle
 from policy.goals import GoalConfig, select_path
 from policy.planner import LocalPlanner, PlannerConfig, reachable_goal
@@ -60,9 +61,7 @@ def run(cfg: BenchPolicyConfig) -> dict:
     sem = bundle.semantic
     mu = np.eye(NUM_CATEGORIES, dtype=np.float32)[sem].transpose(2, 0, 1)
     sigma = np.random.default_rng(0).uniform(0, 0.3, mu.shape).astype(np.float32)
-    free = ~np.isin(sem, [CATEGORY_ID["wall"], CATEGORY_ID["void"]]) & (
-        mu[CATEGORY_ID["free-space"]] > 0
-    )
+    free = sem == CATEGORY_ID["free-space"]
     start = tuple(int(v) for v in np.argwhere(free)[len(np.argwhere(free)) // 2])
     out: dict = {"machine": machine_info(), "threads": cfg.threads, "map_cells": list(sem.shape)}
     goal_select = {}
