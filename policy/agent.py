@@ -86,6 +86,9 @@ class MultiObjectAgent:
         self.failure: str | None = None
         self._frontier: tuple[int, int] | None = None  # the frontier being explored
         self._near: np.ndarray | None = None  # cells the agent has been within explore_m of
+        # free space on the semantic map's grid for the stop check, where ``free`` is on another
+        # (finer, inflated) grid; None: ``free`` itself
+        self.map_free: np.ndarray | None = None
 
     def target_reached(self, category: int) -> None:
         """The task registered ``category``: drop it and re-plan."""
@@ -216,10 +219,11 @@ class MultiObjectAgent:
             for cat in self.remaining
             if (mu[cat, r0:r1, c0:c1][near] >= self.cfg.stop_threshold).any()
         ]
-        if not confident or self.free.shape != mu.shape[1:]:
+        free_map = self.map_free if self.map_free is not None else self.free
+        if not confident or free_map.shape != mu.shape[1:]:
             return bool(confident)
         # distance from the agent through free space (the target's own cells are entered)
-        free = self.free[r0:r1, c0:c1].copy()
+        free = free_map[r0:r1, c0:c1].copy()
         free[r - r0, c - c0] = True
         for cat in confident:
             hit = mu[cat, r0:r1, c0:c1] >= self.cfg.stop_threshold

@@ -39,6 +39,7 @@ class Slot:
     oracle_free: np.ndarray | None = None  # (H, W) bool on ``oracle_free_frame``
     oracle_free_frame: GridFrame | None = None  # None: ``frame``
     oracle_free_inflated: bool = False  # oracle_free already holds where the agent's centre fits
+    oracle_map_free: np.ndarray | None = None  # (H, W) free space on ``frame`` (the stop check)
     record: bool = False  # keep per-step views for a video
 
 
@@ -132,6 +133,8 @@ def run_slots(
             success_distance_m=agent_cfg.success_distance_m,
         )
         agents.append(MultiObjectAgent(list(s.targets), s.frame, free0, free_frame, a_cfg))
+        if method == "oracle":
+            agents[-1].map_free = s.oracle_map_free
     results: list[dict | None] = [None] * n
     active = list(range(n))
     collided = np.zeros(n, bool)

@@ -34,7 +34,7 @@ from tqdm import tqdm
 from mapping.online import OnlineMapper
 from mapping.projection import ProjectionConfig
 from mapping.train import segmenter_for
-from mjnav.categories import CATEGORY_ID, NUM_CATEGORIES
+from mjnav.categories import CATEGORY_ID, FREE_SPACE, NUM_CATEGORIES
 from mjnav.cli import run_tool
 from mjnav.errors import ConfigError
 from mjnav.scene.loader import load_bundle
@@ -213,6 +213,7 @@ def _slots(eps_modes, bundle, goals, frame, cfg, record_keys) -> list[Slot]:
                 oracle_free=bundle.navigation,  # the true free space, inflated, 0.05 m
                 oracle_free_frame=nav_frame,
                 oracle_free_inflated=True,
+                oracle_map_free=sem == FREE_SPACE,
                 record=(ep.episode_id, stop) in record_keys,
             )
         )
