@@ -69,7 +69,7 @@ def run(cfg: EvalConfig) -> dict:
     n_cls = ens.members[0].num_classes
     cm_o, cm_s = np.zeros((3, 3), np.int64), np.zeros((n_cls, n_cls), np.int64)
     cm_s_unobs, cm_copy_unobs = np.zeros_like(cm_s), np.zeros_like(cm_s)
-    sigma, wrong, unobs = [], [], []
+    sigma, sigma_all, wrong, unobs = [], [], [], []
     for batch in DataLoader(data, batch_size=cfg.batch_size):
         out = ens.predict(batch["spatial"], batch["semantic"])
         occ_p, sem_p = out["occupancy"].argmax(2).numpy(), out["semantic"].argmax(2).numpy()
@@ -82,6 +82,7 @@ def run(cfg: EvalConfig) -> dict:
         cm_copy_unobs += confusion(copied, sem_t, n_cls, unobserved)
         var = out["semantic_var"].gather(2, torch.from_numpy(sem_p).unsqueeze(2)).squeeze(2).numpy()
         sigma.append(np.sqrt(var).ravel())
+        sigma_all.append(out["semantic_var"].sum(2).sqrt().numpy().ravel())
         wrong.append((sem_p != sem_t).ravel())
         unobs.append(unobserved.ravel())
     result = {
@@ -95,6 +96,10 @@ def run(cfg: EvalConfig) -> dict:
         "uncertainty_auroc": auroc(np.concatenate(sigma), np.concatenate(wrong)),
     }
     u = np.concatenate(unobs)
+    # the spread over all classes, not only the predicted one's
+    result["uncertainty_auroc_all_classes"] = auroc(
+        np.concatenate(sigma_all), np.concatenate(wrong)
+    )
     result["uncertainty_auroc_unobserved"] = auroc(
         np.concatenate(sigma)[u], np.concatenate(wrong)[u]
     )
