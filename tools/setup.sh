@@ -4,8 +4,9 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 PY=${PYTHON:-python3}
-if [ ! -x .venv/bin/python ]; then
-  "$PY" -m venv .venv
+if ! .venv/bin/python -m pip --version > /dev/null 2>&1; then
+  # missing, or left half-made by an interrupted run: (re)create it
+  "$PY" -m venv --clear .venv
 fi
 .venv/bin/python -m pip install -q --upgrade pip
 # The CPU build first: a plain `torch` requirement would pull a multi-GB CUDA build.
