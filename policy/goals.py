@@ -26,7 +26,10 @@ class GoalConfig:
     alpha1: float = 0.1  # weight of σ in the upper confidence bound
     alpha2: float = 0.01  # weight of the Euclidean leg length (per cell)
     k: int = 3  # candidate locations per class
-    min_score: float = 0.05  # candidates below this UCB are ignored
+    min_score: float = 0.0  # candidates below this UCB are ignored
+    # an instance is a blob of cells scoring at least this share of the class's best cell: the
+    # map's most likely places for a class, however unsure the map is (L2M takes the arg max)
+    relative_score: float = 0.5
     replan_every: int = 20
 
     def validate(self) -> None:
@@ -55,12 +58,21 @@ def ucb_map(mu: np.ndarray, sigma: np.ndarray, alpha1: float) -> np.ndarray:
 
 
 def top_k_instances(
-    score: np.ndarray, mu: np.ndarray, sigma: np.ndarray, category: int, k: int, min_score: float
+    score: np.ndarray,
+    mu: np.ndarray,
+    sigma: np.ndarray,
+    category: int,
+    k: int,
+    min_score: float,
+    relative_score: float = 0.0,
 ) -> list[Candidate]:
     """The k best *distinct instances* of one class: connected blobs of cells scoring at least
     ``min_score`` (not k neighbouring cells of one blob), ranked by their best score, each placed
     at its score-weighted centre (or its best cell, where the centre falls outside the blob)."""
-    mask = score >= min_score
+    top = float(score.max()) if score.size else 0.0
+    if top <= 0:
+        return []
+    mask = score >= max(min_score, relative_score * top, 1e-12)
     labels, n = ndimage.label(mask, structure=np.ones((3, 3), dtype=int))
     if n == 0:
         return []
@@ -115,7 +127,8 @@ def select_path(
     cfg.validate()
     score = ucb_map(mu, sigma, cfg.alpha1)
     per_class = [
-        top_k_instances(score[c], mu[c], sigma[c], c, cfg.k, cfg.min_score) for c in targets
+        top_k_instances(score[c], mu[c], sigma[c], c, cfg.k, cfg.min_score, cfg.relative_score)
+        for c in targets
     ]
     per_class = [cands for cands in per_class if cands]
     best, best_score = [], -np.inf
@@ -140,7 +153,9 @@ def select_greedy(
     score = ucb_map(mu, sigma, cfg.alpha1)
     best, best_score = [], -np.inf
     for c in targets:
-        for cand in top_k_instances(score[c], mu[c], sigma[c], c, cfg.k, cfg.min_score):
+        for cand in top_k_instances(
+            score[c], mu[c], sigma[c], c, cfg.k, cfg.min_score, cfg.relative_score
+        ):
             s = cand.ucb(cfg.alpha1) - cfg.alpha2 * float(
                 np.linalg.norm(np.subtract(cand.cell, start))
             )

@@ -215,3 +215,19 @@ def test_goal_region_is_near_the_object_around_walls_not_through_them():
     cols = np.argwhere(region)[:, 1]
     assert region.any() and cols.min() > 20  # only the object's side, reached through the door
     assert region[30, 23] and not region[30, 18]
+
+
+def test_an_unsure_map_still_gives_its_most_likely_places():
+    from policy.goals import top_k_instances
+
+    score = np.full((30, 30), 0.001)
+    score[5:8, 5:8] = 0.02  # the best place, though far below any absolute threshold
+    score[20:22, 20:22] = 0.012
+    cands = top_k_instances(
+        score, score, np.zeros_like(score), 3, k=3, min_score=0.0, relative_score=0.5
+    )
+    assert [c.cell for c in cands] == [(6, 6), (20, 20)] or [c.cell for c in cands][0] == (6, 6)
+    assert len(cands) == 2  # the 0.001 background is not an instance
+    assert (
+        top_k_instances(np.zeros((5, 5)), np.zeros((5, 5)), np.zeros((5, 5)), 3, 3, 0.0, 0.5) == []
+    )
