@@ -24,7 +24,7 @@ from omegaconf import DictConfig
 from mjnav.cli import run_tool
 from mjnav.scene.bundle import content_hash
 from mjnav.task.metrics import METRICS
-from mjnav.task.report import fmt, read_results
+from mjnav.task.report import read_results
 
 # thesis, table 4.2 (percent): occupancy and semantic prediction, mean over classes
 THESIS_MAPS = {
@@ -122,7 +122,9 @@ def _nav_section(cfg: ReportConfig, missing: list[str]) -> tuple[list[str], dict
             cells = []
             for m in METRICS:
                 mean, half = agg["overall"][m]
-                cells.append(fmt(100 * mean, 100 * half).replace(".000", ".0"))
+                cells.append(
+                    f"{100 * mean:.1f} ± {100 * half:.1f}" if half == half else f"{100 * mean:.1f}"
+                )
             out.append(
                 f"| mjnav: {name} | {mode.split('=')[1]} | {agg['episodes']} | "
                 + " | ".join(cells)
