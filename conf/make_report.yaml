@@ -11,7 +11,6 @@ mappers:
 navigation:
   focal + λ + LSTM, learned seg.: outputs/eval/l2m
   L2M baseline, learned seg.: outputs/eval/l2m_baseline
-  focal + λ + LSTM, simulator labels (upper bound): outputs/eval/l2m_best_gt
   frontier exploration (no prediction): outputs/eval/frontier
   oracle map: outputs/eval/oracle
 main_navigation: focal + λ + LSTM, learned seg.
