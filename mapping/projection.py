@@ -124,10 +124,8 @@ def accumulated_projection(
     Returns spatial (B, T, 3, S, S) as one-hot-ish class maps (occupied wins over free, unknown
     where nothing was seen) and semantic (B, T, C, S, S) normalised class histograms.
     """
-    b, t = depth.shape[:2]
-    pts = backproject(depth.flatten(0, 1), K).view(b, t, -1, 3)  # (B, T, P, 3)
-    labs = labels.reshape(b, t, -1) if labels is not None else None
-    steps = [_accumulated_at(depth, pts, labs, poses, now, K, cfg) for now in range(t)]
+    pts, labs = _window_points(depth, K, labels)
+    steps = [_accumulated_at(depth, pts, labs, poses, now, K, cfg) for now in range(depth.shape[1])]
     return torch.stack([s[0] for s in steps], 1), torch.stack([s[1] for s in steps], 1)
 
 
@@ -140,10 +138,15 @@ def projection_at_last(
 ) -> tuple[torch.Tensor, torch.Tensor]:
     """The last step of :func:`accumulated_projection` alone, (B, 3, S, S) and (B, C, S, S): what
     an agent needs online, one step at a time."""
+    pts, labs = _window_points(depth, K, labels)
+    return _accumulated_at(depth, pts, labs, poses, depth.shape[1] - 1, K, cfg)
+
+
+def _window_points(depth, K, labels):
+    """A window's camera points (B, T, P, 3) and their labels (B, T, P) or None."""
     b, t = depth.shape[:2]
     pts = backproject(depth.flatten(0, 1), K).view(b, t, -1, 3)
-    labs = labels.reshape(b, t, -1) if labels is not None else None
-    return _accumulated_at(depth, pts, labs, poses, t - 1, K, cfg)
+    return pts, labels.reshape(b, t, -1) if labels is not None else None
 
 
 def _accumulated_at(depth, pts, labs, poses, now, K, cfg):

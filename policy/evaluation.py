@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 
 import numpy as np
 import torch
@@ -61,7 +61,6 @@ class Timing:
     planning: float = 0.0
     steps: int = 0
     env_steps: int = 0
-    extra: dict = field(default_factory=dict)
 
 
 def pose_from_gps(start: np.ndarray, gps: np.ndarray, compass: np.ndarray) -> np.ndarray:
