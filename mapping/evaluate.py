@@ -39,7 +39,7 @@ def load_ensemble(folder: str | Path) -> Ensemble:
         raise FileNotFoundError(f"no member*.pt in {folder}; train with tools/train_mapper.py")
     ens = Ensemble(n=0)
     ens.members = torch.nn.ModuleList([load_member(p) for p in paths])
-    return ens.eval()
+    return ens.for_inference()
 
 
 def auroc(scores: np.ndarray, positive: np.ndarray) -> float:

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 import torch
 from torch import nn
 from torch.nn import functional as F
+from torch.nn.utils.fusion import fuse_conv_bn_eval
 
 
 @dataclass
@@ -178,20 +179,12 @@ class Ensemble(nn.Module):
         """One step (T = 1) of every member with its LSTM states carried: returns the
         :meth:`predict` dict for (B, 3|C, S, S) inputs and the members' new states."""
         states = states or [(None, None)] * len(self.members)
-        occ, sem, new = [], [], []
+        moments, new = _Moments(), []
         for m, st in zip(self.members, states, strict=True):
             o, s, st = m(spatial.unsqueeze(1), semantic.unsqueeze(1), st)
-            occ.append(o[:, 0].softmax(1))
-            sem.append(s[:, 0].softmax(1))
+            moments.add(o[:, 0].softmax(1), s[:, 0].softmax(1))
             new.append(st)
-        occ, sem = torch.stack(occ), torch.stack(sem)
-        out = {
-            "occupancy": occ.mean(0),
-            "occupancy_var": occ.var(0, unbiased=False),
-            "semantic": sem.mean(0),
-            "semantic_var": sem.var(0, unbiased=False),
-        }
-        return out, new
+        return moments.result(), new
 
     @property
     def has_lstm(self) -> bool:
@@ -201,18 +194,69 @@ class Ensemble(nn.Module):
     def predict(self, spatial: torch.Tensor, semantic: torch.Tensor) -> dict[str, torch.Tensor]:
         """Mean occupancy and semantic probabilities and their variances over the members:
         occupancy (B, T, 3, S, S), semantic (B, T, C, S, S), *_var alike."""
-        occ, sem = [], []
+        moments = _Moments()
         for m in self.members:
             o, s, _ = m(spatial, semantic)
-            occ.append(o.softmax(2))
-            sem.append(s.softmax(2))
-        occ, sem = torch.stack(occ), torch.stack(sem)  # (n, B, T, …)
-        return {
-            "occupancy": occ.mean(0),
-            "occupancy_var": occ.var(0, unbiased=False),
-            "semantic": sem.mean(0),
-            "semantic_var": sem.var(0, unbiased=False),
-        }
+            moments.add(o.softmax(2), s.softmax(2))
+        return moments.result()
+
+    def for_inference(self) -> Ensemble:
+        """Make this ensemble fast for inference, in place: eval mode, every BatchNorm folded
+        into the convolution before it, weights in channels-last layout (oneDNN's fast path on
+        CPUs). Outputs equal the plain model's to float rounding; the state dict changes (no
+        BatchNorm entries), so save checkpoints before, never after."""
+        self.eval()
+        for m in self.members:
+            fold_batchnorm(m)
+        return self.to(memory_format=torch.channels_last)
+
+
+class _Moments:
+    """Running mean and (population) variance of the members' probabilities, accumulated one
+    member at a time by Welford's update (no (n, B, …) stack — ``Tensor.var`` over a leading
+    dim is slow on CPU — and exact zeros for identical members)."""
+
+    def __init__(self):
+        self.n, self.stats = 0, None
+
+    def add(self, occupancy: torch.Tensor, semantic: torch.Tensor) -> None:
+        self.n += 1
+        pair = (occupancy, semantic)
+        if self.stats is None:
+            self.stats = [
+                (p.clone(memory_format=torch.contiguous_format), torch.zeros_like(p)) for p in pair
+            ]
+            return
+        for (mean, m2), p in zip(self.stats, pair, strict=True):
+            delta = p - mean
+            mean.add_(delta, alpha=1.0 / self.n)
+            m2.addcmul_(delta, p - mean)
+
+    def result(self) -> dict[str, torch.Tensor]:
+        out = {}
+        for name, (mean, m2) in zip(("occupancy", "semantic"), self.stats, strict=True):
+            out[name] = mean
+            out[name + "_var"] = (m2 / self.n).clamp_min_(0).contiguous()
+        return out
+
+
+def fold_batchnorm(module: nn.Module) -> nn.Module:
+    """Fold (in place) each eval-mode BatchNorm2d into the Conv2d it follows — in a Sequential,
+    or a :class:`BasicBlock`'s conv/bn pairs — and put an Identity in its place."""
+    if isinstance(module, BasicBlock):
+        for conv, bn in (("conv1", "bn1"), ("conv2", "bn2")):
+            fused = fuse_conv_bn_eval(getattr(module, conv).eval(), getattr(module, bn).eval())
+            setattr(module, conv, fused)
+            setattr(module, bn, nn.Identity())
+    if isinstance(module, nn.Sequential):
+        items = list(module)
+        for k in range(len(items) - 1):
+            if isinstance(items[k], nn.Conv2d) and isinstance(items[k + 1], nn.BatchNorm2d):
+                module[k] = fuse_conv_bn_eval(items[k].eval(), items[k + 1].eval())
+                module[k + 1] = nn.Identity()
+    for child in module.children():
+        fold_batchnorm(child)
+    return module
 
 
 def count_parameters(module: nn.Module) -> int:

@@ -18,7 +18,7 @@ import torch
 from torch.nn import functional as F
 
 from mapping.metrics import class_metrics, confusion
-from mapping.models import UNet, UNetConfig
+from mapping.models import UNet, UNetConfig, fold_batchnorm
 
 
 @dataclass
@@ -53,6 +53,13 @@ class Segmenter(torch.nn.Module):
     @torch.no_grad()
     def labels(self, rgb: torch.Tensor) -> torch.Tensor:
         return self.eval()(rgb).argmax(1)
+
+    def for_inference(self) -> Segmenter:
+        """In place, for online use: eval mode, BatchNorm folded into the convolutions,
+        channels-last weights (see :meth:`mapping.models.Ensemble.for_inference`). The state
+        dict changes, and with it the input cache's key: keep the loaded module for caches."""
+        fold_batchnorm(self.eval())
+        return self.to(memory_format=torch.channels_last)
 
 
 def _frames(path: str | Path) -> tuple[np.ndarray, np.ndarray]:

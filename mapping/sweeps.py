@@ -51,6 +51,8 @@ def summarise(runs: list[dict], kind: str) -> dict[str, dict[str, float]]:
 
 
 def plot(summary: dict[str, dict[str, float]], title: str, path: str | Path) -> None:
+    """Two panels, spatial and object mean F1 per setting (± std over seeds), each scaled to
+    its own data: undertrained CPU runs have object F1 of a few percent."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -58,21 +60,24 @@ def plot(summary: dict[str, dict[str, float]], title: str, path: str | Path) -> 
 
     names = list(summary)
     x = np.arange(len(names))
-    fig, ax = plt.subplots(figsize=(max(5, 1.4 * len(names)), 4))
-    for k, (key, colour) in enumerate((("spatial_f1", "tab:blue"), ("object_f1", "tab:orange"))):
-        ax.bar(
-            x + (k - 0.5) * 0.38,
-            [summary[n][key] for n in names],
-            0.38,
-            yerr=[summary[n][key + "_std"] for n in names],
-            label=key.replace("_f1", " mean F1"),
-            color=colour,
-            capsize=3,
-        )
-    ax.set_xticks(x, names)
-    ax.set_ylim(0, 1)
-    ax.set_title(title)
-    ax.legend()
+    fig, axes = plt.subplots(1, 2, figsize=(max(7, 2.4 * len(names)), 3.8))
+    for ax, (key, colour, label) in zip(
+        axes,
+        (("spatial_f1", "tab:blue", "spatial"), ("object_f1", "tab:orange", "object")),
+        strict=True,
+    ):
+        means = [summary[n][key] for n in names]
+        stds = [summary[n][key + "_std"] for n in names]
+        ax.bar(x, means, 0.6, yerr=stds, color=colour, capsize=3)
+        for xi, m in zip(x, means, strict=True):
+            ax.annotate(f"{m:.3f}", (xi, m), ha="center", va="bottom", fontsize=8)
+        top = max(m + s for m, s in zip(means, stds, strict=True))
+        ax.set_ylim(0, min(1.0, 1.25 * top) if top > 0 else 1.0)
+        ax.set_xticks(x, names, rotation=20 if len(names) > 3 else 0)
+        ax.set_ylabel(f"{label} mean F1 (val)")
+        ax.set_title(label)
+    seeds = sorted({summary[n]["seeds"] for n in names})
+    fig.suptitle(f"{title} ({'/'.join(map(str, seeds))} seeds)")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)

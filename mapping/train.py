@@ -53,6 +53,7 @@ class TrainConfig:
     progress: bool = True
     device: str = "auto"
     output: str = "outputs/mapper"
+    init: str = ""  # a folder of member*.pt (e.g. weights/l2m_best): start from those weights
 
 
 def _device(name: str) -> torch.device:
@@ -101,7 +102,22 @@ def _identity(cfg: TrainConfig) -> dict:
         "lr": cfg.lr,
         "batch_size": cfg.batch_size,
         "data": str(cfg.data),
-    }
+    } | ({"init": str(cfg.init)} if cfg.init else {})
+
+
+def _initial_weights(member: int, cfg: TrainConfig) -> dict:
+    """Member ``member``'s weights from ``cfg.init`` (float32), checked against the model config."""
+    path = Path(cfg.init) / f"member{member}.pt"
+    if not path.exists():
+        raise TrainingError(f"init={cfg.init}: no {path.name} there for member {member}")
+    blob = torch.load(path, map_location="cpu")
+    stored = blob.get("config", {}).get("model")
+    if stored != asdict(cfg.model):
+        raise TrainingError(
+            f"{path} has model config {stored}, this run {asdict(cfg.model)}; "
+            "set model.* to match (e.g. +experiment=best) or drop init"
+        )
+    return {k: v.float() if v.is_floating_point() else v for k, v in blob["model"].items()}
 
 
 def _save(path: Path, blob: dict) -> None:
@@ -147,6 +163,8 @@ def train_member(
     device = _device(cfg.device)
     ckpt_path = out / f"member{member}.pt"
     torch.manual_seed(cfg.seed * 1000 + member)
+    # not channels-last: 17 % faster here at width 8, but this CPU build of torch segfaults in
+    # its backward at width 4 (inference uses it: Ensemble.for_inference)
     model = HierarchicalMapper(train.cfg.num_classes, cfg.model).to(device)
     opt = torch.optim.Adam(model.parameters(), lr=cfg.lr)
     sched = torch.optim.lr_scheduler.ExponentialLR(opt, gamma=cfg.lr_decay)
@@ -161,6 +179,8 @@ def train_member(
         opt.load_state_dict(blob["optimizer"])
         sched.load_state_dict(blob["scheduler"])
         start, last = blob["epoch"] + 1, blob.get("last", {})
+    elif cfg.init:
+        model.load_state_dict(_initial_weights(member, cfg))
     g = torch.Generator().manual_seed(cfg.seed * 1000 + member)
     loader = DataLoader(
         train, batch_size=cfg.batch_size, shuffle=True, generator=g, num_workers=cfg.loader_workers

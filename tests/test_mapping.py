@@ -1,5 +1,7 @@
 """L2M mapping: projection, registration, losses, models, ensemble, training."""
 
+import copy
+
 import numpy as np
 import pytest
 import torch
@@ -127,6 +129,49 @@ def test_ensemble_variance_is_zero_for_identical_members():
         )
         > 1e-6
     )
+
+
+@pytest.mark.parametrize("lstm", [False, True])
+def test_for_inference_folds_batchnorm_and_keeps_the_outputs(lstm):
+    torch.manual_seed(1)
+    ens = Ensemble(n=2, cfg=UNetConfig(width=4, lstm=lstm))
+    with torch.no_grad():  # non-trivial batch-norm statistics, as after training
+        for _ in range(5):
+            for m in ens.members:
+                m(torch.rand(3, 2, 3, 32, 32), torch.rand(3, 2, 27, 32, 32))
+    ens.eval()
+    spatial, semantic = torch.rand(3, 2, 3, 32, 32), torch.rand(3, 2, 27, 32, 32)
+    plain = ens.predict(spatial, semantic)
+    stacked = [m(spatial, semantic) for m in ens.members]
+    with torch.no_grad():
+        probs = torch.stack([s.softmax(2) for _, s, _ in stacked])
+    assert torch.allclose(plain["semantic_var"], probs.var(0, unbiased=False), atol=1e-6)
+    assert torch.allclose(plain["semantic"], probs.mean(0), atol=1e-6)
+    fast = copy.deepcopy(ens).for_inference()
+    assert not any(isinstance(m, torch.nn.BatchNorm2d) for m in fast.modules())
+    folded = fast.predict(spatial, semantic)
+    for key in plain:
+        assert folded[key].shape == plain[key].shape
+        assert torch.allclose(folded[key], plain[key], atol=1e-5), key
+    one, states = fast.step(spatial[:, 0], semantic[:, 0])  # the online path too
+    assert torch.allclose(one["semantic"], plain["semantic"][:, 0], atol=1e-5)
+    two, _ = fast.step(spatial[:, 1], semantic[:, 1], states)
+    assert torch.allclose(two["occupancy"], plain["occupancy"][:, 1], atol=1e-5)
+
+
+def test_segmenter_for_inference_gives_the_same_logits():
+    from mapping.segmenter import Segmenter
+
+    torch.manual_seed(2)
+    seg = Segmenter(27, UNetConfig(width=4))
+    with torch.no_grad():
+        for _ in range(3):
+            seg.train()(torch.randint(0, 256, (2, 32, 32, 3), dtype=torch.uint8))
+    rgb = torch.randint(0, 256, (3, 32, 32, 3), dtype=torch.uint8)
+    with torch.no_grad():
+        plain = seg.eval()(rgb)
+        fast = copy.deepcopy(seg).for_inference()(rgb)
+    assert torch.allclose(fast, plain, atol=1e-4)
 
 
 def test_lstm_keeps_state_across_a_window_and_histories_matter():

@@ -8,7 +8,7 @@ import pytest
 import torch
 
 from mapping.dataset import DatasetError, MapWindows, check_file, input_cache
-from mapping.models import UNetConfig
+from mapping.models import HierarchicalMapper, UNetConfig
 from mapping.train import TrainConfig, TrainingError, load_member, run
 from mjnav.datagen import CollectConfig, bytes_per_step, collect_house
 from mjnav.datagen import run as collect
@@ -125,6 +125,37 @@ def test_training_lowers_the_loss_checkpoints_and_resumes(map_data, tmp_path):
     cfg.model = UNetConfig(width=8)
     with pytest.raises(TrainingError, match="another config"):
         run(cfg)
+
+
+def test_training_can_start_from_an_ensemble_and_checks_its_config(map_data, tmp_path):
+    path, _ = map_data
+    base = dict(data=str(path), ensemble=1, epochs=1, batch_size=2, val_fraction=0.34)
+    run(TrainConfig(**base, model=UNetConfig(width=4), output=str(tmp_path / "a")))
+    start = load_member(tmp_path / "a" / "member0.pt").state_dict()
+    # lr 0: the weights stay where init put them (batch-norm statistics still move)
+    run(
+        TrainConfig(
+            **base,
+            lr=0.0,
+            model=UNetConfig(width=4),
+            init=str(tmp_path / "a"),
+            output=str(tmp_path / "b"),
+        )
+    )
+    after = load_member(tmp_path / "b" / "member0.pt").state_dict()
+    conv = "semantic.encoder.stem.0.weight"
+    assert torch.equal(after[conv], start[conv])
+    fresh = HierarchicalMapper(cfg=UNetConfig(width=4)).state_dict()[conv]
+    assert not torch.equal(fresh, start[conv])
+    with pytest.raises(TrainingError, match="member0.pt has model config"):
+        run(
+            TrainConfig(
+                **base,
+                model=UNetConfig(width=4, lstm=True),
+                init=str(tmp_path / "a"),
+                output=str(tmp_path / "c"),
+            )
+        )
 
 
 def test_auroc_by_hand_and_evaluation_reports_every_figure(map_data, tmp_path):

@@ -3,12 +3,14 @@
     python tools/bench_mapping.py [threads=2]
 
 Ensemble inference latency per step (n = 4, 64×64, with and without the LSTM) for one env and
-per env with 16 envs batched, training samples/s (windows of 10 steps, batch 12), peak memory,
+per env with 16 envs batched, of the plain modules and of ``Ensemble.for_inference()`` (what
+evaluation runs), training samples/s (windows of 10 steps, batch 12), peak memory,
 and the time to build one window's inputs (accumulated projections) from depth.
 """
 
 from __future__ import annotations
 
+import copy
 import json
 import resource
 import time
@@ -45,13 +47,17 @@ def run(cfg: BenchMappingConfig) -> dict:
     out: dict = {"machine": machine_info(), "threads": cfg.threads}
     for lstm in (False, True):
         ens = Ensemble(4, cfg=UNetConfig(lstm=lstm)).eval()
-        one = _latency(ens, 1, cfg.repeats)
-        sixteen = _latency(ens, 16, max(3, cfg.repeats // 4))
-        out[f"inference_lstm_{lstm}"] = {
-            "parameters": count_parameters(ens),
-            "ms_per_step_1_env": round(one * 1e3, 2),
-            "ms_per_env_16_batched": round(sixteen / 16 * 1e3, 2),
-        }
+        row = {"parameters": count_parameters(ens)}
+        # plain: the trained modules as they are; for_inference: what evaluation runs
+        # (BatchNorm folded, channels-last), measured in the same process
+        for name, model in (("plain", copy.deepcopy(ens)), ("for_inference", ens.for_inference())):
+            one = _latency(model, 1, cfg.repeats)
+            sixteen = _latency(model, 16, max(3, cfg.repeats // 4))
+            row[name] = {
+                "ms_per_step_1_env": round(one * 1e3, 2),
+                "ms_per_env_16_batched": round(sixteen / 16 * 1e3, 2),
+            }
+        out[f"inference_lstm_{lstm}"] = row
     model = HierarchicalMapper(cfg=UNetConfig(lstm=True))
     opt = torch.optim.Adam(model.parameters(), lr=2e-4)
     x, y = torch.rand(12, 10, 3, 64, 64), torch.rand(12, 10, 27, 64, 64)

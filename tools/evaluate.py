@@ -273,6 +273,8 @@ def run(cfg: EvaluateConfig) -> Path:
             load_ensemble_checked(cfg.checkpoints, cfg.model) if cfg.method == "l2m" else None
         )
         segmenter = segmenter_for(cfg.segmentation, cfg.segmenter)
+        if segmenter is not None:
+            segmenter.for_inference()  # BatchNorm folded, channels-last (same labels, faster)
         proj = ProjectionConfig(camera_height_m=sim.agent.camera_height_m)
         mapper_parts = (ensemble, segmenter, proj)
     (out / "config.json").write_text(json.dumps(asdict(cfg), indent=1, default=str))
