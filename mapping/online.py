@@ -16,7 +16,7 @@ import torch
 
 from mapping.global_map import GlobalMaps
 from mapping.models import Ensemble
-from mapping.projection import UNKNOWN, ProjectionConfig, projection_at_last
+from mapping.projection import UNKNOWN, ProjectionConfig, projection_of_points, visible_points
 
 
 def _rows(tree, idx: torch.Tensor):
@@ -67,6 +67,7 @@ class OnlineMapper:
         self.K = torch.as_tensor(K, dtype=torch.float32)
         self.segmenter = segmenter
         self.maps: list[GlobalMaps | None] = [None] * batch
+        # per agent, the window's steps so far: (visible points, their labels, pose)
         self._frames: list[list[tuple[torch.Tensor, torch.Tensor, torch.Tensor]]] = [
             [] for _ in range(batch)
         ]
@@ -96,15 +97,21 @@ class OnlineMapper:
         labels = torch.as_tensor(labels).long()
         poses = torch.as_tensor(poses, dtype=torch.float32)
         spatial, semantic = [], []
+        # each frame is back-projected once; the window's points are re-binned every step
+        visible = visible_points(depth, self.K, labels, self.proj)
         for j, i in enumerate(agents):
             if len(self._frames[i]) == self.window:  # a new window: accumulation and LSTM restart
                 self._frames[i] = []
                 _zero_rows(self.states, i)
-            self._frames[i].append((depth[j], labels[j], poses[j]))
-            d, lab, p = (torch.stack(x)[None] for x in zip(*self._frames[i], strict=True))
-            sp, se = projection_at_last(d, self.K, lab, p, self.proj)
-            spatial.append(sp[0])
-            semantic.append(se[0])
+            self._frames[i].append((*visible[j], poses[j]))
+            frames = self._frames[i]
+            sp, se = projection_of_points(
+                [(pts, lab) for pts, lab, _ in frames],
+                torch.stack([pose for *_, pose in frames]),
+                self.proj,
+            )
+            spatial.append(sp)
+            semantic.append(se)
         spatial, semantic = torch.stack(spatial), torch.stack(semantic)
         observed = spatial[:, UNKNOWN] < 0.5
         if self.ensemble is not None:

@@ -58,8 +58,8 @@ def to_cells(
 
 
 def project(
-    depth: torch.Tensor,
-    K: torch.Tensor,
+    depth: torch.Tensor | None,
+    K: torch.Tensor | None,
     labels: torch.Tensor | None,
     cfg: ProjectionConfig,
     points: torch.Tensor | None = None,
@@ -77,17 +77,17 @@ def project(
     cls = torch.where(height < cfg.floor_band_m, FREE, OCCUPIED)
     s = cfg.size
     flat = (row * s + col).clamp(0, s * s - 1)
-    spatial = torch.zeros(b, 3, s * s, dtype=torch.float32)
-    batch = torch.arange(b).unsqueeze(1).expand_as(flat)
-    spatial.index_put_(
-        (batch[keep], cls[keep], flat[keep]), torch.ones(int(keep.sum())), accumulate=True
-    )
-    semantic = torch.zeros(b, cfg.num_classes, s * s, dtype=torch.float32)
+    # per-cell counts by bincount over (batch, class, cell) ids: exact, and several times faster
+    # than index_put_ with accumulate on CPU
+    bi = torch.arange(b).unsqueeze(1).expand_as(flat)[keep]
+    cell, nc = flat[keep], cfg.num_classes
+    spatial = torch.bincount((bi * 3 + cls[keep]) * s * s + cell, minlength=b * 3 * s * s)
     if labels is not None:
-        lab = labels.reshape(b, -1).long()
-        semantic.index_put_(
-            (batch[keep], lab[keep], flat[keep]), torch.ones(int(keep.sum())), accumulate=True
-        )
+        lab = labels.reshape(b, -1).long()[keep]
+        semantic = torch.bincount((bi * nc + lab) * s * s + cell, minlength=b * nc * s * s)
+    else:
+        semantic = torch.zeros(b * nc * s * s)
+    spatial, semantic = spatial.float(), semantic.float()
     return spatial.view(b, 3, s, s), semantic.view(b, cfg.num_classes, s, s)
 
 
@@ -129,17 +129,37 @@ def accumulated_projection(
     return torch.stack([s[0] for s in steps], 1), torch.stack([s[1] for s in steps], 1)
 
 
-def projection_at_last(
-    depth: torch.Tensor,
-    K: torch.Tensor,
-    labels: torch.Tensor | None,
+def visible_points(
+    depth: torch.Tensor, K: torch.Tensor, labels: torch.Tensor | None, cfg: ProjectionConfig
+) -> list[tuple[torch.Tensor, torch.Tensor | None]]:
+    """Per frame of (B, H, W) depth: the camera points (P, 3) that can ever count in a
+    projection (finite, not above the agent) and their labels (P,) — what an online mapper keeps
+    of each step, so that later steps re-bin them without back-projecting again."""
+    b = depth.shape[0]
+    pts = backproject(depth, K).reshape(b, -1, 3)
+    keep = torch.isfinite(pts).all(-1) & (pts[..., 2] + cfg.camera_height_m <= cfg.agent_height_m)
+    lab = labels.reshape(b, -1) if labels is not None else None
+    return [(pts[k][keep[k]], lab[k][keep[k]] if lab is not None else None) for k in range(b)]
+
+
+def projection_of_points(
+    frames: list[tuple[torch.Tensor, torch.Tensor | None]],
     poses: torch.Tensor,
     cfg: ProjectionConfig,
 ) -> tuple[torch.Tensor, torch.Tensor]:
-    """The last step of :func:`accumulated_projection` alone, (B, 3, S, S) and (B, C, S, S): what
-    an agent needs online, one step at a time."""
-    pts, labs = _window_points(depth, K, labels)
-    return _accumulated_at(depth, pts, labs, poses, depth.shape[1] - 1, K, cfg)
+    """One agent's accumulated projection at its last step, (3, S, S) and (C, S, S), from the
+    :func:`visible_points` of each step so far and their poses (T, 3): equal to the last step of
+    :func:`accumulated_projection` over the same frames."""
+    now = poses[-1:]
+    moved = torch.cat(
+        [
+            transform_points(pts[None], relative_pose(poses[t : t + 1], now))[0]
+            for t, (pts, _) in enumerate(frames)
+        ]
+    )
+    labs = None if frames[0][1] is None else torch.cat([lab for _, lab in frames])[None]
+    counts, hist = project(None, None, labs, cfg, points=moved[None])
+    return spatial_classes(counts)[0], _normalised(hist)[0]
 
 
 def _window_points(depth, K, labels):
@@ -161,7 +181,12 @@ def _accumulated_at(depth, pts, labs, poses, now, K, cfg):
     )
     lab = labs[:, : now + 1].reshape(b, -1) if labs is not None else None
     counts, hist = project(depth[:, 0], K, lab, cfg, points=moved)
-    return spatial_classes(counts), hist / hist.sum(1, keepdim=True).clamp(min=1.0)
+    return spatial_classes(counts), _normalised(hist)
+
+
+def _normalised(hist: torch.Tensor) -> torch.Tensor:
+    """Class histograms (B, C, S, S) → per-cell class frequencies (zero where nothing fell)."""
+    return hist / hist.sum(1, keepdim=True).clamp(min=1.0)
 
 
 def spatial_classes(counts: torch.Tensor) -> torch.Tensor:

@@ -109,6 +109,8 @@ def test_online_mapper_matches_the_training_windows():
     proj = ProjectionConfig(size=32)
     t = 4
     depth = 1.0 + 2.0 * torch.rand(1, t, 64, 64)
+    depth[0, 1, :5] = float("inf")  # no return
+    depth[0, 2, 5:8] = float("nan")
     labels = torch.randint(0, 27, (1, t, 64, 64))
     poses = torch.tensor([[[0.1 * k, 0.05 * k, 0.1 * k] for k in range(t)]])
     from mapping.projection import accumulated_projection
@@ -119,6 +121,9 @@ def test_online_mapper_matches_the_training_windows():
     online.reset(0, (-5.0, -5.0), (100, 100))
     for k in range(t):
         online.step([0], depth[:, k], labels[:, k], poses[:, k])
+        # the inputs exactly (each frame's points kept, re-binned each step), then the outputs
+        assert torch.equal(online.last["spatial"][0], sp[0, k])
+        torch.testing.assert_close(online.last["semantic_in"][0], se[0, k])
         torch.testing.assert_close(
             online.last["semantic"][0], whole["semantic"][0, k], atol=1e-5, rtol=1e-4
         )
