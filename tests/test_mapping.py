@@ -36,6 +36,43 @@ def test_a_wall_at_a_known_distance_fills_the_expected_cells():
         )
 
 
+def _rot(yaw: float) -> np.ndarray:
+    return np.array([[np.cos(yaw), -np.sin(yaw)], [np.sin(yaw), np.cos(yaw)]])
+
+
+def test_a_wall_seen_from_one_pose_lands_where_it_is_in_another_pose_frame():
+    """Property over random pose pairs: frame 0 (pose A) sees a flat wall at distance d, frame 1
+    (pose B) sees nothing; at step 1 the occupied cells are the wall segment, computed here in
+    the world frame by hand, expressed in B's egocentric grid."""
+    K, half_fov = _K(), np.deg2rad(79.0) / 2
+    rng = np.random.default_rng(7)
+    for _ in range(25):
+        a = np.array([*rng.uniform(-5, 5, 2), rng.uniform(-np.pi, np.pi)])
+        b = np.array([*(a[:2] + rng.uniform(-1.0, 1.0, 2)), rng.uniform(-np.pi, np.pi)])
+        d = rng.uniform(0.9, 2.5)
+        depth = torch.zeros(1, 2, 128, 128)  # frame 1: no valid depth
+        depth[0, 0] = d
+        poses = torch.tensor(np.stack([a, b]), dtype=torch.float32).unsqueeze(0)
+        spatial, _ = accumulated_projection(depth, K, None, poses, CFG)
+        got = {tuple(c) for c in torch.nonzero(spatial[0, 1, OCCUPIED]).tolist()}
+        # the wall in A's frame (x forward, y left), to the world, to B's frame, to B's cells
+        lateral = np.linspace(-d * np.tan(half_fov), d * np.tan(half_fov), 400)
+        wall_a = np.stack([np.full_like(lateral, d), lateral], 1)
+        world = wall_a @ _rot(a[2]).T + a[:2]
+        in_b = (world - b[:2]) @ _rot(b[2])
+        rows = CFG.size // 2 - 1 - np.floor(in_b[:, 0] / CFG.cell_m).astype(int)
+        cols = CFG.size // 2 - 1 - np.floor(in_b[:, 1] / CFG.cell_m).astype(int)
+        ok = (rows >= 0) & (rows < CFG.size) & (cols >= 0) & (cols < CFG.size)
+        want = set(zip(rows[ok].tolist(), cols[ok].tolist(), strict=True))
+        assert len(want) > 10 and got
+
+        def near(c, cells):
+            return any(abs(c[0] - r) <= 1 and abs(c[1] - q) <= 1 for r, q in cells)
+
+        assert all(near(c, want) for c in got), (a, b, d)
+        assert sum(near(c, got) for c in want) >= 0.95 * len(want), (a, b, d)
+
+
 def test_the_floor_is_free_and_the_ceiling_ignored():
     K = _K()
     h = 128
