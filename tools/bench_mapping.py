@@ -5,7 +5,9 @@
 Ensemble inference latency per step (n = 4, 64×64, with and without the LSTM) for one env and
 per env with 16 envs batched, of the plain modules and of ``Ensemble.for_inference()`` (what
 evaluation runs), training samples/s (windows of 10 steps, batch 12), peak memory,
-and the time to build one window's inputs (accumulated projections) from depth.
+the time to build one window's inputs (accumulated projections) from depth, and data-collection
+frames/s (``tools/collect_map_data.py``'s loop: render, crop the ground truth, write HDF5) with
+and without RGB.
 """
 
 from __future__ import annotations
@@ -13,6 +15,7 @@ from __future__ import annotations
 import copy
 import json
 import resource
+import tempfile
 import time
 from dataclasses import dataclass
 
@@ -25,12 +28,17 @@ from mapping.losses import LossConfig, mapping_loss
 from mapping.models import Ensemble, HierarchicalMapper, UNetConfig, count_parameters
 from mapping.projection import ProjectionConfig, accumulated_projection
 from mjnav.cli import machine_info
+from mjnav.datagen import CollectConfig
+from mjnav.datagen import run as collect
+from mjnav.scene.generate import GenerateConfig
+from mjnav.scene.generate import run as generate_houses
 
 
 @dataclass
 class BenchMappingConfig:
     threads: int = 2
     repeats: int = 20
+    collect_houses: int = 1  # data collection: houses × 40 windows × 10 steps (0: skip)
 
 
 def _latency(ens: Ensemble, batch: int, repeats: int) -> float:
@@ -40,6 +48,23 @@ def _latency(ens: Ensemble, batch: int, repeats: int) -> float:
     for _ in range(repeats):
         ens.predict(x, y)
     return (time.perf_counter() - t0) / repeats
+
+
+def _collect_rate(houses: int) -> dict:
+    scenes = [
+        str(p)
+        for p in generate_houses(GenerateConfig(split="train", num_houses=houses, progress=False))
+    ]
+    rates = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        for rgb in (False, True):
+            c = CollectConfig(scenes=scenes, windows_per_house=40, rgb=rgb, progress=False)
+            c.output = f"{tmp}/rgb_{rgb}.h5"
+            t0 = time.perf_counter()
+            collect(c)
+            frames = houses * c.windows_per_house * c.window
+            rates[f"frames_per_s_rgb_{rgb}"] = round(frames / (time.perf_counter() - t0), 1)
+    return rates
 
 
 def run(cfg: BenchMappingConfig) -> dict:
@@ -81,6 +106,8 @@ def run(cfg: BenchMappingConfig) -> dict:
     t0 = time.perf_counter()
     accumulated_projection(depth, K, labels, poses, ProjectionConfig())
     out["window_inputs_s"] = round(time.perf_counter() - t0, 3)
+    if cfg.collect_houses:
+        out["data_collection"] = _collect_rate(cfg.collect_houses)
     out["peak_rss_mb"] = round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 1)
     return out
 
