@@ -289,3 +289,40 @@ def test_ground_truth_crop_follows_the_pose():
     crop = semantic_crop(bundle, np.array([4.0, 2.0, np.pi / 2]), 32, 0.1)
     assert [tuple(x) for x in np.argwhere(crop == 6)] == [(5, 16)]
     assert occupancy_crop(np.array([[17, 0, 6]])).tolist() == [[2, 0, 1]]
+
+
+def test_exported_weights_keep_the_whole_training_history(map_data, tmp_path):
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tools"))
+    from export_weights import ExportConfig
+    from export_weights import run as export
+
+    from mapping.evaluate import EvalConfig
+    from mapping.evaluate import run as evaluate
+
+    path, _ = map_data
+    base = dict(data=str(path), ensemble=1, epochs=1, batch_size=2, model=UNetConfig(width=4))
+    shipped = tmp_path / "weights"
+    run(TrainConfig(**base, output=str(tmp_path / "a")))
+    (tmp_path / "a" / "command.txt").write_text("train a\n")
+    export(ExportConfig(source=str(tmp_path / "a"), output=str(shipped)))
+    # fine-tune from the shipped copy, evaluate, and ship over it
+    run(TrainConfig(**base, init=str(shipped), output=str(tmp_path / "b")))
+    (tmp_path / "b" / "command.txt").write_text("fine-tune b\n")
+    evaluate(EvalConfig(checkpoints=str(tmp_path / "b"), data=str(path)))
+    export(ExportConfig(source=str(tmp_path / "b"), output=str(shipped)))
+    assert (shipped / "command.txt").read_text() == "train a\nfine-tune b\n"
+    rows = [json.loads(line) for line in (shipped / "metrics.jsonl").read_text().splitlines()]
+    assert len(rows) == 2 and "init" not in rows[0] and rows[1]["init"] == str(shipped)
+    blob = torch.load(shipped / "member0.pt")
+    assert all(v.dtype == torch.float16 for v in blob["model"].values() if v.is_floating_point())
+    assert "optimizer" not in blob
+    summary = json.loads((shipped / "eval_summary.json").read_text())
+    assert {"uncertainty_auroc", "uncertainty_auroc_all_classes"} <= set(summary)
+    trained = load_member(tmp_path / "b" / "member0.pt").state_dict()
+    conv = "semantic.encoder.stem.0.weight"
+    assert torch.allclose(
+        load_member(shipped / "member0.pt").state_dict()[conv], trained[conv], atol=1e-3
+    )

@@ -33,6 +33,26 @@ def _slim(blob: dict) -> dict:
     return keep
 
 
+def _history(src: Path) -> dict[str, str]:
+    """The run's ``command.txt`` and ``metrics.jsonl``; when it was started from other weights
+    (``init=``), theirs come first, so a fine-tuned export keeps its whole training history."""
+    cfg = json.loads((src / "config.json").read_text()) if (src / "config.json").exists() else {}
+    init = Path(cfg["init"]) if cfg.get("init") else None
+    out = {}
+    for name in ("command.txt", "metrics.jsonl"):
+        parts = []
+        if init is not None and (init / name).exists():
+            parts.append((init / name).read_text())
+        if (src / name).exists():
+            text = (src / name).read_text()
+            if name == "metrics.jsonl" and init is not None:
+                rows = [json.loads(line) for line in text.splitlines() if line.strip()]
+                text = "".join(json.dumps({**r, "init": str(init)}) + "\n" for r in rows)
+            parts.append(text)
+        out[name] = "".join(p if p.endswith("\n") else p + "\n" for p in parts if p)
+    return out
+
+
 def _save(blob: dict, path: Path) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
@@ -48,12 +68,16 @@ def run(cfg: ExportConfig) -> list[str]:
     paths = sorted(src.glob("member*.pt"))
     if not paths:
         raise FileNotFoundError(f"no member*.pt in {src}; train with tools/train_mapper.py")
+    history = _history(src)  # read first: ``init`` may be the output folder itself
     written = []
     for p in paths:
         _save(_slim(torch.load(p, map_location="cpu")), out / p.name)
         written.append(str(out / p.name))
     if (src / "config.json").exists():
         (out / "train_config.json").write_text((src / "config.json").read_text())
+    for name, text in history.items():
+        if text:
+            (out / name).write_text(text)
     if (src / "eval.json").exists():
         ev = json.loads((src / "eval.json").read_text())
         (out / "eval_summary.json").write_text(
@@ -62,7 +86,7 @@ def run(cfg: ExportConfig) -> list[str]:
                     "occupancy_mean": ev["occupancy"]["mean"],
                     "semantic_mean": ev["semantic"]["mean"],
                     "unobserved_semantic_f1": ev["unobserved_semantic_f1"],
-                    "uncertainty_auroc": ev["uncertainty_auroc"],
+                    **{k: v for k, v in ev.items() if k.startswith("uncertainty_auroc")},
                     "windows": ev["windows"],
                 },
                 indent=1,
