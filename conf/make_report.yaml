@@ -6,8 +6,8 @@ defaults:
   - override hydra/hydra_logging: none
 
 mappers:
-  L2M baseline: outputs/mapper2/baseline/eval.json
-  focal + λ + LSTM: outputs/mapper2/best/eval.json
+  L2M baseline: outputs/mapper3/baseline/eval.json
+  focal + λ + LSTM: outputs/mapper3/best/eval.json
 navigation:
   focal + λ + LSTM, learned seg.: outputs/eval/l2m
   L2M baseline, learned seg.: outputs/eval/l2m_baseline

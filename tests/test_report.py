@@ -38,7 +38,8 @@ def _mapper_eval(sem_f1, unobs, copy, auroc):
 
 def test_report_puts_runs_beside_the_thesis_and_reads_them(tmp_path):
     (tmp_path / "base.json").write_text(json.dumps(_mapper_eval(0.10, 0.05, 0.02, 0.55)))
-    (tmp_path / "best.json").write_text(json.dumps(_mapper_eval(0.12, 0.07, 0.02, 0.65)))
+    best = {**_mapper_eval(0.12, 0.07, 0.02, 0.58), "uncertainty_auroc_all_classes": 0.625}
+    (tmp_path / "best.json").write_text(json.dumps(best))
     nav = tmp_path / "nav"
     nav.mkdir()
     results = [
@@ -65,6 +66,10 @@ def test_report_puts_runs_beside_the_thesis_and_reads_them(tmp_path):
     assert "17.60" in text and "41.53" in text  # table 4.3
     assert "| mjnav: focal + λ + LSTM |" in text and "12.0" in text
     assert "improve the semantic mean F1" in text and "holds" in text
+    # σ's AUROC: the predicted class's decides the reading; the all-class figure is shown
+    assert "| focal + λ + LSTM | 10 | 7.0 | 2.0 | 0.580 | 0.625 |" in text
+    assert "| L2M baseline | 10 | 5.0 | 2.0 | 0.550 | — |" in text
+    assert text.count("does not reliably predict its errors") == 2
     assert "success 0.0 → 50.0 %" in text  # the stop-decision finding, from the results
     assert "absent" in text.split("## Missing inputs")[1]  # listed, not invented
     assert "val_00000 (not on disk)" in text

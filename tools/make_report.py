@@ -87,16 +87,21 @@ def _maps_section(cfg: ReportConfig, missing: list[str]) -> tuple[list[str], dic
         out += [
             "**Beyond the field of view and uncertainty** (mjnav only)",
             "",
-            "| method | windows | semantic F1 on unobserved cells | copying the projection | AUROC of σ for errors |",
-            "|---|---|---|---|---|",
+            "| method | windows | semantic F1 on unobserved cells | copying the projection | AUROC of σ for errors (predicted class) | (all classes) |",
+            "|---|---|---|---|---|---|",
         ]
         for name, ev in rows.items():
             u = ev["unobserved_semantic_f1"]
             out.append(
-                f"| {name} | {ev['windows']} | {_pct(u['ensemble'])} | {_pct(u['copy_projection'])} | {ev['uncertainty_auroc']:.3f} |"
+                f"| {name} | {ev['windows']} | {_pct(u['ensemble'])} | {_pct(u['copy_projection'])} | {ev['uncertainty_auroc']:.3f} | {_auroc_all(ev)} |"
             )
         out.append("")
     return out, rows
+
+
+def _auroc_all(ev: dict) -> str:
+    x = ev.get("uncertainty_auroc_all_classes")
+    return "—" if x is None else f"{x:.3f}"
 
 
 def _nav_section(cfg: ReportConfig, missing: list[str]) -> tuple[list[str], dict, list[str]]:
@@ -198,7 +203,8 @@ def _reading(cfg: ReportConfig, maps: dict, runs: dict) -> list[str]:
                 f"- {name}: prediction beyond the field of view {'beats' if beat else 'does not beat'} copying the "
                 f"projection on unobserved cells (F1 {_pct(u['ensemble'])} vs {_pct(u['copy_projection'])} %); "
                 f"the ensemble's σ {'predicts' if ev['uncertainty_auroc'] > 0.6 else 'does not reliably predict'} its errors "
-                f"(AUROC {ev['uncertainty_auroc']:.2f}, target > 0.6)."
+                f"(AUROC {ev['uncertainty_auroc']:.2f} for the predicted class's σ, {_auroc_all(ev)} for the spread "
+                f"over all classes; target > 0.6)."
             )
     main = cfg.main_navigation or next(iter(runs), "")
     if main in runs:
