@@ -69,7 +69,7 @@ def run(cfg: EvalConfig) -> dict:
     n_cls = ens.members[0].num_classes
     cm_o, cm_s = np.zeros((3, 3), np.int64), np.zeros((n_cls, n_cls), np.int64)
     cm_s_unobs, cm_copy_unobs = np.zeros_like(cm_s), np.zeros_like(cm_s)
-    sigma, sigma_all, wrong, unobs = [], [], [], []
+    sigma, sigma_all, confidence, wrong, unobs = [], [], [], [], []
     for batch in DataLoader(data, batch_size=cfg.batch_size):
         out = ens.predict(batch["spatial"], batch["semantic"])
         occ_p, sem_p = out["occupancy"].argmax(2).numpy(), out["semantic"].argmax(2).numpy()
@@ -83,6 +83,7 @@ def run(cfg: EvalConfig) -> dict:
         var = out["semantic_var"].gather(2, torch.from_numpy(sem_p).unsqueeze(2)).squeeze(2).numpy()
         sigma.append(np.sqrt(var).ravel())
         sigma_all.append(out["semantic_var"].sum(2).sqrt().numpy().ravel())
+        confidence.append(out["semantic"].amax(2).numpy().ravel())
         wrong.append((sem_p != sem_t).ravel())
         unobs.append(unobserved.ravel())
     result = {
@@ -102,6 +103,11 @@ def run(cfg: EvalConfig) -> dict:
     )
     result["uncertainty_auroc_unobserved"] = auroc(
         np.concatenate(sigma)[u], np.concatenate(wrong)[u]
+    )
+    # a reference, not σ: the mean prediction's own doubt (1 − its top probability) also counts
+    # what every member finds ambiguous, which the members' disagreement σ cannot see
+    result["uncertainty_auroc_max_probability"] = auroc(
+        1.0 - np.concatenate(confidence), np.concatenate(wrong)
     )
     out_path = Path(cfg.output) if cfg.output else Path(cfg.checkpoints) / "eval.json"
     out_path.write_text(json.dumps(result, indent=1))

@@ -183,7 +183,9 @@ def test_auroc_by_hand_and_evaluation_reports_every_figure(map_data, tmp_path):
         and 0 <= result["occupancy"]["overall_accuracy"] <= 1
     )
     assert set(result["unobserved_semantic_f1"]) == {"ensemble", "copy_projection"}
-    assert np.isnan(result["uncertainty_auroc"]) or 0 <= result["uncertainty_auroc"] <= 1
+    for key in ("", "_all_classes", "_unobserved", "_max_probability"):
+        x = result["uncertainty_auroc" + key]
+        assert np.isnan(x) or 0 <= x <= 1, key
     assert (tmp_path / "ens" / "eval.json").exists()
 
 

@@ -34,7 +34,12 @@ def main(cfg: DictConfig) -> None:
     print(
         f"unobserved cells, semantic mean F1: ensemble {u['ensemble']:.3f} vs copying the projection {u['copy_projection']:.3f}"
     )
-    print(f"AUROC of sigma for misclassified cells: {r['uncertainty_auroc']:.3f}")
+    print(
+        f"AUROC for misclassified cells: sigma of the predicted class {r['uncertainty_auroc']:.3f}, "
+        f"over all classes {r['uncertainty_auroc_all_classes']:.3f}, on unobserved cells "
+        f"{r['uncertainty_auroc_unobserved']:.3f}; 1 - top probability (reference) "
+        f"{r['uncertainty_auroc_max_probability']:.3f}"
+    )
 
 
 if __name__ == "__main__":
