@@ -35,21 +35,22 @@ def _slim(blob: dict) -> dict:
 
 def _history(src: Path) -> dict[str, str]:
     """The run's ``command.txt`` and ``metrics.jsonl``; when it was started from other weights
-    (``init=``), theirs come first, so a fine-tuned export keeps its whole training history."""
+    (``init=``), theirs come first, so a fine-tuned export keeps its whole training history.
+    Exporting the same run again over its ``init`` folder does not repeat it."""
     cfg = json.loads((src / "config.json").read_text()) if (src / "config.json").exists() else {}
     init = Path(cfg["init"]) if cfg.get("init") else None
     out = {}
     for name in ("command.txt", "metrics.jsonl"):
-        parts = []
-        if init is not None and (init / name).exists():
-            parts.append((init / name).read_text())
-        if (src / name).exists():
-            text = (src / name).read_text()
-            if name == "metrics.jsonl" and init is not None:
-                rows = [json.loads(line) for line in text.splitlines() if line.strip()]
-                text = "".join(json.dumps({**r, "init": str(init)}) + "\n" for r in rows)
-            parts.append(text)
-        out[name] = "".join(p if p.endswith("\n") else p + "\n" for p in parts if p)
+        text = (src / name).read_text() if (src / name).exists() else ""
+        if text and not text.endswith("\n"):
+            text += "\n"
+        if init is not None and name == "metrics.jsonl":
+            rows = [json.loads(line) for line in text.splitlines() if line.strip()]
+            text = "".join(json.dumps({**r, "init": str(init)}) + "\n" for r in rows)
+        before = (init / name).read_text() if init is not None and (init / name).exists() else ""
+        if before and not before.endswith("\n"):
+            before += "\n"
+        out[name] = before if text and before.endswith(text) else before + text
     return out
 
 
