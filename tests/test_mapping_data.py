@@ -314,8 +314,11 @@ def test_exported_weights_keep_the_whole_training_history(map_data, tmp_path):
     run(TrainConfig(**base, init=str(shipped), output=str(tmp_path / "b")))
     (tmp_path / "b" / "command.txt").write_text("fine-tune b\n")
     evaluate(EvalConfig(checkpoints=str(tmp_path / "b"), data=str(path)))
+    copies = []
     for _ in range(2):  # exporting the same run again does not repeat its history
         export(ExportConfig(source=str(tmp_path / "b"), output=str(shipped)))
+        copies.append((shipped / "member0.pt").read_bytes())
+    assert copies[0] == copies[1]  # and gives the same bytes
     assert (shipped / "command.txt").read_text() == "train a\nfine-tune b\n"
     rows = [json.loads(line) for line in (shipped / "metrics.jsonl").read_text().splitlines()]
     assert len(rows) == 2 and "init" not in rows[0] and rows[1]["init"] == str(shipped)

@@ -57,7 +57,10 @@ def _history(src: Path) -> dict[str, str]:
 def _save(blob: dict, path: Path) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    torch.save(blob, tmp)
+    # through a file object: the archive's inner folder is then not named after the temporary
+    # path, so exporting the same weights again gives the same bytes (no churn in git)
+    with open(tmp, "wb") as fh:
+        torch.save(blob, fh)
     os.replace(tmp, path)
 
 
