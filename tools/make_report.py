@@ -257,7 +257,13 @@ def run(cfg: ReportConfig) -> Path:
             c = json.loads(ck.read_text())
             lines.append(
                 f"- mapper **{name}**: `{Path(path).parent}`; data `{c.get('data')}`, model {c.get('model')}, "
-                f"loss {c.get('loss')}, epochs {c.get('epochs')}, seed {c.get('seed')}, segmentation {c.get('segmentation')}"
+                f"loss {c.get('loss')}, epochs {c.get('epochs')}"
+                + (
+                    f" on top of the weights in `{c['init']}` (init=; its command.txt lists the whole chain)"
+                    if c.get("init")
+                    else ""
+                )
+                + f", seed {c.get('seed')}, segmentation {c.get('segmentation')}"
             )
     if missing:
         lines += ["", "## Missing inputs", ""] + [f"- {m}" for m in missing]
