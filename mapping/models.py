@@ -139,7 +139,7 @@ class HierarchicalMapper(nn.Module):
 
     def __init__(self, num_classes: int = 27, cfg: UNetConfig | None = None):
         super().__init__()
-        cfg = cfg or UNetConfig()
+        self.cfg = cfg = cfg or UNetConfig()
         self.num_classes = num_classes
         self.occupancy = UNet(3, 3, cfg)
         sq = cfg.squeeze_semantic
@@ -205,10 +205,7 @@ class Ensemble(nn.Module):
         into the convolution before it, weights in channels-last layout (oneDNN's fast path on
         CPUs). Outputs equal the plain model's to float rounding; the state dict changes (no
         BatchNorm entries), so save checkpoints before, never after."""
-        self.eval()
-        for m in self.members:
-            fold_batchnorm(m)
-        return self.to(memory_format=torch.channels_last)
+        return prepare_for_inference(self)
 
 
 class _Moments:
@@ -238,6 +235,12 @@ class _Moments:
             out[name] = mean
             out[name + "_var"] = (m2 / self.n).clamp_min_(0).contiguous()
         return out
+
+
+def prepare_for_inference(module: nn.Module) -> nn.Module:
+    """In place: eval mode, every BatchNorm folded (:func:`fold_batchnorm`), channels-last."""
+    fold_batchnorm(module.eval())
+    return module.to(memory_format=torch.channels_last)
 
 
 def fold_batchnorm(module: nn.Module) -> nn.Module:

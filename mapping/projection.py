@@ -125,7 +125,7 @@ def accumulated_projection(
     where nothing was seen) and semantic (B, T, C, S, S) normalised class histograms.
     """
     pts, labs = _window_points(depth, K, labels)
-    steps = [_accumulated_at(depth, pts, labs, poses, now, K, cfg) for now in range(depth.shape[1])]
+    steps = [_accumulated_at(pts, labs, poses, now, cfg) for now in range(depth.shape[1])]
     return torch.stack([s[0] for s in steps], 1), torch.stack([s[1] for s in steps], 1)
 
 
@@ -169,7 +169,7 @@ def _window_points(depth, K, labels):
     return pts, labels.reshape(b, t, -1) if labels is not None else None
 
 
-def _accumulated_at(depth, pts, labs, poses, now, K, cfg):
+def _accumulated_at(pts, labs, poses, now, cfg):
     b = pts.shape[0]
     # every point seen so far, in the frame of step ``now``: one projection per step
     moved = torch.cat(
@@ -180,7 +180,7 @@ def _accumulated_at(depth, pts, labs, poses, now, K, cfg):
         1,
     )
     lab = labs[:, : now + 1].reshape(b, -1) if labs is not None else None
-    counts, hist = project(depth[:, 0], K, lab, cfg, points=moved)
+    counts, hist = project(None, None, lab, cfg, points=moved)
     return spatial_classes(counts), _normalised(hist)
 
 

@@ -18,7 +18,7 @@ import torch
 from torch.nn import functional as F
 
 from mapping.metrics import class_metrics, confusion
-from mapping.models import UNet, UNetConfig, fold_batchnorm
+from mapping.models import UNet, UNetConfig, prepare_for_inference
 
 
 @dataclass
@@ -58,8 +58,7 @@ class Segmenter(torch.nn.Module):
         """In place, for online use: eval mode, BatchNorm folded into the convolutions,
         channels-last weights (see :meth:`mapping.models.Ensemble.for_inference`). The state
         dict changes, and with it the input cache's key: keep the loaded module for caches."""
-        fold_batchnorm(self.eval())
-        return self.to(memory_format=torch.channels_last)
+        return prepare_for_inference(self)
 
 
 def _frames(path: str | Path) -> tuple[np.ndarray, np.ndarray]:

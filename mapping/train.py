@@ -110,14 +110,13 @@ def _initial_weights(member: int, cfg: TrainConfig) -> dict:
     path = Path(cfg.init) / f"member{member}.pt"
     if not path.exists():
         raise TrainingError(f"init={cfg.init}: no {path.name} there for member {member}")
-    blob = torch.load(path, map_location="cpu")
-    stored = blob.get("config", {}).get("model")
-    if stored != asdict(cfg.model):
+    model = load_member(path)  # built from the config stored with it
+    if asdict(model.cfg) != asdict(cfg.model):
         raise TrainingError(
-            f"{path} has model config {stored}, this run {asdict(cfg.model)}; "
+            f"{path} has model config {asdict(model.cfg)}, this run {asdict(cfg.model)}; "
             "set model.* to match (e.g. +experiment=best) or drop init"
         )
-    return {k: v.float() if v.is_floating_point() else v for k, v in blob["model"].items()}
+    return model.state_dict()
 
 
 def _save(path: Path, blob: dict) -> None:

@@ -143,8 +143,9 @@ def run_slots(
         pose = pose_from_gps(starts, np.asarray(obs["gps"]), np.asarray(obs["compass"]))
         if mapper is not None:
             t0 = time.perf_counter()
-            labels = mapper.labels(obs.get("rgb"), obs["semantic"])
-            mapper.step(active, obs["depth"][active], labels[active], pose[active])
+            rgb = obs.get("rgb")  # only the running envs: finished ones need no segmentation
+            labels = mapper.labels(None if rgb is None else rgb[active], obs["semantic"][active])
+            mapper.step(active, obs["depth"][active], labels, pose[active])
             timing.mapping += time.perf_counter() - t0
         t0 = time.perf_counter()
         actions = np.full(n, STOP, dtype=np.int64)
