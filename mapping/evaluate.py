@@ -1,6 +1,9 @@
 """Evaluating a trained ensemble on map data: the thesis's table 4.2 metrics (occupancy and
-semantics, per class and mean), F1 on cells the agent has not observed against simply copying
-the projection, and whether the ensemble's variance predicts its errors (AUROC)."""
+semantics, per class and mean, under L2M's definition — the table's — and mjnav's), F1 on cells
+the agent has not observed against simply copying the projection, and whether the ensemble's
+variance predicts its errors (AUROC). Beside ``eval.json`` it keeps each window's confusion
+matrices and house (``eval_confusion.npz``), so two ensembles evaluated on the same windows can
+be compared by a paired bootstrap over houses."""
 
 from __future__ import annotations
 
@@ -8,12 +11,13 @@ import json
 from dataclasses import dataclass
 from pathlib import Path
 
+import h5py
 import numpy as np
 import torch
 from torch.utils.data import DataLoader
 
 from mapping.dataset import MapWindows, input_cache
-from mapping.metrics import class_metrics, confusion
+from mapping.metrics import class_metrics, confusion, confusion_per_window, l2m_metrics
 from mapping.models import Ensemble
 from mapping.projection import UNKNOWN
 from mapping.train import load_member, segmenter_for
@@ -67,15 +71,15 @@ def run(cfg: EvalConfig) -> dict:
     if cfg.max_windows:
         data.indices = data.indices[: cfg.max_windows]
     n_cls = ens.members[0].num_classes
-    cm_o, cm_s = np.zeros((3, 3), np.int64), np.zeros((n_cls, n_cls), np.int64)
-    cm_s_unobs, cm_copy_unobs = np.zeros_like(cm_s), np.zeros_like(cm_s)
+    windows_o, windows_s = [], []  # per window (W, C, C)
+    cm_s_unobs, cm_copy_unobs = (np.zeros((n_cls, n_cls), np.int64) for _ in range(2))
     sigma, sigma_all, confidence, wrong, unobs = [], [], [], [], []
     for batch in DataLoader(data, batch_size=cfg.batch_size):
         out = ens.predict(batch["spatial"], batch["semantic"])
         occ_p, sem_p = out["occupancy"].argmax(2).numpy(), out["semantic"].argmax(2).numpy()
         occ_t, sem_t = batch["occupancy_target"].numpy(), batch["semantic_target"].numpy()
-        cm_o += confusion(occ_p, occ_t, 3)
-        cm_s += confusion(sem_p, sem_t, n_cls)
+        windows_o.append(confusion_per_window(occ_p, occ_t, 3))
+        windows_s.append(confusion_per_window(sem_p, sem_t, n_cls))
         unobserved = (batch["spatial"][:, :, UNKNOWN] > 0.5).numpy()
         copied = batch["semantic"].argmax(2).numpy()  # copying the projection: its top class
         cm_s_unobs += confusion(sem_p, sem_t, n_cls, unobserved)
@@ -86,10 +90,14 @@ def run(cfg: EvalConfig) -> dict:
         confidence.append(out["semantic"].amax(2).numpy().ravel())
         wrong.append((sem_p != sem_t).ravel())
         unobs.append(unobserved.ravel())
+    windows_o, windows_s = np.concatenate(windows_o), np.concatenate(windows_s)
+    cm_o, cm_s = windows_o.sum(0), windows_s.sum(0)
+    houses = window_houses(cfg.data, data.indices)
     result = {
         "windows": len(data),
-        "occupancy": class_metrics(cm_o),
-        "semantic": class_metrics(cm_s),
+        "houses": int(len(np.unique(houses))),
+        "occupancy": class_metrics(cm_o) | {"l2m": l2m_metrics(cm_o)},
+        "semantic": class_metrics(cm_s) | {"l2m": l2m_metrics(cm_s)},
         "unobserved_semantic_f1": {
             "ensemble": class_metrics(cm_s_unobs)["mean"]["f1"],
             "copy_projection": class_metrics(cm_copy_unobs)["mean"]["f1"],
@@ -110,5 +118,30 @@ def run(cfg: EvalConfig) -> dict:
         1.0 - np.concatenate(confidence), np.concatenate(wrong)
     )
     out_path = Path(cfg.output) if cfg.output else Path(cfg.checkpoints) / "eval.json"
-    out_path.write_text(json.dumps(result, indent=1))
+    out_path.parent.mkdir(parents=True, exist_ok=True)
+    np.savez_compressed(
+        out_path.with_name(out_path.stem + "_confusion.npz"),
+        occupancy=windows_o,
+        semantic=windows_s,
+        house=houses,
+        window=np.asarray(data.indices),
+    )
+    tmp = out_path.with_name(f".{out_path.name}.tmp")
+    tmp.write_text(json.dumps(result, indent=1))
+    tmp.replace(out_path)
     return result
+
+
+def window_houses(data: str | Path, indices: np.ndarray) -> np.ndarray:
+    """The house each window of a map-data file came from (``mjnav.datagen`` stores windows
+    house by house, ``windows_per_house`` each); each window its own unit when the file's
+    attributes do not add up to that."""
+    indices = np.asarray(indices)
+    with h5py.File(data, "r") as f:
+        attrs, total = dict(f.attrs), f["depth"].shape[0]
+    try:
+        per = int(json.loads(attrs["config"])["windows_per_house"])
+        houses = len(json.loads(attrs["scenes_done"]))
+    except (KeyError, TypeError, ValueError):
+        return indices
+    return indices // per if per > 0 and per * houses == total else indices

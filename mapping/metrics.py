@@ -1,9 +1,36 @@
-"""Map metrics per class and their means (thesis table 4.2): accuracy, IoU, F1 over cells, on
-the classes present in the ground truth."""
+"""Map metrics from confusion matrices (thesis table 4.2), under two definitions, each naming
+the classes it averages over.
+
+- **L2M's** (the one thesis table 4.2 reports; L2M's public ``SemMapTester`` in ``tester.py``
+  with its ``metrics.py``): one confusion matrix over all cells and windows; per class
+  Acc = TP / (truth + ε), IoU = TP / (truth + predicted − TP + ε), F1 = 2 TP / (truth +
+  predicted + ε), so a class absent from truth and prediction scores 0, not NaN. Occupancy:
+  Acc is the *overall* pixel accuracy, IoU and F1 the mean over its 3 classes. Semantics: the
+  means of Acc, IoU and F1 over the fixed 9 classes of ``L2M_SEMANTIC_CLASSES``.
+- **mjnav's**: the mean of per-class recall ("accuracy"), IoU and F1 over every class present
+  in the ground truth (all 27 may count).
+"""
 
 from __future__ import annotations
 
 import numpy as np
+
+from mjnav.categories import CATEGORIES, CATEGORY_ID
+
+EPS = 1e-10  # L2M's
+# L2M's SemMapTester.object_classes (its 'floor' and 'wall' are our free-space and structure)
+L2M_SEMANTIC_CLASSES = (
+    "void",
+    "chair",
+    "table",
+    "cushion",
+    "sofa",
+    "bed",
+    "counter",
+    "structure",
+    "free-space",
+)
+OCCUPANCY_CLASSES = ("unknown", "occupied", "free")
 
 
 def confusion(
@@ -19,24 +46,99 @@ def confusion(
     )
 
 
-def class_metrics(cm: np.ndarray) -> dict:
-    """Per-class accuracy (recall), IoU and F1, and their means over the classes present."""
+def confusion_per_window(pred: np.ndarray, target: np.ndarray, num_classes: int) -> np.ndarray:
+    """(B, C, C) counts per window of (B, …) label arrays, rows = truth."""
+    b = pred.shape[0]
+    flat = (
+        np.arange(b)[:, None] * num_classes**2
+        + target.reshape(b, -1).astype(np.int64) * num_classes
+        + pred.reshape(b, -1)
+    )
+    return np.bincount(flat.ravel(), minlength=b * num_classes**2).reshape(
+        b, num_classes, num_classes
+    )
+
+
+def _per_class(cm: np.ndarray, eps: float) -> dict[str, np.ndarray]:
     tp = np.diag(cm).astype(float)
     truth, predicted = cm.sum(1).astype(float), cm.sum(0).astype(float)
-    present = truth > 0
     with np.errstate(invalid="ignore", divide="ignore"):
-        acc = tp / truth
-        iou = tp / (truth + predicted - tp)
-        f1 = 2 * tp / (truth + predicted)
-    per = {"accuracy": acc, "iou": iou, "f1": f1}
+        return {
+            "accuracy": tp / (truth + eps),
+            "iou": tp / (truth + predicted - tp + eps),
+            "f1": 2 * tp / (truth + predicted + eps),
+        }
+
+
+def class_metrics(cm: np.ndarray) -> dict:
+    """mjnav's definition: per-class accuracy (recall), IoU and F1, and their means over the
+    classes present in the ground truth (listed in ``mean_classes``)."""
+    truth = cm.sum(1)
+    present = truth > 0
+    per = _per_class(cm, 0.0)
     means = {
         k: float(np.nanmean(v[present])) if present.any() else float("nan") for k, v in per.items()
     }
+    names = {len(CATEGORIES): CATEGORIES, len(OCCUPANCY_CLASSES): OCCUPANCY_CLASSES}.get(
+        len(cm), [str(i) for i in range(len(cm))]
+    )
     return {
         "per_class": {
             k: [None if not present[i] else float(v[i]) for i in range(len(v))]
             for k, v in per.items()
         },
         "mean": means,
-        "overall_accuracy": float(tp.sum() / max(cm.sum(), 1)),
+        "mean_classes": [names[i] for i in np.flatnonzero(present)],
+        "overall_accuracy": float(np.diag(cm).sum() / max(cm.sum(), 1)),
     }
+
+
+def l2m_metrics(cm: np.ndarray) -> dict:
+    """L2M's definition (see the module docstring) for a (3, 3) occupancy or a (27, 27)
+    semantic confusion matrix: means of accuracy, IoU and F1 with the classes they cover."""
+    per = _per_class(cm, EPS)
+    if len(cm) == len(OCCUPANCY_CLASSES):
+        return {
+            "accuracy": float(np.diag(cm).sum() / (cm.sum() + EPS)),
+            "accuracy_kind": "overall pixel accuracy",
+            "iou": float(np.nanmean(per["iou"])),
+            "f1": float(np.nanmean(per["f1"])),
+            "classes": list(OCCUPANCY_CLASSES),
+        }
+    idx = [CATEGORY_ID[c] for c in L2M_SEMANTIC_CLASSES]
+    return {
+        "accuracy": float(per["accuracy"][idx].mean()),
+        "accuracy_kind": "mean per-class accuracy",
+        "iou": float(per["iou"][idx].mean()),
+        "f1": float(per["f1"][idx].mean()),
+        "classes": list(L2M_SEMANTIC_CLASSES),
+        "per_class_f1": {
+            c: float(per["f1"][i]) for c, i in zip(L2M_SEMANTIC_CLASSES, idx, strict=True)
+        },
+    }
+
+
+def grouped_metric(
+    cms: np.ndarray, groups: np.ndarray, metric: str = "f1", definition: str = "l2m"
+):
+    """A statistic for a cluster bootstrap: ``cms`` (W, C, C) per window, ``groups`` (W,) the
+    unit each window belongs to (its house). Returns ``f(idx)`` that maps rows of resampled unit
+    indices (…, G) to the metric of the pooled confusion matrix per row."""
+    _, g = np.unique(groups, return_inverse=True)
+    per_group = np.zeros((g.max() + 1, *cms.shape[1:]), dtype=np.int64)
+    np.add.at(per_group, g, cms)
+
+    def statistic(idx: np.ndarray) -> np.ndarray:
+        rows = np.atleast_2d(idx)
+        out = np.empty(len(rows))
+        for i, r in enumerate(rows):
+            cm = per_group[r].sum(0)
+            out[i] = (
+                l2m_metrics(cm)[metric]
+                if definition == "l2m"
+                else class_metrics(cm)["mean"][metric]
+            )
+        return out
+
+    statistic.num_units = len(per_group)
+    return statistic

@@ -9,7 +9,14 @@ from torch.nn import functional as F
 
 from mapping.global_map import GlobalMaps, global_to_ego, register
 from mapping.losses import LossConfig, focal_loss, mapping_loss
-from mapping.metrics import class_metrics, confusion
+from mapping.metrics import (
+    L2M_SEMANTIC_CLASSES,
+    class_metrics,
+    confusion,
+    confusion_per_window,
+    grouped_metric,
+    l2m_metrics,
+)
 from mapping.models import Ensemble, HierarchicalMapper, UNet, UNetConfig, count_parameters
 from mapping.projection import FREE, OCCUPIED, ProjectionConfig, accumulated_projection, project
 
@@ -295,6 +302,27 @@ def test_map_metrics_by_hand():
     assert m["per_class"]["f1"][2] == pytest.approx(2 * 2 / (3 + 3))
     assert m["per_class"]["iou"][3] is None  # absent from the ground truth: not averaged
     assert m["mean"]["accuracy"] == pytest.approx((1 + 0.5 + 2 / 3) / 3)
+    assert m["mean_classes"] == ["0", "1", "2"]
+
+
+def test_l2m_definition_overall_accuracy_for_occupancy_and_nine_fixed_classes_for_semantics():
+    # occupancy: Acc is the overall pixel accuracy, IoU / F1 the mean over the 3 classes
+    occ = l2m_metrics(confusion(np.array([0, 1, 1, 2, 2, 2]), np.array([0, 1, 2, 2, 2, 1]), 3))
+    assert occ["accuracy"] == pytest.approx(4 / 6)
+    assert occ["f1"] == pytest.approx((1 + 0.5 + 2 / 3) / 3)
+    assert occ["classes"] == ["unknown", "occupied", "free"]
+    # semantics: 27 classes; only chair (1) and sofa (5) seen, and a plant (7) L2M does not average
+    truth = np.array([1, 1, 5, 5, 7, 7])
+    pred = np.array([1, 5, 5, 5, 7, 7])
+    sem = l2m_metrics(confusion(pred, truth, 27))
+    f1_chair, f1_sofa = 2 * 1 / (2 + 1), 2 * 2 / (2 + 3)
+    # the 7 other classes of L2M's nine are absent from truth and prediction: 0 each, not skipped
+    assert sem["f1"] == pytest.approx((f1_chair + f1_sofa) / 9)
+    assert sem["accuracy"] == pytest.approx((0.5 + 1.0) / 9)
+    assert sem["classes"] == list(L2M_SEMANTIC_CLASSES) and "plant" not in sem["classes"]
+    ours = class_metrics(confusion(pred, truth, 27))  # mjnav's: the 3 classes present, plant too
+    assert ours["mean"]["f1"] == pytest.approx((f1_chair + f1_sofa + 1.0) / 3)
+    assert ours["mean_classes"] == ["chair", "sofa", "plant"]
 
 
 def test_global_update_touches_only_the_crops_reach_and_equals_a_full_map_update():
@@ -321,3 +349,18 @@ def test_global_update_touches_only_the_crops_reach_and_equals_a_full_map_update
     before = gm.semantic.clone()
     gm.update(torch.tensor([[100.0, 100.0, 0.0]]), occ, sem, var, observed)
     assert torch.equal(gm.semantic, before)
+
+
+def test_per_window_confusions_add_up_and_a_grouped_statistic_pools_them():
+    rng = np.random.default_rng(0)
+    pred, truth = rng.integers(0, 27, (5, 4, 8, 8)), rng.integers(0, 27, (5, 4, 8, 8))
+    per = confusion_per_window(pred, truth, 27)
+    assert per.shape == (5, 27, 27)
+    np.testing.assert_array_equal(per.sum(0), confusion(pred, truth, 27))
+    np.testing.assert_array_equal(per[2], confusion(pred[2], truth[2], 27))
+    stat = grouped_metric(per, np.array([0, 0, 1, 1, 2]))  # windows of three houses
+    assert stat.num_units == 3
+    assert stat(np.array([0, 1, 2]))[0] == pytest.approx(l2m_metrics(per.sum(0))["f1"])
+    # resampling house 2 twice counts its one window twice
+    twice = per[:2].sum(0) + 2 * per[4]
+    assert stat(np.array([[0, 2, 2]]))[0] == pytest.approx(l2m_metrics(twice)["f1"])

@@ -8,6 +8,7 @@ import pytest
 import torch
 
 from mapping.dataset import DatasetError, MapWindows, check_file, input_cache
+from mapping.metrics import l2m_metrics
 from mapping.models import HierarchicalMapper, UNetConfig
 from mapping.train import TrainConfig, TrainingError, load_member, run
 from mjnav.datagen import CollectConfig, bytes_per_step, collect_house
@@ -187,6 +188,16 @@ def test_auroc_by_hand_and_evaluation_reports_every_figure(map_data, tmp_path):
         x = result["uncertainty_auroc" + key]
         assert np.isnan(x) or 0 <= x <= 1, key
     assert (tmp_path / "ens" / "eval.json").exists()
+    # both definitions, each naming its classes; per-window confusions that add up to the total
+    assert result["semantic"]["l2m"]["classes"][:2] == ["void", "chair"]
+    assert result["occupancy"]["l2m"]["accuracy"] == pytest.approx(
+        result["occupancy"]["overall_accuracy"]
+    )
+    assert result["houses"] == 1  # six windows of one house: one bootstrap unit
+    saved = np.load(tmp_path / "ens" / "eval_confusion.npz")
+    assert saved["semantic"].shape == (6, 27, 27) and list(saved["house"]) == [0] * 6
+    pooled = l2m_metrics(saved["semantic"].sum(0))
+    assert pooled["f1"] == pytest.approx(result["semantic"]["l2m"]["f1"])
 
 
 def test_sweep_runs_are_grouped_by_setting_and_plotted(tmp_path):

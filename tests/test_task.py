@@ -108,14 +108,15 @@ def _two_chairs_and_a_table():
 def test_shortest_route_takes_the_best_order_and_instances():
     goals = _two_chairs_and_a_table()
     # From column 100 the nearest target is chair 1 (27 cells west), but the best route runs
-    # east: chair 2 (57 cells), then the table (24): 81 cells; chair 1 first would be 27 + 114.
+    # east: chair 2 (reached at column 157), then on from there to the table (column 187): 87
+    # cells; chair 1 first would be 27 + 114.
     length, order, instances = goals.shortest_route(50 * 200 + 100, ["table", "chair"])
     assert (order, instances) == (["chair", "table"], [2, 3])
-    assert length == pytest.approx(81 * CELL, abs=CELL)
+    assert length == pytest.approx(87 * CELL, abs=1e-9)
     # from column 180 the listed order is not the best either: the table first (7), then chair 2
     length, order, instances = goals.shortest_route(50 * 200 + 180, ["chair", "table"])
     assert (order, instances) == (["table", "chair"], [3, 2])
-    assert length == pytest.approx((7 + 24) * CELL, abs=CELL)
+    assert length == pytest.approx((7 + 24) * CELL, abs=1e-9)
 
 
 def test_metrics_match_hand_computed_values():

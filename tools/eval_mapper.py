@@ -21,10 +21,18 @@ ConfigStore.instance().store(name="eval_mapper_schema", node=EvalConfig)
 @hydra.main(version_base="1.3", config_path="../conf", config_name="eval_mapper")
 def main(cfg: DictConfig) -> None:
     r = run_tool(run, cfg)
-    print("| head | mean accuracy | mean IoU | mean F1 |\n|---|---|---|---|")
+    print(f"{r['windows']} windows from {r['houses']} houses")
+    print("| head | definition | Acc | IoU | F1 | classes averaged |\n|---|---|---|---|---|---|")
     for head in ("occupancy", "semantic"):
-        m = r[head]["mean"]
-        print(f"| {head} | {m['accuracy']:.3f} | {m['iou']:.3f} | {m['f1']:.3f} |")
+        m, l2m = r[head]["mean"], r[head]["l2m"]
+        print(
+            f"| {head} | L2M (table 4.2) | {l2m['accuracy']:.3f} | {l2m['iou']:.3f} | {l2m['f1']:.3f} "
+            f"| {', '.join(l2m['classes'])} (Acc: {l2m['accuracy_kind']}) |"
+        )
+        print(
+            f"| {head} | mjnav, classes present | {m['accuracy']:.3f} | {m['iou']:.3f} | {m['f1']:.3f} "
+            f"| {len(r[head]['mean_classes'])}: {', '.join(r[head]['mean_classes'])} (Acc: mean recall) |"
+        )
     f1 = r["semantic"]["per_class"]["f1"]
     print(
         "per class F1: "

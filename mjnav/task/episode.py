@@ -10,6 +10,10 @@ from pathlib import Path
 
 from mjnav.errors import MjnavError
 
+# 2: ``info.geodesic_distance`` is the exact shortest walkable route (mjnav.task.routes), with its
+#    waypoints in ``info.shortest_path``; version 1 (no field) measured it set to set, a lower bound
+EPISODE_FORMAT_VERSION = 2
+
 
 class EpisodeFileError(MjnavError, ValueError):
     """An episodes file that cannot be read."""
@@ -21,7 +25,8 @@ class Episode:
 
     start_position: [x, y, z] m; start_rotation: quaternion [w, x, y, z] about z (MuJoCo's order);
     goals: category → [{object_id, position}]; info: geodesic_distance (the shortest route d, m),
-    best_order, best_instances, start_yaw.
+    best_order, best_instances, shortest_path (its waypoints [x, y], m: the start, every turn
+    and the cell where each category is reached), start_yaw.
     """
 
     episode_id: str
@@ -38,22 +43,32 @@ class Episode:
 
 
 def save_episodes(episodes: list[Episode], path: str | Path, extra: dict | None = None) -> Path:
-    """Write ``{"episodes": [...]}`` (+ ``extra``) as gzipped JSON, atomically."""
+    """Write ``{"format_version", "episodes": [...]}`` (+ ``extra``) as gzipped JSON, atomically."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
     with gzip.open(tmp, "wt", encoding="utf-8") as f:
-        json.dump({"episodes": [asdict(e) for e in episodes], **(extra or {})}, f)
+        data = {"format_version": EPISODE_FORMAT_VERSION, **(extra or {})}
+        json.dump({**data, "episodes": [asdict(e) for e in episodes]}, f)
     os.replace(tmp, path)
     return path
 
 
 def load_episodes(path: str | Path) -> list[Episode]:
-    """Read an episodes file; EpisodeFileError names the file and what is wrong."""
+    """Read an episodes file; EpisodeFileError names the file and what is wrong (an older
+    format version included: its routes were measured differently)."""
     path = Path(path)
     try:
         with gzip.open(path, "rt", encoding="utf-8") as f:
             data = json.load(f)
+        version = data.get("format_version", 1)
+        if version != EPISODE_FORMAT_VERSION:
+            raise EpisodeFileError(
+                f"episodes file {path} has format version {version}; this mjnav reads version "
+                f"{EPISODE_FORMAT_VERSION} (exact shortest routes; version 1 stored a lower bound). "
+                f"Regenerate it with tools/generate_episodes.py (delete {path.parent} first if "
+                "it is a generated episodes folder)"
+            )
         return [Episode(**e) for e in data["episodes"]]
     except FileNotFoundError:
         raise EpisodeFileError(

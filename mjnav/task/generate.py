@@ -3,13 +3,15 @@
 Every combination of N of the given categories; a scene's episodes spread evenly over the
 combinations it supports (all categories present and reachable); starts on the main free region,
 at least ``min_start_distance_m`` (geodesic) outside every target's view points, so no episode is
-solved at step 0. Per scene one file ``content/<scene>.json.gz`` (a finished scene is not redone),
+solved at step 0. Per scene one file ``content/<scene>.json.gz`` (a finished scene is not redone
+unless the settings, the format version or the scene changed since),
 then the split's ``episodes.json.gz`` and ``summary.json`` with what was skipped and why.
 """
 
 from __future__ import annotations
 
 import gzip
+import hashlib
 import itertools
 import json
 from dataclasses import dataclass, field
@@ -23,7 +25,7 @@ from mjnav.errors import ConfigError
 from mjnav.scene.generate import GenerateConfig, bundle_name, split_dir
 from mjnav.scene.generate import run as generate_houses
 from mjnav.scene.loader import load_bundle
-from mjnav.task.episode import Episode, load_episodes, save_episodes
+from mjnav.task.episode import EPISODE_FORMAT_VERSION, Episode, load_episodes, save_episodes
 from mjnav.task.goals import SceneGoals
 
 EPISODES_DIR = Path(__file__).resolve().parents[2] / "scenes" / "episodes"
@@ -98,22 +100,32 @@ def scene_episodes(
             continue
         for _ in range(int(count)):
             start = int(candidates[rng.integers(len(candidates))])
-            length, order, instances = goals.shortest_route(start, list(combo))
-            if not np.isfinite(length):
+            route = goals.route(start, list(combo), with_path=True)
+            if not np.isfinite(route.length_m):
                 continue
-            episodes.append(
-                _episode(
-                    bundle, scene, len(episodes), start, combo, goals, rng, length, order, instances
-                )
-            )
+            episodes.append(_episode(bundle, scene, len(episodes), start, combo, goals, rng, route))
     summary["episodes"] = len(episodes)
     return episodes, summary
 
 
-def _episode(bundle, scene, k, start, combo, goals, rng, length, order, instances) -> Episode:
+def path_waypoints(spec, path_cells: list[int], keep: list[int]) -> list[list[float]]:
+    """World [x, y] (m) of a route's cells where it turns, its ends and the ``keep`` cells:
+    the polyline through them is the route itself (collinear cells dropped)."""
+    rc = np.array(np.unravel_index(np.asarray(path_cells, dtype=np.int64), spec.shape)).T
+    step = np.diff(rc, axis=0)
+    turn = np.r_[True, np.any(step[1:] != step[:-1], axis=1), True] if len(rc) > 1 else [True]
+    turn = np.asarray(turn) | np.isin(np.asarray(path_cells), keep)
+    xy = spec.to_world(rc[turn])
+    return [[round(float(x), 4), round(float(y), 4)] for x, y in xy]
+
+
+def _episode(bundle, scene, k, start, combo, goals, rng, route) -> Episode:
     spec = bundle.nav_spec
     x, y = spec.to_world(np.array(np.unravel_index(start, spec.shape)))
     yaw = float(rng.uniform(-np.pi, np.pi))
+    instances = [
+        goals.instance_at(c, cell) for c, cell in zip(route.order, route.reach_cells, strict=True)
+    ]
     goal_list = {
         c: [
             {"object_id": i.object_id, "position": [round(v, 4) for v in i.position]}
@@ -129,9 +141,10 @@ def _episode(bundle, scene, k, start, combo, goals, rng, length, order, instance
         object_categories=list(combo),
         goals=goal_list,
         info={
-            "geodesic_distance": round(length, 4),
-            "best_order": order,
+            "geodesic_distance": round(route.length_m, 4),
+            "best_order": route.order,
             "best_instances": instances,
+            "shortest_path": path_waypoints(spec, route.path_cells, route.reach_cells),
             "start_yaw": yaw,
         },
     )
@@ -152,12 +165,36 @@ def run(cfg: EpisodesConfig) -> Path:
     mine = [(i, n) for i, n in enumerate(names) if i % cfg.num_shards == cfg.shard]
     for i, name in tqdm(mine, desc=f"episodes {cfg.split}", unit="scene", disable=not cfg.progress):
         path = out / "content" / f"{name}.json.gz"
-        if path.exists():
+        key = content_key(cfg, folder / name)
+        if _cached_key(path) == key:
             continue
         goals = SceneGoals.from_bundle(load_bundle(folder / name))
         episodes, summary = scene_episodes(goals, cfg, np.random.default_rng([cfg.seed, i]))
-        save_episodes(episodes, path, {"summary": summary})
+        save_episodes(episodes, path, {"summary": summary, "key": key})
     return merge(cfg, names)
+
+
+def content_key(cfg: EpisodesConfig, bundle_dir: Path) -> dict:
+    """What a scene's episodes depend on: a cached file with another key is made again."""
+    return {
+        "format_version": EPISODE_FORMAT_VERSION,
+        "num_targets": cfg.num_targets,
+        "categories": list(cfg.categories),
+        "episodes_per_scene": cfg.episodes_per_scene,
+        "min_start_distance_m": cfg.min_start_distance_m,
+        "seed": cfg.seed,
+        "max_tries": cfg.max_tries,
+        "manifest_sha256": hashlib.sha256((bundle_dir / "manifest.json").read_bytes()).hexdigest(),
+    }
+
+
+def _cached_key(path: Path) -> dict | None:
+    """The key a finished scene file was made with (None: absent, unreadable, or older)."""
+    try:
+        with gzip.open(path, "rt", encoding="utf-8") as f:
+            return json.load(f).get("key")
+    except (OSError, EOFError, json.JSONDecodeError):
+        return None
 
 
 def merge(cfg: EpisodesConfig, names: list[str]) -> Path:
@@ -166,7 +203,7 @@ def merge(cfg: EpisodesConfig, names: list[str]) -> Path:
     episodes, summaries = [], {}
     for name in names:
         path = out / "content" / f"{name}.json.gz"
-        if path.exists():
+        if _cached_key(path) == content_key(cfg, split_dir(cfg.split, cfg.scenes_dir) / name):
             episodes += load_episodes(path)
             with gzip.open(path, "rt") as f:
                 summaries[name] = json.load(f)["summary"]

@@ -2,21 +2,22 @@
 
 The one definition (DESIGN.md, Targets): a category is reached when the agent stands on a view
 point of one of its instances — a navigable cell within the success distance of the object's
-footprint (stored in the bundle). An episode's shortest route ``d`` is the minimum, over the
-orders of its categories and over their instances, of geo(start, V1) + geo(V1, V2) + …, where
-geo(A, B) between view-point sets is the shortest path from any cell of A to B.
+footprint (stored in the bundle). An episode's shortest route ``d`` is the shortest walk from
+the start that stands on a view point of each category in turn, in any order, each leg starting
+where the previous one arrived (``mjnav.task.routes``).
 """
 
 from __future__ import annotations
 
-import itertools
 from dataclasses import dataclass, field
 
 import numpy as np
 
+from mjnav.errors import ConfigError
 from mjnav.scene.grids import main_component
 from mjnav.scene.loader import SceneBundle
 from mjnav.task.geodesic import geodesic_field
+from mjnav.task.routes import Route, RouteGraph
 
 
 @dataclass
@@ -35,6 +36,7 @@ class SceneGoals:
     main_component: np.ndarray  # (R, C) bool: navigable cells connected to the largest region
     instances: dict[str, list[Instance]] = field(default_factory=dict)
     _fields: dict[int, np.ndarray] = field(default_factory=dict)
+    _graph: RouteGraph | None = None
 
     @classmethod
     def from_bundle(cls, bundle: SceneBundle) -> SceneGoals:
@@ -74,33 +76,44 @@ class SceneGoals:
         """Whether the navigation cell ``cell_index`` (flat) is a view point of ``category``."""
         return any(cell_index in set(i.cells.tolist()) for i in self.instances.get(category, ()))
 
+    @property
+    def graph(self) -> RouteGraph:
+        """The route graph of the main navigable region (built once)."""
+        if self._graph is None:
+            self._graph = RouteGraph(self.main_component, self.bundle.nav_spec.cell_m)
+        return self._graph
+
+    def view_points(self, category: str) -> np.ndarray:
+        """Flat cells where ``category`` counts as reached (all its instances' view points)."""
+        return np.unique(np.concatenate([i.cells for i in self.instances[category]]))
+
+    def route(self, start_cell: int, categories: list[str], with_path: bool = False) -> Route:
+        """The exact shortest route from the flat cell ``start_cell`` through a view point of
+        each category, in any order (``Route.length_m`` inf when one cannot be reached)."""
+        missing = [c for c in categories if c not in self.instances]
+        if missing:
+            raise ConfigError(
+                f"scene {self.bundle.path.name} has no reachable {', '.join(missing)}; it has {sorted(self.instances)}"
+            )
+        return self.graph.shortest_route(
+            start_cell, {c: self.view_points(c) for c in categories}, with_path
+        )
+
+    def instance_at(self, category: str, cell_index: int) -> int:
+        """Object id of the first instance of ``category`` with the flat cell as a view point."""
+        for inst in self.instances[category]:
+            if cell_index in inst.cells:
+                return inst.object_id
+        raise ConfigError(f"cell {cell_index} is no view point of {category}")
+
     def shortest_route(
         self, start_cell: int, categories: list[str]
     ) -> tuple[float, list[str], list[int]]:
         """(length m, order of categories, instance ids) of the shortest route from the flat
         cell ``start_cell`` through one instance of each category, in any order."""
-        best = (np.inf, [], [])
-        legs = self._legs(categories)
-        for order in itertools.permutations(categories):
-            for choice in itertools.product(*(self.instances[c] for c in order)):
-                length = self.field(choice[0]).flat[start_cell]
-                for a, b in zip(choice[:-1], choice[1:], strict=True):
-                    length += legs[(a.object_id, b.object_id)]
-                    if length >= best[0]:
-                        break
-                if length < best[0]:
-                    best = (float(length), list(order), [i.object_id for i in choice])
-        return best
-
-    def _legs(self, categories: list[str]) -> dict[tuple[int, int], float]:
-        """geo(V_a, V_b) for every pair of instances of different categories."""
-        insts = [i for c in categories for i in self.instances[c]]
-        return {
-            (a.object_id, b.object_id): float(self.field(b).flat[a.cells].min())
-            for a in insts
-            for b in insts
-            if a.category != b.category
-        }
+        r = self.route(start_cell, categories)
+        instances = [self.instance_at(c, x) for c, x in zip(r.order, r.reach_cells, strict=True)]
+        return r.length_m, r.order, instances
 
 
 def _cells_of(bundle: SceneBundle, object_id: int) -> np.ndarray:

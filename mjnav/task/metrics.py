@@ -2,7 +2,8 @@
 
 SPL = Success · d / max(p, d) and PPL = Progress · d' / max(p, d'), with p the path the agent
 travelled, d the shortest route through all the episode's categories and d' the shortest route
-through the categories it reached.
+through the categories it reached. A ratio 0 / 0 (nothing to walk, nothing walked) counts as 1,
+so SPL ≤ Success and PPL ≤ Progress always. Intervals: ``mjnav.task.stats``.
 """
 
 from __future__ import annotations
@@ -11,42 +12,42 @@ from collections import defaultdict
 
 import numpy as np
 
+from mjnav.task.stats import interval
+
 
 def episode_metrics(
     num_targets: int, num_reached: int, path_m: float, d_all_m: float, d_reached_m: float
 ) -> dict[str, float]:
-    """The four metrics of one episode."""
+    """The four metrics of one episode (lengths in m)."""
     success = float(num_reached == num_targets)
     progress = num_reached / num_targets
-    spl = success * d_all_m / max(path_m, d_all_m) if d_all_m > 0 else success
-    ppl = (
-        progress * d_reached_m / max(path_m, d_reached_m)
-        if num_reached and d_reached_m > 0
-        else float(progress > 0)
-    )
+    spl = success * _path_ratio(path_m, d_all_m)
+    ppl = progress * _path_ratio(path_m, d_reached_m)
     return {"success": success, "progress": progress, "spl": spl, "ppl": ppl}
 
 
-def mean_ci95(values: list[float]) -> tuple[float, float]:
-    """Mean and the half-width of its normal 95 % confidence interval."""
-    a = np.asarray(values, dtype=float)
-    if len(a) == 0:
-        return float("nan"), float("nan")
-    half = 1.96 * a.std(ddof=1) / np.sqrt(len(a)) if len(a) > 1 else float("nan")
-    return float(a.mean()), float(half)
+def _path_ratio(path_m: float, shortest_m: float) -> float:
+    """d / max(p, d) in [0, 1]; 1 when both are 0 (an episode solved where it starts)."""
+    longest = max(path_m, shortest_m)
+    return shortest_m / longest if longest > 0 else 1.0
 
 
 METRICS = ("success", "progress", "spl", "ppl")
 
 
 def aggregate(results: list[dict]) -> dict:
-    """Means (with 95 % intervals) over episodes, and per target-category combination."""
-    overall = {m: mean_ci95([r[m] for r in results]) for m in METRICS}
+    """Over episodes: ``overall`` {metric: [mean, lo, hi]} with 95 % intervals (Wilson for
+    Success, bootstrap for the others), and means per target-category combination."""
+    overall = {m: interval(m, [r[m] for r in results]) for m in METRICS}
     groups: dict[str, list[dict]] = defaultdict(list)
     for r in results:
         groups["+".join(sorted(r["categories"]))].append(r)
     per_combo = {
-        k: {m: mean_ci95([r[m] for r in v])[0] for m in METRICS} | {"episodes": len(v)}
+        k: {m: float(np.mean([r[m] for r in v])) for m in METRICS}
+        | {
+            "episodes": len(v),
+            "success_interval": list(interval("success", [r["success"] for r in v])[1:]),
+        }
         for k, v in sorted(groups.items())
     }
     combo_mean = (

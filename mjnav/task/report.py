@@ -1,5 +1,6 @@
 """Navigation results for people: the thesis's table of section 4.2.3 (Success, Progress, SPL,
-PPL with 95 % intervals, per stop mode) and the per-combination bar plots of figures 4.5 / 4.6."""
+PPL with 95 % intervals — Wilson for Success, bootstrap for the rest — and n, per stop mode)
+and the per-combination bar plots of figures 4.5 / 4.6."""
 
 from __future__ import annotations
 
@@ -48,16 +49,21 @@ def summary(results: list[dict]) -> dict:
     return out
 
 
-def fmt(mean: float, half: float) -> str:
+def fmt(mean: float, lo: float, hi: float, percent: bool = False) -> str:
+    """``mean [lo, hi]`` (as fractions, or as percentages with ``percent``)."""
     if not np.isfinite(mean):
         return "—"
-    return f"{mean:.3f} ± {half:.3f}" if np.isfinite(half) else f"{mean:.3f}"
+    k, d = (100, 1) if percent else (1, 3)
+    if not (np.isfinite(lo) and np.isfinite(hi)):
+        return f"{k * mean:.{d}f}"
+    return f"{k * mean:.{d}f} [{k * lo:.{d}f}, {k * hi:.{d}f}]"
 
 
 def table(rows: dict[str, dict]) -> str:
-    """Markdown table: one row per (name, stop mode) of ``rows`` = {name: summary(...)}."""
+    """Markdown table: one row per (name, stop mode) of ``rows`` = {name: summary(...)}: means
+    with 95 % intervals [lo, hi]."""
     lines = [
-        "| method | stop | episodes | Success | Progress | SPL | PPL |",
+        "| method | stop | n | Success | Progress | SPL | PPL |",
         "|---|---|---|---|---|---|---|",
     ]
     for name, summ in rows.items():
@@ -87,8 +93,21 @@ def combination_plots(results: list[dict], out_dir: str | Path, title: str = "")
         width = 0.8 / max(len(modes), 1)
         for k, (mode, rs) in enumerate(modes.items()):
             per = aggregate(rs)["per_combination"]
-            vals = [per.get(c, {}).get(metric, np.nan) for c in combos]
-            ax.bar(np.arange(len(combos)) + k * width, vals, width, label=STOP_MODES[mode])
+            vals = np.array([per.get(c, {}).get(metric, np.nan) for c in combos])
+            err = None
+            if metric == "success":  # Wilson intervals as error bars
+                ci = np.array(
+                    [per.get(c, {}).get("success_interval", [np.nan] * 2) for c in combos]
+                )
+                err = np.clip(np.stack([vals - ci[:, 0], ci[:, 1] - vals]), 0, 1)
+            ax.bar(
+                np.arange(len(combos)) + k * width,
+                vals,
+                width,
+                yerr=err,
+                capsize=2,
+                label=f"{STOP_MODES[mode]} (n={len(rs)})",
+            )
         ax.set_xticks(np.arange(len(combos)) + width * (len(modes) - 1) / 2)
         ax.set_xticklabels(combos, rotation=45, ha="right", fontsize=8)
         ax.set_ylim(0, 1)

@@ -1,0 +1,113 @@
+"""Intervals and comparisons that do not claim more than the sample holds.
+
+- A rate (Success: k of n episodes) gets the Wilson score interval: it stays inside [0, 1] and
+  is not zero-width at 0 / n or n / n (the normal interval prints "0.0 ± 0.0" for 0 of 10).
+- A mean of values in [0, 1] (Progress, SPL, PPL, F1 over resampled windows) gets a percentile
+  bootstrap interval, clipped to [0, 1].
+- Two methods run on the same episodes (or windows) are compared by a paired bootstrap of the
+  difference; a difference is a finding only when that interval excludes 0.
+
+Every function is deterministic for a given ``seed``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+
+import numpy as np
+
+Z95 = 1.959963984540054
+N_BOOT = 10_000
+
+
+def wilson_interval(successes: int, n: int, z: float = Z95) -> tuple[float, float]:
+    """Wilson score interval (lo, hi) of a rate of ``successes`` out of ``n``; (nan, nan) for n = 0."""
+    if n <= 0:
+        return float("nan"), float("nan")
+    p = successes / n
+    denom = 1 + z**2 / n
+    centre = (p + z**2 / (2 * n)) / denom
+    half = z * np.sqrt(p * (1 - p) / n + z**2 / (4 * n**2)) / denom
+    return float(max(0.0, centre - half)), float(min(1.0, centre + half))
+
+
+def bootstrap_interval(
+    values: Sequence[float],
+    level: float = 0.95,
+    n_boot: int = N_BOOT,
+    seed: int = 0,
+    bounds: tuple[float, float] = (0.0, 1.0),
+) -> tuple[float, float]:
+    """Percentile bootstrap interval (lo, hi) of the mean of ``values``, clipped to ``bounds``."""
+    a = np.asarray(values, dtype=float)
+    if len(a) == 0:
+        return float("nan"), float("nan")
+    idx = np.random.default_rng(seed).integers(0, len(a), size=(n_boot, len(a)))
+    means = a[idx].mean(axis=1)
+    lo, hi = np.quantile(means, [(1 - level) / 2, (1 + level) / 2])
+    return float(np.clip(lo, *bounds)), float(np.clip(hi, *bounds))
+
+
+def interval(metric: str, values: Sequence[float], seed: int = 0) -> list[float]:
+    """[mean, lo, hi]: Wilson for ``success`` (0/1 values), bootstrap for the others."""
+    a = np.asarray(values, dtype=float)
+    if len(a) == 0:
+        return [float("nan")] * 3
+    if metric == "success":
+        lo, hi = wilson_interval(int(round(a.sum())), len(a))
+    else:
+        lo, hi = bootstrap_interval(a, seed=seed)
+    return [float(a.mean()), lo, hi]
+
+
+def paired_difference(
+    a: Sequence[float],
+    b: Sequence[float],
+    level: float = 0.95,
+    n_boot: int = N_BOOT,
+    seed: int = 0,
+) -> dict:
+    """Mean of a − b over paired samples (the same episode for both) with its percentile
+    bootstrap interval; ``verdict`` is ``higher`` / ``lower`` when the interval excludes 0,
+    else ``not distinguishable``."""
+    x, y = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    if x.shape != y.shape:
+        raise ValueError(f"paired samples differ in size: {x.shape} vs {y.shape}")
+    return resampled_difference(
+        lambda idx: x[idx].mean(axis=-1) - y[idx].mean(axis=-1), len(x), level, n_boot, seed
+    )
+
+
+def resampled_difference(
+    statistic: Callable[[np.ndarray], np.ndarray],
+    n: int,
+    level: float = 0.95,
+    n_boot: int = N_BOOT,
+    seed: int = 0,
+) -> dict:
+    """A paired bootstrap of any difference: ``statistic(idx)`` maps index arrays of shape
+    (..., n) (rows of resampled units, shared by both sides) to the difference per row."""
+    if n == 0:
+        return {
+            "mean": float("nan"),
+            "lo": float("nan"),
+            "hi": float("nan"),
+            "n": 0,
+            "verdict": "not distinguishable",
+        }
+    full = float(statistic(np.arange(n)[None])[0])
+    idx = np.random.default_rng(seed).integers(0, n, size=(n_boot, n))
+    diffs = np.concatenate(
+        [statistic(chunk) for chunk in np.array_split(idx, max(1, n_boot // 500))]
+    )
+    lo, hi = (float(v) for v in np.quantile(diffs, [(1 - level) / 2, (1 + level) / 2]))
+    return {"mean": full, "lo": lo, "hi": hi, "n": n, "verdict": verdict(lo, hi)}
+
+
+def verdict(lo: float, hi: float) -> str:
+    """``higher`` / ``lower`` when the interval of a − b excludes 0, else ``not distinguishable``."""
+    if lo > 0:
+        return "higher"
+    if hi < 0:
+        return "lower"
+    return "not distinguishable"
