@@ -17,7 +17,7 @@ import torch
 from torch.utils.data import DataLoader
 
 from mapping.dataset import MapWindows, input_cache
-from mapping.metrics import class_metrics, confusion, confusion_per_window, l2m_metrics
+from mapping.metrics import class_metrics, confusion_per_window, l2m_metrics
 from mapping.models import Ensemble
 from mapping.projection import UNKNOWN
 from mapping.train import load_member, segmenter_for
@@ -72,7 +72,7 @@ def run(cfg: EvalConfig) -> dict:
         data.indices = data.indices[: cfg.max_windows]
     n_cls = ens.members[0].num_classes
     windows_o, windows_s = [], []  # per window (W, C, C)
-    cm_s_unobs, cm_copy_unobs = (np.zeros((n_cls, n_cls), np.int64) for _ in range(2))
+    windows_unobs, windows_copy = [], []  # the same, on the cells not observed yet
     sigma, sigma_all, confidence, wrong, unobs = [], [], [], [], []
     for batch in DataLoader(data, batch_size=cfg.batch_size):
         out = ens.predict(batch["spatial"], batch["semantic"])
@@ -82,8 +82,10 @@ def run(cfg: EvalConfig) -> dict:
         windows_s.append(confusion_per_window(sem_p, sem_t, n_cls))
         unobserved = (batch["spatial"][:, :, UNKNOWN] > 0.5).numpy()
         copied = batch["semantic"].argmax(2).numpy()  # copying the projection: its top class
-        cm_s_unobs += confusion(sem_p, sem_t, n_cls, unobserved)
-        cm_copy_unobs += confusion(copied, sem_t, n_cls, unobserved)
+        # unobserved cells only: observed ones go to an extra class that is dropped after
+        hidden = np.where(unobserved, sem_t, n_cls)
+        windows_unobs.append(confusion_per_window(sem_p, hidden, n_cls + 1)[:, :n_cls, :n_cls])
+        windows_copy.append(confusion_per_window(copied, hidden, n_cls + 1)[:, :n_cls, :n_cls])
         var = out["semantic_var"].gather(2, torch.from_numpy(sem_p).unsqueeze(2)).squeeze(2).numpy()
         sigma.append(np.sqrt(var).ravel())
         sigma_all.append(out["semantic_var"].sum(2).sqrt().numpy().ravel())
@@ -91,16 +93,20 @@ def run(cfg: EvalConfig) -> dict:
         wrong.append((sem_p != sem_t).ravel())
         unobs.append(unobserved.ravel())
     windows_o, windows_s = np.concatenate(windows_o), np.concatenate(windows_s)
+    windows_unobs, windows_copy = np.concatenate(windows_unobs), np.concatenate(windows_copy)
     cm_o, cm_s = windows_o.sum(0), windows_s.sum(0)
     houses = window_houses(cfg.data, data.indices)
     result = {
+        "checkpoints": str(cfg.checkpoints),
+        "data": str(cfg.data),
+        "segmentation": cfg.segmentation,
         "windows": len(data),
         "houses": int(len(np.unique(houses))),
         "occupancy": class_metrics(cm_o) | {"l2m": l2m_metrics(cm_o)},
         "semantic": class_metrics(cm_s) | {"l2m": l2m_metrics(cm_s)},
         "unobserved_semantic_f1": {
-            "ensemble": class_metrics(cm_s_unobs)["mean"]["f1"],
-            "copy_projection": class_metrics(cm_copy_unobs)["mean"]["f1"],
+            "ensemble": class_metrics(windows_unobs.sum(0))["mean"]["f1"],
+            "copy_projection": class_metrics(windows_copy.sum(0))["mean"]["f1"],
         },
         "uncertainty_auroc": auroc(np.concatenate(sigma), np.concatenate(wrong)),
     }
@@ -123,6 +129,8 @@ def run(cfg: EvalConfig) -> dict:
         out_path.with_name(out_path.stem + "_confusion.npz"),
         occupancy=windows_o,
         semantic=windows_s,
+        semantic_unobserved=windows_unobs,
+        copy_unobserved=windows_copy,
         house=houses,
         window=np.asarray(data.indices),
     )

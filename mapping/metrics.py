@@ -123,22 +123,42 @@ def grouped_metric(
 ):
     """A statistic for a cluster bootstrap: ``cms`` (W, C, C) per window, ``groups`` (W,) the
     unit each window belongs to (its house). Returns ``f(idx)`` that maps rows of resampled unit
-    indices (…, G) to the metric of the pooled confusion matrix per row."""
+    indices (…, G) to ``metric`` ("accuracy", "iou" or "f1") of the pooled confusion matrix per
+    row, under L2M's definition or mjnav's (``definition="mjnav"``)."""
     _, g = np.unique(groups, return_inverse=True)
-    per_group = np.zeros((g.max() + 1, *cms.shape[1:]), dtype=np.int64)
-    np.add.at(per_group, g, cms)
+    c = cms.shape[1]
+    per_group = np.zeros((g.max() + 1, c * c), dtype=np.float64)
+    np.add.at(per_group, g, cms.reshape(len(cms), -1))
 
     def statistic(idx: np.ndarray) -> np.ndarray:
         rows = np.atleast_2d(idx)
-        out = np.empty(len(rows))
-        for i, r in enumerate(rows):
-            cm = per_group[r].sum(0)
-            out[i] = (
-                l2m_metrics(cm)[metric]
-                if definition == "l2m"
-                else class_metrics(cm)["mean"][metric]
-            )
-        return out
+        weights = np.stack([np.bincount(r, minlength=len(per_group)) for r in rows])
+        pooled = (weights @ per_group).reshape(len(rows), c, c)  # (B, C, C)
+        return _batched_metric(pooled, metric, definition)
 
     statistic.num_units = len(per_group)
     return statistic
+
+
+def _batched_metric(cm: np.ndarray, metric: str, definition: str) -> np.ndarray:
+    """``metric`` of each of (B, C, C) confusion matrices, as ``l2m_metrics`` / ``class_metrics``."""
+    tp = np.diagonal(cm, axis1=1, axis2=2)
+    truth, predicted = cm.sum(2), cm.sum(1)
+    if definition == "l2m" and c_is_occupancy(cm) and metric == "accuracy":
+        return tp.sum(1) / (cm.sum((1, 2)) + EPS)
+    eps = EPS if definition == "l2m" else 0.0
+    with np.errstate(invalid="ignore", divide="ignore"):
+        per = {
+            "accuracy": tp / (truth + eps),
+            "iou": tp / (truth + predicted - tp + eps),
+            "f1": 2 * tp / (truth + predicted + eps),
+        }[metric]
+    if definition == "l2m":
+        cols = slice(None) if c_is_occupancy(cm) else [CATEGORY_ID[x] for x in L2M_SEMANTIC_CLASSES]
+        return per[:, cols].mean(1)
+    present = truth > 0
+    return np.where(present, per, 0).sum(1) / np.maximum(present.sum(1), 1)
+
+
+def c_is_occupancy(cm: np.ndarray) -> bool:
+    return cm.shape[-1] == len(OCCUPANCY_CLASSES)

@@ -65,6 +65,15 @@ def test_oracle_map_agent_succeeds_and_the_run_resumes(bundle, episodes_file, tm
     # resumed: nothing is run twice
     evaluate_tool.run(cfg)
     assert (out / "results.jsonl").read_text().splitlines() == lines
+    # a record made on another version of its episode (another shortest route) is run again
+    stale = {**results[0], "geodesic_distance_m": results[0]["geodesic_distance_m"] * 0.8}
+    (out / "results.jsonl").write_text("\n".join([json.dumps(stale), *lines[1:]]) + "\n")
+    evaluate_tool.run(cfg)
+    again = [json.loads(s) for s in (out / "results.jsonl").read_text().splitlines()]
+    assert len(again) == 6 and stale not in again
+    assert sorted(r["geodesic_distance_m"] for r in again) == sorted(
+        r["geodesic_distance_m"] for r in results
+    )
 
 
 def test_l2m_and_frontier_agents_run_with_real_maps(bundle, episodes_file, tmp_path):

@@ -1,9 +1,13 @@
-"""docs/results.md is made from run outputs: the report tool reads them, never invents them."""
+"""docs/results.md is made from run outputs: the report tool reads them, never invents them,
+and words a finding as holding only when a paired interval separates it."""
 
 import json
 import sys
 from pathlib import Path
 
+import numpy as np
+
+from mapping.metrics import l2m_metrics
 from mjnav.task.report import summary, table
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tools"))
@@ -25,52 +29,127 @@ def _record(eid, stop, success, progress, combo=("bed", "chair")):
     }
 
 
-def _mapper_eval(sem_f1, unobs, copy, auroc):
-    mean = {"accuracy": 0.5, "iou": 0.3, "f1": 0.4}
+def _confusions(rng, accuracy: float, windows: int = 40) -> dict:
+    """Per-window semantic / occupancy confusions of a predictor right ``accuracy`` of the time."""
+    truth = rng.choice([0, 1, 3, 15, 17], size=(windows, 200))
+    noise = rng.choice([0, 1, 3, 15, 17], size=truth.shape)
+    pred = np.where(rng.random(truth.shape) < accuracy, truth, noise)
+    sem = np.stack(
+        [
+            np.bincount(t * 27 + p, minlength=729).reshape(27, 27)
+            for t, p in zip(truth, pred, strict=True)
+        ]
+    )
+    occ = np.stack(
+        [
+            np.bincount((t % 3) * 3 + p % 3, minlength=9).reshape(3, 3)
+            for t, p in zip(truth, pred, strict=True)
+        ]
+    )
     return {
-        "windows": 10,
-        "occupancy": {"mean": mean},
-        "semantic": {"mean": {"accuracy": 0.2, "iou": 0.1, "f1": sem_f1}},
-        "unobserved_semantic_f1": {"ensemble": unobs, "copy_projection": copy},
-        "uncertainty_auroc": auroc,
+        "semantic": sem,
+        "occupancy": occ,
+        "semantic_unobserved": sem,
+        "copy_unobserved": sem // 2,
+        "house": np.arange(windows) // 4,
+        "window": np.arange(windows),
     }
 
 
-def test_report_puts_runs_beside_the_thesis_and_reads_them(tmp_path):
-    (tmp_path / "base.json").write_text(json.dumps(_mapper_eval(0.10, 0.05, 0.02, 0.55)))
-    best = {**_mapper_eval(0.12, 0.07, 0.02, 0.58), "uncertainty_auroc_all_classes": 0.625}
-    (tmp_path / "best.json").write_text(json.dumps(best))
-    nav = tmp_path / "nav"
-    nav.mkdir()
-    results = [
-        _record("a", False, 0.0, 0.5),
-        _record("b", False, 0.0, 0.0),
-        _record("a", True, 1.0, 1.0),
-        _record("b", True, 0.0, 0.5, ("sofa", "table")),
-    ]
-    (nav / "results.jsonl").write_text("\n".join(json.dumps(r) for r in results) + "\n")
-    (nav / "summary.json").write_text(json.dumps(summary(results)))
-    (nav / "config.json").write_text(json.dumps({"method": "l2m", "scenes_dir": str(tmp_path)}))
+def _mapper(tmp_path, name, conf, auroc):
+    sem, occ = conf["semantic"].sum(0), conf["occupancy"].sum(0)
+    ev = {
+        "windows": len(conf["window"]),
+        "houses": 10,
+        "occupancy": {"mean": {"accuracy": 0.5, "iou": 0.3, "f1": 0.4}, "l2m": l2m_metrics(occ)},
+        "semantic": {
+            "mean": {"accuracy": 0.2, "iou": 0.1, "f1": 0.12},
+            "mean_classes": ["void", "chair"],
+            "l2m": l2m_metrics(sem),
+        },
+        "unobserved_semantic_f1": {"ensemble": 0.07, "copy_projection": 0.02},
+        "uncertainty_auroc": auroc,
+    }
+    (tmp_path / f"{name}.json").write_text(json.dumps(ev))
+    np.savez(tmp_path / f"{name}_confusion.npz", **conf)
+    return str(tmp_path / f"{name}.json")
+
+
+def _nav_run(folder: Path, results: list[dict]) -> str:
+    folder.mkdir()
+    (folder / "results.jsonl").write_text("\n".join(json.dumps(r) for r in results) + "\n")
+    (folder / "summary.json").write_text(json.dumps(summary(results)))
+    (folder / "config.json").write_text(json.dumps({"method": "l2m", "scenes_dir": str(folder)}))
+    return str(folder)
+
+
+def test_report_puts_runs_beside_the_thesis_and_reads_them_from_paired_intervals(tmp_path):
+    rng = np.random.default_rng(0)
+    weak, strong = _confusions(rng, 0.3), _confusions(rng, 0.6)
+    mappers = {
+        "L2M baseline": _mapper(tmp_path, "base", weak, 0.55),
+        "focal + λ + LSTM": _mapper(tmp_path, "best", strong, 0.65),
+    }
+    # 40 episodes: the oracle stop succeeds far more often (a finding); a second method that
+    # differs from the first on 1 of 4 episodes (not one)
+    own = [_record(f"e{k}", False, float(k % 10 == 0), 0.1) for k in range(40)]
+    orc = [_record(f"e{k}", True, float(k % 2 == 0), 0.6) for k in range(40)]
+    few = [_record(f"e{k}", s, float(k == 0), 0.5) for k in range(4) for s in (False, True)]
     out = make_report.run(
         make_report.ReportConfig(
-            mappers={
-                "L2M baseline": str(tmp_path / "base.json"),
-                "focal + λ + LSTM": str(tmp_path / "best.json"),
+            mappers=mappers,
+            navigation={
+                "baseline": _nav_run(tmp_path / "nav", own + orc),
+                "other": _nav_run(tmp_path / "nav2", few),
+                "absent": str(tmp_path / "none"),
             },
-            navigation={"mine": str(nav), "absent": str(tmp_path / "none")},
+            main_navigation="baseline",
             output=str(tmp_path / "results.md"),
         )
     )
     text = out.read_text()
-    assert "| thesis: L2M | 31.2 | 20.1 | 30.5 |" in text  # table 4.2 as printed in the thesis
-    assert "17.60" in text and "41.53" in text  # table 4.3
-    assert "| mjnav: focal + λ + LSTM |" in text and "12.0" in text
-    assert "improve the semantic mean F1" in text and "holds" in text
-    # σ's AUROC: the predicted class's decides the reading; the all-class figure is shown
-    assert "| focal + λ + LSTM | 10 | 7.0 | 2.0 | 0.580 | 0.625 |" in text
-    assert "| L2M baseline | 10 | 5.0 | 2.0 | 0.550 | — |" in text
-    assert text.count("does not reliably predict its errors") == 2
-    assert "success 0.0 → 50.0 %" in text  # the stop-decision finding, from the results
+    assert "| thesis: L2M | 17,900 | 31.2 | 20.1 | 30.5 |" in text  # table 4.2 as printed
+    assert "17.6" in text and "41.5" in text  # table 4.3
+    l2m_f1 = 100 * l2m_metrics(strong["semantic"].sum(0))["f1"]
+    assert "| mjnav: focal + λ + LSTM | 40 (10) | " in text and f"{l2m_f1:.1f} |" in text
+    assert "void, chair, table, cushion, sofa, bed, counter, structure, free-space" in text
+    reading = text.split("## Reading")[1]
+    semantic_line = next(line for line in reading.splitlines() if "improve the semantic F1" in line)
+    assert "n = 10 houses" in semantic_line and semantic_line.endswith("**holds**.")
+    assert (
+        "The stop decision is the bottleneck" in reading
+        and "success difference +40.0 points" in reading
+    )
+    stop_line = next(line for line in reading.splitlines() if "bottleneck" in line)
+    assert stop_line.endswith("**holds**.")
+    # the 4 shared episodes decide nothing
+    assert "baseline vs other (oracle_stop=false), success" in reading
+    assert all(
+        line.endswith("not distinguishable.") for line in reading.splitlines() if "vs other" in line
+    )
+    # Wilson: 0 of 4 successes is not "0.0 ± 0.0"
+    assert "| mjnav: other | false | 4 | 25.0 [4.6, 69.9] |" in text
+    assert "**baseline**" in text  # the thesis row's counterpart is named
     assert "absent" in text.split("## Missing inputs")[1]  # listed, not invented
-    assert "val_00000 (not on disk)" in text
-    assert "| mine | true | 2 |" in table({"mine": summary(results)})
+
+
+def test_a_small_difference_is_not_read_as_a_finding(tmp_path):
+    rng = np.random.default_rng(1)
+    a = _confusions(rng, 0.40)
+    # another predictor of the same skill, on windows of the same houses: noise only
+    b = _confusions(np.random.default_rng(2), 0.40)
+    mappers = {
+        "L2M baseline": _mapper(tmp_path, "base", a, 0.55),
+        "focal + λ + LSTM": _mapper(tmp_path, "best", b, 0.55),
+    }
+    text = make_report.run(
+        make_report.ReportConfig(mappers=mappers, output=str(tmp_path / "r.md"))
+    ).read_text()
+    line = next(x for x in text.splitlines() if "improve the semantic F1" in x)
+    assert line.endswith("**not distinguishable**."), line
+
+
+def test_table_prints_n_and_intervals():
+    results = [_record("a", True, 1.0, 1.0), _record("b", True, 0.0, 0.5)]
+    md = table({"mine": summary(results)})
+    assert "| mine | true | 2 | 0.500 [0.095, 0.905] |" in md

@@ -298,6 +298,7 @@ def test_wilson_interval_matches_published_values_and_is_never_degenerate():
     assert wilson_interval(81, 263) == pytest.approx((0.2553, 0.3662), abs=1e-4)
     mean, lo, hi = interval("success", [0.0] * 10)
     assert mean == 0.0 and hi > 0.2  # not "0.0 ± 0.0"
+    assert interval("spl", [0.0] * 10)[2] == pytest.approx(0.2775, abs=1e-4)  # nor [0, 0]
     assert interval("success", [1.0] * 9 + [0.0])[2] <= 1.0
 
 

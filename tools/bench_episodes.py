@@ -4,7 +4,8 @@
 
 Episodes generated per second for the default val set (the thesis's protocol: 10 scenes × 68
 episodes, 2 of the five target categories), cold (fresh output folder, houses already
-generated), and the time of one geodesic field on a default house.
+generated); on a default house, the time of one geodesic field, of building the route graph, and
+of one exact shortest route through N = 1 … 4 categories.
 """
 
 from __future__ import annotations
@@ -46,6 +47,7 @@ def run(cfg: BenchEpisodesConfig) -> dict:
     for _ in range(cfg.repeats):
         geodesic_field(goals.main_component, target.cells, bundle.nav_spec.cell_m)
     field_s = (time.perf_counter() - t0) / cfg.repeats
+    routes = _route_timing(goals, cfg.repeats)
     with tempfile.TemporaryDirectory() as tmp:
         ecfg = EpisodesConfig(
             num_scenes=cfg.num_scenes,
@@ -66,6 +68,7 @@ def run(cfg: BenchEpisodesConfig) -> dict:
             "cell_m": bundle.nav_spec.cell_m,
             "seconds": round(field_s, 4),
         },
+        "route": routes,
         "episode_generation": {
             "scenes": cfg.num_scenes,
             "episodes": len(episodes),
@@ -81,6 +84,23 @@ def run(cfg: BenchEpisodesConfig) -> dict:
             },
         },
     }
+
+
+def _route_timing(goals: SceneGoals, repeats: int) -> dict:
+    """Graph build and exact-route times (s) on one house, from random starts."""
+    t0 = time.perf_counter()
+    graph = goals.graph  # built on first use
+    out = {"graph_nodes": graph.num_nodes, "graph_build_s": round(time.perf_counter() - t0, 4)}
+    rng = np.random.default_rng(0)
+    cats = sorted(goals.categories)
+    for n in range(1, min(4, len(cats)) + 1):
+        starts = graph.cells[rng.integers(graph.num_nodes, size=repeats)]
+        combos = [list(rng.choice(cats, n, replace=False)) for _ in range(repeats)]
+        t0 = time.perf_counter()
+        for s, c in zip(starts, combos, strict=True):
+            goals.route(int(s), c)
+        out[f"route_n{n}_s"] = round((time.perf_counter() - t0) / repeats, 4)
+    return out
 
 
 ConfigStore.instance().store(name="bench_episodes_schema", node=BenchEpisodesConfig)

@@ -230,6 +230,28 @@ def report(out: Path, method: str, results: list[dict], timing: dict | None = No
         (out / "timing.json").write_text(json.dumps(timing, indent=1))
 
 
+def _fresh_results(path: Path, episodes: list[Episode]) -> list[dict]:
+    """The records of ``path``, without those made on another version of one of ``episodes``
+    (their shortest route differs: an older episode file or format); the file is rewritten
+    without them, so they are run again."""
+    d = {e.episode_id: float(e.info["geodesic_distance"]) for e in episodes}
+    records = read_results(path)
+    fresh = [
+        r
+        for r in records
+        if r["episode_id"] not in d or abs(r["geodesic_distance_m"] - d[r["episode_id"]]) < 1e-6
+    ]
+    if len(fresh) < len(records):
+        print(
+            f"{path}: {len(records) - len(fresh)} results were made on other versions of these "
+            "episodes (another shortest route); running them again"
+        )
+        tmp = path.with_name(f".{path.name}.tmp")
+        tmp.write_text("".join(json.dumps(r) + "\n" for r in fresh))
+        tmp.replace(path)
+    return fresh
+
+
 def merge_shards(cfg: EvaluateConfig) -> Path:
     """The report over every shard's results (``num_shards`` runs of one ``output``)."""
     out = Path(cfg.output)
@@ -257,7 +279,7 @@ def run(cfg: EvaluateConfig) -> Path:
     eps, scenes = _episodes(cfg)
     eps = [e for k, e in enumerate(eps) if k % cfg.num_shards == cfg.shard]
     results_path = out / "results.jsonl"
-    done = {(r["episode_id"], r["oracle_stop"]) for r in read_results(results_path)}
+    done = {(r["episode_id"], r["oracle_stop"]) for r in _fresh_results(results_path, eps)}
     todo = [(e, s) for e in eps for s in cfg.oracle_stop if (e.episode_id, s) not in done]
     record = {(e.episode_id, s) for e in eps[: cfg.videos] for s in cfg.oracle_stop}
     sim = SimConfig(

@@ -18,13 +18,16 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import hydra
+import numpy as np
 from hydra.core.config_store import ConfigStore
 from omegaconf import DictConfig
 
+from mapping.metrics import grouped_metric
 from mjnav.cli import run_tool
 from mjnav.scene.bundle import content_hash
 from mjnav.task.metrics import METRICS
-from mjnav.task.report import read_results
+from mjnav.task.report import STOP_MODES, by_stop_mode, fmt, read_results
+from mjnav.task.stats import paired_difference, resampled_difference
 
 # thesis, table 4.2 (percent): occupancy and semantic prediction, mean over classes
 THESIS_MAPS = {
@@ -64,39 +67,86 @@ def _git_commit() -> str:
         return "unknown"
 
 
-def _maps_section(cfg: ReportConfig, missing: list[str]) -> tuple[list[str], dict]:
+def _load_mappers(cfg: ReportConfig, missing: list[str]) -> dict:
+    """name → eval.json (+ ``confusion``: its eval_confusion.npz arrays when present)."""
     rows = {}
     for name, path in cfg.mappers.items():
-        if Path(path).exists():
-            rows[name] = json.loads(Path(path).read_text())
-        else:
+        if not Path(path).exists():
             missing.append(f"mapper `{name}`: {path}")
+            continue
+        rows[name] = json.loads(Path(path).read_text())
+        npz = Path(path).with_name(Path(path).stem + "_confusion.npz")
+        if npz.exists():
+            with np.load(npz) as z:
+                rows[name]["confusion"] = {k: z[k] for k in z.files}
+    return rows
+
+
+def _maps_section(rows: dict) -> list[str]:
     out = ["## Semantic map prediction (thesis table 4.2)", ""]
+    l2m = next(
+        (ev[p]["l2m"] for ev in rows.values() for p in ("semantic",) if "l2m" in ev[p]), None
+    )
+    classes = (
+        ", ".join(l2m["classes"])
+        if l2m
+        else "void, chair, table, cushion, sofa, bed, counter, structure, free-space"
+    )
+    out += [
+        "Under L2M's definition, the thesis's (L2M's `SemMapTester`): one confusion matrix over all "
+        "windows; occupancy Acc is the overall pixel accuracy, IoU / F1 the mean over its 3 classes; "
+        f"semantic Acc / IoU / F1 are means over L2M's 9 classes ({classes}), a class absent from "
+        "truth and prediction counting 0.",
+        "",
+    ]
     for part in ("occupancy", "semantic"):
-        out += [f"**{part.capitalize()} prediction** (mean over classes, %)", ""]
-        out += ["| method | Acc | IoU | F1 |", "|---|---|---|---|"]
+        out += [f"**{part.capitalize()} prediction** (%)", ""]
+        out += ["| method | windows (houses) | Acc | IoU | F1 |", "|---|---|---|---|---|"]
         for name, vals in THESIS_MAPS.items():
-            out.append(f"| thesis: {name} | " + " | ".join(f"{v:.1f}" for v in vals[part]) + " |")
-        for name, ev in rows.items():
-            m = ev[part]["mean"]
             out.append(
-                f"| mjnav: {name} | {_pct(m['accuracy'])} | {_pct(m['iou'])} | {_pct(m['f1'])} |"
+                f"| thesis: {name} | 17,900 | " + " | ".join(f"{v:.1f}" for v in vals[part]) + " |"
             )
+        for name, ev in rows.items():
+            m = ev[part].get("l2m")
+            cells = [_pct(m[k]) for k in ("accuracy", "iou", "f1")] if m else ["—"] * 3
+            out.append(f"| mjnav: {name} | {_windows(ev)} | " + " | ".join(cells) + " |")
         out.append("")
     if rows:
         out += [
-            "**Beyond the field of view and uncertainty** (mjnav only)",
+            "**mjnav's definition** (mean of per-class recall, IoU and F1 over the classes present in "
+            "the ground truth; not comparable with the thesis's table)",
             "",
-            "| method | windows | semantic F1 on unobserved cells | copying the projection | AUROC of σ for errors (predicted class) | (all classes) |",
+            "| method | head | Acc | IoU | F1 | classes averaged |",
             "|---|---|---|---|---|---|",
         ]
         for name, ev in rows.items():
-            u = ev["unobserved_semantic_f1"]
-            out.append(
-                f"| {name} | {ev['windows']} | {_pct(u['ensemble'])} | {_pct(u['copy_projection'])} | {ev['uncertainty_auroc']:.3f} | {_auroc_all(ev)} |"
-            )
-        out.append("")
-    return out, rows
+            for part in ("occupancy", "semantic"):
+                m, cls = ev[part]["mean"], ev[part].get("mean_classes", [])
+                out.append(
+                    f"| {name} | {part} | {_pct(m['accuracy'])} | {_pct(m['iou'])} | {_pct(m['f1'])} | "
+                    f"{len(cls) or '?'}{': ' + ', '.join(cls) if cls else ''} |"
+                )
+        out += ["", *_beyond_view_table(rows)]
+    return out
+
+
+def _windows(ev: dict) -> str:
+    return f"{ev['windows']}" + (f" ({ev['houses']})" if "houses" in ev else "")
+
+
+def _beyond_view_table(rows: dict) -> list[str]:
+    out = [
+        "**Beyond the field of view and uncertainty** (mjnav only; mjnav's class mean)",
+        "",
+        "| method | windows | semantic F1 on unobserved cells | copying the projection | AUROC of σ for errors (predicted class) | (all classes) |",
+        "|---|---|---|---|---|---|",
+    ]
+    for name, ev in rows.items():
+        u = ev["unobserved_semantic_f1"]
+        out.append(
+            f"| {name} | {ev['windows']} | {_pct(u['ensemble'])} | {_pct(u['copy_projection'])} | {ev['uncertainty_auroc']:.3f} | {_auroc_all(ev)} |"
+        )
+    return [*out, ""]
 
 
 def _auroc_all(ev: dict) -> str:
@@ -104,67 +154,92 @@ def _auroc_all(ev: dict) -> str:
     return "—" if x is None else f"{x:.3f}"
 
 
-def _nav_section(cfg: ReportConfig, missing: list[str]) -> tuple[list[str], dict, list[str]]:
-    runs, provenance = {}, []
+def _load_runs(cfg: ReportConfig, missing: list[str]) -> dict:
+    """name → (summary.json, folder, per-episode records)."""
+    runs = {}
     for name, folder in cfg.navigation.items():
         f = Path(folder)
         if not (f / "summary.json").exists():
             missing.append(f"navigation `{name}`: {folder}/summary.json")
             continue
-        runs[name] = (json.loads((f / "summary.json").read_text()), f)
+        runs[name] = (
+            json.loads((f / "summary.json").read_text()),
+            f,
+            read_results(f / "results.jsonl"),
+        )
+    return runs
+
+
+def _nav_section(runs: dict, counterpart: str) -> list[str]:
     out = [
         "## Multi-object navigation (thesis table 4.3)",
         "",
-        "Means over episodes (%) with 95 % confidence intervals (normal approximation).",
+        "Means over episodes (%) with 95 % intervals [lo, hi]: Wilson for Success, percentile bootstrap "
+        "for Progress, SPL and PPL; n episodes per row. SPL and PPL use the exact shortest route "
+        "(docs/task.md). The thesis's Multi-obj-L2M used L2M's pre-trained model (thesis 4.2.3): its "
+        f"counterpart here is **{counterpart or 'the first row'}**; the other rows are extra.",
         "",
-        "| method | stop | episodes | Success | Progress | SPL | PPL |",
+        "| method | stop | n | Success | Progress | SPL | PPL |",
         "|---|---|---|---|---|---|---|",
     ]
     for name, vals in THESIS_NAV.items():
-        out.append(f"| thesis: {name} | | 680 | " + " | ".join(f"{v:.2f}" for v in vals) + " |")
-    for name, (summ, _) in runs.items():
+        out.append(f"| thesis: {name} | | 680 | " + " | ".join(f"{v:.1f}" for v in vals) + " |")
+    for name, (summ, _, _) in runs.items():
+        label = f"**{name}**" if name == counterpart else name
         for mode, agg in summ.items():
-            cells = []
-            for m in METRICS:
-                mean, half = agg["overall"][m]
-                cells.append(
-                    f"{100 * mean:.1f} ± {100 * half:.1f}" if half == half else f"{100 * mean:.1f}"
-                )
+            cells = [_interval_cell(agg["overall"][m]) for m in METRICS]
             out.append(
-                f"| mjnav: {name} | {mode.split('=')[1]} | {agg['episodes']} | "
+                f"| mjnav: {label} | {mode.split('=')[1]} | {agg['episodes']} | "
                 + " | ".join(cells)
                 + " |"
             )
     out += ["", "**Outcomes** (episodes per way they ended)", ""]
-    for name, (summ, _) in runs.items():
+    for name, (summ, _, _) in runs.items():
         for mode, agg in summ.items():
             outcomes = ", ".join(f"{k} {v}" for k, v in agg["outcomes"].items())
             out.append(f"- {name}, {mode}: {outcomes}")
-    out += [
-        "",
+    return out + ["", *_pairs_table(runs)]
+
+
+def _interval_cell(value: list) -> str:
+    if len(value) == 3:
+        return fmt(*value, percent=True)
+    return f"{100 * value[0]:.1f}"  # a summary written before intervals were [mean, lo, hi]
+
+
+def _pairs_table(runs: dict) -> list[str]:
+    combos = sorted(
+        {c for s, _, _ in runs.values() for a in s.values() for c in a["per_combination"]}
+    )
+    if not combos:
+        return []
+    out = [
         "**Per target pair** (success %, oracle_stop=false / true; figures 4.5, 4.6 are the PNGs in each run folder)",
         "",
+        "| pair | " + " | ".join(runs) + " |",
+        "|---|" + "---|" * len(runs),
     ]
-    combos = sorted({c for s, _ in runs.values() for a in s.values() for c in a["per_combination"]})
-    if combos:
-        out += ["| pair | " + " | ".join(runs) + " |", "|---|" + "---|" * len(runs)]
-        for c in combos:
-            cells = []
-            for summ, _ in runs.values():
-                vals = [
-                    _pct(a["per_combination"][c]["success"]) if c in a["per_combination"] else "—"
-                    for a in summ.values()
-                ]
-                cells.append(" / ".join(vals))
-            out.append(f"| {c} | " + " | ".join(cells) + " |")
-        out.append("")
-    for name, (_, folder) in runs.items():
+    for c in combos:
+        cells = []
+        for summ, _, _ in runs.values():
+            vals = [
+                _pct(a["per_combination"][c]["success"]) if c in a["per_combination"] else "—"
+                for a in summ.values()
+            ]
+            cells.append(" / ".join(vals))
+        out.append(f"| {c} | " + " | ".join(cells) + " |")
+    return [*out, ""]
+
+
+def _provenance(runs: dict) -> list[str]:
+    lines = []
+    for name, (_, folder, records) in runs.items():
         conf = (
             json.loads((folder / "config.json").read_text())
             if (folder / "config.json").exists()
             else {}
         )
-        scenes = sorted({r["scene_id"] for r in read_results(folder / "results.jsonl")})
+        scenes = sorted({r["scene_id"] for r in records})
         scene_dir = Path(
             conf.get("scenes_dir") or f"scenes/{conf.get('generate', {}).get('split', 'val')}"
         )
@@ -174,72 +249,189 @@ def _nav_section(cfg: ReportConfig, missing: list[str]) -> tuple[list[str], dict
                 hashes.append(f"{s} {content_hash(scene_dir / s)[:12]}")
             else:
                 hashes.append(f"{s} (not on disk)")
-        provenance.append(
-            f"- **{name}**: `{folder}`; method {conf.get('method')}, checkpoints `{conf.get('checkpoints')}`, "
+        wall = ""
+        if (folder / "timing.json").exists():
+            t = json.loads((folder / "timing.json").read_text())
+            wall = f"; loop {t['wall_s']:.0f} s ({t['env_steps_per_s']:.1f} env-steps/s)"
+        weights = (
+            f", checkpoints `{conf.get('checkpoints')}`" if conf.get("method") == "l2m" else ""
+        )
+        lines.append(
+            f"- **{name}**: `{folder}`; method {conf.get('method')}{weights}, "
             f"segmentation {conf.get('segmentation')}, per_combination {conf.get('per_combination')}, "
-            f"episode seed {conf.get('generate', {}).get('seed')}, step budget {conf.get('task', {}).get('max_steps_per_target')} per target; "
+            f"episode seed {conf.get('generate', {}).get('seed')}, step budget {conf.get('task', {}).get('max_steps_per_target')} per target{wall}; "
             f"scenes: {', '.join(hashes)}"
         )
-    return out, runs, provenance
+    return lines
 
 
 def _reading(cfg: ReportConfig, maps: dict, runs: dict) -> list[str]:
-    out = ["## Reading: which of the thesis's findings hold here", ""]
-    b, s = maps.get(cfg.baseline_mapper), maps.get(cfg.best_mapper)
-    if b and s:
-        for part in ("occupancy", "semantic"):
-            fb, fs = b[part]["mean"]["f1"], s[part]["mean"]["f1"]
-            holds = fs > fb
-            out.append(
-                f"- Focal loss + loss weights + LSTM {'improve' if holds else 'do not improve'} the {part} "
-                f"mean F1 over the L2M baseline ({_pct(fb)} → {_pct(fs)} %; thesis: "
-                f"{THESIS_MAPS['L2M'][part][2]} → {THESIS_MAPS['L2M+FocalLoss+LSTM'][part][2]}): "
-                f"{'holds' if holds else 'does not hold'}."
-            )
-        for name, ev in ((cfg.baseline_mapper, b), (cfg.best_mapper, s)):
-            u = ev["unobserved_semantic_f1"]
-            beat = u["ensemble"] > u["copy_projection"]
-            out.append(
-                f"- {name}: prediction beyond the field of view {'beats' if beat else 'does not beat'} copying the "
-                f"projection on unobserved cells (F1 {_pct(u['ensemble'])} vs {_pct(u['copy_projection'])} %); "
-                f"the ensemble's σ {'predicts' if ev['uncertainty_auroc'] > 0.6 else 'does not reliably predict'} its errors "
-                f"(AUROC {ev['uncertainty_auroc']:.2f} for the predicted class's σ, {_auroc_all(ev)} for the spread "
-                f"over all classes; target > 0.6)."
-            )
-    main = cfg.main_navigation or next(iter(runs), "")
-    if main in runs:
-        summ = runs[main][0]
-        own, orc = summ.get("oracle_stop=false"), summ.get("oracle_stop=true")
-        if own and orc:
-            so, sr = own["overall"]["success"][0], orc["overall"]["success"][0]
-            po, pr = own["overall"]["progress"][0], orc["overall"]["progress"][0]
-            out.append(
-                f"- The stop decision is the bottleneck (thesis: success 2.4 → 17.6 %, progress 12.0 → 41.5 % with the oracle stop): "
-                f"in mjnav ({main}) success {_pct(so)} → {_pct(sr)} %, progress {_pct(po)} → {_pct(pr)} % — "
-                f"{'holds' if sr > so and pr > po else 'does not hold'}."
-            )
-    for other in runs:
-        if other == main or main not in runs:
-            continue
-        a, o = runs[main][0], runs[other][0]
-        for mode in a:
-            if mode in o:
-                sa, so_ = a[mode]["overall"]["success"][0], o[mode]["overall"]["success"][0]
-                out.append(f"- {main} vs {other} ({mode}): success {_pct(sa)} vs {_pct(so_)} %.")
-    out += [
+    out = [
+        "## Reading: which of the thesis's findings hold here",
+        "",
+        "A finding holds (or fails) only when the 95 % interval of the paired difference — the same "
+        "windows or episodes on both sides, bootstrap over houses or episodes — excludes 0; "
+        "otherwise it is not distinguishable at that n. The intervals cover the evaluation sample "
+        "only: each row is one trained ensemble, so the spread between training seeds is not in them.",
+        "",
+    ]
+    out += _map_findings(cfg, maps) + _nav_findings(cfg, runs)
+    return out + [
         "",
         "Differences of setting that limit the comparison: mjnav's procedural houses are smaller than MP3D's "
-        "(shortest routes of a few metres), the mapper is a narrow CPU-sized ensemble trained on a small "
+        "(see docs/task.md for the route lengths), the mapper is a narrow CPU-sized ensemble trained on a small "
         "dataset (see docs/mapping.md), and the local policy is an FMM planner on the predicted occupancy, not DD-PPO.",
         "",
     ]
+
+
+def _word(v: str, claim: str = "holds") -> str:
+    return {"higher": claim, "lower": "does not hold (the opposite is measured)"}.get(
+        v, "not distinguishable"
+    )
+
+
+def _diff_text(d: dict, unit: str) -> str:
+    if d["mean"] == d["lo"] == d["hi"] == 0:
+        return f"identical on all n = {d['n']} {unit}"
+    return (
+        f"difference {100 * d['mean']:+.1f} points, 95 % [{100 * d['lo']:+.1f}, {100 * d['hi']:+.1f}], "
+        f"n = {d['n']} {unit}"
+    )
+
+
+def _paired_maps(a: dict, b: dict, key: str, metric: str = "f1") -> dict | None:
+    """Paired cluster bootstrap (over houses) of L2M-definition ``metric``: a − b."""
+    ca, cb = a.get("confusion"), b.get("confusion")
+    if not ca or not cb or key not in ca or key not in cb:
+        return None
+    if not np.array_equal(ca["window"], cb["window"]):
+        return None  # not the same windows: no pairing
+    sa, sb = (
+        grouped_metric(ca[key], ca["house"], metric),
+        grouped_metric(cb[key], cb["house"], metric),
+    )
+    return resampled_difference(lambda idx: sa(idx) - sb(idx), sa.num_units)
+
+
+def _map_findings(cfg: ReportConfig, maps: dict) -> list[str]:
+    b, s = maps.get(cfg.baseline_mapper), maps.get(cfg.best_mapper)
+    if not (b and s):
+        return []
+    out = []
+    for part in ("occupancy", "semantic"):
+        fb, fs = (m[part].get("l2m", m[part]["mean"])["f1"] for m in (b, s))
+        d = _paired_maps(s, b, part)
+        tail = (
+            f"{_diff_text(d, 'houses')} ({s['windows']} windows): **{_word(d['verdict'])}**"
+            if d
+            else "no per-window confusions saved (re-run tools/eval_mapper.py): **not decided**"
+        )
+        out.append(
+            f"- Focal loss + loss weights + LSTM improve the {part} F1 (L2M's definition) over the L2M baseline "
+            f"(thesis {THESIS_MAPS['L2M'][part][2]} → {THESIS_MAPS['L2M+FocalLoss+LSTM'][part][2]} %): here "
+            f"{_pct(fb)} → {_pct(fs)} %, {tail}."
+        )
+    for name, ev in ((cfg.baseline_mapper, b), (cfg.best_mapper, s)):
+        u = ev["unobserved_semantic_f1"]
+        conf = ev.get("confusion", {})
+        if "semantic_unobserved" in conf and "copy_unobserved" in conf:
+            se = grouped_metric(conf["semantic_unobserved"], conf["house"], "f1", "mjnav")
+            sc = grouped_metric(conf["copy_unobserved"], conf["house"], "f1", "mjnav")
+            d = resampled_difference(lambda idx, se=se, sc=sc: se(idx) - sc(idx), se.num_units)
+            tail = f"{_diff_text(d, 'houses')}: **{_word(d['verdict'], 'beats it')}**"
+        else:
+            tail = "no per-window confusions saved: **not decided**"
+        out.append(
+            f"- {name}: prediction beyond the field of view against copying the projection on unobserved "
+            f"cells (mjnav's class mean F1 {_pct(u['ensemble'])} vs {_pct(u['copy_projection'])} %), {tail}; "
+            f"the ensemble's σ {'predicts' if ev['uncertainty_auroc'] > 0.6 else 'does not reliably predict'} "
+            f"its errors (AUROC {ev['uncertainty_auroc']:.2f} for the predicted class's σ, {_auroc_all(ev)} "
+            "for the spread over all classes; target > 0.6; point estimates over every cell)."
+        )
     return out
+
+
+def _paired_episodes(a: list[dict], b: list[dict], metric: str) -> dict:
+    """Paired bootstrap of ``metric`` over the episodes both record lists share: a − b."""
+    ka, kb = ({r["episode_id"]: r[metric] for r in rs} for rs in (a, b))
+    shared = sorted(set(ka) & set(kb))
+    return paired_difference([ka[k] for k in shared], [kb[k] for k in shared])
+
+
+def _by_mode(records: list[dict]) -> dict[str, list[dict]]:
+    return {STOP_MODES[m]: rs for m, rs in by_stop_mode(records).items()}
+
+
+def _nav_findings(cfg: ReportConfig, runs: dict) -> list[str]:
+    main = cfg.main_navigation or next(iter(runs), "")
+    if main not in runs:
+        return []
+    out, modes = [], _by_mode(runs[main][2])
+    own, orc = modes.get("oracle_stop=false"), modes.get("oracle_stop=true")
+    if own and orc:
+        diffs = {m: _paired_episodes(orc, own, m) for m in METRICS}
+        verdicts = {m: d["verdict"] for m, d in diffs.items()}
+        if set(verdicts.values()) == {"higher"}:
+            word = "holds"
+        elif "lower" in verdicts.values():
+            word = _word("lower")
+        elif "higher" in verdicts.values():
+            word = "holds for " + ", ".join(m for m, v in verdicts.items() if v == "higher")
+            word += "; not distinguishable for the rest"
+        else:
+            word = "not distinguishable"
+        detail = "; ".join(f"{m} {_diff_text(d, 'paired episodes')}" for m, d in diffs.items())
+        out.append(
+            "- The stop decision is the bottleneck (thesis, oracle stop: success 2.4 → 17.6 %, progress "
+            f"12.0 → 41.5 %, SPL 2.5 → 16.0 %, PPL 9.3 → 35.3 %): in mjnav ({main}), oracle minus own stop, "
+            f"{detail}: **{word}**."
+        )
+    for other, (_, _, records) in runs.items():
+        if other == main:
+            continue
+        theirs = _by_mode(records)
+        for mode, mine in modes.items():
+            if mode not in theirs:
+                continue
+            d = _paired_episodes(mine, theirs[mode], "success")
+            verdict = {"higher": f"{main} higher", "lower": f"{other} higher"}.get(
+                d["verdict"], "not distinguishable"
+            )
+            out.append(
+                f"- {main} vs {other} ({mode}), success: {_diff_text(d, 'paired episodes')}: {verdict}."
+            )
+    return out
+
+
+def _mapper_provenance(maps: dict, cfg: ReportConfig) -> list[str]:
+    lines = []
+    for name, ev in maps.items():
+        folder = Path(ev.get("checkpoints") or Path(cfg.mappers[name]).parent)
+        ck = next(
+            (folder / f for f in ("config.json", "train_config.json") if (folder / f).exists()),
+            None,
+        )
+        c = json.loads(ck.read_text()) if ck else {}
+        lines.append(
+            f"- mapper **{name}**: checkpoints `{folder}`, evaluated on `{ev.get('data', '?')}` "
+            f"({ev['windows']} windows of {ev.get('houses', '?')} houses, segmentation "
+            f"{ev.get('segmentation', '?')}); trained on "
+            f"`{c.get('data')}`, model {c.get('model')}, loss {c.get('loss')}, epochs {c.get('epochs')}"
+            + (
+                f" on top of `{c['init']}` (init=; its command.txt lists the chain)"
+                if c.get("init")
+                else ""
+            )
+            + f", seed {c.get('seed')}"
+        )
+    return lines
 
 
 def run(cfg: ReportConfig) -> Path:
     missing: list[str] = []
-    maps_md, maps = _maps_section(cfg, missing)
-    nav_md, runs, provenance = _nav_section(cfg, missing)
+    maps, runs = _load_mappers(cfg, missing), _load_runs(cfg, missing)
+    counterpart = cfg.main_navigation or next(iter(runs), "")
     lines = [
         "# mjnav results beside the thesis",
         "",
@@ -249,22 +441,8 @@ def run(cfg: ReportConfig) -> Path:
     ]
     if cfg.command:
         lines += [f"Made with: {cfg.command}", ""]
-    lines += maps_md + nav_md + _reading(cfg, maps, runs)
-    lines += ["## Provenance", ""] + provenance
-    for name, path in cfg.mappers.items():
-        ck = Path(path).parent / "config.json"
-        if ck.exists():
-            c = json.loads(ck.read_text())
-            lines.append(
-                f"- mapper **{name}**: `{Path(path).parent}`; data `{c.get('data')}`, model {c.get('model')}, "
-                f"loss {c.get('loss')}, epochs {c.get('epochs')}"
-                + (
-                    f" on top of the weights in `{c['init']}` (init=; its command.txt lists the whole chain)"
-                    if c.get("init")
-                    else ""
-                )
-                + f", seed {c.get('seed')}, segmentation {c.get('segmentation')}"
-            )
+    lines += _maps_section(maps) + _nav_section(runs, counterpart) + _reading(cfg, maps, runs)
+    lines += ["## Provenance", "", *_provenance(runs), *_mapper_provenance(maps, cfg)]
     if missing:
         lines += ["", "## Missing inputs", ""] + [f"- {m}" for m in missing]
     out = Path(cfg.output)

@@ -110,10 +110,10 @@ def combination_plots(results: list[dict], out_dir: str | Path, title: str = "")
             )
         ax.set_xticks(np.arange(len(combos)) + width * (len(modes) - 1) / 2)
         ax.set_xticklabels(combos, rotation=45, ha="right", fontsize=8)
-        ax.set_ylim(0, 1)
+        ax.set_ylim(0, 1.18)  # room for the legend above the bars
         ax.set_ylabel(metric)
         ax.set_title(f"{title} {metric} per target combination (thesis fig. {fig_no})".strip())
-        ax.legend(fontsize=8)
+        ax.legend(fontsize=8, loc="upper center", ncol=2)
         fig.tight_layout()
         path = out_dir / f"{metric}_per_combination.png"
         fig.savefig(path, dpi=110)

@@ -2,8 +2,9 @@
 
 - A rate (Success: k of n episodes) gets the Wilson score interval: it stays inside [0, 1] and
   is not zero-width at 0 / n or n / n (the normal interval prints "0.0 ± 0.0" for 0 of 10).
-- A mean of values in [0, 1] (Progress, SPL, PPL, F1 over resampled windows) gets a percentile
-  bootstrap interval, clipped to [0, 1].
+- A mean of values in [0, 1] (Progress, SPL, PPL) gets a percentile bootstrap interval,
+  clipped to [0, 1] — unless every value is 0 or 1: such a sample is a rate and gets Wilson's
+  interval too (a bootstrap of ten zeros would claim [0, 0]).
 - Two methods run on the same episodes (or windows) are compared by a paired bootstrap of the
   difference; a difference is a finding only when that interval excludes 0.
 
@@ -49,11 +50,12 @@ def bootstrap_interval(
 
 
 def interval(metric: str, values: Sequence[float], seed: int = 0) -> list[float]:
-    """[mean, lo, hi]: Wilson for ``success`` (0/1 values), bootstrap for the others."""
+    """[mean, lo, hi]: Wilson for ``success`` and for any sample of only 0s and 1s, bootstrap
+    for the others."""
     a = np.asarray(values, dtype=float)
     if len(a) == 0:
         return [float("nan")] * 3
-    if metric == "success":
+    if metric == "success" or np.all((a == 0) | (a == 1)):
         lo, hi = wilson_interval(int(round(a.sum())), len(a))
     else:
         lo, hi = bootstrap_interval(a, seed=seed)
@@ -76,6 +78,34 @@ def paired_difference(
     return resampled_difference(
         lambda idx: x[idx].mean(axis=-1) - y[idx].mean(axis=-1), len(x), level, n_boot, seed
     )
+
+
+def unpaired_difference(
+    a: Sequence[float], b: Sequence[float], level: float = 0.95, n_boot: int = N_BOOT, seed: int = 0
+) -> dict:
+    """Mean of a minus mean of b for independent samples (different episodes), each resampled
+    on its own; same keys as ``paired_difference``."""
+    x, y = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    if len(x) == 0 or len(y) == 0:
+        return {
+            "mean": float("nan"),
+            "lo": float("nan"),
+            "hi": float("nan"),
+            "n": 0,
+            "verdict": "not distinguishable",
+        }
+    rng = np.random.default_rng(seed)
+    diffs = x[rng.integers(0, len(x), (n_boot, len(x)))].mean(1) - y[
+        rng.integers(0, len(y), (n_boot, len(y)))
+    ].mean(1)
+    lo, hi = (float(v) for v in np.quantile(diffs, [(1 - level) / 2, (1 + level) / 2]))
+    return {
+        "mean": float(x.mean() - y.mean()),
+        "lo": lo,
+        "hi": hi,
+        "n": len(x) + len(y),
+        "verdict": verdict(lo, hi),
+    }
 
 
 def resampled_difference(
