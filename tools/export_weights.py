@@ -89,6 +89,12 @@ def run(cfg: ExportConfig) -> list[str]:
                 {
                     "occupancy_mean": ev["occupancy"]["mean"],
                     "semantic_mean": ev["semantic"]["mean"],
+                    # the thesis's table 4.2 definition (absent in evaluations made before it)
+                    **{
+                        f"{head}_l2m": ev[head]["l2m"]
+                        for head in ("occupancy", "semantic")
+                        if "l2m" in ev[head]
+                    },
                     "unobserved_semantic_f1": ev["unobserved_semantic_f1"],
                     **{k: v for k, v in ev.items() if k.startswith("uncertainty_auroc")},
                     "windows": ev["windows"],

@@ -15,9 +15,10 @@ navigable too): exact on that graph, within 2.7 % of the straight line in any di
 on average over directions) and never shorter than it. The minimum is a dynamic programme over
 subsets of categories: the cost of having visited the set S and standing on a cell of V(last)
 is propagated to every cell by one multi-source Dijkstra seeded with those costs, then read on
-the view points of each category not yet in S. For N categories that is
-1 + Σ_{k<N} C(N, k)·k Dijkstra runs (3 for N = 2, 10 for N = 3), each a few milliseconds on a
-house's grid.
+the view points of each category not yet in S. The last leg needs no propagation: the graph is
+undirected, so each category's own field (kept per graph) gives the rest of the way from any
+cell. For N categories that is 1 + Σ_{k<N-1} C(N, k)·k Dijkstra runs per route (1 for N = 2,
+4 for N = 3) plus one field per category and scene, each a few milliseconds on a house's grid.
 """
 
 from __future__ import annotations
@@ -58,6 +59,7 @@ class RouteGraph:
         self.cells = np.flatnonzero(navigable)  # node k is the flat cell cells[k]
         self.node_of = np.full(navigable.size, -1, dtype=np.int64)
         self.node_of[self.cells] = np.arange(len(self.cells))
+        self._fields: dict[bytes, tuple[np.ndarray, np.ndarray]] = {}
         src, dst, length = _edges(navigable, self.cell_m, self.node_of)
         n = len(self.cells)
         # directed both ways, plus one extra node n (the seeds' source) with no edges in
@@ -113,6 +115,13 @@ class RouteGraph:
             out.append(int(pred[out[-1]]))
         return out[::-1]
 
+    def field(self, seeds: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``distances(seeds)`` from a fixed set (a category's view points), kept for reuse."""
+        key = np.asarray(seeds, dtype=np.int64).tobytes()
+        if key not in self._fields:
+            self._fields[key] = self.distances(seeds)
+        return self._fields[key]
+
     def shortest_route(
         self, start_cell: int, view_points: dict[str, np.ndarray], with_path: bool = False
     ) -> Route:
@@ -128,36 +137,63 @@ class RouteGraph:
         if not cats:
             return Route(0.0, [], [], [int(start_cell)])
         sets = {c: np.unique(self.nodes(view_points[c])) for c in cats}
+        if len(cats) == 1:  # one leg: the category's own field, read at the start
+            route = Route(0.0, [], [], [int(start_cell)] if with_path else [])
+            return self._last_leg(route, int(start[0]), cats[0], sets, with_path)
         d0, p0 = self.distances(start)
         # a state (visited categories as a sorted tuple, the last one) holds the cost of every
         # cell of V(last) and, per cell, which earlier state its best cost came through
         cost = {((c,), c): d0[sets[c]] for c in cats}
         parent = {s: ([None], np.zeros(len(v), dtype=np.int64)) for s, v in cost.items()}
         runs = {None: p0}  # the predecessors of the Dijkstra run that propagated each state
-        for size in range(1, len(cats)):
+        for size in range(1, len(cats) - 1):
             for state in [s for s in cost if len(s[0]) == size]:
-                if not np.isfinite(cost[state]).any():
-                    continue
-                dist, runs[state] = self.distances(sets[state[1]], cost[state])
-                for c in (c for c in cats if c not in state[0]):
-                    nxt, here = (tuple(sorted((*state[0], c))), c), dist[sets[c]]
-                    if nxt not in cost:
-                        cost[nxt], parent[nxt] = here, ([state], np.zeros(len(here), np.int64))
-                        continue
-                    better = here < cost[nxt]
-                    if better.any():
-                        states, which = parent[nxt]
-                        states.append(state)
-                        which[better] = len(states) - 1
-                        cost[nxt] = np.where(better, here, cost[nxt])
-        full = tuple(sorted(cats))
-        best = (np.inf, None, -1)
+                if np.isfinite(cost[state]).any():
+                    self._propagate(state, cats, sets, cost, parent, runs)
+        # the last leg needs no propagation: each remaining category's own field (the graph is
+        # undirected) gives the rest of the way from every cell of V(last)
+        best = (np.inf, None, -1, "", 0.0)
         for state, values in cost.items():
-            if state[0] == full and len(values) and values.min() < best[0]:
-                best = (float(values.min()), state, int(np.argmin(values)))
-        if best[1] is None:
+            if len(state[0]) != len(cats) - 1 or not len(values):
+                continue
+            (last,) = set(cats) - set(state[0])
+            total = values + self.field(sets[last])[0][sets[state[1]]]
+            k = int(np.argmin(total))
+            if total[k] < best[0]:
+                best = (float(total[k]), state, k, last, float(values[k]))
+        total, state, k, last, before = best
+        if state is None or not np.isfinite(total):
             return Route(float("inf"))
-        return self._unwind(*best, sets, parent, runs, with_path)
+        route = self._unwind(before, state, k, sets, parent, runs, with_path)
+        return self._last_leg(route, int(sets[state[1]][k]), last, sets, with_path)
+
+    def _propagate(self, state, cats, sets, cost, parent, runs) -> None:
+        """Spread ``state``'s costs to every cell and offer them to the states one category on."""
+        dist, runs[state] = self.distances(sets[state[1]], cost[state])
+        for c in (c for c in cats if c not in state[0]):
+            nxt, here = (tuple(sorted((*state[0], c))), c), dist[sets[c]]
+            if nxt not in cost:
+                cost[nxt], parent[nxt] = here, ([state], np.zeros(len(here), np.int64))
+                continue
+            better = here < cost[nxt]
+            if better.any():
+                states, which = parent[nxt]
+                states.append(state)
+                which[better] = len(states) - 1
+                cost[nxt] = np.where(better, here, cost[nxt])
+
+    def _last_leg(self, route: Route, node: int, category: str, sets, with_path: bool) -> Route:
+        """``route`` (ending on ``node``) continued to the nearest view point of ``category``."""
+        dist, pred = self.field(sets[category])
+        if not np.isfinite(dist[node]):
+            return Route(float("inf"))
+        leg = self.trace(pred, node)[::-1]  # node → a view point of ``category``
+        route.length_m += float(dist[node])
+        route.order.append(category)
+        route.reach_cells.append(int(self.cells[leg[-1]]))
+        if with_path:
+            route.path_cells += [int(self.cells[n]) for n in leg[1:]]
+        return route
 
     def _unwind(self, length, state, k, sets, parent, runs, with_path) -> Route:
         """Walk the best route back from its last cell (element ``k`` of V(state's last))."""
