@@ -17,6 +17,7 @@ import numpy as np
 import torch
 from torch.nn import functional as F
 
+from mapping.checkpoint import CheckpointError, load_checkpoint
 from mapping.metrics import class_metrics, confusion
 from mapping.models import UNet, UNetConfig, prepare_for_inference
 
@@ -133,8 +134,15 @@ def evaluate(model: Segmenter, rgb: np.ndarray, sem: np.ndarray, num_classes: in
 
 
 def load_segmenter(path: str | Path) -> Segmenter:
-    blob = torch.load(path, map_location="cpu")
+    """The RGB segmenter of ``path``; CheckpointError names the file when it is not one."""
+    blob = load_checkpoint(path)
     cfg = blob["config"]
-    model = Segmenter(cfg["num_classes"], UNetConfig(**cfg["model"]))
-    model.load_state_dict(blob["model"])
+    try:
+        model = Segmenter(cfg["num_classes"], UNetConfig(**cfg["model"]))
+        model.load_state_dict(blob["model"])
+    except (KeyError, TypeError, RuntimeError) as e:
+        reason = str(e).splitlines()[0]
+        raise CheckpointError(
+            f"checkpoint {path} does not hold a segmenter its stored config describes ({reason[:200]})"
+        ) from None
     return model.eval()

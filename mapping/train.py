@@ -18,6 +18,7 @@ import torch
 from torch.utils.data import DataLoader
 from tqdm import tqdm
 
+from mapping.checkpoint import CheckpointError, load_checkpoint
 from mapping.dataset import MapWindows, check_file, input_cache
 from mapping.losses import LossConfig, mapping_loss
 from mapping.metrics import class_metrics, confusion
@@ -169,7 +170,9 @@ def train_member(
     sched = torch.optim.lr_scheduler.ExponentialLR(opt, gamma=cfg.lr_decay)
     start, last = 0, {}
     if ckpt_path.exists():
-        blob = torch.load(ckpt_path, map_location=device)
+        blob = load_checkpoint(
+            ckpt_path, ("identity", "model", "optimizer", "scheduler", "epoch"), device
+        )
         if blob["identity"] != _identity(cfg):
             raise TrainingError(
                 f"{ckpt_path} was trained with another config ({blob['identity']}); use another output folder"
@@ -250,8 +253,15 @@ def run(cfg: TrainConfig) -> dict:
 
 
 def load_member(path: str | Path, num_classes: int = 27, device: str = "cpu") -> HierarchicalMapper:
-    """A trained member from its checkpoint, built from the config stored with it."""
-    blob = torch.load(path, map_location=device)
-    model = HierarchicalMapper(num_classes, UNetConfig(**blob["config"]["model"]))
-    model.load_state_dict(blob["model"])
+    """A trained member from its checkpoint, built from the config stored with it.
+    CheckpointError names the file when it is not one (mapping.checkpoint)."""
+    blob = load_checkpoint(path, map_location=device)
+    try:
+        model = HierarchicalMapper(num_classes, UNetConfig(**blob["config"]["model"]))
+        model.load_state_dict(blob["model"])
+    except (KeyError, TypeError, RuntimeError) as e:
+        reason = str(e).splitlines()[0]
+        raise CheckpointError(
+            f"checkpoint {path} does not hold a mapper its stored config describes ({reason[:200]})"
+        ) from None
     return model.eval()

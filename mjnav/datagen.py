@@ -11,13 +11,16 @@ File layout (the seam to ``mapping.dataset``; plain arrays, no learning here)::
     /gt_occupancy (N, T, S, S) uint8   centre facing up): categories; unknown/occupied/free
     attrs: K (3, 3), crop_size, crop_cell_m, num_classes, window, scenes, config (json), versions
 
-Writing is resumable: windows are appended in chunks and the file records which houses are done.
+Writing is resumable and atomic: the file records which houses are done, and it is only ever
+replaced whole (each house is appended to a copy that is renamed over it), so a run killed at
+any moment leaves the last complete file.
 """
 
 from __future__ import annotations
 
 import json
 import os
+import shutil
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
@@ -198,7 +201,11 @@ def collect_house(
 
 
 def run(cfg: CollectConfig) -> Path:
-    """Collect (or resume) the dataset; returns the HDF5 path."""
+    """Collect (or resume) the dataset; returns the HDF5 path.
+
+    The file on disk is only ever replaced whole: each house is appended to a copy
+    (``.<name>.partial``) that is renamed over it, so a run killed at any moment leaves the
+    last complete file (or none), and the rerun resumes from there."""
     if cfg.window < 1 or cfg.windows_per_house < 1:
         raise ConfigError("window and windows_per_house must be >= 1")
     houses = [Path(p) for p in cfg.scenes] or generate_houses(
@@ -206,10 +213,43 @@ def run(cfg: CollectConfig) -> Path:
     )
     out = Path(cfg.output)
     out.parent.mkdir(parents=True, exist_ok=True)
+    done = _houses_done(out)
+    for i, path in enumerate(tqdm(houses, desc="collect", unit="house", disable=not cfg.progress)):
+        if path.name in done:
+            continue
+        data = collect_house(path, cfg, np.random.default_rng([cfg.seed, i]))
+        done.add(path.name)
+        _append_house(out, cfg, data, done)
+    if not out.exists():  # nothing to collect (no houses): an empty, valid file
+        _append_house(out, cfg, {}, done)
+    return out
+
+
+def _houses_done(out: Path) -> set[str]:
+    """The houses an existing file holds; ConfigError when it cannot be read (a file left by an
+    interrupted run of an older mjnav, which wrote in place)."""
+    if not out.exists():
+        return set()
+    try:
+        with h5py.File(out, "r") as f:
+            return set(json.loads(f.attrs.get("scenes_done", "[]")))
+    except OSError as e:
+        raise ConfigError(
+            f"map data {out} is unreadable ({e}); it cannot be resumed — move it away (or "
+            "delete it) and collect again"
+        ) from None
+
+
+def _append_house(out: Path, cfg: CollectConfig, data: dict, done: set[str]) -> None:
+    """``out`` with one more house, written to a copy and renamed over it."""
+    tmp = out.with_name(f".{out.name}.partial")
+    if out.exists():
+        shutil.copyfile(out, tmp)
+    elif tmp.exists():
+        tmp.unlink()
     agent = cfg.sim.agent
-    with h5py.File(out, "a") as f:
+    with h5py.File(tmp, "a") as f:
         _datasets(f, cfg, agent.height, agent.width)
-        done = set(json.loads(f.attrs.get("scenes_done", "[]")))
         f.attrs.update(
             {
                 "format": FORMAT,
@@ -222,18 +262,10 @@ def run(cfg: CollectConfig) -> Path:
                 "config": json.dumps(asdict(cfg), default=str),
             }
         )
-        for i, path in enumerate(
-            tqdm(houses, desc="collect", unit="house", disable=not cfg.progress)
-        ):
-            if path.name in done:
-                continue
-            data = collect_house(path, cfg, np.random.default_rng([cfg.seed, i]))
-            for name, rows in data.items():
-                _append(f, name, rows)
-            done.add(path.name)
-            f.attrs["scenes_done"] = json.dumps(sorted(done))
-            f.flush()
-    return out
+        for name, rows in data.items():
+            _append(f, name, rows)
+        f.attrs["scenes_done"] = json.dumps(sorted(done))
+    os.replace(tmp, out)
 
 
 def bytes_per_step(path: str | Path) -> float:

@@ -16,7 +16,6 @@ from collections.abc import Callable
 from dataclasses import dataclass, replace
 
 import numpy as np
-import torch
 
 from mapping.online import OnlineMapper
 from mapping.projection import OCCUPIED
@@ -213,6 +212,7 @@ def load_ensemble_checked(folder: str, expect_model: dict | None = None):
     from each other or from ``expect_model`` (the keys given), naming the file and the field."""
     from pathlib import Path
 
+    from mapping.checkpoint import load_checkpoint
     from mapping.evaluate import load_ensemble
 
     paths = sorted(Path(folder).glob("member*.pt"))
@@ -220,7 +220,7 @@ def load_ensemble_checked(folder: str, expect_model: dict | None = None):
         raise FileNotFoundError(f"no member*.pt in {folder}; train with tools/train_mapper.py")
     first = None
     for p in paths:
-        stored = torch.load(p, map_location="cpu")["config"]["model"]
+        stored = load_checkpoint(p)["config"].get("model", {})
         want = expect_model or first or {}
         diff = {k: (stored.get(k), v) for k, v in want.items() if stored.get(k) != v}
         if diff:

@@ -300,6 +300,8 @@ def run(cfg: EvaluateConfig) -> Path:
         proj = ProjectionConfig(camera_height_m=sim.agent.camera_height_m)
         mapper_parts = (ensemble, segmenter, proj)
     (out / "config.json").write_text(json.dumps(asdict(cfg), indent=1, default=str))
+    for stale in out.glob(".video_*.tmp.mp4"):  # of a run killed while writing a video
+        stale.unlink(missing_ok=True)
     recorder = Recorder(out, category_palette())
     timing = Timing()
     by_scene: dict[str, list] = defaultdict(list)
@@ -336,10 +338,10 @@ def run(cfg: EvaluateConfig) -> Path:
                 )
             finally:
                 env.close()
+            recorder.write()  # before the results: a recorded result always has its video
             with open(results_path, "a") as f:
                 for r in results:
                     f.write(json.dumps({**r, "method": cfg.method}) + "\n")
-            recorder.write()
     bar.close()
     wall = time.perf_counter() - t_start
     timing_json = None

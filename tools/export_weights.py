@@ -18,6 +18,7 @@ import torch
 from hydra.core.config_store import ConfigStore
 from omegaconf import DictConfig
 
+from mapping.checkpoint import load_checkpoint
 from mjnav.cli import run_tool
 
 
@@ -67,7 +68,7 @@ def _save(blob: dict, path: Path) -> None:
 def run(cfg: ExportConfig) -> list[str]:
     src, out = Path(cfg.source), Path(cfg.output)
     if src.is_file():
-        _save(_slim(torch.load(src, map_location="cpu")), out)
+        _save(_slim(load_checkpoint(src)), out)
         return [str(out)]
     paths = sorted(src.glob("member*.pt"))
     if not paths:
@@ -75,7 +76,7 @@ def run(cfg: ExportConfig) -> list[str]:
     history = _history(src)  # read first: ``init`` may be the output folder itself
     written = []
     for p in paths:
-        _save(_slim(torch.load(p, map_location="cpu")), out / p.name)
+        _save(_slim(load_checkpoint(p)), out / p.name)
         written.append(str(out / p.name))
     if (src / "config.json").exists():
         (out / "train_config.json").write_text((src / "config.json").read_text())

@@ -280,14 +280,15 @@ def write_bundle(
     out = Path(out_dir).resolve()
     if out.exists() and not cfg.overwrite:
         raise BundleError(f"{out} exists; choose another output folder or set overwrite=true")
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
     if out.exists() and not (out / "manifest.json").is_file():
         raise BundleError(
             f"{out} exists and is not a scene bundle; overwrite=true replaces bundles only"
         )
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
     try:
         _write_into(scene, tmp, cfg)
+        _readable_by_all(tmp)
         old = None
         if out.exists():  # move the old bundle aside first, so a crash loses neither
             old = out.parent / f".{out.name}.old-{os.getpid()}"
@@ -299,6 +300,14 @@ def write_bundle(
         shutil.rmtree(tmp, ignore_errors=True)
         raise
     return out
+
+
+def _readable_by_all(folder: Path) -> None:
+    """Permissions of a folder made by ``mkdtemp`` (0700) as if made by ``mkdir``: what the
+    umask allows (usually 0755), so other users and containers can read the bundle."""
+    umask = os.umask(0)
+    os.umask(umask)
+    folder.chmod(0o777 & ~umask)
 
 
 def _write_into(scene: SceneDescription, tmp: Path, cfg: BundleConfig) -> None:

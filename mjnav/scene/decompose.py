@@ -14,6 +14,7 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -27,6 +28,7 @@ from scipy.spatial import ConvexHull
 from mjnav.errors import DecompositionError
 
 DEFAULT_CACHE_DIR = Path(__file__).resolve().parents[2] / "scenes" / "cache" / "coacd"
+TEMP_PREFIX = "mjnav-coacd-"  # + the owning process id: a folder of a dead process is stale
 
 
 @dataclass
@@ -88,7 +90,8 @@ def decompose(
     if cached.exists():
         return _load_parts(cached)
     cache_dir.mkdir(parents=True, exist_ok=True)
-    with tempfile.TemporaryDirectory(prefix="mjnav-coacd-") as tmp:
+    remove_stale_temp_dirs()
+    with tempfile.TemporaryDirectory(prefix=f"{TEMP_PREFIX}{os.getpid()}-") as tmp:
         src, dst = Path(tmp) / "in.npz", Path(tmp) / "out.npz"
         np.savez(src, vertices=mesh.vertices, faces=mesh.faces)
         _run_worker(src, dst, kwargs, config.timeout_s, name)
@@ -101,8 +104,36 @@ def decompose(
     return parts
 
 
+def remove_stale_temp_dirs() -> None:
+    """Delete the temp folders of decompositions whose process is gone (a tool killed with
+    ``kill -9`` cannot clean up after itself)."""
+    for folder in Path(tempfile.gettempdir()).glob(f"{TEMP_PREFIX}*"):
+        pid = folder.name[len(TEMP_PREFIX) :].split("-", 1)[0]
+        if pid.isdigit() and not _alive(int(pid)):
+            shutil.rmtree(folder, ignore_errors=True)
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # someone else's process
+        return True
+    return True
+
+
 def _run_worker(src: Path, dst: Path, kwargs: dict, timeout_s: float, name: str) -> None:
-    cmd = [sys.executable, "-m", "mjnav.scene.coacd_worker", str(src), str(dst), json.dumps(kwargs)]
+    cmd = [
+        sys.executable,
+        "-m",
+        "mjnav.scene.coacd_worker",
+        str(src),
+        str(dst),
+        json.dumps(kwargs),
+        str(os.getpid()),
+        str(timeout_s + 5.0),  # its own deadline, should this process die without killing it
+    ]
     try:
         proc = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout_s)
     except subprocess.TimeoutExpired:

@@ -91,6 +91,53 @@ def check_actions(actions: np.ndarray, num_envs: int) -> np.ndarray:
     return a.astype(np.int64)
 
 
+def check_velocity(
+    v: np.ndarray, omega: np.ndarray, duration_s: float, num_envs: int
+) -> tuple[np.ndarray, np.ndarray, float]:
+    """(N,) finite speeds and a finite positive duration, or a ConfigError (a ValueError) that
+    names the env and the value."""
+    v, omega = np.asarray(v, float), np.asarray(omega, float)
+    if v.shape != (num_envs,) or omega.shape != (num_envs,):
+        raise ConfigError(
+            f"v and omega must have shape ({num_envs},); got {v.shape}, {omega.shape}"
+        )
+    for name, x in (("v", v), ("omega", omega)):
+        bad = np.flatnonzero(~np.isfinite(x))
+        if bad.size:
+            raise ConfigError(
+                f"step_velocity: {name} of env {int(bad[0])} is {x[bad[0]]}; speeds must be finite"
+            )
+    duration = float(duration_s)
+    if not np.isfinite(duration) or duration <= 0:
+        raise ConfigError(f"step_velocity: duration_s={duration_s} must be a finite number > 0")
+    return v, omega, duration
+
+
+def check_poses(poses: np.ndarray, envs: np.ndarray, scenes: list[str], bundles: dict) -> None:
+    """Refuse reset poses (x, y, yaw) that are not finite or whose cell is not navigable in the
+    env's bundle (off the map, or where the agent's body would overlap an obstacle), naming the
+    env and the pose."""
+    for (x, y, yaw), env in zip(poses, envs, strict=True):
+        if not np.all(np.isfinite([x, y, yaw])):
+            raise ConfigError(
+                f"reset pose of env {int(env)} is ({x}, {y}, {yaw}); it must be finite"
+            )
+        b = bundles[scenes[int(env)]]
+        r, c = b.nav_spec.to_cell(np.array([x, y]))
+        rows, cols = b.navigation.shape
+        if not (0 <= r < rows and 0 <= c < cols):
+            raise ConfigError(
+                f"reset pose of env {int(env)}: ({x:.3f}, {y:.3f}) lies off {b.path.name}'s map"
+            )
+        if not b.navigation[r, c]:
+            raise ConfigError(
+                f"reset pose of env {int(env)}: ({x:.3f}, {y:.3f}) is not free in {b.path.name} "
+                f"(an agent of radius {b.manifest['grids']['agent_radius_m']:.2f} m would overlap "
+                "an obstacle there); "
+                "pick a navigable cell of its navigation grid"
+            )
+
+
 class EnvGroup:
     """Envs ``scenes[i]`` (bundle paths) of one process, writing into ``buffers`` (arrays with a
     leading axis of len(scenes))."""

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import multiprocessing as mp
 import os
+import sys
 import time
 import traceback
 from multiprocessing import shared_memory
@@ -25,9 +26,17 @@ from gymnasium import spaces
 from gymnasium.vector import AutoresetMode
 
 from mjnav.categories import NUM_CATEGORIES
+from mjnav.children import die_with_parent
 from mjnav.errors import ConfigError, MjnavError
 from mjnav.scene.loader import load_bundle
-from mjnav.sim.envs import EnvGroup, SimConfig, buffer_specs, check_actions
+from mjnav.sim.envs import (
+    EnvGroup,
+    SimConfig,
+    buffer_specs,
+    check_actions,
+    check_poses,
+    check_velocity,
+)
 from mjnav.sim.world import ACTION_NAMES, STOP
 
 
@@ -35,10 +44,19 @@ class WorkerError(MjnavError, RuntimeError):
     """A render worker crashed, failed or did not answer in time."""
 
 
+# the usual cause of a worker dying while it starts: a script without a __main__ guard, which
+# each spawned worker re-imports (and so tries to start workers of its own)
+_START_UP_HINT = (
+    '. Run from a script, the code that makes the env must sit under `if __name__ == "__main__":`'
+    " (spawned workers import the script again), or use sim.num_workers=0 to render in this process"
+)
+
+
 def _worker_main(
-    conn, scenes: list[str], cfg: SimConfig, shm_specs: dict, lo: int, hi: int
+    conn, scenes: list[str], cfg: SimConfig, shm_specs: dict, lo: int, hi: int, parent: int
 ) -> None:
     """A render worker: envs lo..hi-1 of the shared buffers."""
+    die_with_parent(parent)
     blocks, buffers = [], {}
     try:
         for key, (name, shape, dtype) in shm_specs.items():
@@ -78,13 +96,18 @@ class MjNavVectorEnv(gym.vector.VectorEnv):
     metadata = {"autoreset_mode": AutoresetMode.DISABLED, "render_modes": []}
 
     def __init__(self, scenes: list[str | Path], cfg: SimConfig | None = None):
+        if getattr(mp.current_process(), "_inheriting", False):
+            # a spawned worker importing an unguarded script: stop it quietly, the parent
+            # raises WorkerError with the fix (_START_UP_HINT)
+            sys.stderr.write("mjnav: render worker stopped: the script has no __main__ guard\n")
+            raise SystemExit(1)
         self.cfg = cfg or SimConfig()
         self.cfg.validate()
         if not scenes:
             raise ConfigError("MjNavVectorEnv needs at least one scene")
         self.scenes = [str(s) for s in scenes]
-        for s in dict.fromkeys(self.scenes):
-            load_bundle(s)  # fail here, with the bundle's own message, not in a worker
+        # load here to fail with the bundle's own message, not in a worker; kept to check poses
+        self._bundles = {s: load_bundle(s) for s in dict.fromkeys(self.scenes)}
         self.num_envs = len(self.scenes)
         self.K = self.cfg.agent.K
         self._define_spaces()
@@ -142,7 +165,7 @@ class MjNavVectorEnv(gym.vector.VectorEnv):
                 parent, child = ctx.Pipe()
                 proc = ctx.Process(
                     target=_worker_main,
-                    args=(child, self.scenes[lo:hi], self.cfg, shm_specs, lo, hi),
+                    args=(child, self.scenes[lo:hi], self.cfg, shm_specs, lo, hi, os.getpid()),
                     daemon=True,
                 )
                 proc.start()
@@ -158,17 +181,22 @@ class MjNavVectorEnv(gym.vector.VectorEnv):
     def _collect(self, what: str) -> None:
         """Wait for every worker's answer; a dead or failing worker raises WorkerError."""
         for proc, conn, lo, hi in self.workers:
-            if not conn.poll(self.cfg.step_timeout_s):
+            try:
+                answered = conn.poll(self.cfg.step_timeout_s)
+                status, payload = conn.recv() if answered else (None, None)
+            except (EOFError, OSError):  # the pipe closed or was reset: the worker is gone
+                proc.join(timeout=1)
+                raise WorkerError(
+                    f"render worker for envs {lo}..{hi - 1} died during {what} (exit code "
+                    f"{proc.exitcode}){_START_UP_HINT if what == 'start-up' else ''}"
+                ) from None
+            if not answered:
                 state = "died" if not proc.is_alive() else "did not answer"
                 raise WorkerError(
-                    f"render worker for envs {lo}..{hi - 1} {state} during {what} (exit code {proc.exitcode}); raise sim.step_timeout_s if it is only slow"
+                    f"render worker for envs {lo}..{hi - 1} {state} during {what} (exit code "
+                    f"{proc.exitcode}); raise sim.step_timeout_s if it is only slow"
+                    + (_START_UP_HINT if what == "start-up" and state == "died" else "")
                 )
-            try:
-                status, payload = conn.recv()
-            except EOFError:
-                raise WorkerError(
-                    f"render worker for envs {lo}..{hi - 1} died during {what} (exit code {proc.exitcode})"
-                ) from None
             if status == "error":
                 raise WorkerError(
                     f"render worker for envs {lo}..{hi - 1} failed during {what}: {payload}"
@@ -206,7 +234,13 @@ class MjNavVectorEnv(gym.vector.VectorEnv):
             raise ConfigError(f"env index out of range 0..{self.num_envs - 1}: {indices.tolist()}")
         seeds = self._seeds(seed, indices)
         poses = options.get("poses")
-        poses = None if poses is None else np.asarray(poses, float).reshape(len(indices), 3)
+        if poses is not None:
+            poses = np.asarray(poses, float)
+            if poses.shape != (len(indices), 3):
+                raise ConfigError(
+                    f"options['poses'] must have shape ({len(indices)}, 3), one x, y, yaw per env; got {poses.shape}"
+                )
+            check_poses(poses, indices, self.scenes, self._bundles)
 
         def args(lo: int, hi: int):
             mine = (indices >= lo) & (indices < hi)
@@ -241,11 +275,7 @@ class MjNavVectorEnv(gym.vector.VectorEnv):
     def step_velocity(self, v, omega, duration_s: float):
         """Continuous control: forward speed ``v`` (N,) m/s, turn rate ``omega`` (N,) rad/s for
         ``duration_s`` seconds."""
-        v, omega = np.asarray(v, float), np.asarray(omega, float)
-        if v.shape != (self.num_envs,) or omega.shape != (self.num_envs,):
-            raise ConfigError(
-                f"v and omega must have shape ({self.num_envs},); got {v.shape}, {omega.shape}"
-            )
+        v, omega, duration_s = check_velocity(v, omega, duration_s, self.num_envs)
         self._call("step_velocity", lambda lo, hi: (v[lo:hi], omega[lo:hi], duration_s))
         return self._observations(), self._info()
 

@@ -164,9 +164,13 @@ class World:
         )
         rc = np.clip(rc, 0, np.array(spec.shape) - 1)
         free = np.where(inside, self._clearance[rc[:, 0], rc[:, 1]], 0.0)
-        # a cell's centre may be half a cell's diagonal off the agent's centre
+        # the grid is coarse: the agent may be a cell diagonal off its cell's centre, and the
+        # inflated obstacle edge another cell off the true one
         reach = (
-            self.cfg.radius_m + np.abs(v) * self.cfg.timestep_s + self.cfg.lookahead_m + spec.cell_m
+            self.cfg.radius_m
+            + np.abs(v) * self.cfg.timestep_s
+            + self.cfg.lookahead_m
+            + 2.5 * spec.cell_m
         )
         return bool(np.any((v != 0) & (free <= reach)))
 
@@ -201,22 +205,41 @@ class World:
             return v, blocked
         c, dt = probe.contact, self.cfg.timestep_s
         g1, g2 = c.geom[:n, 0], c.geom[:n, 1]
-        lookahead = self.cfg.lookahead_m
+        xy = self._state()[:, :2]
         for i in np.nonzero((self._sensor_agent[g1] >= 0) | (self._sensor_agent[g2] >= 0))[0]:
             a1, a2 = self._sensor_agent[g1[i]], self._sensor_agent[g2[i]]
             k, other = (a1, g2[i]) if a1 >= 0 else (a2, g1[i])
             if self.model.body_dofnum[self.model.geom_bodyid[other]] > 0 or v[k] == 0:
                 continue  # loose objects are pushed, not avoided
-            normal = c.frame[i, :3] * (1.0 if a1 >= 0 else -1.0)  # from the agent to the obstacle
-            approach = (np.cos(yaw[k]) * normal[0] + np.sin(yaw[k]) * normal[1]) * np.sign(v[k])
+            direction, gap = self._horizontal_gap(k, i, c, 1.0 if a1 >= 0 else -1.0, xy)
+            approach = (np.cos(yaw[k]) * direction[0] + np.sin(yaw[k]) * direction[1]) * np.sign(
+                v[k]
+            )
             if approach <= 0.05:
                 continue
-            gap = c.dist[i] + lookahead  # from the body itself
             room = max(gap - CLEARANCE_M, 0.0) / approach
             if abs(v[k]) * dt > room:
                 v[k] = np.sign(v[k]) * room / dt
                 blocked[k] = True
         return v, blocked
+
+    def _horizontal_gap(
+        self, k: int, i: int, contact, sign: float, xy: np.ndarray
+    ) -> tuple[np.ndarray, float]:
+        """Horizontal direction (2,) from agent ``k`` to the obstacle of probe contact ``i`` and
+        the room (m) between the body and it. A contact whose normal is mostly vertical — an
+        obstacle that reaches only a little into the body's height, a mat a centimetre above its
+        ground clearance, a picture's frame at its top — says nothing about the horizontal room
+        (MuJoCo resolves it upwards, which the planar base ignores): then the direction is to
+        the contact point and there is no room, so the agent stops where its shell, 4.5 cm
+        wider than the body, first meets the obstacle."""
+        normal = contact.frame[i, :3] * sign  # from the agent to the obstacle
+        horizontal = float(np.hypot(normal[0], normal[1]))
+        if horizontal >= 0.5:
+            return normal[:2] / horizontal, float(contact.dist[i]) + self.cfg.lookahead_m
+        offset = contact.pos[i, :2] - xy[k]
+        reach = float(np.hypot(*offset))
+        return (offset / reach if reach > 1e-9 else np.zeros(2)), 0.0
 
     # -- control -------------------------------------------------------------------------------
     def _command(self, v: np.ndarray, omega: np.ndarray, yaw: np.ndarray) -> None:
@@ -228,6 +251,14 @@ class World:
             return
         ctrl = np.stack([v * np.cos(yaw), v * np.sin(yaw), omega], 1)
         self.data.ctrl[self._ctrl] = ctrl
+        # The servos follow a command with a lag (two thirds of the way per step): slowing down
+        # for an obstacle, the body would coast on into it. Braking is immediate: an agent
+        # commanded slower than it moves starts the step at the commanded speed (speeding up,
+        # and pushing loose objects, stay with the servos).
+        qvel = self.data.qvel[self._qvel[:, :2]]  # (N, 2)
+        now = qvel[:, 0] * np.cos(yaw) + qvel[:, 1] * np.sin(yaw)
+        brake = (np.abs(v) < np.abs(now)) | (v * now < 0)
+        self.data.qvel[self._qvel[brake, :2]] = ctrl[brake, :2]
 
     def step_actions(
         self,

@@ -14,7 +14,7 @@ import gzip
 import hashlib
 import itertools
 import json
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -61,10 +61,20 @@ class EpisodesConfig:
         if self.episodes_per_scene < 1 or self.num_scenes < 1:
             raise ConfigError("num_scenes and episodes_per_scene must be >= 1")
 
+    def settings(self) -> dict:
+        """Every field that decides which episodes are made (not where or how they are run)."""
+        skip = {"output", "shard", "num_shards", "progress"}
+        return {k: v for k, v in asdict(self).items() if k not in skip} | {
+            "format_version": EPISODE_FORMAT_VERSION
+        }
+
     def output_dir(self) -> Path:
-        return (
-            Path(self.output) if self.output else EPISODES_DIR / f"{self.split}_n{self.num_targets}"
-        )
+        """``output``, or a folder of its own for these settings (content-addressed), so runs
+        with other settings never share — or overwrite — one."""
+        if self.output:
+            return Path(self.output)
+        digest = hashlib.sha256(json.dumps(self.settings(), sort_keys=True).encode()).hexdigest()
+        return EPISODES_DIR / f"{self.split}_n{self.num_targets}_{digest[:10]}"
 
 
 def scene_episodes(
@@ -175,17 +185,11 @@ def run(cfg: EpisodesConfig) -> Path:
 
 
 def content_key(cfg: EpisodesConfig, bundle_dir: Path) -> dict:
-    """What a scene's episodes depend on: a cached file with another key is made again."""
-    return {
-        "format_version": EPISODE_FORMAT_VERSION,
-        "num_targets": cfg.num_targets,
-        "categories": list(cfg.categories),
-        "episodes_per_scene": cfg.episodes_per_scene,
-        "min_start_distance_m": cfg.min_start_distance_m,
-        "seed": cfg.seed,
-        "max_tries": cfg.max_tries,
-        "manifest_sha256": hashlib.sha256((bundle_dir / "manifest.json").read_bytes()).hexdigest(),
-    }
+    """What a scene's episodes depend on — every setting and the scene's own hash: a cached
+    file with another key is made again."""
+    settings = {k: v for k, v in cfg.settings().items() if k not in ("num_scenes", "scenes_dir")}
+    manifest = hashlib.sha256((bundle_dir / "manifest.json").read_bytes()).hexdigest()
+    return settings | {"manifest_sha256": manifest}
 
 
 def _cached_key(path: Path) -> dict | None:
@@ -200,13 +204,15 @@ def _cached_key(path: Path) -> dict | None:
 def merge(cfg: EpisodesConfig, names: list[str]) -> Path:
     """Merge the finished scenes into ``episodes.json.gz`` and write ``summary.json``."""
     out = cfg.output_dir()
-    episodes, summaries = [], {}
+    episodes, summaries, manifests = [], {}, {}
     for name in names:
         path = out / "content" / f"{name}.json.gz"
-        if _cached_key(path) == content_key(cfg, split_dir(cfg.split, cfg.scenes_dir) / name):
+        key = content_key(cfg, split_dir(cfg.split, cfg.scenes_dir) / name)
+        if _cached_key(path) == key:
             episodes += load_episodes(path)
             with gzip.open(path, "rt") as f:
                 summaries[name] = json.load(f)["summary"]
+            manifests[name] = key["manifest_sha256"]
     used = {c for e in episodes for c in e.object_categories}
     absent = [c for c in cfg.categories if c not in used and len(summaries) == len(names)]
     summary = {
@@ -224,8 +230,19 @@ def merge(cfg: EpisodesConfig, names: list[str]) -> Path:
         raise ConfigError(
             f"no scene of split {cfg.split} has a reachable {', '.join(absent)}; drop it from categories"
         )
-    return save_episodes(
-        episodes,
+    merged, header = (
         out / "episodes.json.gz",
-        {"config": {"split": cfg.split, "num_targets": cfg.num_targets, "seed": cfg.seed}},
+        {"config": cfg.settings(), "scenes": sorted(summaries)},
     )
+    if _merged_header(merged) == header:
+        return merged  # the same episodes: not rewritten (an evaluation only reads it)
+    return save_episodes(episodes, merged, header)
+
+
+def _merged_header(path: Path) -> dict | None:
+    try:
+        with gzip.open(path, "rt", encoding="utf-8") as f:
+            data = json.load(f)
+        return {"config": data.get("config"), "scenes": data.get("scenes")}
+    except (OSError, EOFError, json.JSONDecodeError):
+        return None
