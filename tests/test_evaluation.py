@@ -62,8 +62,10 @@ def test_oracle_map_agent_succeeds_and_the_run_resumes(bundle, episodes_file, tm
     assert "| oracle | true | 3 |" in (out / "table.md").read_text()
     assert (out / "success_per_combination.png").stat().st_size > 0
     assert list(out.glob("video_*.mp4")) and list(out.glob("video_*.png"))
-    # resumed: nothing is run twice
+    # resumed: nothing is run twice, and a video left half-written by a killed run is swept
+    (out / ".video_val_00000:0001_ownstop.mp4.123.tmp.mp4").write_bytes(b"torn")
     evaluate_tool.run(cfg)
+    assert not list(out.glob(".video_*.tmp.mp4"))
     assert (out / "results.jsonl").read_text().splitlines() == lines
     # a record made on another version of its episode (another shortest route) is run again
     stale = {**results[0], "geodesic_distance_m": results[0]["geodesic_distance_m"] * 0.8}

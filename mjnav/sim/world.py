@@ -1,6 +1,10 @@
 """A world: one scene bundle with N agents in one MuJoCo model, stepped by a closed-loop
 controller that turns the thesis's discrete actions (or continuous (v, ω) commands) into wheel
-speeds over physics sub-steps."""
+speeds over physics sub-steps.
+
+Policy on contact with static obstacles (docs/simulator.md): the built-in base never overlaps
+one by more than 2 mm — its sensing shell caps the speed a sub-step ahead and braking is
+immediate. A user robot (``AgentConfig.robot``) is stopped by its own physics instead."""
 
 from __future__ import annotations
 
