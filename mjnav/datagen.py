@@ -32,6 +32,7 @@ from mjnav.categories import FREE_SPACE, NUM_CATEGORIES, VOID
 from mjnav.errors import ConfigError
 from mjnav.scene.generate import GenerateConfig
 from mjnav.scene.generate import run as generate_houses
+from mjnav.scene.house import HouseConfig
 from mjnav.scene.loader import SceneBundle, load_bundle
 from mjnav.sim.envs import SimConfig
 from mjnav.sim.vector import MjNavVectorEnv
@@ -48,6 +49,7 @@ class CollectConfig:
     split: str = "train"
     num_houses: int = 4
     scenes: list[str] = field(default_factory=list)  # bundle folders; empty: the split's houses
+    house_size: str = "large"  # of the split's houses (mjnav.scene.house.SIZE_PRESETS)
     windows_per_house: int = 16
     window: int = 10  # steps per window (thesis table A.2: episode length 10)
     crop_size: int = 64
@@ -209,7 +211,12 @@ def run(cfg: CollectConfig) -> Path:
     if cfg.window < 1 or cfg.windows_per_house < 1:
         raise ConfigError("window and windows_per_house must be >= 1")
     houses = [Path(p) for p in cfg.scenes] or generate_houses(
-        GenerateConfig(split=cfg.split, num_houses=cfg.num_houses, progress=False)
+        GenerateConfig(
+            split=cfg.split,
+            num_houses=cfg.num_houses,
+            progress=False,
+            house=HouseConfig(size=cfg.house_size),
+        )
     )
     out = Path(cfg.output)
     out.parent.mkdir(parents=True, exist_ok=True)

@@ -13,7 +13,7 @@ from scipy import ndimage  # noqa: E402
 from mjnav.scene.bundle import BundleConfig, write_bundle  # noqa: E402
 from mjnav.scene.decompose import CoacdConfig  # noqa: E402
 from mjnav.scene.furniture import FurnitureLibrary  # noqa: E402
-from mjnav.scene.house import generate_house, house_scene  # noqa: E402
+from mjnav.scene.house import HouseConfig, generate_house, house_scene  # noqa: E402
 from mjnav.scene.loader import load_bundle  # noqa: E402
 
 
@@ -30,7 +30,7 @@ def library(coacd_cache) -> FurnitureLibrary:
 
 @pytest.fixture(scope="session")
 def house(library):
-    return generate_house(1_000_003, library=library)
+    return generate_house(1_000_003, HouseConfig(size="small"), library=library)  # quick
 
 
 @pytest.fixture(scope="session")

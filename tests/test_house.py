@@ -18,11 +18,12 @@ from mjnav.scene.stats import (
 )
 
 STRUCTURE = ("structure", "free-space")
+SMALL = HouseConfig(size="small")  # the first generator: these tests pin its behaviour
 
 
 @pytest.fixture(scope="module")
 def hundred_houses(library):
-    return [generate_house(split_seed("val", i), library=library) for i in range(100)]
+    return [generate_house(split_seed("val", i), SMALL, library=library) for i in range(100)]
 
 
 @pytest.fixture(scope="module")
@@ -70,7 +71,7 @@ def test_supported_objects_rest_on_their_support(hundred_houses):
 
 @pytest.mark.parametrize("index", range(4))
 def test_bundle_is_connected_and_every_object_reachable(library, tmp_path, index):
-    house = generate_house(split_seed("val", index), library=library)
+    house = generate_house(split_seed("val", index), SMALL, library=library)
     bundle = load_bundle(write_bundle(house_scene(house), tmp_path / "b", BundleConfig()))
     labels, n = connected_components(bundle.navigation)
     main = np.bincount(labels.ravel())[1:].argmax() + 1
@@ -98,9 +99,9 @@ def test_bundle_is_connected_and_every_object_reachable(library, tmp_path, index
 
 
 def test_same_seed_gives_an_identical_bundle(library, tmp_path):
-    a = write_bundle(house_scene(generate_house(7, library=library)), tmp_path / "a")
-    b = write_bundle(house_scene(generate_house(7, library=library)), tmp_path / "b")
-    c = write_bundle(house_scene(generate_house(8, library=library)), tmp_path / "c")
+    a = write_bundle(house_scene(generate_house(7, SMALL, library=library)), tmp_path / "a")
+    b = write_bundle(house_scene(generate_house(7, SMALL, library=library)), tmp_path / "b")
+    c = write_bundle(house_scene(generate_house(8, SMALL, library=library)), tmp_path / "c")
     assert content_hash(a) == content_hash(b)
     assert content_hash(a) != content_hash(c)
 
@@ -139,7 +140,7 @@ def test_curved_and_hollow_furniture_goes_through_coacd(hundred_houses):
 
 def test_house_config_is_validated():
     with pytest.raises(Exception, match="num_rooms"):
-        HouseConfig(num_rooms_min=2).validate()
+        HouseConfig(size="small", num_rooms_min=2).validate()
 
 
 def test_view_points_are_not_behind_walls(house, bundle):

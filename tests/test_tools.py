@@ -33,7 +33,14 @@ def test_generate_houses_composes_resumes_and_keeps_finished_bundles(tmp_path, c
     cfg = _compose(
         "generate_houses",
         GenerateConfig,
-        ["split=val", "num_houses=2", f"output={out}", "progress=false", "house.num_rooms_max=4"],
+        [
+            "split=val",
+            "num_houses=2",
+            f"output={out}",
+            "progress=false",
+            "house.size=small",
+            "house.num_rooms_max=4",
+        ],
     )
     assert isinstance(cfg, GenerateConfig) and cfg.house.num_rooms_max == 4
     cfg.coacd = coacd_cache

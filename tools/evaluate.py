@@ -37,6 +37,7 @@ from mapping.train import segmenter_for
 from mjnav.categories import CATEGORY_ID, FREE_SPACE, NUM_CATEGORIES
 from mjnav.cli import run_tool
 from mjnav.errors import ConfigError
+from mjnav.scene.generate import split_dir
 from mjnav.scene.loader import load_bundle
 from mjnav.scene.preview import category_palette
 from mjnav.sim.envs import SimConfig
@@ -116,9 +117,9 @@ def _episodes(cfg: EvaluateConfig) -> tuple[list[Episode], Path]:
         eps = [e for e in eps if e.episode_id in set(cfg.episode_ids)]
     else:
         eps = select_episodes(eps, cfg.per_combination, cfg.num_episodes)
-    scenes = Path(cfg.scenes_dir) if cfg.scenes_dir else Path("scenes") / cfg.generate.split
-    if cfg.episodes and not cfg.scenes_dir:
-        scenes = Path("scenes") / eps[0].scene_id.rsplit("_", 1)[0] if eps else scenes
+    scenes = Path(cfg.scenes_dir) if cfg.scenes_dir else cfg.generate.scenes_folder()
+    if cfg.episodes and not cfg.scenes_dir and eps:
+        scenes = split_dir(eps[0].scene_id.rsplit("_", 1)[0], "", cfg.generate.house_size)
     missing = sorted(
         {e.scene_id for e in eps if not (scenes / e.scene_id / "manifest.json").exists()}
     )

@@ -25,6 +25,7 @@ from omegaconf import DictConfig
 from mapping.metrics import grouped_metric
 from mjnav.cli import run_tool
 from mjnav.scene.bundle import content_hash
+from mjnav.scene.generate import split_dir
 from mjnav.task.metrics import METRICS
 from mjnav.task.report import STOP_MODES, by_stop_mode, fmt, read_results
 from mjnav.task.stats import paired_difference, resampled_difference
@@ -241,7 +242,12 @@ def _provenance(runs: dict) -> list[str]:
         )
         scenes = sorted({r["scene_id"] for r in records})
         scene_dir = Path(
-            conf.get("scenes_dir") or f"scenes/{conf.get('generate', {}).get('split', 'val')}"
+            conf.get("scenes_dir")
+            or split_dir(
+                conf.get("generate", {}).get("split", "val"),
+                "",
+                conf.get("generate", {}).get("house_size", "small"),  # runs made before sizes
+            )
         )
         hashes = []
         for s in scenes:

@@ -27,7 +27,7 @@ class GenerateConfig:
     split: str = "train"
     num_houses: int = 10
     start: int = 0  # index of the first house within the split
-    output: str = ""  # empty: scenes/<split>
+    output: str = ""  # empty: scenes/<split> (large houses) or scenes/<split>_<house.size>
     shard: int = 0
     num_shards: int = 1
     progress: bool = True
@@ -52,8 +52,12 @@ def bundle_name(split: str, index: int) -> str:
     return f"{split}_{index:05d}"
 
 
-def split_dir(split: str, output: str = "") -> Path:
-    return Path(output) if output else SCENES_DIR / split
+def split_dir(split: str, output: str = "", size: str = "large") -> Path:
+    """Where a split's houses live: ``output``, else scenes/<split> (large houses, the default)
+    or scenes/<split>_<size> (another size preset, so that sizes never share a folder)."""
+    if output:
+        return Path(output)
+    return SCENES_DIR / (split if size == "large" else f"{split}_{size}")
 
 
 def _is_complete(path: Path, house_cfg: HouseConfig) -> bool:
@@ -76,7 +80,7 @@ def run(cfg: GenerateConfig) -> list[Path]:
     """Generate houses ``start .. start + num_houses - 1`` of ``cfg.split`` (this shard's share);
     returns all their bundle paths. Existing complete bundles are kept, not regenerated."""
     cfg.validate()
-    out_dir = split_dir(cfg.split, cfg.output)
+    out_dir = split_dir(cfg.split, cfg.output, cfg.house.size)
     out_dir.mkdir(parents=True, exist_ok=True)
     indices = [
         i for i in range(cfg.start, cfg.start + cfg.num_houses) if i % cfg.num_shards == cfg.shard

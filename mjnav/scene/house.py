@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import logging
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -11,13 +12,15 @@ from mjnav.scene.bundle import SceneDescription
 from mjnav.scene.decompose import CoacdConfig
 from mjnav.scene.furniture import FurnitureLibrary
 from mjnav.scene.layout import Layout, generate_layout
+from mjnav.scene.layout_large import floor_area, generate_large_layout
 from mjnav.scene.objects import SceneObject
 from mjnav.scene.parts import Part, box, model_from_parts
 from mjnav.scene.placement import PlacementRules, RoomFurnisher
 from mjnav.scene.recipes import RECIPES
 from mjnav.scene.templates_primitive import door_frame
 
-GENERATOR_VERSION = "house-1"
+GENERATOR_VERSION = "house-2"
+LOG = logging.getLogger("mjnav.house")
 
 # Houses by seed range, so that evaluation houses are never seen in training.
 SPLITS: dict[str, tuple[int, int]] = {
@@ -25,28 +28,67 @@ SPLITS: dict[str, tuple[int, int]] = {
     "val": (1_000_000, 1_100_000),
     "test": (2_000_000, 2_100_000),
 }
-TILED_ROOMS = ("bathroom", "kitchen")
+TILED_ROOMS = ("bathroom", "kitchen", "laundry")
+
+
+# House sizes: rooms (hallways included) and floor area inside the walls (m²). ``small`` is the
+# first generator (one footprint cut into rooms: quick tests); ``large`` reaches Matterport3D's
+# scale on one floor (mjnav.scene.layout_large) and is what the thesis protocol uses.
+SIZE_PRESETS: dict[str, dict[str, tuple[float, float]]] = {
+    "small": {"rooms": (3, 8), "area_m2": (15.0, 150.0)},
+    "large": {"rooms": (8, 20), "area_m2": (100.0, 350.0)},
+}
+MIN_ROOM_AREA_M2, MAX_ROOM_AREA_M2 = 5.0, 40.0  # what one room can take, for feasibility
+LAYOUT_ATTEMPTS = 40
 
 
 @dataclass
 class HouseConfig:
-    """Schema of ``conf/scene/house.yaml``."""
+    """Schema of ``conf/scene/house.yaml``. Room counts and areas left unset take the size
+    preset's (``SIZE_PRESETS``)."""
 
-    num_rooms_min: int = 3
-    num_rooms_max: int = 8
+    size: str = "large"  # large (Matterport3D-scale) or small (quick tests)
+    num_rooms_min: int | None = None
+    num_rooms_max: int | None = None
+    floor_area_min_m2: float | None = None
+    floor_area_max_m2: float | None = None
     wall_height_m: float = 2.6
     wall_thickness_m: float = 0.15
     door_width_m: float = 0.95
     door_height_m: float = 2.1
     ceiling: bool = True  # false: cut-away houses (for top-down views)
-    l_shape_prob: float = 0.35
+    l_shape_prob: float = 0.35  # small houses: the chance of an L-shaped footprint
     rules: PlacementRules = field(default_factory=PlacementRules)
 
+    def rooms_range(self) -> tuple[int, int]:
+        lo, hi = SIZE_PRESETS[self.size]["rooms"]
+        pick = lambda v, d: int(d if v is None else v)  # noqa: E731
+        return pick(self.num_rooms_min, lo), pick(self.num_rooms_max, hi)
+
+    def area_range(self) -> tuple[float, float]:
+        lo, hi = SIZE_PRESETS[self.size]["area_m2"]
+        pick = lambda v, d: float(d if v is None else v)  # noqa: E731
+        return pick(self.floor_area_min_m2, lo), pick(self.floor_area_max_m2, hi)
+
     def validate(self) -> None:
-        if not 3 <= self.num_rooms_min <= self.num_rooms_max <= 8:
+        if self.size not in SIZE_PRESETS:
+            raise ConfigError(f"house.size={self.size!r}: use one of {', '.join(SIZE_PRESETS)}")
+        (lo, hi), (rmin, rmax) = SIZE_PRESETS[self.size]["rooms"], self.rooms_range()
+        if not lo <= rmin <= rmax <= hi:
             raise ConfigError(
-                f"house.num_rooms_min/max must satisfy 3 <= min <= max <= 8, got "
-                f"{self.num_rooms_min}/{self.num_rooms_max}"
+                f"house.num_rooms_min/max must satisfy {lo} <= min <= max <= {hi} for "
+                f"size={self.size}, got {rmin}/{rmax}"
+            )
+        amin, amax = self.area_range()
+        if not 0 < amin <= amax:
+            raise ConfigError(
+                f"house.floor_area_min/max_m2 must satisfy 0 < min <= max, got {amin}/{amax}"
+            )
+        if rmin * MIN_ROOM_AREA_M2 > amax or rmax * MAX_ROOM_AREA_M2 < amin:
+            raise ConfigError(
+                f"{rmin}..{rmax} rooms do not fit in {amin:g}..{amax:g} m² (a room takes "
+                f"{MIN_ROOM_AREA_M2:g}..{MAX_ROOM_AREA_M2:g} m²); for size={self.size} the "
+                f"preset is {SIZE_PRESETS[self.size]}"
             )
         if self.door_width_m < 2 * self.rules.agent_radius_m + 0.2:
             raise ConfigError(f"house.door_width_m={self.door_width_m} is too narrow for the agent")
@@ -58,6 +100,7 @@ class House:
     layout: Layout
     objects: list[SceneObject]
     config: HouseConfig
+    layout_attempt: int = 0  # > 0: laid out with the derived seed [seed, layout_attempt]
 
     def by_category(self, category: str) -> list[SceneObject]:
         return [o for o in self.objects if o.category == category]
@@ -152,11 +195,7 @@ def generate_house(
     cfg = cfg or HouseConfig()
     cfg.validate()
     library = library or FurnitureLibrary(coacd)
-    rng = np.random.default_rng(seed)
-    num_rooms = int(rng.integers(cfg.num_rooms_min, cfg.num_rooms_max + 1))
-    layout = generate_layout(
-        num_rooms, rng, cfg.door_width_m, cfg.wall_thickness_m, cfg.l_shape_prob
-    )
+    layout, attempt = house_layout(seed, cfg)
     objects = structure_objects(layout, cfg, first_id=1)
     next_id = len(objects) + 1
     for room in layout.rooms:
@@ -167,7 +206,50 @@ def generate_house(
         RECIPES[room.type](furnisher)
         objects += furnisher.objects
         next_id = furnisher.next_id
-    return House(seed, layout, objects, cfg)
+    return House(seed, layout, objects, cfg, attempt)
+
+
+def house_layout(seed: int, cfg: HouseConfig) -> tuple[Layout, int]:
+    """The floor plan of ``seed`` within ``cfg``'s size ranges, and the attempt that made it: a
+    seed whose plan falls outside them (or cannot be laid out) is retried with the derived
+    seeds [seed, 1], [seed, 2], … (logged), never replaced by a house of another size."""
+    rmin, rmax = cfg.rooms_range()
+    amin, amax = cfg.area_range()
+    for attempt in range(LAYOUT_ATTEMPTS):
+        rng = np.random.default_rng(seed if attempt == 0 else [seed, attempt])
+        num_rooms = int(rng.integers(rmin, rmax + 1))
+        try:
+            if cfg.size == "large":
+                layout = generate_large_layout(
+                    num_rooms, rng, cfg.door_width_m, cfg.wall_thickness_m
+                )
+            else:
+                layout = generate_layout(
+                    num_rooms, rng, cfg.door_width_m, cfg.wall_thickness_m, cfg.l_shape_prob
+                )
+        except ConfigError as e:
+            LOG.info("house %d, attempt %d: %s; retrying with a derived seed", seed, attempt, e)
+            continue
+        area = floor_area(layout)
+        if rmin <= len(layout.rooms) <= rmax and amin <= area <= amax:
+            if attempt:
+                LOG.info("house %d: laid out at attempt %d (derived seed)", seed, attempt)
+            return layout, attempt
+        LOG.info(
+            "house %d, attempt %d: %d rooms, %.0f m² outside %d..%d rooms, %g..%g m²; retrying",
+            seed,
+            attempt,
+            len(layout.rooms),
+            area,
+            rmin,
+            rmax,
+            amin,
+            amax,
+        )
+    raise ConfigError(
+        f"house {seed}: no {cfg.size} layout with {rmin}..{rmax} rooms in {amin:g}..{amax:g} m² "
+        f"after {LAYOUT_ATTEMPTS} derived seeds; widen the ranges"
+    )
 
 
 def house_scene(house: House, name: str | None = None) -> SceneDescription:
@@ -191,6 +273,7 @@ def house_scene(house: House, name: str | None = None) -> SceneDescription:
     source = {
         "generator": GENERATOR_VERSION,
         "seed": house.seed,
+        "layout_attempt": house.layout_attempt,
         "split": split_of_seed(house.seed),
         "house_config": asdict(house.config),
     }

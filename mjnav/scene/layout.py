@@ -14,7 +14,16 @@ import numpy as np
 
 from mjnav.errors import ConfigError
 
-ROOM_TYPES = ("living_room", "kitchen", "dining_room", "bedroom", "bathroom", "office", "hallway")
+ROOM_TYPES = (
+    "living_room",
+    "kitchen",
+    "dining_room",
+    "bedroom",
+    "bathroom",
+    "office",
+    "hallway",
+    "laundry",
+)
 
 # Target floor area (m²) range and the shortest side (m) of each room type.
 ROOM_AREA_M2 = {
@@ -25,6 +34,7 @@ ROOM_AREA_M2 = {
     "bathroom": (5.0, 8.0),
     "office": (8.0, 12.0),
     "hallway": (6.0, 9.0),
+    "laundry": (5.0, 9.0),  # large houses only (mjnav.scene.layout_large)
 }
 ROOM_MIN_SIDE_M = {"hallway": 1.6, "bathroom": 2.0}
 DEFAULT_MIN_SIDE_M = 2.5

@@ -246,6 +246,20 @@ def hallway(f: RoomFurnisher) -> None:
     decorate(f, int(f.rng.integers(0, 3)), 0.4)
 
 
+def laundry(f: RoomFurnisher) -> None:
+    f.against_wall("appliances/washer", attempts=30)
+    if _maybe(f, 0.6):
+        f.against_wall("appliances/washer")  # a dryer beside it
+    if _maybe(f, 0.6):
+        f.against_wall("sink/vanity")
+    if _maybe(f, 0.7):
+        f.against_wall("cabinet/small")
+    if _maybe(f, 0.4):
+        f.against_wall("other/bookshelf")  # shelving
+    for _ in range(int(f.rng.integers(0, 2))):
+        hang(f, "towel/hanging", (0.85, 1.0))
+
+
 RECIPES: dict[str, Callable[[RoomFurnisher], None]] = {
     "living_room": living_room,
     "kitchen": kitchen,
@@ -254,4 +268,5 @@ RECIPES: dict[str, Callable[[RoomFurnisher], None]] = {
     "bathroom": bathroom,
     "office": office,
     "hallway": hallway,
+    "laundry": laundry,
 }

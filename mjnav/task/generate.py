@@ -24,6 +24,7 @@ from mjnav.categories import TARGET_CATEGORIES, category_id
 from mjnav.errors import ConfigError
 from mjnav.scene.generate import GenerateConfig, bundle_name, split_dir
 from mjnav.scene.generate import run as generate_houses
+from mjnav.scene.house import HouseConfig
 from mjnav.scene.loader import load_bundle
 from mjnav.task.episode import EPISODE_FORMAT_VERSION, Episode, load_episodes, save_episodes
 from mjnav.task.goals import SceneGoals
@@ -42,7 +43,8 @@ class EpisodesConfig:
     episodes_per_scene: int = 68
     min_start_distance_m: float = 1.0
     seed: int = 0
-    scenes_dir: str = ""  # bundles; empty: scenes/<split> (missing houses are generated)
+    scenes_dir: str = ""  # bundles; empty: the split's folder for house_size (generated if missing)
+    house_size: str = "large"  # the houses' size preset (mjnav.scene.house.SIZE_PRESETS)
     output: str = ""  # empty: scenes/episodes/<split>_n<N>
     shard: int = 0
     num_shards: int = 1
@@ -60,6 +62,9 @@ class EpisodesConfig:
             )
         if self.episodes_per_scene < 1 or self.num_scenes < 1:
             raise ConfigError("num_scenes and episodes_per_scene must be >= 1")
+
+    def scenes_folder(self) -> Path:
+        return split_dir(self.split, self.scenes_dir, self.house_size)
 
     def settings(self) -> dict:
         """Every field that decides which episodes are made (not where or how they are run)."""
@@ -166,10 +171,14 @@ def run(cfg: EpisodesConfig) -> Path:
     out = cfg.output_dir()
     (out / "content").mkdir(parents=True, exist_ok=True)
     houses = GenerateConfig(
-        split=cfg.split, num_houses=cfg.num_scenes, output=cfg.scenes_dir, progress=False
+        split=cfg.split,
+        num_houses=cfg.num_scenes,
+        output=cfg.scenes_dir,
+        progress=False,
+        house=HouseConfig(size=cfg.house_size),
     )
     names = [bundle_name(cfg.split, i) for i in range(cfg.num_scenes)]
-    folder = split_dir(cfg.split, cfg.scenes_dir)
+    folder = cfg.scenes_folder()
     if not all((folder / n / "manifest.json").exists() for n in names):
         generate_houses(houses)
     mine = [(i, n) for i, n in enumerate(names) if i % cfg.num_shards == cfg.shard]
@@ -207,7 +216,7 @@ def merge(cfg: EpisodesConfig, names: list[str]) -> Path:
     episodes, summaries, manifests = [], {}, {}
     for name in names:
         path = out / "content" / f"{name}.json.gz"
-        key = content_key(cfg, split_dir(cfg.split, cfg.scenes_dir) / name)
+        key = content_key(cfg, cfg.scenes_folder() / name)
         if _cached_key(path) == key:
             episodes += load_episodes(path)
             with gzip.open(path, "rt") as f:
