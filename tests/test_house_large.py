@@ -159,3 +159,17 @@ def test_a_seed_that_cannot_be_laid_out_is_retried_with_a_derived_seed_and_logge
     for i, a in enumerate(attempts):
         lay, again = house_layout(1_000_000 + i, cfg)
         assert again == a and floor_area(lay) <= 118.0 and len(lay.rooms) <= 9
+
+
+def test_large_houses_keep_the_room_type_priors(library):
+    from mjnav.scene.stats import house_summary, near_fraction, presence_by_room_type
+
+    summaries = [house_summary(generate_house(1_000_010 + i, LARGE, library)) for i in range(10)]
+    presence = presence_by_room_type(summaries)
+    assert presence["bedroom"]["bed"] > 0.9
+    assert presence["bathroom"]["toilet"] > 0.9
+    assert presence["living_room"]["sofa"] > 0.9
+    assert presence["kitchen"]["appliances"] > 0.9
+    assert presence["laundry"]["appliances"] > 0.9
+    assert presence["kitchen"].get("bed", 0.0) < 0.05
+    assert near_fraction(summaries, "chair", "table", within_m=0.5) > 0.6

@@ -4,7 +4,7 @@
 
 Reports: time to generate and convert one house with a cold and a warm CoACD cache, CoACD time,
 parts and fidelity per mesh template at the default settings, MJCF compile time, geoms and
-triangles per house, and single-camera fps at 128×128 (depth + segmentation, and RGB) with
+triangles, rooms and floor area per house for large and small houses, and single-camera fps at 128×128 (depth + segmentation, and RGB) with
 ``mujoco.Renderer``.
 """
 
@@ -29,7 +29,8 @@ from mjnav.cli import machine_info  # noqa: E402
 from mjnav.scene.bundle import VISUAL_GROUP, write_bundle  # noqa: E402
 from mjnav.scene.decompose import CoacdConfig, decompose, symmetric_difference_fraction  # noqa: E402
 from mjnav.scene.furniture import FurnitureLibrary, _reference_mesh  # noqa: E402
-from mjnav.scene.house import generate_house, house_scene, split_seed  # noqa: E402
+from mjnav.scene.house import HouseConfig, generate_house, house_scene, split_seed  # noqa: E402
+from mjnav.scene.layout_large import floor_area  # noqa: E402
 from mjnav.scene.loader import load_bundle  # noqa: E402
 from mjnav.scene.snapshots import SnapshotRenderer, room_poses  # noqa: E402
 from mjnav.scene.templates_mesh import MESH_TEMPLATES  # noqa: E402
@@ -89,12 +90,17 @@ def _hull_volume(vertices: np.ndarray) -> float:
     return float(ConvexHull(vertices).volume)
 
 
-def bench_house_stats(cfg: BenchScenesConfig, tmp: Path) -> dict:
+def bench_house_stats(cfg: BenchScenesConfig, tmp: Path, size: str) -> dict:
+    """Means per house of one size preset: generation + conversion (warm CoACD cache), compile
+    time, objects, geoms, triangles, rooms and floor area."""
     library = FurnitureLibrary(CoacdConfig(cache_dir=str(tmp / "coacd")))
+    generate_house(split_seed(cfg.split, 0), HouseConfig(size=size), library)  # warm the cache
     rows = []
     for i in range(cfg.num_houses):
-        house = generate_house(split_seed(cfg.split, i), library=library)
-        path = write_bundle(house_scene(house), tmp / f"h{i}")
+        t0 = time.perf_counter()
+        house = generate_house(split_seed(cfg.split, i), HouseConfig(size=size), library)
+        path = write_bundle(house_scene(house), tmp / f"{size}{i}")
+        made_s = time.perf_counter() - t0
         _, compile_s = _timed(
             lambda path=path: mujoco.MjModel.from_xml_path(str(path / "scene.xml"))
         )
@@ -102,7 +108,10 @@ def bench_house_stats(cfg: BenchScenesConfig, tmp: Path) -> dict:
         model = load_bundle(path).model
         rows.append(
             {
+                "generate_and_convert_cached_s": made_s,
                 "compile_s": compile_s,
+                "rooms": len(house.layout.rooms),
+                "floor_area_m2": floor_area(house.layout),
                 "objects": len(house.objects),
                 "geoms": stats["ngeom"],
                 "visual_geoms": int((model.geom_group == VISUAL_GROUP).sum()),
@@ -140,7 +149,9 @@ def run(cfg: BenchScenesConfig) -> dict:
             "machine": machine_info(),
             "conversion": {k: v for k, v in conversion.items() if k != "bundle"},
             "coacd_per_template_cold": bench_coacd(tmp),
-            "per_house_mean": bench_house_stats(cfg, tmp),
+            "per_house_mean": {
+                size: bench_house_stats(cfg, tmp, size) for size in ("large", "small")
+            },
             "render_single_camera": {
                 "resolution": [cfg.width, cfg.height],
                 **bench_render(conversion["bundle"], cfg),

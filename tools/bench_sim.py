@@ -27,6 +27,7 @@ from omegaconf import DictConfig, OmegaConf  # noqa: E402
 from mjnav.cli import machine_info  # noqa: E402
 from mjnav.scene.generate import GenerateConfig  # noqa: E402
 from mjnav.scene.generate import run as generate  # noqa: E402
+from mjnav.scene.house import HouseConfig  # noqa: E402
 from mjnav.scene.loader import load_bundle  # noqa: E402
 from mjnav.sim.agent import AgentConfig  # noqa: E402
 from mjnav.sim.envs import SimConfig  # noqa: E402
@@ -41,6 +42,7 @@ class BenchSimConfig:
     sizes: list[int] = field(default_factory=lambda: [1, 4, 16, 64])
     num_workers: int = 2
     naive_envs: int = 16
+    house_sizes: list[str] = field(default_factory=lambda: ["large", "small"])  # compared
 
 
 def _actions(rng: np.random.Generator, n: int, collided: np.ndarray | None = None) -> np.ndarray:
@@ -129,6 +131,45 @@ def bench_naive(scene: str, cfg: BenchSimConfig, rgb: bool) -> dict:
     return {"env_steps_per_s": round(cfg.naive_envs * steps / dt, 1), "envs": cfg.naive_envs}
 
 
+def drawn_geoms(scene: str, steps: int = 60) -> dict:
+    """Geoms and triangles of a house, and the visual geoms drawn per view (culling) over a
+    random walk of 16 agents."""
+    env = MjNavVectorEnv([scene] * 16, SimConfig(num_workers=0))
+    try:
+        _, info = env.reset(seed=0)
+        rng, counts = np.random.default_rng(1), []
+        renderer = env.group.renderers[0]
+        for _ in range(steps):
+            _, _, _, _, info = env.step(_actions(rng, 16, info["collided"]))
+            counts += [s.ngeom for s in renderer.scenes_for(info["pose"])]
+    finally:
+        env.close()
+    stats = load_bundle(scene).manifest["stats"]
+    return {
+        "ngeom": stats["ngeom"],
+        "triangles": stats["triangles"],
+        "drawn_geoms_per_view": round(float(np.mean(counts)), 1),
+    }
+
+
+def compare_sizes(cfg: BenchSimConfig) -> dict:
+    """Large against small houses in the same run: depth + semantics, N = 16 on one house."""
+    out = {}
+    for size in cfg.house_sizes:
+        houses = generate(
+            GenerateConfig(split="val", num_houses=2, progress=False, house=HouseConfig(size=size))
+        )
+        out[size] = {
+            **drawn_geoms(str(houses[0])),
+            "N=16": bench_vector([str(houses[0])] * 16, cfg, ["depth", "semantic"]),
+        }
+    if {"large", "small"} <= set(out):
+        out["large_over_small_env_steps_per_s"] = round(
+            out["large"]["N=16"]["env_steps_per_s"] / out["small"]["N=16"]["env_steps_per_s"], 3
+        )
+    return out
+
+
 def run(cfg: BenchSimConfig) -> dict:
     houses = [str(p) for p in generate(GenerateConfig(split="val", num_houses=4, progress=False))]
     house = houses[0]
@@ -146,6 +187,7 @@ def run(cfg: BenchSimConfig) -> dict:
         out[name]["N=16_over_4_houses"] = bench_vector(
             [h for h in houses for _ in range(4)], cfg, modalities
         )
+    out["house_sizes"] = compare_sizes(cfg)
     out["naive_baseline"] = {
         "depth_semantic": bench_naive(house, cfg, rgb=False),
         "depth_semantic_rgb": bench_naive(house, cfg, rgb=True),

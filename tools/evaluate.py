@@ -65,7 +65,7 @@ class EvaluateConfig:
     generate: EpisodesConfig = field(default_factory=lambda: EpisodesConfig(split="val"))
     scenes_dir: str = ""  # where the episodes' scenes are; empty: scenes/<split>
     per_combination: int = 1  # episodes per target combination (0: all)
-    num_episodes: int = 0  # at most this many (0: no limit)
+    num_episodes: int = 4  # at most this many (0: no limit); 4 keeps the main job under 15 min
     episode_ids: list[str] = field(default_factory=list)  # only these (e.g. to look at failures)
     oracle_stop: list[bool] = field(default_factory=lambda: [False, True])
     batch: int = 8  # envs stepped together (episodes of one house)

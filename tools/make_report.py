@@ -262,6 +262,8 @@ def _provenance(runs: dict) -> list[str]:
         weights = (
             f", checkpoints `{conf.get('checkpoints')}`" if conf.get("method") == "l2m" else ""
         )
+        # the house size preset (runs made before there were sizes used the small houses)
+        weights += f", {conf.get('generate', {}).get('house_size', 'small')} houses"
         lines.append(
             f"- **{name}**: `{folder}`; method {conf.get('method')}{weights}, "
             f"segmentation {conf.get('segmentation')}, per_combination {conf.get('per_combination')}, "

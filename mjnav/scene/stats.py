@@ -17,7 +17,7 @@ NON_OBJECTS = ("structure", "free-space", "void", "door")
 
 def house_summary(house) -> dict:
     """A manifest-like dict of an in-memory :class:`~mjnav.scene.house.House`."""
-    rooms = [{"id": r.id, "type": r.type} for r in house.layout.rooms]
+    rooms = [{"id": r.id, "type": r.type, "rect": list(r.rect)} for r in house.layout.rooms]
     objects = [
         {
             "category": o.category,
@@ -27,7 +27,48 @@ def house_summary(house) -> dict:
         }
         for o in house.objects
     ]
-    return {"rooms": rooms, "objects": objects}
+    thickness = {"house_config": {"wall_thickness_m": house.layout.wall_thickness_m}}
+    return {"rooms": rooms, "objects": objects, "source": thickness}
+
+
+def size_distribution(houses: list[dict], targets: tuple[str, ...]) -> dict:
+    """Per house: rooms, floor area inside the walls (m²), instances of each target class;
+    as median, 10th and 90th percentile, min and max."""
+    rooms, areas, instances = [], [], {c: [] for c in targets}
+    for h in houses:
+        t = h.get("source", {}).get("house_config", {}).get("wall_thickness_m", 0.15)
+        rooms.append(len(h["rooms"]))
+        areas.append(
+            sum(
+                (r["rect"][2] - r["rect"][0] - t) * (r["rect"][3] - r["rect"][1] - t)
+                for r in h["rooms"]
+            )
+        )
+        counts = Counter(o["category"] for o in _furniture(h))
+        for c in targets:
+            instances[c].append(counts.get(c, 0))
+    return {
+        "houses": len(houses),
+        "rooms": describe(rooms),
+        "floor_area_m2": describe(areas),
+        "instances_per_house": {c: describe(v) for c, v in instances.items()},
+    }
+
+
+def describe(values) -> dict:
+    """Median, 10th / 90th percentile, min, max and mean of ``values``."""
+    a = np.asarray(values, dtype=float)
+    if not len(a):
+        return {}
+    q = np.percentile(a, [10, 50, 90])
+    return {
+        "median": round(float(q[1]), 2),
+        "p10": round(float(q[0]), 2),
+        "p90": round(float(q[2]), 2),
+        "min": round(float(a.min()), 2),
+        "max": round(float(a.max()), 2),
+        "mean": round(float(a.mean()), 2),
+    }
 
 
 def _furniture(house: dict) -> list[dict]:
