@@ -123,13 +123,8 @@ def run_slots(
         planner = replace(agent_cfg.planner, cell_m=free_frame.cell_m)
         if method == "oracle" and s.oracle_free_inflated:
             planner = replace(planner, agent_radius_m=0.0)
-        a_cfg = AgentConfig(
-            goals=agent_cfg.goals,
-            planner=planner,
-            strategy=strategy,
-            stop_threshold=agent_cfg.stop_threshold,
-            success_distance_m=agent_cfg.success_distance_m,
-        )
+        # every other setting of the user's config reaches the agent as it was given
+        a_cfg = replace(agent_cfg, planner=planner, strategy=strategy)
         agents.append(MultiObjectAgent(list(s.targets), s.frame, free0, free_frame, a_cfg))
         if method == "oracle":
             agents[-1].map_free = s.oracle_map_free

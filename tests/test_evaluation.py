@@ -183,3 +183,23 @@ def test_episode_selection_spans_houses_and_grows_by_extension():
     for p in pairs:
         assert sum(sorted(e.object_categories) == sorted(p) for e in two) == 2
     assert len(evaluate_tool.select_episodes(eps, 2, 4)) == 4
+
+
+def test_the_users_agent_settings_reach_the_agent(bundle, episodes_file, tmp_path, monkeypatch):
+    import policy.evaluation as loop
+    from policy.agent import AgentConfig
+
+    seen = []
+
+    class Recording(loop.MultiObjectAgent):
+        def __init__(self, *args, **kwargs):
+            super().__init__(*args, **kwargs)
+            seen.append(self.cfg)
+
+    monkeypatch.setattr(loop, "MultiObjectAgent", Recording)
+    cfg = _cfg(bundle, episodes_file, tmp_path, method="oracle", videos=0, num_episodes=1)
+    cfg.agent = AgentConfig(approach_m=0.33, explore_m=0.55, stop_distance_m=0.8)
+    evaluate_tool.run(cfg)
+    assert seen and all(
+        (c.approach_m, c.explore_m, c.stop_distance_m) == (0.33, 0.55, 0.8) for c in seen
+    )
