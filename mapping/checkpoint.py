@@ -11,6 +11,7 @@ from __future__ import annotations
 import pickle
 import re
 import zipfile
+from collections.abc import Callable
 from pathlib import Path
 
 import torch
@@ -61,3 +62,24 @@ def load_checkpoint(
     if "config" in required and not isinstance(blob["config"], dict):
         raise CheckpointError(f"checkpoint {path}: 'config' is not a dict")
     return blob
+
+
+def load_model(
+    path: str | Path,
+    build: Callable[[dict], torch.nn.Module],
+    what: str,
+    map_location: str | torch.device = "cpu",
+) -> torch.nn.Module:
+    """The module ``build(config)`` makes from a checkpoint's stored config, with its weights,
+    in eval mode; CheckpointError names the file when config and weights do not fit (``what``:
+    the kind of model, for the message)."""
+    blob = load_checkpoint(path, map_location=map_location)
+    try:
+        model = build(blob["config"])
+        model.load_state_dict(blob["model"])
+    except (KeyError, TypeError, RuntimeError) as e:
+        reason = str(e).splitlines()[0]
+        raise CheckpointError(
+            f"checkpoint {path} does not hold a {what} its stored config describes ({reason[:200]})"
+        ) from None
+    return model.eval()

@@ -17,7 +17,7 @@ import numpy as np
 import torch
 from torch.nn import functional as F
 
-from mapping.checkpoint import CheckpointError, load_checkpoint
+from mapping.checkpoint import load_model
 from mapping.metrics import class_metrics, confusion
 from mapping.models import UNet, UNetConfig, prepare_for_inference
 
@@ -135,14 +135,5 @@ def evaluate(model: Segmenter, rgb: np.ndarray, sem: np.ndarray, num_classes: in
 
 def load_segmenter(path: str | Path) -> Segmenter:
     """The RGB segmenter of ``path``; CheckpointError names the file when it is not one."""
-    blob = load_checkpoint(path)
-    cfg = blob["config"]
-    try:
-        model = Segmenter(cfg["num_classes"], UNetConfig(**cfg["model"]))
-        model.load_state_dict(blob["model"])
-    except (KeyError, TypeError, RuntimeError) as e:
-        reason = str(e).splitlines()[0]
-        raise CheckpointError(
-            f"checkpoint {path} does not hold a segmenter its stored config describes ({reason[:200]})"
-        ) from None
-    return model.eval()
+    build = lambda cfg: Segmenter(cfg["num_classes"], UNetConfig(**cfg["model"]))  # noqa: E731
+    return load_model(path, build, "segmenter")

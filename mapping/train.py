@@ -18,7 +18,7 @@ import torch
 from torch.utils.data import DataLoader
 from tqdm import tqdm
 
-from mapping.checkpoint import CheckpointError, load_checkpoint
+from mapping.checkpoint import load_checkpoint, load_model
 from mapping.dataset import MapWindows, check_file, input_cache
 from mapping.losses import LossConfig, mapping_loss
 from mapping.metrics import class_metrics, confusion
@@ -255,13 +255,5 @@ def run(cfg: TrainConfig) -> dict:
 def load_member(path: str | Path, num_classes: int = 27, device: str = "cpu") -> HierarchicalMapper:
     """A trained member from its checkpoint, built from the config stored with it.
     CheckpointError names the file when it is not one (mapping.checkpoint)."""
-    blob = load_checkpoint(path, map_location=device)
-    try:
-        model = HierarchicalMapper(num_classes, UNetConfig(**blob["config"]["model"]))
-        model.load_state_dict(blob["model"])
-    except (KeyError, TypeError, RuntimeError) as e:
-        reason = str(e).splitlines()[0]
-        raise CheckpointError(
-            f"checkpoint {path} does not hold a mapper its stored config describes ({reason[:200]})"
-        ) from None
-    return model.eval()
+    build = lambda cfg: HierarchicalMapper(num_classes, UNetConfig(**cfg["model"]))  # noqa: E731
+    return load_model(path, build, "mapper", device)

@@ -6,6 +6,8 @@ import os
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
+import shutil  # noqa: E402
+
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 from scipy import ndimage  # noqa: E402
@@ -46,3 +48,21 @@ def open_spot(bundle, min_clearance_m: float = 1.0) -> np.ndarray:
     clear = ndimage.distance_transform_edt(bundle.navigation) * bundle.nav_spec.cell_m
     assert clear.max() >= min_clearance_m
     return bundle.nav_spec.to_world(np.array(np.unravel_index(clear.argmax(), clear.shape)))
+
+
+@pytest.fixture
+def one_house_episodes(bundle, tmp_path):
+    """An ``EpisodesConfig`` factory over a copy of the test house as the split's only scene
+    (``val_00000``), writing into ``tmp_path / "e"``; keyword arguments override fields."""
+    from mjnav.task.generate import EpisodesConfig
+
+    scenes = tmp_path / "scenes"
+    shutil.copytree(bundle.path, scenes / "val_00000")
+
+    def make(**fields) -> EpisodesConfig:
+        base = dict(
+            num_scenes=1, scenes_dir=str(scenes), output=str(tmp_path / "e"), progress=False
+        )
+        return EpisodesConfig(**{**base, **fields})
+
+    return make

@@ -41,13 +41,6 @@ REPO = Path(__file__).resolve().parents[1]
 ENV = {**os.environ, "MUJOCO_GL": "egl", "PYTHONPATH": str(REPO)}
 
 
-def _scenes(tmp_path, bundle, names=("val_00000",)) -> Path:
-    scenes = tmp_path / "scenes"
-    for n in names:
-        shutil.copytree(bundle.path, scenes / n)
-    return scenes
-
-
 def _gone(pid: int) -> bool:
     """Whether process ``pid`` has exited (a zombie nobody reaped counts as gone)."""
     try:
@@ -82,15 +75,8 @@ def _children_matching(pattern: str) -> list[int]:
 # --- 1. generated episodes: the cache follows the settings -------------------------------------
 
 
-def test_a_rerun_with_other_settings_regenerates_instead_of_relabelling(tmp_path, bundle):
-    scenes = _scenes(tmp_path, bundle)
-    cfg = EpisodesConfig(
-        num_scenes=1,
-        episodes_per_scene=8,
-        scenes_dir=str(scenes),
-        output=str(tmp_path / "e"),
-        progress=False,
-    )
+def test_a_rerun_with_other_settings_regenerates_instead_of_relabelling(one_house_episodes):
+    cfg = one_house_episodes(episodes_per_scene=8)
     first = load_episodes(generate_episodes(cfg))
     assert len(first) == 8 and all(len(e.object_categories) == 2 for e in first)
     path = generate_episodes(replace(cfg, episodes_per_scene=3, num_targets=3, seed=5))
@@ -109,15 +95,8 @@ def test_default_episode_folders_are_named_by_their_settings():
     assert a.output_dir().name.startswith("val_n2_")
 
 
-def test_the_merged_episodes_file_is_not_rewritten_when_nothing_changed(tmp_path, bundle):
-    scenes = _scenes(tmp_path, bundle)
-    cfg = EpisodesConfig(
-        num_scenes=1,
-        episodes_per_scene=4,
-        scenes_dir=str(scenes),
-        output=str(tmp_path / "e"),
-        progress=False,
-    )
+def test_the_merged_episodes_file_is_not_rewritten_when_nothing_changed(one_house_episodes):
+    cfg = one_house_episodes(episodes_per_scene=4)
     path = generate_episodes(cfg)
     stamp = path.stat().st_mtime_ns
     time.sleep(0.01)
@@ -234,7 +213,9 @@ def test_a_tool_given_a_code_carrying_checkpoint_prints_one_line_and_runs_nothin
 
 
 def test_collection_killed_while_writing_leaves_a_resumable_file(tmp_path, bundle):
-    scenes = _scenes(tmp_path, bundle, ("house_a", "house_b"))
+    scenes = tmp_path / "scenes"
+    for name in ("house_a", "house_b"):  # two houses: the kill lands in the first one's write
+        shutil.copytree(bundle.path, scenes / name)
     out = tmp_path / "data.h5"
     partial = tmp_path / ".data.h5.partial"
     cfg = CollectConfig(

@@ -3,6 +3,7 @@ determinism and config errors."""
 
 import numpy as np
 import pytest
+from test_layout import door_graph, reachable_rooms
 
 from mjnav.categories import TARGET_CATEGORIES
 from mjnav.errors import ConfigError
@@ -68,17 +69,8 @@ def test_large_houses_have_hallway_spines_and_the_rooms_a_house_has(layouts):
 
 def test_every_room_is_reachable_through_the_doors(layouts):
     for lay in layouts:
-        graph = {r.id: set() for r in lay.rooms}
-        for d in lay.doors:
-            graph[d.rooms[0]].add(d.rooms[1])
-            graph[d.rooms[1]].add(d.rooms[0])
-        seen, todo = set(), [lay.rooms[0].id]
-        while todo:
-            r = todo.pop()
-            if r not in seen:
-                seen.add(r)
-                todo += graph[r]
-        assert seen == set(graph)
+        graph = door_graph(lay)
+        assert reachable_rooms(graph, lay.rooms[0].id) == set(graph)
 
 
 def test_no_two_rooms_overlap(layouts):

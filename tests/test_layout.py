@@ -23,17 +23,8 @@ def test_rooms_tile_the_footprint_without_overlap_and_doors_connect_all(seed):
             )
             assert overlap < 1e-6
     # doors form a connected graph over all rooms
-    adjacency = {r.id: set() for r in layout.rooms}
-    for d in layout.doors:
-        adjacency[d.rooms[0]].add(d.rooms[1])
-        adjacency[d.rooms[1]].add(d.rooms[0])
-    seen, todo = set(), [layout.rooms[0].id]
-    while todo:
-        k = todo.pop()
-        if k not in seen:
-            seen.add(k)
-            todo += adjacency[k]
-    assert seen == set(adjacency)
+    adjacency = door_graph(layout)
+    assert reachable_rooms(adjacency, layout.rooms[0].id) == set(adjacency)
     # bathrooms are leaves: one door each
     for r in layout.rooms:
         if r.type == "bathroom":
@@ -76,3 +67,22 @@ def test_doors_are_cut_out_of_walls():
 def test_bad_room_count_is_a_clear_error():
     with pytest.raises(ConfigError, match="num_rooms"):
         choose_room_types(9, np.random.default_rng(0))
+
+
+def door_graph(layout) -> dict[int, set[int]]:
+    """Room id → the rooms one door away."""
+    graph = {r.id: set() for r in layout.rooms}
+    for d in layout.doors:
+        graph[d.rooms[0]].add(d.rooms[1])
+        graph[d.rooms[1]].add(d.rooms[0])
+    return graph
+
+
+def reachable_rooms(graph: dict[int, set[int]], start: int) -> set[int]:
+    seen, todo = set(), [start]
+    while todo:
+        k = todo.pop()
+        if k not in seen:
+            seen.add(k)
+            todo += graph[k]
+    return seen

@@ -5,7 +5,6 @@ import gzip
 import heapq
 import itertools
 import json
-import shutil
 
 import numpy as np
 import pytest
@@ -14,7 +13,7 @@ from test_task import CELL, _disc, _episode, _hand_bundle
 from mjnav.scene.grids import main_component
 from mjnav.scene.loader import load_bundle
 from mjnav.task.episode import EpisodeFileError, load_episodes, save_episodes
-from mjnav.task.generate import EpisodesConfig, run
+from mjnav.task.generate import run
 from mjnav.task.goals import SceneGoals
 from mjnav.task.metrics import episode_metrics
 from mjnav.task.routes import RouteGraph
@@ -176,18 +175,10 @@ def test_knight_moves_do_not_cut_a_blocked_corner():
     assert to(2, 2) == pytest.approx(2 * np.sqrt(2))
 
 
-def test_an_agent_walking_the_stored_path_scores_full_spl(tmp_path, bundle):
-    scenes = tmp_path / "scenes"
-    shutil.copytree(bundle.path, scenes / "val_00000")
-    cfg = EpisodesConfig(
-        num_scenes=1,
-        episodes_per_scene=12,
-        scenes_dir=str(scenes),
-        output=str(tmp_path / "e"),
-        progress=False,
-    )
+def test_an_agent_walking_the_stored_path_scores_full_spl(one_house_episodes):
+    cfg = one_house_episodes(episodes_per_scene=12)
     episodes = load_episodes(run(cfg))
-    goals = SceneGoals.from_bundle(load_bundle(scenes / "val_00000"))
+    goals = SceneGoals.from_bundle(load_bundle(cfg.scenes_folder() / "val_00000"))
     spec = goals.bundle.nav_spec
     for ep in episodes:
         way = np.array(ep.info["shortest_path"])
@@ -335,20 +326,3 @@ def test_episode_files_of_the_old_format_are_refused_with_the_fix(tmp_path):
     ):
         load_episodes(path)
     assert load_episodes(save_episodes([], tmp_path / "new.json.gz")) == []
-
-
-def test_cached_scene_episodes_are_remade_when_the_settings_change(tmp_path, bundle):
-    scenes = tmp_path / "scenes"
-    shutil.copytree(bundle.path, scenes / "val_00000")
-    cfg = EpisodesConfig(
-        num_scenes=1,
-        episodes_per_scene=6,
-        scenes_dir=str(scenes),
-        output=str(tmp_path / "e"),
-        progress=False,
-    )
-    first = load_episodes(run(cfg))
-    cfg.episodes_per_scene, cfg.seed = 4, 5
-    second = load_episodes(run(cfg))
-    assert len(first) == 6 and len(second) == 4
-    assert [e.start_position for e in second] != [e.start_position for e in first[:4]]

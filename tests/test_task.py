@@ -249,24 +249,16 @@ def test_episodes_round_trip_and_unreadable_files_are_named(tmp_path):
         load_episodes(tmp_path / "none.json.gz")
 
 
-def test_generated_episodes_are_reachable_far_from_targets_and_resumable(tmp_path, bundle):
-    scenes = tmp_path / "scenes"
-    scenes.mkdir()
-    import shutil
-
-    shutil.copytree(bundle.path, scenes / "val_00000")
-    cfg = EpisodesConfig(
-        num_scenes=1,
-        episodes_per_scene=20,
-        scenes_dir=str(scenes),
-        output=str(tmp_path / "eps"),
-        progress=False,
-    )
+def test_generated_episodes_are_reachable_far_from_targets_and_resumable(
+    tmp_path, one_house_episodes
+):
+    cfg = one_house_episodes(episodes_per_scene=20)
+    scenes = cfg.scenes_folder()
     path = run(cfg)
     episodes = load_episodes(path)
     assert len(episodes) == 20
     goals = SceneGoals.from_bundle(load_bundle(scenes / "val_00000"))
-    summary = json.loads((tmp_path / "eps" / "summary.json").read_text())["scenes"]["val_00000"]
+    summary = json.loads((tmp_path / "e" / "summary.json").read_text())["scenes"]["val_00000"]
     supported = (
         summary["combinations"] - len(summary["missing"]) - len(summary["unreachable_start"])
     )
@@ -283,9 +275,9 @@ def test_generated_episodes_are_reachable_far_from_targets_and_resumable(tmp_pat
             dist = goals.category_field(c).flat[flat]
             assert np.isfinite(dist) and dist >= 1.0
         assert np.isfinite(e.info["geodesic_distance"]) and e.info["geodesic_distance"] >= 1.0
-    stamp = (tmp_path / "eps" / "content" / "val_00000.json.gz").stat().st_mtime_ns
+    stamp = (tmp_path / "e" / "content" / "val_00000.json.gz").stat().st_mtime_ns
     assert load_episodes(run(cfg)) == episodes  # deterministic, and the scene was not redone
-    assert (tmp_path / "eps" / "content" / "val_00000.json.gz").stat().st_mtime_ns == stamp
+    assert (tmp_path / "e" / "content" / "val_00000.json.gz").stat().st_mtime_ns == stamp
 
 
 def test_episode_config_errors():

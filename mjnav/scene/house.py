@@ -61,14 +61,16 @@ class HouseConfig:
     rules: PlacementRules = field(default_factory=PlacementRules)
 
     def rooms_range(self) -> tuple[int, int]:
-        lo, hi = SIZE_PRESETS[self.size]["rooms"]
-        pick = lambda v, d: int(d if v is None else v)  # noqa: E731
-        return pick(self.num_rooms_min, lo), pick(self.num_rooms_max, hi)
+        lo, hi = self._range("rooms", self.num_rooms_min, self.num_rooms_max)
+        return int(lo), int(hi)
 
     def area_range(self) -> tuple[float, float]:
-        lo, hi = SIZE_PRESETS[self.size]["area_m2"]
-        pick = lambda v, d: float(d if v is None else v)  # noqa: E731
-        return pick(self.floor_area_min_m2, lo), pick(self.floor_area_max_m2, hi)
+        return self._range("area_m2", self.floor_area_min_m2, self.floor_area_max_m2)
+
+    def _range(self, key: str, lo: float | None, hi: float | None) -> tuple[float, float]:
+        """(lo, hi) of the preset's ``key``, where the config leaves them unset."""
+        plo, phi = SIZE_PRESETS[self.size][key]
+        return float(plo if lo is None else lo), float(phi if hi is None else hi)
 
     def validate(self) -> None:
         if self.size not in SIZE_PRESETS:

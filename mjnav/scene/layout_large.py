@@ -79,8 +79,8 @@ def _width(room_type: str, depth: float, rng: np.random.Generator) -> float:
     return round(float(np.clip(area / depth, max(lo, depth / MAX_ASPECT), depth * MAX_ASPECT)), 2)
 
 
-def plan_large(num_rooms: int, rng: np.random.Generator) -> tuple[list[Room], dict]:
-    """Rooms (hallways included) of one large house, and facts for its doors."""
+def plan_large(num_rooms: int, rng: np.random.Generator) -> tuple[list[Room], list[int]]:
+    """Rooms (hallways included) of one large house, and the ids of its hallways."""
     types = program(num_rooms, rng)
     shape = _shape(num_rooms, rng)
     hw = HALLWAY_WIDTH_M
@@ -109,7 +109,7 @@ def plan_large(num_rooms: int, rng: np.random.Generator) -> tuple[list[Room], di
         east.lo, east.hi = x + hw, x + hw + (east.hi - east.lo)
         _even_out(west, east, hw)
     rooms, hallways = _rooms_of(south, north, wings, hw)
-    return rooms, {"hallways": hallways, "shape": shape}
+    return rooms, hallways
 
 
 def shape_wings(shape: str) -> tuple[str, ...]:
@@ -240,7 +240,7 @@ def generate_large_layout(
     num_rooms: int, rng: np.random.Generator, door_width_m: float, wall_thickness_m: float
 ) -> Layout:
     """A connected large floor plan with ``num_rooms`` rooms (hallways included)."""
-    rooms, facts = plan_large(num_rooms, rng)
+    rooms, hallways = plan_large(num_rooms, rng)
     for r in rooms:
         w, d = r.rect[2] - r.rect[0], r.rect[3] - r.rect[1]
         if min(w, d) < 1.5:
@@ -251,7 +251,7 @@ def generate_large_layout(
             dy = min(a.rect[3], b.rect[3]) - max(a.rect[1], b.rect[1])
             if dx > 1e-6 and dy > 1e-6:
                 raise ConfigError(f"rooms {a.id} and {b.id} overlap: the wings collide")
-    doors = connect_large(rooms, facts["hallways"], rng, door_width_m, wall_thickness_m)
+    doors = connect_large(rooms, hallways, rng, door_width_m, wall_thickness_m)
     walls = wall_footprints(rooms, doors, wall_thickness_m)
     return Layout(rooms, doors, walls, wall_thickness_m)
 

@@ -104,8 +104,7 @@ class RouteGraph:
         )
         dist, pred = dijkstra(graph, directed=True, indices=n, return_predecessors=True)
         pred = pred[:n].astype(np.int64)
-        pred[pred == n] = -1
-        pred[pred < 0] = -1
+        pred[(pred == n) | (pred < 0)] = -1  # from the seeds' source, or unreachable
         return dist[:n] - shift, pred
 
     def trace(self, pred: np.ndarray, node: int) -> list[int]:

@@ -80,34 +80,6 @@ def paired_difference(
     )
 
 
-def unpaired_difference(
-    a: Sequence[float], b: Sequence[float], level: float = 0.95, n_boot: int = N_BOOT, seed: int = 0
-) -> dict:
-    """Mean of a minus mean of b for independent samples (different episodes), each resampled
-    on its own; same keys as ``paired_difference``."""
-    x, y = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
-    if len(x) == 0 or len(y) == 0:
-        return {
-            "mean": float("nan"),
-            "lo": float("nan"),
-            "hi": float("nan"),
-            "n": 0,
-            "verdict": "not distinguishable",
-        }
-    rng = np.random.default_rng(seed)
-    diffs = x[rng.integers(0, len(x), (n_boot, len(x)))].mean(1) - y[
-        rng.integers(0, len(y), (n_boot, len(y)))
-    ].mean(1)
-    lo, hi = (float(v) for v in np.quantile(diffs, [(1 - level) / 2, (1 + level) / 2]))
-    return {
-        "mean": float(x.mean() - y.mean()),
-        "lo": lo,
-        "hi": hi,
-        "n": len(x) + len(y),
-        "verdict": verdict(lo, hi),
-    }
-
-
 def resampled_difference(
     statistic: Callable[[np.ndarray], np.ndarray],
     n: int,
@@ -118,20 +90,18 @@ def resampled_difference(
     """A paired bootstrap of any difference: ``statistic(idx)`` maps index arrays of shape
     (..., n) (rows of resampled units, shared by both sides) to the difference per row."""
     if n == 0:
-        return {
-            "mean": float("nan"),
-            "lo": float("nan"),
-            "hi": float("nan"),
-            "n": 0,
-            "verdict": "not distinguishable",
-        }
+        return _difference(float("nan"), float("nan"), float("nan"), 0)
     full = float(statistic(np.arange(n)[None])[0])
     idx = np.random.default_rng(seed).integers(0, n, size=(n_boot, n))
     diffs = np.concatenate(
         [statistic(chunk) for chunk in np.array_split(idx, max(1, n_boot // 500))]
     )
     lo, hi = (float(v) for v in np.quantile(diffs, [(1 - level) / 2, (1 + level) / 2]))
-    return {"mean": full, "lo": lo, "hi": hi, "n": n, "verdict": verdict(lo, hi)}
+    return _difference(full, lo, hi, n)
+
+
+def _difference(mean: float, lo: float, hi: float, n: int) -> dict:
+    return {"mean": mean, "lo": lo, "hi": hi, "n": n, "verdict": verdict(lo, hi)}
 
 
 def verdict(lo: float, hi: float) -> str:
