@@ -82,4 +82,5 @@ def load_model(
         raise CheckpointError(
             f"checkpoint {path} does not hold a {what} its stored config describes ({reason[:200]})"
         ) from None
+    model.stored_config = blob["config"]  # what it was trained with, for checks by callers
     return model.eval()

@@ -17,6 +17,7 @@ import torch
 from torch.utils.data import Dataset
 
 from mapping.projection import ProjectionConfig, accumulated_projection
+from mjnav.geometry import CAMERA_HEIGHT_M
 
 CACHE_FORMAT = 1
 
@@ -68,7 +69,7 @@ def _projection_config(attrs: dict, num_classes: int) -> ProjectionConfig:
     return ProjectionConfig(
         size=int(attrs["crop_size"]),
         cell_m=float(attrs["crop_cell_m"]),
-        camera_height_m=float(attrs.get("camera_height_m", 1.25)),
+        camera_height_m=float(attrs.get("camera_height_m", CAMERA_HEIGHT_M)),
         num_classes=num_classes,
     )
 

@@ -16,6 +16,7 @@ import numpy as np
 import torch
 from torch.utils.data import DataLoader
 
+from mapping.checkpoint import CheckpointError
 from mapping.dataset import MapWindows, input_cache
 from mapping.metrics import class_metrics, confusion_per_window, l2m_metrics
 from mapping.models import Ensemble
@@ -37,12 +38,28 @@ class EvalConfig:
     output: str = ""  # empty: <checkpoints>/eval.json
 
 
-def load_ensemble(folder: str | Path) -> Ensemble:
+def load_ensemble(folder: str | Path, expect_model: dict | None = None) -> Ensemble:
+    """The ensemble of ``folder`` (member*.pt), ready for inference. Refuses members whose
+    stored model configs differ from each other or from ``expect_model`` (the keys given),
+    naming the file and the field."""
     paths = sorted(Path(folder).glob("member*.pt"))
     if not paths:
         raise FileNotFoundError(f"no member*.pt in {folder}; train with tools/train_mapper.py")
+    members, first = [], None
+    for p in paths:
+        member = load_member(p)
+        stored = member.stored_config.get("model", {})
+        want = expect_model or first or {}
+        diff = {k: (stored.get(k), v) for k, v in want.items() if stored.get(k) != v}
+        if diff:
+            raise CheckpointError(
+                f"{p} does not match the model config: "
+                + ", ".join(f"{k} is {a}, expected {b}" for k, (a, b) in diff.items())
+            )
+        first = first or stored
+        members.append(member)
     ens = Ensemble(n=0)
-    ens.members = torch.nn.ModuleList([load_member(p) for p in paths])
+    ens.members = torch.nn.ModuleList(members)
     return ens.for_inference()
 
 

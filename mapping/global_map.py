@@ -9,6 +9,7 @@ like the scene bundles' grids.
 
 from __future__ import annotations
 
+import numpy as np
 import torch
 from torch.nn import functional as F
 
@@ -17,14 +18,16 @@ def ego_to_global_grid(
     pose: torch.Tensor, crop: int, cell_m: float, origin: torch.Tensor, shape: tuple[int, int]
 ) -> torch.Tensor:
     """Sampling grid (B, H, W, 2) for ``grid_sample`` that reads an egocentric crop (B, C, S, S)
-    at every global cell (normalised crop coordinates; outside the crop → out of range)."""
+    at every global cell (normalised crop coordinates; outside the crop → out of range).
+    ``origin``: (2,) for every pose, or (B, 2) one grid origin per pose."""
     b = pose.shape[0]
     h, w = shape
-    ys = origin[1] + (torch.arange(h, dtype=torch.float32) + 0.5) * cell_m
-    xs = origin[0] + (torch.arange(w, dtype=torch.float32) + 0.5) * cell_m
-    gy, gx = torch.meshgrid(ys, xs, indexing="ij")
-    dx = gx.unsqueeze(0) - pose[:, 0].view(b, 1, 1)
-    dy = gy.unsqueeze(0) - pose[:, 1].view(b, 1, 1)
+    origin = origin.view(-1, 2)  # one origin for all, or one per pose
+    ys = origin[:, 1:2] + (torch.arange(h, dtype=torch.float32) + 0.5) * cell_m  # (1|B, H)
+    xs = origin[:, 0:1] + (torch.arange(w, dtype=torch.float32) + 0.5) * cell_m
+    dx = xs.unsqueeze(1) - pose[:, 0].view(b, 1, 1)  # (B, 1, W)
+    dy = ys.unsqueeze(2) - pose[:, 1].view(b, 1, 1)  # (B, H, 1)
+    dx, dy = torch.broadcast_tensors(dx, dy)
     c, s = torch.cos(pose[:, 2]).view(b, 1, 1), torch.sin(pose[:, 2]).view(b, 1, 1)
     fwd = c * dx + s * dy  # agent frame: forward, left
     left = -s * dx + c * dy
@@ -135,6 +138,73 @@ class GlobalMaps:
             slice(int(lo[1].clamp(0, h)), int(hi[1].clamp(0, h))),
             slice(int(lo[0].clamp(0, w)), int(hi[0].clamp(0, w))),
         )
+
+
+def update_many(
+    maps: list[GlobalMaps],
+    pose: torch.Tensor,
+    occupancy: torch.Tensor,
+    semantic: torch.Tensor,
+    variance: torch.Tensor,
+    observed: torch.Tensor,
+) -> None:
+    """:meth:`GlobalMaps.update` for several agents' maps at once (maps of one agent each, of
+    any shapes): row a of the (A, …) inputs goes into ``maps[a]``. The crops are registered
+    into equal windows around each pose in one sampling call, fused with the maps' cells in
+    one pass, and written back where the windows overlap the maps."""
+    if not maps:
+        return
+    cell_m = maps[0].cell_m
+    crop = occupancy.shape[-1]
+    nc, no = semantic.shape[1], occupancy.shape[1]
+    reach = crop * cell_m / 2 * 2**0.5 + cell_m
+    n = int(np.ceil(2 * reach / cell_m)) + 1
+    origins = torch.stack([m.origin for m in maps])
+    lo = torch.floor((pose[:, :2] - reach - origins) / cell_m).long()  # (A, 2) x, y cells
+    win_origin = origins + lo.float() * cell_m
+    grid = ego_to_global_grid(pose, crop, cell_m, win_origin, (n, n))
+    stacked = torch.cat([occupancy, semantic, variance, observed.float().unsqueeze(1)], 1)
+    reg = F.grid_sample(stacked, grid, mode="bilinear", padding_mode="zeros", align_corners=False)
+    inside = (grid.abs() <= 1 - 1e-6).all(-1)
+    occ, sem = reg[:, :no], reg[:, no : no + nc]
+    var, obs = reg[:, no + nc : no + 2 * nc], reg[:, -1]
+    a = len(maps)
+    o_old = torch.full((a, no, n, n), 1.0 / no)
+    s_old = torch.full((a, nc, n, n), 1.0 / nc)
+    u_old = torch.zeros(a, nc, n, n)
+    seen = torch.zeros(a, n, n, dtype=torch.bool)
+    spans = []
+    for k, m in enumerate(maps):  # the windows' overlaps with the maps
+        h, w = m.shape
+        r0, c0 = int(lo[k, 1]), int(lo[k, 0])
+        rows = slice(max(r0, 0), min(r0 + n, h))
+        cols = slice(max(c0, 0), min(c0 + n, w))
+        if rows.start >= rows.stop or cols.start >= cols.stop:
+            spans.append(None)
+            continue
+        wr = slice(rows.start - r0, rows.stop - r0)
+        wc = slice(cols.start - c0, cols.stop - c0)
+        spans.append((rows, cols, wr, wc))
+        o_old[k, :, wr, wc] = m.occupancy[0, :, rows, cols]
+        s_old[k, :, wr, wc] = m.semantic[0, :, rows, cols]
+        u_old[k, :, wr, wc] = m.uncertainty[0, :, rows, cols]
+        seen[k, wr, wc] = m.seen[0, rows, cols]
+    msk = inside.unsqueeze(1)
+    o_new = torch.where(msk, _bayes(o_old, occ), o_old)
+    s_new = torch.where(msk, _bayes(s_old, sem), s_old)
+    first = msk & ~seen.unsqueeze(1)
+    u_new = torch.where(first, var, torch.where(msk, (u_old + var) / 2, u_old))
+    u_new = torch.where(obs.unsqueeze(1) > 0.5, torch.zeros_like(u_new), u_new)
+    seen_new = seen | inside
+    for k, m in enumerate(maps):
+        if spans[k] is None:
+            continue
+        rows, cols, wr, wc = spans[k]
+        m.occupancy[0, :, rows, cols] = o_new[k, :, wr, wc]
+        m.semantic[0, :, rows, cols] = s_new[k, :, wr, wc]
+        m.uncertainty[0, :, rows, cols] = u_new[k, :, wr, wc]
+        m.seen[0, rows, cols] = seen_new[k, wr, wc]
+        m.observed[0, rows, cols] |= obs[k, wr, wc] > 0.5
 
 
 def _bayes(prior: torch.Tensor, likelihood: torch.Tensor, eps: float = 1e-4) -> torch.Tensor:

@@ -8,15 +8,26 @@ restart with the next window. The global maps keep the memory across windows.
 
 Without an ensemble (``ensemble=None``) the maps hold the projection alone — the frontier
 baseline's map, with no prediction beyond what the camera saw.
+
+All agents of a step are processed together: one back-projection, one re-binning of every
+window's points (:func:`~mapping.projection.projection_of_windows`), one ensemble call and one
+registration into the global maps (:func:`~mapping.global_map.update_many`). With
+``predict_every`` = k > 1 the ensemble predicts on the accumulated window only every k-th step
+(and on a window's last step); the steps between only add their points to the window.
 """
 
 from __future__ import annotations
 
 import torch
 
-from mapping.global_map import GlobalMaps
+from mapping.global_map import GlobalMaps, update_many
 from mapping.models import Ensemble
-from mapping.projection import UNKNOWN, ProjectionConfig, projection_of_points, visible_points
+from mapping.projection import (
+    UNKNOWN,
+    ProjectionConfig,
+    projection_of_windows,
+    visible_points,
+)
 
 
 def _rows(tree, idx: torch.Tensor):
@@ -62,8 +73,13 @@ class OnlineMapper:
         ensemble: Ensemble | None = None,
         window: int = 10,
         segmenter: torch.nn.Module | None = None,
+        predict_every: int = 1,
     ):
+        if predict_every < 1:
+            raise ValueError(f"mapping.predict_every={predict_every} must be >= 1")
         self.batch, self.proj, self.ensemble, self.window = batch, proj, ensemble, window
+        self.predict_every = predict_every
+        self._steps = [0] * batch  # steps of each agent's episode so far
         self.K = torch.as_tensor(K, dtype=torch.float32)
         self.segmenter = segmenter
         self.maps: list[GlobalMaps | None] = [None] * batch
@@ -79,6 +95,7 @@ class OnlineMapper:
         n = self.proj.num_classes
         self.maps[i] = GlobalMaps(1, n, shape, origin, self.proj.cell_m)
         self._frames[i] = []
+        self._steps[i] = 0
         _zero_rows(self.states, i)
 
     def labels(self, rgb, semantic):
@@ -88,15 +105,22 @@ class OnlineMapper:
         with torch.no_grad():
             return self.segmenter.labels(torch.as_tensor(rgb))
 
+    def _predicts(self, i: int) -> bool:
+        """Whether agent ``i``'s ensemble predicts at its current step: every step at
+        ``predict_every=1`` (the thesis); else every k-th step of a window, the window's last
+        step (so every observation reaches the global map) and an episode's first step."""
+        k, t = self.predict_every, len(self._frames[i]) - 1
+        return k == 1 or self._steps[i] == 0 or t % k == k - 1 or t == self.window - 1
+
     def step(self, agents: list[int], depth, labels, poses) -> None:
         """One step of ``agents`` (indices into the batch): depth (A, H, W) m, labels (A, H, W)
-        category ids, poses (A, 3); updates their global maps."""
+        category ids, poses (A, 3); updates their global maps (with ``predict_every`` > 1,
+        only the agents whose ensemble predicts this step)."""
         if not agents:
             return
         depth = torch.as_tensor(depth, dtype=torch.float32)
         labels = torch.as_tensor(labels).long()
         poses = torch.as_tensor(poses, dtype=torch.float32)
-        spatial, semantic = [], []
         # each frame is back-projected once; the window's points are re-binned every step
         visible = visible_points(depth, self.K, labels, self.proj)
         for j, i in enumerate(agents):
@@ -104,15 +128,14 @@ class OnlineMapper:
                 self._frames[i] = []
                 _zero_rows(self.states, i)
             self._frames[i].append((*visible[j], poses[j]))
-            frames = self._frames[i]
-            sp, se = projection_of_points(
-                [(pts, lab) for pts, lab, _ in frames],
-                torch.stack([pose for *_, pose in frames]),
-                self.proj,
-            )
-            spatial.append(sp)
-            semantic.append(se)
-        spatial, semantic = torch.stack(spatial), torch.stack(semantic)
+        rows = [j for j, i in enumerate(agents) if self.ensemble is None or self._predicts(i)]
+        for i in agents:
+            self._steps[i] += 1
+        if not rows:
+            return
+        agents = [agents[j] for j in rows]
+        poses = poses[rows]
+        spatial, semantic = projection_of_windows([self._frames[i] for i in agents], self.proj)
         observed = spatial[:, UNKNOWN] < 0.5
         if self.ensemble is not None:
             idx = torch.as_tensor(agents)
@@ -135,17 +158,11 @@ class OnlineMapper:
             )
             var = torch.zeros_like(sem)
         self.last = {
+            "agents": agents,
             "spatial": spatial,
             "semantic_in": semantic,
             "occupancy": occ,
             "semantic": sem,
             "variance": var,
         }
-        for j, i in enumerate(agents):
-            self.maps[i].update(
-                poses[j : j + 1],
-                occ[j : j + 1],
-                sem[j : j + 1],
-                var[j : j + 1],
-                observed[j : j + 1],
-            )
+        update_many([self.maps[i] for i in agents], poses, occ, sem, var, observed)

@@ -14,6 +14,8 @@ from dataclasses import dataclass
 
 import torch
 
+from mjnav.geometry import BODY_HEIGHT_M, CAMERA_HEIGHT_M
+
 UNKNOWN, OCCUPIED, FREE = 0, 1, 2
 
 
@@ -23,9 +25,9 @@ class ProjectionConfig:
 
     size: int = 64
     cell_m: float = 0.1
-    camera_height_m: float = 1.25
+    camera_height_m: float = CAMERA_HEIGHT_M
     floor_band_m: float = 0.1  # points below this height are floor (free)
-    agent_height_m: float = 1.5  # points above this are ignored
+    agent_height_m: float = BODY_HEIGHT_M  # points above this are ignored
     num_classes: int = 27
 
 
@@ -70,20 +72,36 @@ def project(
     pts = backproject(depth, K) if points is None else points
     b = pts.shape[0]
     pts = pts.reshape(b, -1, 3)
-    height = pts[..., 2] + cfg.camera_height_m
+    owner = torch.arange(b).unsqueeze(1).expand(b, pts.shape[1])
+    lab = None if labels is None else labels.reshape(b, -1)
+    return _bin(
+        pts.reshape(-1, 3), None if lab is None else lab.reshape(-1), owner.reshape(-1), b, cfg
+    )
+
+
+def _bin(
+    pts: torch.Tensor,
+    labels: torch.Tensor | None,
+    owner: torch.Tensor,
+    b: int,
+    cfg: ProjectionConfig,
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """Points (N, 3) (agent frame, z up from the camera) of ``b`` grids, point k in grid
+    ``owner[k]`` → (counts (b, 3, S, S), semantic histogram (b, C, S, S))."""
+    height = pts[:, 2] + cfg.camera_height_m
     valid = torch.isfinite(height) & (height <= cfg.agent_height_m)
-    row, col, inside = to_cells(torch.nan_to_num(pts[..., :2], nan=1e6), cfg)
+    row, col, inside = to_cells(torch.nan_to_num(pts[:, :2], nan=1e6), cfg)
     keep = valid & inside
     cls = torch.where(height < cfg.floor_band_m, FREE, OCCUPIED)
     s = cfg.size
     flat = (row * s + col).clamp(0, s * s - 1)
-    # per-cell counts by bincount over (batch, class, cell) ids: exact, and several times faster
+    # per-cell counts by bincount over (grid, class, cell) ids: exact, and several times faster
     # than index_put_ with accumulate on CPU
-    bi = torch.arange(b).unsqueeze(1).expand_as(flat)[keep]
+    bi = owner[keep]
     cell, nc = flat[keep], cfg.num_classes
     spatial = torch.bincount((bi * 3 + cls[keep]) * s * s + cell, minlength=b * 3 * s * s)
     if labels is not None:
-        lab = labels.reshape(b, -1).long()[keep]
+        lab = labels.long()[keep]
         semantic = torch.bincount((bi * nc + lab) * s * s + cell, minlength=b * nc * s * s)
     else:
         semantic = torch.zeros(b * nc * s * s)
@@ -160,6 +178,39 @@ def projection_of_points(
     labs = None if frames[0][1] is None else torch.cat([lab for _, lab in frames])[None]
     counts, hist = project(None, None, labs, cfg, points=moved[None])
     return spatial_classes(counts)[0], _normalised(hist)[0]
+
+
+def projection_of_windows(
+    windows: list[list[tuple[torch.Tensor, torch.Tensor | None, torch.Tensor]]],
+    cfg: ProjectionConfig,
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """:func:`projection_of_points` of several agents at once: ``windows[a]`` is agent a's
+    steps so far, each (visible points (P, 3), their labels (P,) or None, pose (3,)). Returns
+    (A, 3, S, S) and (A, C, S, S), row a equal to agent a's :func:`projection_of_points`. One
+    transform and one bincount for every point of every agent."""
+    frames = [f for w in windows for f in w]
+    poses = torch.stack([pose for *_, pose in frames])  # (F, 3)
+    owner_of_frame = torch.repeat_interleave(
+        torch.arange(len(windows)), torch.tensor([len(w) for w in windows])
+    )
+    last = torch.cumsum(torch.tensor([len(w) for w in windows]), 0) - 1
+    rel = relative_pose(poses, poses[last][owner_of_frame])  # each frame in its agent's now
+    counts = torch.tensor([len(p) for p, _, _ in frames])
+    pts = torch.cat([p for p, _, _ in frames])
+    frame_of_point = torch.repeat_interleave(torch.arange(len(frames)), counts)
+    r = rel[frame_of_point]
+    c, s = torch.cos(r[:, 2]), torch.sin(r[:, 2])
+    moved = torch.stack(
+        [
+            c * pts[:, 0] - s * pts[:, 1] + r[:, 0],
+            s * pts[:, 0] + c * pts[:, 1] + r[:, 1],
+            pts[:, 2],
+        ],
+        1,
+    )
+    labs = None if frames[0][1] is None else torch.cat([lab for _, lab, _ in frames])
+    spatial, hist = _bin(moved, labs, owner_of_frame[frame_of_point], len(windows), cfg)
+    return spatial_classes(spatial), _normalised(hist)
 
 
 def _window_points(depth, K, labels):

@@ -30,13 +30,13 @@ from tqdm import tqdm
 
 from mjnav.categories import FREE_SPACE, NUM_CATEGORIES, VOID
 from mjnav.errors import ConfigError
+from mjnav.geometry import MOVE_FORWARD, TURN_LEFT, TURN_RIGHT, wrap_angle
 from mjnav.scene.generate import GenerateConfig
 from mjnav.scene.generate import run as generate_houses
 from mjnav.scene.house import HouseConfig
 from mjnav.scene.loader import SceneBundle, load_bundle
 from mjnav.sim.envs import SimConfig
 from mjnav.sim.vector import MjNavVectorEnv
-from mjnav.sim.world import MOVE_FORWARD, TURN_LEFT, TURN_RIGHT, wrap_angle
 from mjnav.task.geodesic import geodesic_field
 
 FORMAT = 1

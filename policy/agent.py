@@ -11,9 +11,9 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-import skfmm
 from scipy import ndimage
 
+from mjnav.geometry import STOP, SUCCESS_DISTANCE_M, TURN_RIGHT, GridFrame, fmm_distance
 from policy.goals import (
     Candidate,
     GoalConfig,
@@ -24,25 +24,8 @@ from policy.goals import (
 )
 from policy.planner import LocalPlanner, PlannerConfig, goal_region, reachable_goal
 
-STOP = 0
 FRONTIER = -1  # the category of a frontier goal (exploration, not a target)
 SELECTORS = {"eq33": select_path, "greedy": select_greedy, "frontier": select_greedy}
-
-
-@dataclass
-class GridFrame:
-    """A grid's placement: rows = y, cols = x from ``origin`` (world x, y), ``cell_m``."""
-
-    origin: np.ndarray
-    cell_m: float
-    shape: tuple[int, int]
-
-    def cell(self, xy: np.ndarray) -> tuple[int, int]:
-        rc = np.floor((np.asarray(xy)[:2] - self.origin) / self.cell_m).astype(int)[::-1]
-        return int(np.clip(rc[0], 0, self.shape[0] - 1)), int(np.clip(rc[1], 0, self.shape[1] - 1))
-
-    def world(self, cell: tuple[int, int]) -> np.ndarray:
-        return self.origin + (np.array(cell[::-1], dtype=float) + 0.5) * self.cell_m
 
 
 @dataclass
@@ -55,7 +38,7 @@ class AgentConfig:
     # nearest frontier until a target is seen (maps without prediction)
     strategy: str = "eq33"
     stop_threshold: float = 0.75  # μ_c needed to stop for a target (L2M's value)
-    success_distance_m: float = 1.0
+    success_distance_m: float = SUCCESS_DISTANCE_M
     approach_m: float = 0.7  # head for the reachable cells this close to the chosen instance
     explore_m: float = 1.0  # frontier: cells the agent came this close to count as explored
     stop_distance_m: float = 0.9  # own stop: a confident target cell this close (< success)
@@ -182,12 +165,7 @@ class MultiObjectAgent:
         labels, _ = ndimage.label(blob, structure=np.ones((3, 3), dtype=int))
         mine = labels == labels[cand.cell] if labels[cand.cell] else np.zeros_like(blob)
         mine[cand.cell] = True
-        same = (
-            self.free_frame.cell_m == self.map_frame.cell_m
-            and tuple(self.free_frame.shape) == tuple(mine.shape)
-            and np.allclose(self.free_frame.origin, self.map_frame.origin)
-        )
-        if same:
+        if self.free_frame.same_as(self.map_frame):
             return mine
         h, w = self.free.shape
         rows = self.free_frame.origin[1] + (np.arange(h) + 0.5) * self.free_frame.cell_m
@@ -225,14 +203,11 @@ class MultiObjectAgent:
         # distance from the agent through free space (the target's own cells are entered)
         free = free_map[r0:r1, c0:c1].copy()
         free[r - r0, c - c0] = True
+        here = np.zeros(free.shape, bool)
+        here[r - r0, c - c0] = True
         for cat in confident:
             hit = mu[cat, r0:r1, c0:c1] >= self.cfg.stop_threshold
-            phi = np.ma.MaskedArray(np.ones(free.shape), mask=~(free | hit))
-            phi[r - r0, c - c0] = -1.0
-            try:
-                d = np.ma.filled(skfmm.distance(phi, dx=self.map_frame.cell_m), np.inf)
-            except ValueError:
-                continue
+            d = fmm_distance(free | hit, here, self.map_frame.cell_m)
             if (hit & near & (d <= self.cfg.stop_distance_m)).any():
                 return True
         return False
@@ -259,10 +234,10 @@ class MultiObjectAgent:
         self.steps_since_plan += 1
         if not self.path:
             self.failure = "no_target_seen"
-            return 3  # turn and look
+            return TURN_RIGHT  # turn and look
         action = self.planner.act(self.free_frame.cell(pose), float(pose[2]), collided)
         if action is None:
             self.failure = "no_path"
             self.path = []
-            return 3
+            return TURN_RIGHT
         return action

@@ -13,6 +13,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import ndimage
 
+from mjnav.geometry import wrap_angle
+
 
 class PolicyConfigError(ValueError):
     """A goal-selection parameter out of range."""
@@ -189,7 +191,7 @@ def select_frontier(
     d = np.linalg.norm(delta, axis=1)
     cost = d.copy()
     if yaw is not None:
-        turn = np.abs((np.arctan2(delta[:, 0], delta[:, 1]) - yaw + np.pi) % (2 * np.pi) - np.pi)
+        turn = np.abs(wrap_angle(np.arctan2(delta[:, 0], delta[:, 1]) - yaw))
         cost = cost + turn_cost_cells * turn / np.pi
     far = d >= min_distance_cells
     pick = cells[far][np.argmin(cost[far])] if far.any() else cells[np.argmin(d)]

@@ -8,10 +8,16 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import skfmm
 from scipy import ndimage
 
-MOVE_FORWARD, TURN_LEFT, TURN_RIGHT = 1, 2, 3
+from mjnav.geometry import (
+    BODY_RADIUS_M,
+    MOVE_FORWARD,
+    TURN_LEFT,
+    TURN_RIGHT,
+    fmm_distance,
+    wrap_angle,
+)
 
 
 @dataclass
@@ -19,9 +25,8 @@ class PlannerConfig:
     """Schema of ``conf/policy/planner.yaml``."""
 
     cell_m: float = 0.1
-    agent_radius_m: float = (
-        0.25  # the body (0.18 m) plus where in its 0.1 m cell an obstacle may lie
-    )
+    # the body plus where in its 0.1 m cell an obstacle may lie
+    agent_radius_m: float = BODY_RADIUS_M + 0.07
     lookahead_m: float = 0.5  # aim at the path's point this far ahead
     turn_tolerance_deg: float = 12.0
     recovery_steps: int = 36  # after a collision: turn (at most a full turn) until the way is clear
@@ -77,20 +82,11 @@ def plan_field(free: np.ndarray, goal: Goal, cfg: PlannerConfig) -> np.ndarray:
     field then leads to the nearest); goal cells are always allowed."""
     goal_mask = _goal_mask(goal, free.shape)
     passable_ = passable(free, cfg) | goal_mask
-    phi = np.ma.MaskedArray(np.ones(free.shape), mask=~passable_)
-    phi[goal_mask] = -1.0
-    try:
-        if cfg.comfort_m > 0:
-            margin = ndimage.distance_transform_edt(passable_) * cfg.cell_m
-            speed = np.clip(margin / cfg.comfort_m, 0.2, 1.0)
-            d = skfmm.travel_time(phi, speed, dx=cfg.cell_m)
-        else:
-            d = skfmm.distance(phi, dx=cfg.cell_m)
-    except ValueError:
-        return np.full(free.shape, np.inf)
-    out = np.ma.filled(d, np.inf).astype(float)
-    out[goal_mask] = 0.0
-    return out
+    speed = None
+    if cfg.comfort_m > 0:
+        margin = ndimage.distance_transform_edt(passable_) * cfg.cell_m
+        speed = np.clip(margin / cfg.comfort_m, 0.2, 1.0)
+    return fmm_distance(passable_, goal_mask, cfg.cell_m, speed=speed)
 
 
 def goal_region(
@@ -105,12 +101,9 @@ def goal_region(
     nearest. None when no such cell is reachable."""
     ok = passable(free, cfg)
     # near the object around obstacles, not through a wall: distance through free space
-    phi = np.ma.MaskedArray(np.where(target, -1.0, 1.0), mask=~(free | target))
-    try:
-        d = np.ma.filled(skfmm.distance(phi, dx=cfg.cell_m), np.inf) + cfg.cell_m / 2
-    except ValueError:  # no target cell
+    if not target.any():
         return None
-    near = target | (d <= approach_m)
+    near = target | (fmm_distance(free, target, cfg.cell_m) <= approach_m)
     cells = np.argwhere(ok)
     if len(cells) == 0:
         return None
@@ -209,7 +202,7 @@ class LocalPlanner:
         patch = self.field[r0 : r + w + 1, c0 : c + w + 1]
         tr, tc = np.unravel_index(int(np.argmin(patch)), patch.shape)
         heading = np.arctan2(tr + r0 - r, tc + c0 - c)
-        err = (heading - yaw + np.pi) % (2 * np.pi) - np.pi
+        err = wrap_angle(heading - yaw)
         if abs(err) > np.deg2rad(self.cfg.turn_tolerance_deg):
             return TURN_LEFT if err > 0 else TURN_RIGHT
         return MOVE_FORWARD

@@ -8,11 +8,12 @@ from scipy import ndimage
 
 from mjnav.camera import optical_to_world, pixel_rays
 from mjnav.errors import BundleError, ConfigError
+from mjnav.geometry import MOVE_FORWARD, TURN_LEFT, TURN_RIGHT, wrap_angle
 from mjnav.scene.bundle import VISUAL_GROUP
 from mjnav.sim.agent import AgentConfig
 from mjnav.sim.envs import SimConfig
 from mjnav.sim.vector import MjNavEnv, MjNavVectorEnv, WorkerError
-from mjnav.sim.world import MOVE_FORWARD, TURN_LEFT, TURN_RIGHT, World, wrap_angle
+from mjnav.sim.world import World
 
 
 @pytest.mark.parametrize("heading", [0.0, 0.7, -2.4])

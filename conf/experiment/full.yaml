@@ -4,5 +4,6 @@
 #   python tools/evaluate.py +experiment=full -m shard='range(8)' num_shards=8 hydra/launcher=submitit_slurm
 per_combination: 0
 num_episodes: 0
-batch: 16
+loop:
+  in_flight: 16
 output: outputs/eval/full

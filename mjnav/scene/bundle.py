@@ -32,6 +32,7 @@ import trimesh
 
 from mjnav.categories import CATEGORIES, CATEGORY_ID
 from mjnav.errors import BundleError
+from mjnav.geometry import BODY_HEIGHT_M, BODY_RADIUS_M, SUCCESS_DISTANCE_M
 from mjnav.scene import atlas
 from mjnav.scene.grids import (
     GridSpec,
@@ -56,9 +57,9 @@ class BundleConfig:
 
     nav_cell_m: float = 0.05
     semantic_cell_m: float = 0.1
-    agent_radius_m: float = 0.18
-    body_height_m: float = 1.5
-    success_distance_m: float = 1.0
+    agent_radius_m: float = BODY_RADIUS_M
+    body_height_m: float = BODY_HEIGHT_M
+    success_distance_m: float = SUCCESS_DISTANCE_M
     shadows: bool = False  # MuJoCo's 4096² shadow map cost ~10× in RGB fps on llvmpipe
     msaa_samples: int = 0
     znear_m: float = 0.01

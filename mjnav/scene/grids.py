@@ -6,12 +6,11 @@ Both grids share ``origin``; the semantic grid's cells are a multiple of the nav
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 from scipy import ndimage
 
 from mjnav.categories import CATEGORY_ID, FREE_SPACE, VOID
+from mjnav.geometry import GridFrame, fmm_distance
 from mjnav.scene.columns import cells_in_bounds, column_intervals
 from mjnav.scene.objects import SceneObject
 
@@ -19,28 +18,7 @@ OBSTACLE_MIN_HEIGHT_M = 0.05  # parts lower than this pass under the agent (its 
 SEMANTIC_MIN_HEIGHT_M = 0.02  # parts lower than this do not show on the semantic map
 
 
-@dataclass
-class GridSpec:
-    origin: np.ndarray  # (2,) world x, y of the grid's lower-left corner, m
-    cell_m: float
-    shape: tuple[int, int]  # (rows = y, cols = x)
-
-    def centres(self) -> np.ndarray:
-        """(R, C, 2) world x, y of every cell centre."""
-        xs = self.origin[0] + (np.arange(self.shape[1]) + 0.5) * self.cell_m
-        ys = self.origin[1] + (np.arange(self.shape[0]) + 0.5) * self.cell_m
-        gx, gy = np.meshgrid(xs, ys)
-        return np.stack([gx, gy], -1)
-
-    def to_cell(self, xy: np.ndarray) -> np.ndarray:
-        """World (…, 2) → integer (row, col) (…, 2); may lie outside the grid."""
-        rc = np.floor((np.asarray(xy)[..., :2] - self.origin) / self.cell_m).astype(int)
-        return rc[..., ::-1]
-
-    def to_world(self, rc: np.ndarray) -> np.ndarray:
-        """(row, col) (…, 2) → world x, y of the cell centre."""
-        rc = np.asarray(rc)
-        return self.origin + (rc[..., ::-1] + 0.5) * self.cell_m
+GridSpec = GridFrame  # the one grid-frame type (mjnav.geometry)
 
 
 def grid_for_bounds(
@@ -152,13 +130,8 @@ def view_points(
     fp = footprint[r0:r1, c0:c1]
     dist_m = ndimage.distance_transform_edt(~fp) * spec.cell_m
     if walls is not None:
-        import skfmm
-
-        phi = np.ma.MaskedArray(np.where(fp, -1.0, 1.0), mask=walls[r0:r1, c0:c1] & ~fp)
-        # FMM's zero level lies half a cell outside the footprint's cells
-        d = skfmm.distance(phi, dx=spec.cell_m) + spec.cell_m / 2
-        # never nearer than the straight line
-        dist_m = np.maximum(dist_m, np.where(fp, 0.0, np.ma.filled(d, np.inf)))
+        d = fmm_distance(~walls[r0:r1, c0:c1], fp, spec.cell_m)
+        dist_m = np.maximum(dist_m, d)  # never nearer than the straight line
     near = (dist_m <= success_distance_m) & navigable[r0:r1, c0:c1]
     lr, lc = np.nonzero(near)
     return np.ravel_multi_index((lr + r0, lc + c0), spec.shape)

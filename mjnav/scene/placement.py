@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import ndimage
 
+from mjnav.geometry import BODY_HEIGHT_M, BODY_RADIUS_M, SUCCESS_DISTANCE_M
 from mjnav.scene.furniture import FurnitureLibrary
 from mjnav.scene.grids import GridSpec, obstacle_mask, view_points
 from mjnav.scene.layout import Door, Room
@@ -33,9 +34,9 @@ GRID_CELL_M = 0.05
 
 @dataclass
 class PlacementRules:
-    agent_radius_m: float = 0.18
-    body_height_m: float = 1.5
-    success_distance_m: float = 1.0
+    agent_radius_m: float = BODY_RADIUS_M
+    body_height_m: float = BODY_HEIGHT_M
+    success_distance_m: float = SUCCESS_DISTANCE_M
     door_clearance_m: float = 1.0  # keep-out depth in front of each door
     min_main_component: float = 0.7  # share of the room's free cells that must be joined
     attempts: int = 12

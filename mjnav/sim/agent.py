@@ -17,6 +17,7 @@ import numpy as np
 
 from mjnav.camera import camera_quat, intrinsics, vertical_fov_deg
 from mjnav.errors import ConfigError
+from mjnav.geometry import BODY_HEIGHT_M, BODY_RADIUS_M, CAMERA_HEIGHT_M
 from mjnav.sim.robot import RobotConfig, attach_robot
 
 AGENT_GROUP = 4
@@ -29,9 +30,9 @@ MAX_FRAMEBUFFER = (640, 480)
 class AgentConfig:
     """Schema of ``conf/sim/agent.yaml`` (thesis table A.1 and L2M's sensor height)."""
 
-    radius_m: float = 0.18
-    body_height_m: float = 1.5
-    camera_height_m: float = 1.25
+    radius_m: float = BODY_RADIUS_M
+    body_height_m: float = BODY_HEIGHT_M
+    camera_height_m: float = CAMERA_HEIGHT_M
     hfov_deg: float = 79.0
     width: int = 128
     height: int = 128

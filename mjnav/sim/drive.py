@@ -10,12 +10,12 @@ import numpy as np
 from tqdm import tqdm
 
 from mjnav.errors import ConfigError
+from mjnav.geometry import ACTION_NAMES, MOVE_FORWARD, TURN_LEFT, TURN_RIGHT
 from mjnav.scene.generate import GenerateConfig
 from mjnav.scene.generate import run as generate
 from mjnav.scene.loader import load_bundle
 from mjnav.sim.envs import SimConfig
 from mjnav.sim.vector import MjNavVectorEnv
-from mjnav.sim.world import ACTION_NAMES, MOVE_FORWARD, TURN_LEFT, TURN_RIGHT
 from mjnav.viz import depth_image, fit_height, semantic_image, top_down
 
 

@@ -14,11 +14,12 @@ import numpy as np
 from scipy import ndimage
 
 from mjnav.errors import ConfigError
+from mjnav.geometry import ACTION_NAMES, wrap_angle
 from mjnav.scene.grids import main_component
 from mjnav.scene.loader import load_bundle
 from mjnav.sim.agent import AgentConfig
 from mjnav.sim.render import build_renderer
-from mjnav.sim.world import ACTION_NAMES, World, wrap_angle
+from mjnav.sim.world import World
 
 MODALITIES = ("depth", "semantic", "rgb")
 
@@ -111,6 +112,19 @@ def check_velocity(
     if not np.isfinite(duration) or duration <= 0:
         raise ConfigError(f"step_velocity: duration_s={duration_s} must be a finite number > 0")
     return v, omega, duration
+
+
+def check_body(bundle, radius_m: float, scene: str) -> None:
+    """Refuse a bundle whose navigation grid was made for another body: its free space, view
+    points and episodes assume the recorded ``agent_radius_m``."""
+    recorded = bundle.manifest.get("grids", {}).get("agent_radius_m")
+    if recorded is not None and abs(float(recorded) - radius_m) > 1e-6:
+        raise ConfigError(
+            f"{scene}: the bundle's navigation grid was made for an agent of radius "
+            f"{float(recorded):.3f} m, the simulator's agent has sim.agent.radius_m={radius_m:.3f}; "
+            f"set sim.agent.radius_m={float(recorded):g} or regenerate the scene with "
+            f"agent_radius_m={radius_m:g}"
+        )
 
 
 def check_poses(poses: np.ndarray, envs: np.ndarray, scenes: list[str], bundles: dict) -> None:

@@ -20,6 +20,7 @@ import mujoco
 import numpy as np
 
 from mjnav.errors import MjnavError
+from mjnav.geometry import wrap_angle
 from mjnav.scene.bundle import VISUAL_GROUP
 from mjnav.sim.visibility import potentially_visible_rooms, room_of, visible_in_wedge
 
@@ -213,7 +214,9 @@ class BatchRenderer:
         rooms = room_of(self.rooms, poses[:, :2])
         cells = np.floor(poses[:, :2] / self.cell_m).astype(int)
         bins = (
-            np.floor((wrap(poses[:, 2]) + np.pi) / (2 * np.pi / self.heading_bins)).astype(int)
+            np.floor((wrap_angle(poses[:, 2]) + np.pi) / (2 * np.pi / self.heading_bins)).astype(
+                int
+            )
             % self.heading_bins
         )
         return [
@@ -292,10 +295,6 @@ class BatchRenderer:
     def close(self) -> None:
         self.context.free()
         self.gl.free()
-
-
-def wrap(a: np.ndarray) -> np.ndarray:
-    return (np.asarray(a) + np.pi) % (2 * np.pi) - np.pi
 
 
 def build_renderer(

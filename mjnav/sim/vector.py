@@ -28,16 +28,17 @@ from gymnasium.vector import AutoresetMode
 from mjnav.categories import NUM_CATEGORIES
 from mjnav.children import die_with_parent
 from mjnav.errors import ConfigError, MjnavError
+from mjnav.geometry import ACTION_NAMES, STOP
 from mjnav.scene.loader import load_bundle
 from mjnav.sim.envs import (
     EnvGroup,
     SimConfig,
     buffer_specs,
     check_actions,
+    check_body,
     check_poses,
     check_velocity,
 )
-from mjnav.sim.world import ACTION_NAMES, STOP
 
 
 class WorkerError(MjnavError, RuntimeError):
@@ -108,6 +109,8 @@ class MjNavVectorEnv(gym.vector.VectorEnv):
         self.scenes = [str(s) for s in scenes]
         # load here to fail with the bundle's own message, not in a worker; kept to check poses
         self._bundles = {s: load_bundle(s) for s in dict.fromkeys(self.scenes)}
+        for s, b in self._bundles.items():
+            check_body(b, self.cfg.agent.radius_m, s)
         self.num_envs = len(self.scenes)
         self.K = self.cfg.agent.K
         self._define_spaces()

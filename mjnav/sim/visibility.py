@@ -10,6 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 from mjnav.categories import CATEGORY_ID
+from mjnav.geometry import wrap_angle
 from mjnav.scene.loader import SceneBundle
 
 
@@ -56,9 +57,10 @@ def potentially_visible_rooms(
         ys = np.arange(y0 + 0.15, y1 - 0.1, spacing_m)
         origins = np.stack(np.meshgrid(xs, ys), -1).reshape(-1, 2)  # (P, 2)
         seen = {room["id"]}
-        for o in origins:
-            pts = o + steps[None, :, None] * dirs[:, None, :]  # (A, S, 2)
-            rc = spec.to_cell(pts)
+        for chunk in range(0, len(origins), 16):  # all rays of 16 points at once
+            o = origins[chunk : chunk + 16]
+            pts = o[:, None, None, :] + steps[None, None, :, None] * dirs[None, :, None, :]
+            rc = spec.to_cell(pts)  # (P, A, S, 2)
             valid = (
                 (rc[..., 0] >= 0)
                 & (rc[..., 0] < spec.shape[0])
@@ -67,8 +69,8 @@ def potentially_visible_rooms(
             )
             rc = np.clip(rc, 0, np.array(spec.shape) - 1)
             blocked = walls[rc[..., 0], rc[..., 1]] | ~valid
-            first_wall = np.where(blocked.any(1), blocked.argmax(1), len(steps))  # (A,)
-            before = np.arange(len(steps))[None, :] < first_wall[:, None]
+            first_wall = np.where(blocked.any(-1), blocked.argmax(-1), len(steps))  # (P, A)
+            before = np.arange(len(steps)) < first_wall[..., None]
             ids = rooms[rc[..., 0], rc[..., 1]][before]
             seen |= set(np.unique(ids[ids >= 0]).tolist())
         out[room["id"]] = seen
@@ -89,8 +91,8 @@ def visible_in_wedge(
     cy = np.stack([dy0, dy0, dy1, dy1], 1)
     angles = np.arctan2(cy, cx)  # (G, 4): the directions of the corners
     centre = np.arctan2(cy.mean(1), cx.mean(1))
-    rel = (angles - centre[:, None] + np.pi) % (2 * np.pi) - np.pi  # span < π off overlap
+    rel = wrap_angle(angles - centre[:, None])  # span < π off overlap
     mid = centre + (rel.max(1) + rel.min(1)) / 2
     half_span = (rel.max(1) - rel.min(1)) / 2
-    gap = np.abs((mid - heading + np.pi) % (2 * np.pi) - np.pi)
+    gap = np.abs(wrap_angle(mid - heading))
     return overlap | (gap <= half_span + half_width)

@@ -15,21 +15,15 @@ import numpy as np
 from scipy import ndimage
 
 from mjnav.errors import ConfigError
+from mjnav.geometry import MOVE_FORWARD, STOP, TURN_LEFT, TURN_RIGHT, wrap_angle
 from mjnav.scene.loader import SceneBundle
 from mjnav.sim.agent import AgentConfig, AgentHandles, prepare_world_spec
 from mjnav.sim.robot import RobotHandles, wheel_speeds, yaw_of
 
-STOP, MOVE_FORWARD, TURN_LEFT, TURN_RIGHT = 0, 1, 2, 3
 CONTACT_M = 0.003  # closer than this counts as touching
 CLEARANCE_M = 0.002  # how close the controller lets the base come to a static obstacle
 SETTLED_M, SETTLED_RAD = 0.003, np.deg2rad(0.2)  # when a user robot's action is done
 SETTLE_TIME_S = 0.05  # P-control time constant of that last phase
-ACTION_NAMES = ("stop", "move_forward", "turn_left", "turn_right")
-
-
-def wrap_angle(a: np.ndarray | float) -> np.ndarray:
-    """Angles (rad) wrapped to [-π, π)."""
-    return (np.asarray(a) + np.pi) % (2 * np.pi) - np.pi
 
 
 @dataclass

@@ -8,7 +8,8 @@ field is 0 on its targets and ≈ the centre-to-centre path length elsewhere.
 from __future__ import annotations
 
 import numpy as np
-import skfmm
+
+from mjnav.geometry import fmm_distance
 
 
 def geodesic_field(navigable: np.ndarray, targets: np.ndarray, cell_m: float) -> np.ndarray:
@@ -19,19 +20,4 @@ def geodesic_field(navigable: np.ndarray, targets: np.ndarray, cell_m: float) ->
         target_mask |= targets
     else:
         target_mask.flat[np.asarray(targets, dtype=np.int64)] = True
-    target_mask &= navigable
-    out = np.full(navigable.shape, np.inf)
-    if not target_mask.any():
-        return out
-    phi = np.ma.MaskedArray(np.where(target_mask, -1.0, 1.0), mask=~navigable)
-    try:
-        dist = skfmm.distance(phi, dx=cell_m, order=2)
-    except ValueError:  # every navigable cell is a target
-        out[target_mask] = 0.0
-        return out
-    values = np.ma.filled(dist, np.inf)
-    # The zero level set runs half a cell from the targets' centres: measure centre to centre.
-    reached = ~np.ma.getmaskarray(dist) & navigable
-    out[reached] = values[reached] + cell_m / 2
-    out[target_mask] = 0.0
-    return out
+    return fmm_distance(navigable, target_mask & navigable, cell_m)

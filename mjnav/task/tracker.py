@@ -15,11 +15,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from mjnav.errors import ConfigError
+from mjnav.geometry import STOP
 from mjnav.task.episode import Episode
 from mjnav.task.goals import SceneGoals
 from mjnav.task.metrics import episode_metrics
-
-STOP = 0
 
 
 @dataclass

@@ -1,0 +1,114 @@
+"""The shared facts of space and the body, said once (a leaf module: numpy and scikit-fmm only,
+so ``mapping`` and ``policy`` may import it, see DESIGN.md).
+
+- :class:`GridFrame`: where a grid lies — rows = y, cols = x from ``origin`` (world x, y of the
+  lower-left corner), square cells of ``cell_m``; cell (r, c) is centred at
+  ``origin + (c + 0.5, r + 0.5) · cell_m``. Every grid of mjnav (navigation, semantic, the
+  agents' global maps) uses it.
+- :func:`wrap_angle`: angles to [-π, π).
+- The discrete actions and their ids (Habitat's order).
+- The robot body (thesis table A.1, L2M's sensor height) and the success distance.
+- :func:`fmm_distance`: fast-marching distance through free cells with one convention for the
+  half cell between a source cell's centre and FMM's zero level.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+STOP, MOVE_FORWARD, TURN_LEFT, TURN_RIGHT = 0, 1, 2, 3
+ACTION_NAMES = ("stop", "move_forward", "turn_left", "turn_right")
+
+BODY_RADIUS_M = 0.18  # the agent's cylinder
+BODY_HEIGHT_M = 1.5  # thesis table A.1
+CAMERA_HEIGHT_M = 1.25  # L2M's sensor height
+SUCCESS_DISTANCE_M = 1.0  # a target is reached within this distance of its footprint
+
+
+def wrap_angle(a: np.ndarray | float) -> np.ndarray:
+    """Angles (rad) wrapped to [-π, π)."""
+    return (np.asarray(a) + np.pi) % (2 * np.pi) - np.pi
+
+
+@dataclass
+class GridFrame:
+    """A grid's placement (see the module docstring)."""
+
+    origin: np.ndarray  # (2,) world x, y of the grid's lower-left corner, m
+    cell_m: float
+    shape: tuple[int, int]  # (rows = y, cols = x)
+
+    def __post_init__(self):
+        self.origin = np.asarray(self.origin, dtype=float)
+        self.shape = (int(self.shape[0]), int(self.shape[1]))
+
+    def to_cell(self, xy: np.ndarray) -> np.ndarray:
+        """World (…, 2) → integer (row, col) (…, 2); may lie outside the grid."""
+        rc = np.floor((np.asarray(xy)[..., :2] - self.origin) / self.cell_m).astype(int)
+        return rc[..., ::-1]
+
+    def cell(self, xy: np.ndarray) -> tuple[int, int]:
+        """One world point → its (row, col), clamped to the grid."""
+        r, c = self.to_cell(np.asarray(xy)[:2])
+        return int(np.clip(r, 0, self.shape[0] - 1)), int(np.clip(c, 0, self.shape[1] - 1))
+
+    def to_world(self, rc: np.ndarray) -> np.ndarray:
+        """(row, col) (…, 2) → world x, y of the cell centre."""
+        rc = np.asarray(rc)
+        return self.origin + (rc[..., ::-1] + 0.5) * self.cell_m
+
+    def world(self, cell: tuple[int, int]) -> np.ndarray:
+        """One cell → the world x, y of its centre."""
+        return self.to_world(np.asarray(cell, dtype=float))
+
+    def centres(self) -> np.ndarray:
+        """(R, C, 2) world x, y of every cell centre."""
+        xs = self.origin[0] + (np.arange(self.shape[1]) + 0.5) * self.cell_m
+        ys = self.origin[1] + (np.arange(self.shape[0]) + 0.5) * self.cell_m
+        gx, gy = np.meshgrid(xs, ys)
+        return np.stack([gx, gy], -1)
+
+    def same_as(self, other: GridFrame) -> bool:
+        return (
+            self.cell_m == other.cell_m
+            and tuple(self.shape) == tuple(other.shape)
+            and np.allclose(self.origin, other.origin)
+        )
+
+
+def fmm_distance(
+    free: np.ndarray,
+    sources: np.ndarray,
+    cell_m: float,
+    order: int = 2,
+    speed: np.ndarray | None = None,
+) -> np.ndarray:
+    """(R, C) float64 length (m) of the shortest path through ``free`` cells from each cell's
+    centre to the nearest centre of a ``sources`` cell (bool (R, C); source cells are passable
+    even where ``free`` is not); 0 on the sources, inf where unreachable.
+
+    FMM's zero level set runs between a source cell and its neighbours, half a cell from the
+    source's centre: the half cell is added back, so distances are centre to centre. With
+    ``speed`` ((R, C), > 0) the result is the travel time at that speed per cell (a cost field),
+    with the same half cell at unit speed."""
+    import skfmm
+
+    out = np.full(free.shape, np.inf)
+    if not sources.any():
+        return out
+    passable = free | sources
+    phi = np.ma.MaskedArray(np.where(sources, -1.0, 1.0), mask=~passable)
+    try:
+        if speed is None:
+            d = skfmm.distance(phi, dx=cell_m, order=order)
+        else:
+            d = skfmm.travel_time(phi, speed, dx=cell_m, order=order)
+    except ValueError:  # every passable cell is a source
+        out[sources] = 0.0
+        return out
+    reached = ~np.ma.getmaskarray(d) & passable
+    out[reached] = np.ma.filled(d, np.inf)[reached] + cell_m / 2
+    out[sources] = 0.0
+    return out

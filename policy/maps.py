@@ -1,0 +1,190 @@
+"""Map sources: where an agent's maps come from. One interface, one class per method.
+
+The evaluation engine (:mod:`policy.engine`) holds a batch of agents; a map source keeps their
+maps. Each step it gets the observations of the agents still running (``step``), and each agent
+reads its own views (``view``): μ (C, H, W) class probabilities on the semantic grid, σ their
+standard deviation (or None), the free space the planner may use, and the cells never observed
+(or None). A source also builds the agent that suits its maps (``agent``): the oracle plans on
+the true, finer navigation grid; projection-only maps explore frontiers.
+
+    L2MMaps          the L2M ensemble online (mapping.online.OnlineMapper) — the thesis's method
+    ProjectionMaps   the depth/label projection alone, no prediction — the frontier baseline
+    TrueMaps         the ground-truth semantic map and navigation grid — the oracle baseline
+
+Adding a method = adding a class with these five methods (and a name in :data:`SOURCES`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import numpy as np
+import torch
+
+from mapping.online import OnlineMapper
+from mapping.projection import OCCUPIED, ProjectionConfig
+from mjnav.geometry import GridFrame
+from policy.agent import AgentConfig, MultiObjectAgent
+
+
+@dataclass
+class HouseTruth:
+    """A house's ground truth, shared by its episodes: the semantic grid as one-hot μ, the
+    navigation grid (where the agent's centre fits, on its finer frame) and the semantic grid's
+    free space. The oracle plans on it; videos show it beside the prediction."""
+
+    frame: GridFrame  # the semantic grid (the agents' global maps use it too)
+    mu: np.ndarray  # (C, H, W) float32 one-hot
+    nav_free: np.ndarray  # (H', W') bool, already inflated by the agent's radius
+    nav_frame: GridFrame
+    map_free: np.ndarray  # (H, W) bool free space on ``frame``
+
+    @classmethod
+    def from_grids(
+        cls,
+        semantic: np.ndarray,
+        frame: GridFrame,
+        nav: np.ndarray,
+        nav_frame: GridFrame,
+        num_classes: int,
+        free_class: int,
+    ) -> HouseTruth:
+        mu = np.zeros((num_classes, *semantic.shape), np.float32)
+        rows, cols = np.indices(semantic.shape)
+        mu[semantic, rows, cols] = 1.0
+        return cls(frame, mu, nav.astype(bool), nav_frame, semantic == free_class)
+
+
+@dataclass
+class MapView:
+    mu: np.ndarray  # (C, H, W)
+    sigma: np.ndarray | None  # (C, H, W) or None (not asked for)
+    free: np.ndarray | None  # (H, W) free space for the planner; None: the agent's own stays
+    unknown: np.ndarray | None  # (H, W) cells never observed; None: everything is known
+
+
+class MapSource:
+    """The interface (see the module docstring). ``capacity``: agents held at once; agent ``i``
+    is a row 0..capacity-1, re-used by the next episode after ``reset``."""
+
+    name = "base"
+    modalities: tuple[str, ...] = ()  # sensors needed beyond depth and labels ("rgb")
+
+    def open(self, capacity: int, K: np.ndarray) -> None:
+        raise NotImplementedError
+
+    def reset(self, i: int, truth: HouseTruth) -> None:
+        raise NotImplementedError
+
+    def step(self, agents: list[int], obs: dict[str, np.ndarray], poses: np.ndarray) -> None:
+        """One step of ``agents``: ``obs`` rows in the same order (depth (A, H, W) m, semantic
+        (A, H, W) ids, rgb (A, H, W, 3) when asked), ``poses`` (A, 3) world x, y, yaw."""
+        raise NotImplementedError
+
+    def view(self, i: int, sigma: bool) -> MapView:
+        raise NotImplementedError
+
+    def agent(self, targets: list[int], truth: HouseTruth, cfg: AgentConfig) -> MultiObjectAgent:
+        """A new episode's agent: plans on its own free-space map (updated from the views),
+        everything unknown is free at first."""
+        cfg = replace(cfg, planner=replace(cfg.planner, cell_m=truth.frame.cell_m))
+        free = np.ones(truth.frame.shape, bool)
+        return MultiObjectAgent(targets, truth.frame, free, truth.frame, cfg)
+
+
+class _OnlineMaps(MapSource):
+    """Maps built online from the agents' observations (:class:`~mapping.online.OnlineMapper`)."""
+
+    def __init__(
+        self,
+        proj: ProjectionConfig,
+        ensemble=None,
+        segmenter: torch.nn.Module | None = None,
+        occupied_threshold: float = 0.5,
+        predict_every: int = 1,
+    ):
+        self.proj, self.ensemble, self.segmenter = proj, ensemble, segmenter
+        self.occupied_threshold, self.predict_every = occupied_threshold, predict_every
+        self.modalities = ("rgb",) if segmenter is not None else ()
+        self.mapper: OnlineMapper | None = None
+
+    def open(self, capacity: int, K: np.ndarray) -> None:
+        self.mapper = OnlineMapper(
+            capacity,
+            K,
+            self.proj,
+            self.ensemble,
+            segmenter=self.segmenter,
+            predict_every=self.predict_every,
+        )
+
+    def reset(self, i: int, truth: HouseTruth) -> None:
+        self.mapper.reset(i, tuple(truth.frame.origin), truth.frame.shape)
+
+    def step(self, agents, obs, poses) -> None:
+        labels = self.mapper.labels(obs.get("rgb"), obs["semantic"])
+        self.mapper.step(agents, obs["depth"], labels, poses)
+
+    def view(self, i: int, sigma: bool) -> MapView:
+        gm = self.mapper.maps[i]
+        return MapView(
+            mu=gm.semantic[0].numpy(),
+            sigma=gm.uncertainty[0].clamp(min=0).sqrt().numpy() if sigma else None,
+            free=(gm.occupancy[0, OCCUPIED] < self.occupied_threshold).numpy(),
+            unknown=(~gm.observed[0]).numpy(),
+        )
+
+
+class L2MMaps(_OnlineMaps):
+    """The L2M ensemble's predictions, registered into each agent's global map (thesis 2.3)."""
+
+    name = "l2m"
+
+    def __init__(self, ensemble, proj: ProjectionConfig, segmenter=None, **kw):
+        if ensemble is None:
+            raise ValueError("L2MMaps needs an ensemble (ProjectionMaps is the map without one)")
+        super().__init__(proj, ensemble, segmenter, **kw)
+
+
+class ProjectionMaps(_OnlineMaps):
+    """The projection alone (no prediction beyond the field of view); the agent explores the
+    nearest frontier until a target is seen (the frontier baseline)."""
+
+    name = "frontier"
+
+    def __init__(self, proj: ProjectionConfig, segmenter=None, **kw):
+        super().__init__(proj, None, segmenter, **kw)
+
+    def agent(self, targets, truth, cfg):
+        return super().agent(targets, truth, replace(cfg, strategy="frontier"))
+
+
+class TrueMaps(MapSource):
+    """The ground-truth map: μ one-hot, σ = 0, the true (inflated, finer) navigation grid."""
+
+    name = "oracle"
+
+    def open(self, capacity: int, K: np.ndarray) -> None:
+        self.truths: list[HouseTruth | None] = [None] * capacity
+
+    def reset(self, i: int, truth: HouseTruth) -> None:
+        self.truths[i] = truth
+
+    def step(self, agents, obs, poses) -> None:
+        pass
+
+    def view(self, i: int, sigma: bool) -> MapView:
+        t = self.truths[i]
+        return MapView(t.mu, np.zeros_like(t.mu) if sigma else None, None, None)
+
+    def agent(self, targets, truth, cfg):
+        # the navigation grid already holds where the agent's centre fits: no second inflation
+        planner = replace(cfg.planner, cell_m=truth.nav_frame.cell_m, agent_radius_m=0.0)
+        agent = MultiObjectAgent(
+            targets, truth.frame, truth.nav_free, truth.nav_frame, replace(cfg, planner=planner)
+        )
+        agent.map_free = truth.map_free
+        return agent
+
+
+SOURCES = {cls.name: cls for cls in (L2MMaps, ProjectionMaps, TrueMaps)}
