@@ -31,11 +31,13 @@ from mapping.projection import (
 
 
 def _rows(tree, idx: torch.Tensor):
-    """Select batch rows of nested (tuples of) tensors; None stays None."""
+    """Select batch rows of nested (tuples, lists, dicts of) tensors; None stays None."""
     if tree is None:
         return None
     if isinstance(tree, torch.Tensor):
         return tree[idx]
+    if isinstance(tree, dict):
+        return {k: _rows(v, idx) for k, v in tree.items()}
     return type(tree)(_rows(t, idx) for t in tree)
 
 
@@ -50,6 +52,33 @@ def _put_rows(dst, src, idx: torch.Tensor, batch: int):
         return dst
     dst = dst if dst is not None else [None] * len(src)
     return type(src)(_put_rows(d, s, idx, batch) for d, s in zip(dst, src, strict=True))
+
+
+def _cat(trees: list):
+    """Concatenate nested (tuples of) tensors along the batch; None stays None."""
+    first = trees[0]
+    if first is None:
+        return None
+    if isinstance(first, torch.Tensor):
+        return torch.cat(trees)
+    if isinstance(first, dict):
+        return {k: _cat([t[k] for t in trees]) for k in first}
+    return type(first)(_cat(list(parts)) for parts in zip(*trees, strict=True))
+
+
+def fixed_batches(fn, rows: int, micro: int, *args):
+    """``fn(*args)`` computed in batches of exactly ``micro`` rows (the last one padded with
+    copies of its final row, the padding dropped): every row's result is then the same however
+    many rows come together — oneDNN picks its kernels by batch size, and those differ in the
+    last bits (batch 1 always did here). ``args``: nested tensors with ``rows`` leading rows or
+    None; ``fn`` returns such a tree."""
+    outs = []
+    for lo in range(0, rows, micro):
+        idx = torch.arange(lo, min(lo + micro, rows))
+        idx = torch.cat([idx, idx[-1:].expand(micro - len(idx))])
+        out = fn(*(_rows(a, idx) for a in args))
+        outs.append(_rows(out, torch.arange(min(micro, rows - lo))))
+    return _cat(outs)
 
 
 def _zero_rows(tree, i: int) -> None:
@@ -74,11 +103,12 @@ class OnlineMapper:
         window: int = 10,
         segmenter: torch.nn.Module | None = None,
         predict_every: int = 1,
+        micro_batch: int = 8,
     ):
         if predict_every < 1:
             raise ValueError(f"mapping.predict_every={predict_every} must be >= 1")
         self.batch, self.proj, self.ensemble, self.window = batch, proj, ensemble, window
-        self.predict_every = predict_every
+        self.predict_every, self.micro_batch = predict_every, micro_batch
         self._steps = [0] * batch  # steps of each agent's episode so far
         self.K = torch.as_tensor(K, dtype=torch.float32)
         self.segmenter = segmenter
@@ -102,8 +132,9 @@ class OnlineMapper:
         """The label images the projection uses: the segmenter's from RGB, or the given ones."""
         if self.segmenter is None:
             return torch.as_tensor(semantic).long()
+        rgb = torch.as_tensor(rgb)
         with torch.no_grad():
-            return self.segmenter.labels(torch.as_tensor(rgb))
+            return fixed_batches(self.segmenter.labels, len(rgb), self.micro_batch, rgb)
 
     def _predicts(self, i: int) -> bool:
         """Whether agent ``i``'s ensemble predicts at its current step: every step at
@@ -140,7 +171,14 @@ class OnlineMapper:
         if self.ensemble is not None:
             idx = torch.as_tensor(agents)
             states = None if self.states is None else [_rows(s, idx) for s in self.states]
-            out, new = self.ensemble.step(spatial, semantic, states)
+            out, new = fixed_batches(
+                lambda sp, se, st: self.ensemble.step(sp, se, st),
+                len(agents),
+                self.micro_batch,
+                spatial,
+                semantic,
+                states,
+            )
             if self.ensemble.has_lstm:
                 self.states = [
                     _put_rows(None if self.states is None else self.states[m], s, idx, self.batch)

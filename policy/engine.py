@@ -194,10 +194,11 @@ class Engine:
                 if n < min(len(queue), max(1, self.cfg.in_flight // 4)):
                     return
             houses.append(self._open(scene, queue, n))
-            if not queue:
-                pending.popleft()
-            if per_house:
+            if per_house:  # the house's next chunk opens when this one is done
+                if not queue:
+                    pending.popleft()
                 return
+            pending.popleft()  # its agents take the rest of its queue as they finish
 
     # -- the loop ------------------------------------------------------------------------------
     def run(self, jobs: list[Job]) -> list[dict]:

@@ -1,23 +1,42 @@
-"""The evaluation loop end to end: real houses, real physics and rendering, real (tiny) ensembles."""
+"""The evaluation engine end to end: real houses, real physics and rendering, real (tiny)
+ensembles — the library (policy.engine, policy.maps, policy.protocol) directly, the tool as a
+user runs it (tools/evaluate.py on the command line)."""
 
+import functools
 import json
+import shutil
+import subprocess
 import sys
+from dataclasses import asdict
 from pathlib import Path
 
 import numpy as np
 import pytest
 import torch
 
+from mapping.global_map import GlobalMaps, update_many
 from mapping.models import Ensemble, UNetConfig
 from mapping.online import OnlineMapper
-from mapping.projection import ProjectionConfig
+from mapping.projection import (
+    ProjectionConfig,
+    projection_of_points,
+    projection_of_windows,
+    visible_points,
+)
+from mjnav.categories import CATEGORY_ID, FREE_SPACE, NUM_CATEGORIES
+from mjnav.geometry import GridFrame
+from mjnav.sim.envs import SimConfig
+from mjnav.sim.vector import MjNavVectorEnv
 from mjnav.task.episode import save_episodes
 from mjnav.task.generate import EpisodesConfig, scene_episodes
 from mjnav.task.goals import SceneGoals
-from policy.evaluation import pose_from_gps
+from mjnav.task.tracker import EpisodeTracker, TaskConfig
+from policy.agent import AgentConfig
+from policy.engine import Engine, Job, LoopConfig, pose_from_gps
+from policy.maps import HouseTruth, L2MMaps, ProjectionMaps, TrueMaps
+from policy.protocol import ResultsLog, select_episodes, split_by_house
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tools"))
-import evaluate as evaluate_tool  # noqa: E402
+ROOT = Path(__file__).resolve().parents[1]
 
 
 @pytest.fixture(scope="module")
@@ -28,21 +47,88 @@ def episodes_file(bundle, tmp_path_factory):
     return save_episodes(easy, tmp_path_factory.mktemp("eps") / "episodes.json.gz"), easy
 
 
-def _cfg(bundle, episodes_file, tmp_path, **kw):
+def _evaluate(bundle, episodes_file, out, *overrides, check=True):
+    """tools/evaluate.py on the command line, as a user runs it."""
     path, _ = episodes_file
-    base = dict(
-        episodes=str(path),
-        scenes_dir=str(bundle.path.parent),
-        per_combination=0,
-        output=str(tmp_path / "out"),
-        progress=False,
+    cmd = [
+        sys.executable,
+        str(ROOT / "tools" / "evaluate.py"),
+        f"episodes={path}",
+        f"scenes_dir={bundle.path.parent}",
+        "per_combination=0",
+        f"output={out}",
+        "progress=false",
+        *overrides,
+    ]
+    proc = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=600)
+    if check:
+        assert proc.returncode == 0, proc.stderr[-3000:]
+    return proc
+
+
+def _tiny_ensemble(folder: Path, lstm: bool = True) -> Path:
+    torch.manual_seed(0)
+    ens = Ensemble(2, cfg=UNetConfig(width=4, lstm=lstm))
+    folder.mkdir(parents=True, exist_ok=True)
+    for i, m in enumerate(ens.members):
+        torch.save(
+            {
+                "config": {"model": {"width": 4, "lstm": lstm, "squeeze_semantic": 8}},
+                "model": m.state_dict(),
+            },
+            folder / f"member{i}.pt",
+        )
+    return folder
+
+
+def _truth(bundle) -> HouseTruth:
+    sem, nav = bundle.sem_spec, bundle.nav_spec
+    return HouseTruth.from_grids(
+        bundle.semantic,
+        GridFrame(sem.origin, sem.cell_m, bundle.semantic.shape),
+        bundle.navigation,
+        GridFrame(nav.origin, nav.cell_m, bundle.navigation.shape),
+        NUM_CATEGORIES,
+        FREE_SPACE,
     )
-    return evaluate_tool.EvaluateConfig(**{**base, **kw})
+
+
+def _jobs(scene_dirs, episodes, task: TaskConfig, modes=(False, True)) -> list[Job]:
+    """Jobs for every episode × stop mode in each of ``scene_dirs`` (copies of one house)."""
+    from mjnav.scene.loader import load_bundle
+
+    jobs = []
+    for scene in scene_dirs:
+        b = load_bundle(scene)
+        goals, truth = SceneGoals.from_bundle(b), _truth(b)
+        for ep in episodes:
+            for stop in modes:
+                jobs.append(
+                    Job(
+                        key=(f"{scene.name}/{ep.episode_id}", stop),
+                        scene=str(scene),
+                        tracker=EpisodeTracker(
+                            ep, goals, TaskConfig(**{**asdict(task), "oracle_stop": stop})
+                        ),
+                        targets=[CATEGORY_ID[c] for c in ep.object_categories],
+                        names={CATEGORY_ID[c]: c for c in ep.object_categories},
+                        start_pose=np.array([*ep.start_position[:2], ep.start_yaw]),
+                        own_stop=not stop,
+                        truth=truth,
+                    )
+                )
+    return jobs
+
+
+def _run(jobs, source, cfg: LoopConfig, agent=None, sim=None):
+    sim = sim or SimConfig(num_workers=0)
+    engine = Engine(functools.partial(MjNavVectorEnv, cfg=sim), source, agent or AgentConfig(), cfg)
+    return engine.run(jobs), engine
 
 
 def test_oracle_map_agent_succeeds_and_the_run_resumes(bundle, episodes_file, tmp_path):
-    cfg = _cfg(bundle, episodes_file, tmp_path, method="oracle", videos=1)
-    out = evaluate_tool.run(cfg)
+    out = tmp_path / "out"
+    _evaluate(bundle, episodes_file, out, "method=oracle", "videos=1")
     lines = (out / "results.jsonl").read_text().splitlines()
     results = [json.loads(s) for s in lines]
     assert len(results) == 6  # 3 episodes × 2 stop modes
@@ -62,15 +148,19 @@ def test_oracle_map_agent_succeeds_and_the_run_resumes(bundle, episodes_file, tm
     assert "| oracle | true | 3 |" in (out / "table.md").read_text()
     assert (out / "success_per_combination.png").stat().st_size > 0
     assert list(out.glob("video_*.mp4")) and list(out.glob("video_*.png"))
+    timing = json.loads((out / "timing.json").read_text())
+    assert timing["env_steps"] == sum(r["steps"] for r in results)
     # resumed: nothing is run twice, and a video left half-written by a killed run is swept
     (out / ".video_val_00000:0001_ownstop.mp4.123.tmp.mp4").write_bytes(b"torn")
-    evaluate_tool.run(cfg)
+    _evaluate(bundle, episodes_file, out, "method=oracle", "videos=1")
     assert not list(out.glob(".video_*.tmp.mp4"))
     assert (out / "results.jsonl").read_text().splitlines() == lines
-    # a record made on another version of its episode (another shortest route) is run again
+    # a record made on another version of its episode (another shortest route) is run again,
+    # and a torn last line (a run killed mid-write) is dropped, not glued to the next record
     stale = {**results[0], "geodesic_distance_m": results[0]["geodesic_distance_m"] * 0.8}
-    (out / "results.jsonl").write_text("\n".join([json.dumps(stale), *lines[1:]]) + "\n")
-    evaluate_tool.run(cfg)
+    torn = lines[-1][: len(lines[-1]) // 2]
+    (out / "results.jsonl").write_text("\n".join([json.dumps(stale), *lines[1:-1], torn]))
+    _evaluate(bundle, episodes_file, out, "method=oracle", "videos=0")
     again = [json.loads(s) for s in (out / "results.jsonl").read_text().splitlines()]
     assert len(again) == 6 and stale not in again
     assert sorted(r["geodesic_distance_m"] for r in again) == sorted(
@@ -79,36 +169,69 @@ def test_oracle_map_agent_succeeds_and_the_run_resumes(bundle, episodes_file, tm
 
 
 def test_l2m_and_frontier_agents_run_with_real_maps(bundle, episodes_file, tmp_path):
-    torch.manual_seed(0)
-    ens = Ensemble(2, cfg=UNetConfig(width=4, lstm=True))
-    folder = tmp_path / "ens"
-    folder.mkdir()
-    for i, m in enumerate(ens.members):
-        torch.save(
-            {
-                "config": {"model": {"width": 4, "lstm": True, "squeeze_semantic": 8}},
-                "model": m.state_dict(),
-            },
-            folder / f"member{i}.pt",
-        )
+    folder = _tiny_ensemble(tmp_path / "ens")
     for method in ("l2m", "frontier"):
-        cfg = _cfg(
+        out = tmp_path / method
+        _evaluate(
             bundle,
             episodes_file,
-            tmp_path / method,
-            method=method,
-            checkpoints=str(folder),
-            segmentation="gt",
-            num_episodes=1,
-            oracle_stop=[False],
-            videos=0,
+            out,
+            f"method={method}",
+            f"checkpoints={folder}",
+            "segmentation=gt",
+            "num_episodes=1",
+            "oracle_stop=[false]",
+            "videos=0",
+            "task.max_steps_per_target=15",
         )
-        cfg.task.max_steps_per_target = 15
-        out = evaluate_tool.run(cfg)
         (r,) = [json.loads(s) for s in (out / "results.jsonl").read_text().splitlines()]
         assert r["method"] == method and r["steps"] <= 30
         timing = json.loads((out / "timing.json").read_text())
         assert timing["share"]["mapping"] > 0 and timing["env_steps"] == r["steps"]
+
+
+def test_batched_engine_gives_the_per_house_loops_results(bundle, episodes_file, tmp_path):
+    """Episodes of two houses in flight together, refilled as they end (mixed), give each
+    episode exactly the result it gets when run house by house in small chunks (per_house):
+    the agents in flight do not influence each other — maps, planning, physics."""
+    _, eps = episodes_file
+    scenes = [tmp_path / "a" / bundle.path.name, tmp_path / "b" / bundle.path.name]
+    for s in scenes:
+        shutil.copytree(bundle.path, s)
+    task = TaskConfig(max_steps_per_target=25)
+    ens = L2MMaps(
+        __import__("mapping.evaluate", fromlist=["load_ensemble"]).load_ensemble(
+            _tiny_ensemble(tmp_path / "ens")
+        ),
+        ProjectionConfig(),
+    )
+    for source in (TrueMaps(), ens):
+        per_house, _ = _run(
+            _jobs(scenes, eps, task), source, LoopConfig(schedule="per_house", in_flight=2)
+        )
+        mixed, engine = _run(_jobs(scenes, eps, task), source, LoopConfig(in_flight=5))
+        assert max(engine.timing.in_flight) == 5  # both houses at once, refilled
+        assert len(mixed) == 12
+        assert mixed == per_house, source.name
+
+
+def test_the_users_agent_settings_reach_the_agent(bundle, episodes_file):
+    seen = []
+
+    class Recording(TrueMaps):
+        def agent(self, targets, truth, cfg):
+            made = super().agent(targets, truth, cfg)
+            seen.append(made.cfg)
+            return made
+
+    _, eps = episodes_file
+    cfg = AgentConfig(approach_m=0.33, explore_m=0.55, stop_distance_m=0.8)
+    jobs = _jobs([bundle.path], eps[:1], TaskConfig(max_steps_per_target=5))
+    _run(jobs, Recording(), LoopConfig(), agent=cfg)
+    assert len(seen) == 2 and all(
+        (c.approach_m, c.explore_m, c.stop_distance_m) == (0.33, 0.55, 0.8) for c in seen
+    )
+    assert all(c.planner.agent_radius_m == 0.0 for c in seen)  # the oracle's grid is inflated
 
 
 def test_online_mapper_matches_the_training_windows():
@@ -153,17 +276,16 @@ def test_pose_from_gps_inverts_the_start_frame():
 
 
 def test_bad_input_is_named(bundle, episodes_file, tmp_path):
-    from mjnav.errors import ConfigError
-    from policy.goals import PolicyConfigError
-
-    with pytest.raises(ConfigError, match="not in"):
-        evaluate_tool.run(_cfg(bundle, episodes_file, tmp_path, scenes_dir=str(tmp_path)))
-    cfg = _cfg(bundle, episodes_file, tmp_path, method="oracle")
-    cfg.agent.goals.alpha0 = 1.0
-    with pytest.raises(PolicyConfigError, match="alpha0"):
-        evaluate_tool.run(cfg)
-    with pytest.raises(ConfigError, match="method"):
-        evaluate_tool.run(_cfg(bundle, episodes_file, tmp_path, method="random"))
+    for overrides, message in [
+        ([f"scenes_dir={tmp_path}"], "not in"),
+        (["method=oracle", "agent.goals.alpha0=1.0"], "alpha0"),
+        (["method=random"], "method"),
+        (["loop.schedule=fast"], "loop.schedule"),
+        (["checkpoints=" + str(tmp_path)], "member"),
+    ]:
+        proc = _evaluate(bundle, episodes_file, tmp_path / "out", *overrides, check=False)
+        assert proc.returncode == 1, overrides
+        assert message in proc.stderr and "Traceback" not in proc.stderr, proc.stderr
 
 
 def test_episode_selection_spans_houses_and_grows_by_extension():
@@ -175,31 +297,132 @@ def test_episode_selection_spans_houses_and_grows_by_extension():
         for s in range(4)
         for k, p in enumerate(pairs * 2)
     ]
-    one = evaluate_tool.select_episodes(eps, 1, 0)
-    two = evaluate_tool.select_episodes(eps, 2, 0)
+    one = select_episodes(eps, 1, 0)
+    two = select_episodes(eps, 2, 0)
     assert len(one) == 3 and len(two) == 6
     assert {e.episode_id for e in one} <= {e.episode_id for e in two}
     assert len({e.scene_id for e in one}) == 3  # one house per pair, not all from the first
     for p in pairs:
         assert sum(sorted(e.object_categories) == sorted(p) for e in two) == 2
-    assert len(evaluate_tool.select_episodes(eps, 2, 4)) == 4
+    assert len(select_episodes(eps, 2, 4)) == 4
 
 
-def test_the_users_agent_settings_reach_the_agent(bundle, episodes_file, tmp_path, monkeypatch):
-    import policy.evaluation as loop
-    from policy.agent import AgentConfig
+def test_batched_projection_and_registration_equal_the_per_agent_ones():
+    """The online mapper's batched parts: every agent's window re-binned in one call equals
+    its own projection exactly; one registration for all agents equals each map's own."""
+    torch.manual_seed(1)
+    K = torch.tensor([[40.0, 0, 32], [0, 40.0, 32], [0, 0, 1]])
+    proj = ProjectionConfig(size=32)
+    windows = []
+    for a, t in enumerate((1, 3, 5)):
+        depth = 0.5 + 3.0 * torch.rand(t, 64, 64)
+        labels = torch.randint(0, 27, (t, 64, 64))
+        vis = visible_points(depth, K, labels, proj)
+        poses = torch.tensor([[0.2 * k + a, -0.1 * k, 0.3 * k - a] for k in range(t)])
+        windows.append([(*vis[k], poses[k]) for k in range(t)])
+    sp, se = projection_of_windows(windows, proj)
+    for a, w in enumerate(windows):
+        one_sp, one_se = projection_of_points(
+            [(p, lab) for p, lab, _ in w], torch.stack([pose for *_, pose in w]), proj
+        )
+        assert torch.equal(sp[a], one_sp) and torch.equal(se[a], one_se)
+    # registration: maps of different shapes and origins, one near an edge (clipped window)
+    shapes, origins = [(80, 60), (50, 90), (40, 40)], [(-4.0, -3.0), (-2.0, -5.0), (-0.5, -0.5)]
+    poses = torch.tensor([[0.0, 0.0, 0.3], [1.0, -1.0, -2.0], [1.5, 1.7, 1.0]])
+    occ = torch.rand(3, 3, 32, 32).softmax(1)
+    sem = torch.rand(3, 27, 32, 32).softmax(1)
+    var = torch.rand(3, 27, 32, 32) * 0.1
+    obs = torch.rand(3, 32, 32) > 0.5
+    batched = [GlobalMaps(1, 27, s, o) for s, o in zip(shapes, origins, strict=True)]
+    single = [GlobalMaps(1, 27, s, o) for s, o in zip(shapes, origins, strict=True)]
+    for _ in range(2):  # twice: the second fuses with the first
+        update_many(batched, poses, occ, sem, var, obs)
+        for k, m in enumerate(single):
+            m.update(
+                poses[k : k + 1], occ[k : k + 1], sem[k : k + 1], var[k : k + 1], obs[k : k + 1]
+            )
+    for b, s in zip(batched, single, strict=True):
+        for name in ("occupancy", "semantic", "uncertainty"):
+            torch.testing.assert_close(getattr(b, name), getattr(s, name), atol=1e-5, rtol=1e-4)
+        assert torch.equal(b.seen, s.seen) and torch.equal(b.observed, s.observed)
+        assert b.observed.any()
 
-    seen = []
 
-    class Recording(loop.MultiObjectAgent):
-        def __init__(self, *args, **kwargs):
-            super().__init__(*args, **kwargs)
-            seen.append(self.cfg)
+def test_predict_every_predicts_on_the_accumulated_window_every_k_steps():
+    torch.manual_seed(0)
+    ens = Ensemble(2, cfg=UNetConfig(width=4, lstm=True)).eval()
+    K = torch.tensor([[40.0, 0, 32], [0, 40.0, 32], [0, 0, 1]])
+    proj = ProjectionConfig(size=32)
+    mapper = OnlineMapper(2, K, proj, ens, window=10, predict_every=5)
+    every = OnlineMapper(2, K, proj, ens, window=10, predict_every=1)
+    predicted = []
+    for m in (mapper, every):
+        for i in range(2):
+            m.reset(i, (-5.0, -5.0), (100, 100))
+    for k in range(20):
+        depth = 1.0 + 2.0 * torch.rand(2, 64, 64)
+        labels = torch.randint(0, 27, (2, 64, 64))
+        poses = torch.tensor([[0.1 * k, 0.0, 0.05 * k], [0.0, 0.1 * k, -0.05 * k]])
+        before = mapper.maps[0].semantic.clone()
+        mapper.step([0, 1], depth, labels, poses)
+        every.step([0, 1], depth, labels, poses)
+        changed = not torch.equal(before, mapper.maps[0].semantic)
+        predicted.append(changed)
+        if changed:  # on a prediction step, the input is the whole window so far, as at k = 1
+            assert torch.equal(mapper.last["spatial"][0], every.last["spatial"][0])
+    # the first step, every 5th step of a window and its last: steps 0, 4, 9, 14, 19
+    assert [k for k, c in enumerate(predicted) if c] == [0, 4, 9, 14, 19]
+    with pytest.raises(ValueError, match="predict_every"):
+        OnlineMapper(1, K, proj, ens, predict_every=0)
 
-    monkeypatch.setattr(loop, "MultiObjectAgent", Recording)
-    cfg = _cfg(bundle, episodes_file, tmp_path, method="oracle", videos=0, num_episodes=1)
-    cfg.agent = AgentConfig(approach_m=0.33, explore_m=0.55, stop_distance_m=0.8)
-    evaluate_tool.run(cfg)
-    assert seen and all(
-        (c.approach_m, c.explore_m, c.stop_distance_m) == (0.33, 0.55, 0.8) for c in seen
-    )
+
+def test_workers_get_whole_houses_balanced():
+    items = [("h1", k) for k in range(5)] + [("h2", k) for k in range(3)] + [("h3", 0), ("h3", 1)]
+    parts = split_by_house(items, 2, scene_of=lambda it: it[0])
+    assert sorted(len(p) for p in parts) == [5, 5]
+    for p in parts:
+        assert p == sorted(p, key=items.index)  # each keeps the order
+    houses = [{h for h, _ in p} for p in parts]
+    assert not houses[0] & houses[1]  # a house is built by one worker only
+
+
+def test_results_log_drops_torn_lines_and_stale_records(tmp_path):
+    from mjnav.task.episode import Episode
+
+    ep = Episode("s:1", "s", [0, 0, 0], [1, 0, 0, 0], ["bed"], {}, {"geodesic_distance": 3.0})
+    log = ResultsLog(tmp_path)
+    log.append({"episode_id": "s:1", "oracle_stop": False, "geodesic_distance_m": 3.0})
+    part = ResultsLog(tmp_path, part=1)
+    part.append({"episode_id": "s:1", "oracle_stop": True, "geodesic_distance_m": 2.0})
+    with open(part.path, "a") as f:
+        f.write('{"episode_id": "s:1", "oracle_')  # a worker killed mid-write
+    assert log.resume([ep]) == {("s:1", False)}  # the True record was made on another route
+    part.append({"episode_id": "s:1", "oracle_stop": True, "geodesic_distance_m": 3.0})
+    assert len(log.merge_parts()) == 2 and not list(tmp_path.glob("results.part*"))
+    assert log.resume([ep]) == {("s:1", False), ("s:1", True)}
+
+
+def test_a_bundle_made_for_another_body_is_refused(bundle):
+    from mjnav.errors import ConfigError
+
+    sim = SimConfig(num_workers=0)
+    sim.agent.radius_m = 0.25
+    with pytest.raises(ConfigError, match="radius"):
+        MjNavVectorEnv([bundle.path], sim)
+
+
+def test_map_sources_say_what_the_agent_sees(bundle):
+    truth = _truth(bundle)
+    oracle = TrueMaps()
+    oracle.open(1, np.eye(3))
+    oracle.reset(0, truth)
+    view = oracle.view(0, sigma=True)
+    assert view.mu is truth.mu and not view.sigma.any() and view.free is None
+    frontier = ProjectionMaps(ProjectionConfig())
+    frontier.open(1, np.array([[64.0, 0, 64], [0, 64.0, 64], [0, 0, 1]]))
+    frontier.reset(0, truth)
+    assert frontier.agent([1], truth, AgentConfig()).cfg.strategy == "frontier"
+    v = frontier.view(0, sigma=False)
+    assert v.sigma is None and v.unknown.all() and v.mu.shape == truth.mu.shape
+    with pytest.raises(ValueError, match="ensemble"):
+        L2MMaps(None, ProjectionConfig())

@@ -284,6 +284,7 @@ class World:
         target_yaw = q0[:, 2] + dyaw
         active = actions != STOP
         collided = np.zeros(self.num_agents, dtype=bool)
+        frozen, frozen_q = np.zeros(self.num_agents, dtype=bool), np.zeros((self.num_agents, 3))
         vmax, wmax = cfg.max_speed_mps, np.deg2rad(cfg.max_turn_rate_dps)
         horizon = int(round(cfg.action_substeps * cfg.timestep_s / dt))
         settle = self.robot.settle_substeps if self.robot is not None else 0
@@ -303,8 +304,17 @@ class World:
             hit = (blocked | self._contacts()) & active & (np.abs(err_f) > CONTACT_M)
             collided |= hit
             active &= ~(hit & (np.abs(w) < 1e-9))  # an obstacle ends a move where it stopped
+            if self.robot is None:
+                ended = ~active & ~frozen  # done this sub-step: keep the pose it ended in
+                frozen_q[ended] = self.data.qpos[self._qpos[ended]]
+                frozen |= ended
             if not active.any():
                 break
+        if self.robot is None and frozen.any():
+            # Agents share the world's sub-steps: an agent whose action ended keeps the pose it
+            # had then (as if it were alone, when the loop would have stopped there), not the
+            # one that resting contacts give it over the others' remaining sub-steps.
+            self.data.qpos[self._qpos[frozen]] = frozen_q[frozen]
         self._halt()
         return StepResult(collided, n)
 
