@@ -1,19 +1,26 @@
 """Benchmark the policy on this CPU; prints JSON.
 
-    python tools/bench_policy.py [house=scenes/val/val_00000] [eval_episodes=4] [threads=2]
+    python tools/bench_policy.py [house=scenes/val/val_00000] [eval_episodes=16] [hog=true]
 
 Goal selection (eq. 3.3) per re-plan for k ∈ {1, 3, 5} and N ∈ {2, 3} on a real house's map
-(ground-truth μ, random σ), the local planner per step and per goal change, and whole-agent
-env-steps/s in evaluation (L2M ensemble + planner + simulator on the default episodes) with the
-share of the time spent in simulation, mapping and planning.
+(ground-truth μ, random σ), the local planner per step and per goal change, and the whole L2M
+agent's env-steps/s in evaluation (ensemble + segmenter + planner + simulator) on the same
+default val episodes (each capped at ``max_steps`` steps: a throughput figure, not a result) for
+each engine setting of ``settings`` — ``per_house``: the earlier loop (one house at a time,
+chunks of 8 episodes, one process, torch's threads); ``batched``: ``in_flight`` episodes over
+several houses, refilled, one process per core with one torch thread each — with the share of
+the time in simulation, mapping and planning. With ``hog`` each setting runs again beside a
+CPU-bound process that takes one core (the ratio says how the run degrades when the machine is
+shared).
 """
 
 from __future__ import annotations
 
 import json
+import multiprocessing as mp
 import tempfile
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import evaluate as evaluate_tool  # tools/evaluate.py, beside this file
@@ -36,10 +43,16 @@ from policy.planner import LocalPlanner, PlannerConfig, reachable_goal
 class BenchPolicyConfig:
     house: str = ""  # a bundle; empty: the first default val house
     repeats: int = 10
-    eval_episodes: int = 4  # episodes (× 2 stop modes) of the whole-agent measurement; 0: skip
+    eval_episodes: int = 16  # episodes (× 2 stop modes) of the whole-agent measurement; 0: skip
+    max_steps: int = 150  # per episode, in the whole-agent measurement
+    in_flight: int = 16  # episodes in flight per process (batched)
+    settings: list[str] = field(default_factory=lambda: ["per_house", "batched"])
+    methods: list[str] = field(default_factory=lambda: ["l2m"])
+    predict_every: list[int] = field(default_factory=lambda: [1])
+    hog: bool = True  # each setting again beside a process that keeps one core busy
     checkpoints: str = "weights/l2m_best"
     segmenter: str = "weights/segmenter.pt"
-    threads: int = 2
+    threads: int = 2  # the micro-benchmarks' torch threads
 
 
 def _time(fn, repeats: int) -> float:
@@ -88,21 +101,68 @@ def run(cfg: BenchPolicyConfig) -> dict:
         1e3 * _time(lambda: planner.act(start, 0.0, False), cfg.repeats * 10), 4
     )
     if cfg.eval_episodes:
-        for method in ("l2m", "oracle"):
-            with tempfile.TemporaryDirectory() as tmp:
-                ecfg = evaluate_tool.EvaluateConfig(
-                    method=method,
-                    checkpoints=cfg.checkpoints,
-                    segmenter=cfg.segmenter,
-                    num_episodes=cfg.eval_episodes,
-                    videos=0,
-                    output=tmp,
-                    progress=False,
-                    threads=cfg.threads,
-                )
-                res = evaluate_tool.run(ecfg)
-                out[f"evaluation_{method}"] = json.loads((res / "timing.json").read_text())
+        out["evaluation"] = _evaluation(cfg)
     return out
+
+
+def _spin(stop) -> None:  # the CPU hog: one core busy until told to stop
+    while not stop.is_set():
+        sum(range(10_000))
+
+
+def _evaluation(cfg: BenchPolicyConfig) -> dict:
+    """Whole-agent env-steps/s per method × setting × predict_every (× hog)."""
+    engines = {
+        "per_house": dict(workers=1, threads=0, loop=dict(schedule="per_house", in_flight=8)),
+        "batched": dict(workers=0, threads=0, loop=dict(schedule="mixed", in_flight=cfg.in_flight)),
+    }
+    res: dict = {}
+    for method in cfg.methods:
+        for k in cfg.predict_every if method == "l2m" else [1]:
+            for name in cfg.settings:
+                for hog in [False, True] if cfg.hog else [False]:
+                    ctx = mp.get_context("spawn")
+                    stop = ctx.Event()
+                    hogger = ctx.Process(target=_spin, args=(stop,), daemon=True) if hog else None
+                    if hogger is not None:
+                        hogger.start()
+                    try:
+                        with tempfile.TemporaryDirectory() as tmp:
+                            e = engines[name]
+                            ecfg = evaluate_tool.EvaluateConfig(
+                                method=method,
+                                checkpoints=cfg.checkpoints,
+                                segmenter=cfg.segmenter,
+                                per_combination=2,  # spread over the houses
+                                num_episodes=cfg.eval_episodes,
+                                predict_every=k,
+                                videos=0,
+                                output=tmp,
+                                progress=False,
+                                workers=e["workers"],
+                                threads=e["threads"],
+                            )
+                            ecfg.loop.schedule = e["loop"]["schedule"]
+                            ecfg.loop.in_flight = e["loop"]["in_flight"]
+                            ecfg.task.max_steps_total = cfg.max_steps
+                            t = json.loads((evaluate_tool.run(ecfg) / "timing.json").read_text())
+                    finally:
+                        if hogger is not None:
+                            stop.set()
+                            hogger.join()
+                    key = f"{method}_{name}" + (f"_k{k}" if method == "l2m" else "")
+                    res[key + ("_hog" if hog else "")] = t
+    for key in [k for k in res if not k.endswith("_hog")]:
+        if key + "_hog" in res:
+            res[key]["slowdown_with_hog"] = round(
+                res[key]["env_steps_per_s"] / res[key + "_hog"]["env_steps_per_s"], 2
+            )
+    base = res.get("l2m_per_house_k1")
+    if base:
+        for key, t in res.items():
+            if key.startswith("l2m") and not key.endswith("_hog"):
+                t["speedup_vs_per_house"] = round(t["env_steps_per_s"] / base["env_steps_per_s"], 2)
+    return res
 
 
 ConfigStore.instance().store(name="bench_policy_schema", node=BenchPolicyConfig)

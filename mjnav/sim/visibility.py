@@ -41,7 +41,11 @@ def room_of(bundle_rooms: list[dict], xy: np.ndarray) -> np.ndarray:
 
 
 def potentially_visible_rooms(
-    bundle: SceneBundle, spacing_m: float = 0.5, rays: int = 240, max_range_m: float = 25.0
+    bundle: SceneBundle,
+    spacing_m: float = 0.5,
+    rays: int = 240,
+    max_range_m: float = 25.0,
+    block: int = 20,
 ) -> dict[int, set[int]]:
     """Room id → ids of the rooms visible from somewhere in it (itself included)."""
     spec = bundle.sem_spec
@@ -57,10 +61,17 @@ def potentially_visible_rooms(
         ys = np.arange(y0 + 0.15, y1 - 0.1, spacing_m)
         origins = np.stack(np.meshgrid(xs, ys), -1).reshape(-1, 2)  # (P, 2)
         seen = {room["id"]}
-        for chunk in range(0, len(origins), 16):  # all rays of 16 points at once
-            o = origins[chunk : chunk + 16]
-            pts = o[:, None, None, :] + steps[None, None, :, None] * dirs[None, :, None, :]
-            rc = spec.to_cell(pts)  # (P, A, S, 2)
+        # every ray of every point at once, marched in blocks of steps; a ray is dropped at its
+        # first wall (or the grid's edge), so the work follows the rooms' sizes, not the range
+        o = np.repeat(origins, len(dirs), 0)  # (P·A, 2)
+        d = np.tile(dirs, (len(origins), 1))
+        alive = np.arange(len(o))
+        for b0 in range(0, len(steps), block):
+            if not len(alive):
+                break
+            st = steps[b0 : b0 + block]
+            pts = o[alive, None, :] + st[None, :, None] * d[alive, None, :]  # (R, B, 2)
+            rc = spec.to_cell(pts)
             valid = (
                 (rc[..., 0] >= 0)
                 & (rc[..., 0] < spec.shape[0])
@@ -69,10 +80,12 @@ def potentially_visible_rooms(
             )
             rc = np.clip(rc, 0, np.array(spec.shape) - 1)
             blocked = walls[rc[..., 0], rc[..., 1]] | ~valid
-            first_wall = np.where(blocked.any(-1), blocked.argmax(-1), len(steps))  # (P, A)
-            before = np.arange(len(steps)) < first_wall[..., None]
+            hit = blocked.any(1)
+            first = np.where(hit, blocked.argmax(1), len(st))
+            before = np.arange(len(st)) < first[:, None]
             ids = rooms[rc[..., 0], rc[..., 1]][before]
             seen |= set(np.unique(ids[ids >= 0]).tolist())
+            alive = alive[~hit]
         out[room["id"]] = seen
     return out
 
