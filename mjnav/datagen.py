@@ -30,7 +30,7 @@ from tqdm import tqdm
 
 from mjnav.categories import FREE_SPACE, NUM_CATEGORIES, VOID
 from mjnav.errors import ConfigError
-from mjnav.geometry import MOVE_FORWARD, TURN_LEFT, TURN_RIGHT, wrap_angle
+from mjnav.geometry import TURN_LEFT, TURN_RIGHT, toward_minimum
 from mjnav.scene.generate import GenerateConfig
 from mjnav.scene.generate import run as generate_houses
 from mjnav.scene.house import HouseConfig
@@ -120,15 +120,8 @@ class PathFollower:
         ):
             self.new_goal()
             return int(self.rng.choice([TURN_LEFT, TURN_RIGHT]))
-        tr, tc = np.unravel_index(
-            int(np.nanargmin(np.where(np.isfinite(patch), patch, np.nan))), patch.shape
-        )
-        target = spec.to_world(np.array([tr + r0, tc + c0]))
-        heading = np.arctan2(target[1] - pose[1], target[0] - pose[0])
-        err = float(wrap_angle(heading - pose[2]))
-        if abs(err) > np.deg2rad(12):
-            return TURN_LEFT if err > 0 else TURN_RIGHT
-        return MOVE_FORWARD
+        position = ((pose[:2] - spec.origin) / spec.cell_m - 0.5)[::-1]  # (row, col), fractional
+        return toward_minimum(self.field, position, float(pose[2]), win, np.deg2rad(12))
 
 
 def _datasets(f: h5py.File, cfg: CollectConfig, h: int, w: int) -> None:

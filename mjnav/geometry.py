@@ -78,6 +78,31 @@ class GridFrame:
         )
 
 
+def toward_minimum(
+    field: np.ndarray,
+    position: np.ndarray,
+    yaw: float,
+    window: int,
+    tolerance_rad: float,
+) -> int | None:
+    """The path follower: the discrete action that heads for the lowest cell of ``field`` (a
+    distance or cost field, (R, C), inf where unreachable) within ``window`` cells of
+    ``position`` ((row, col), fractional for a point inside a cell): turn towards it while the
+    heading error exceeds ``tolerance_rad``, else forward. ``yaw``: 0 = +col, π/2 = +row. None
+    when no reachable cell lies in the window."""
+    r, c = int(np.floor(position[0] + 0.5)), int(np.floor(position[1] + 0.5))
+    r0, c0 = max(r - window, 0), max(c - window, 0)
+    patch = field[r0 : r + window + 1, c0 : c + window + 1]
+    if patch.size == 0 or not np.isfinite(patch).any():
+        return None
+    tr, tc = np.unravel_index(int(np.argmin(patch)), patch.shape)
+    heading = np.arctan2(tr + r0 - position[0], tc + c0 - position[1])
+    err = float(wrap_angle(heading - yaw))
+    if abs(err) > tolerance_rad:
+        return TURN_LEFT if err > 0 else TURN_RIGHT
+    return MOVE_FORWARD
+
+
 def fmm_distance(
     free: np.ndarray,
     sources: np.ndarray,

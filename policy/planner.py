@@ -14,9 +14,8 @@ from mjnav.geometry import (
     BODY_RADIUS_M,
     MOVE_FORWARD,
     TURN_LEFT,
-    TURN_RIGHT,
     fmm_distance,
-    wrap_angle,
+    toward_minimum,
 )
 
 
@@ -196,13 +195,6 @@ class LocalPlanner:
         return True
 
     def _turn_towards_path(self, cell: tuple[int, int], yaw: float) -> int:
-        r, c = cell
         w = max(1, int(round(self.cfg.lookahead_m / self.cfg.cell_m)))
-        r0, c0 = max(r - w, 0), max(c - w, 0)
-        patch = self.field[r0 : r + w + 1, c0 : c + w + 1]
-        tr, tc = np.unravel_index(int(np.argmin(patch)), patch.shape)
-        heading = np.arctan2(tr + r0 - r, tc + c0 - c)
-        err = wrap_angle(heading - yaw)
-        if abs(err) > np.deg2rad(self.cfg.turn_tolerance_deg):
-            return TURN_LEFT if err > 0 else TURN_RIGHT
-        return MOVE_FORWARD
+        tol = np.deg2rad(self.cfg.turn_tolerance_deg)
+        return toward_minimum(self.field, np.asarray(cell, float), yaw, w, tol)

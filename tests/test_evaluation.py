@@ -24,7 +24,6 @@ from mapping.projection import (
     visible_points,
 )
 from mjnav.categories import CATEGORY_ID, FREE_SPACE, NUM_CATEGORIES
-from mjnav.geometry import GridFrame
 from mjnav.sim.envs import SimConfig
 from mjnav.sim.vector import MjNavVectorEnv
 from mjnav.task.episode import save_episodes
@@ -82,12 +81,11 @@ def _tiny_ensemble(folder: Path, lstm: bool = True) -> Path:
 
 
 def _truth(bundle) -> HouseTruth:
-    sem, nav = bundle.sem_spec, bundle.nav_spec
     return HouseTruth.from_grids(
         bundle.semantic,
-        GridFrame(sem.origin, sem.cell_m, bundle.semantic.shape),
+        bundle.sem_spec,  # the bundle's grid frames are mjnav.geometry.GridFrame
         bundle.navigation,
-        GridFrame(nav.origin, nav.cell_m, bundle.navigation.shape),
+        bundle.nav_spec,
         NUM_CATEGORIES,
         FREE_SPACE,
     )

@@ -45,7 +45,6 @@ from mjnav.categories import CATEGORY_ID, FREE_SPACE, NUM_CATEGORIES
 from mjnav.children import die_with_parent
 from mjnav.cli import run_tool
 from mjnav.errors import ConfigError
-from mjnav.geometry import GridFrame
 from mjnav.scene.generate import split_dir
 from mjnav.scene.loader import load_bundle
 from mjnav.scene.preview import category_palette
@@ -120,12 +119,11 @@ def _episodes(cfg: EvaluateConfig) -> tuple[list[Episode], Path]:
 
 def house_truth(bundle) -> HouseTruth:
     """A bundle's grids as the policy sees them."""
-    sem, nav = bundle.sem_spec, bundle.nav_spec
     return HouseTruth.from_grids(
         bundle.semantic,
-        GridFrame(sem.origin, sem.cell_m, bundle.semantic.shape),
+        bundle.sem_spec,  # the bundle's grid frames are mjnav.geometry.GridFrame
         bundle.navigation,
-        GridFrame(nav.origin, nav.cell_m, bundle.navigation.shape),
+        bundle.nav_spec,
         NUM_CATEGORIES,
         FREE_SPACE,
     )
