@@ -182,7 +182,8 @@ class Ensemble(nn.Module):
         moments, new = _Moments(), []
         for m, st in zip(self.members, states, strict=True):
             o, s, st = m(spatial.unsqueeze(1), semantic.unsqueeze(1), st)
-            moments.add(o[:, 0].softmax(1), s[:, 0].softmax(1))
+            # softmax over channels of a channels-last tensor is torch's slow path: copy first
+            moments.add(o[:, 0].contiguous().softmax(1), s[:, 0].contiguous().softmax(1))
             new.append(st)
         return moments.result(), new
 

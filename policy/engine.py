@@ -12,8 +12,9 @@ dicts of arrays (depth, semantic, rgb, gps, compass), an ``info`` with the true 
 Schedules:
 - ``mixed`` (default): up to ``in_flight`` episodes run at once, from as many houses as it takes.
   A house's env is opened with as many agents as it has episodes left (up to the free room);
-  an agent whose episode ends starts the house's next episode in its place; a house whose
-  episodes are all done is closed and the next one opened. Every step, the map source updates
+  an agent whose episode ends starts the house's next episode in its place; an env whose agents
+  are all done is closed, and the free room opens the next house — or another env of a house
+  with episodes still waiting. Every step, the map source updates
   all running agents in one call (one segmenter and one ensemble batch).
 - ``per_house``: mjnav's earlier loop — the episodes of one house in chunks of ``in_flight``,
   each chunk run to its end before the next (kept to measure against, and for debugging).
@@ -181,6 +182,8 @@ class Engine:
     def _fill(self, houses: list[_House], pending: deque[tuple[str, deque[Job]]]) -> None:
         """Open houses while there is room (mixed) or none is open (per_house)."""
         per_house = self.cfg.schedule == "per_house"
+        while pending and not pending[0][1]:  # houses whose episodes have all started
+            pending.popleft()
         while pending:
             scene, queue = pending[0]
             room = self.cfg.in_flight - self._running(houses)
@@ -193,12 +196,14 @@ class Engine:
                 # a house opened with a sliver of the room would run its episodes one by one
                 if n < min(len(queue), max(1, self.cfg.in_flight // 4)):
                     return
+            # the house's agents take the rest of its queue as they finish; while it has
+            # episodes left it stays first in line, so room freed later (other houses done)
+            # opens another env of it rather than leaving the room empty
             houses.append(self._open(scene, queue, n))
-            if per_house:  # the house's next chunk opens when this one is done
-                if not queue:
-                    pending.popleft()
+            if not queue:
+                pending.popleft()
+            if per_house:  # its next chunk opens when this one is done
                 return
-            pending.popleft()  # its agents take the rest of its queue as they finish
 
     # -- the loop ------------------------------------------------------------------------------
     def run(self, jobs: list[Job]) -> list[dict]:

@@ -24,6 +24,7 @@ from mapping.projection import (
     visible_points,
 )
 from mjnav.categories import CATEGORY_ID, FREE_SPACE, NUM_CATEGORIES
+from mjnav.geometry import GridFrame
 from mjnav.sim.envs import SimConfig
 from mjnav.sim.vector import MjNavVectorEnv
 from mjnav.task.episode import save_episodes
@@ -424,3 +425,91 @@ def test_map_sources_say_what_the_agent_sees(bundle):
     assert v.sigma is None and v.unknown.all() and v.mu.shape == truth.mu.shape
     with pytest.raises(ValueError, match="ensemble"):
         L2MMaps(None, ProjectionConfig())
+
+
+class _FakeEnv:
+    """A vector env with no world: poses stay at the start (the engine only moves data)."""
+
+    def __init__(self, scenes, opened):
+        opened.append((scenes[0], len(scenes)))
+        self.num_envs, self.K = len(scenes), np.eye(3)
+        self.obs = {
+            "depth": np.zeros((self.num_envs, 4, 4), np.float32),
+            "semantic": np.zeros((self.num_envs, 4, 4), np.uint8),
+            "gps": np.zeros((self.num_envs, 2)),
+            "compass": np.zeros((self.num_envs, 1)),
+        }
+        self.info = {
+            "pose": np.zeros((self.num_envs, 3)),
+            "collided": np.zeros(self.num_envs, bool),
+        }
+
+    def reset(self, options):
+        return self.obs, self.info
+
+    def step(self, actions):
+        return self.obs, None, None, None, self.info
+
+    def close(self):
+        pass
+
+
+class _CountingTracker:
+    """Ends its episode after ``length`` steps."""
+
+    def __init__(self, key, length):
+        self.key, self.length, self.steps, self.reached = key, length, 0, []
+
+    def step(self, action, pose):
+        self.steps += 1
+        return self.steps >= self.length
+
+    def fail(self, reason):
+        pass
+
+    def result(self):
+        return {"key": list(self.key), "steps": self.steps}
+
+
+class _StillAgent:
+    will_plan, failure, path = False, None, []
+
+    def update_free(self, free):
+        pass
+
+    def act(self, *args):
+        return 1
+
+    def target_reached(self, cat):
+        pass
+
+
+class _NoMaps(TrueMaps):
+    def agent(self, targets, truth, cfg):
+        return _StillAgent()
+
+
+def test_the_scheduler_keeps_the_room_full_and_runs_every_job_once():
+    opened = []
+    truth = HouseTruth(GridFrame([0, 0], 0.1, (4, 4)), np.zeros((2, 4, 4)), None, None, None)
+    lengths = {"A": [5, 9, 3, 7, 2, 8, 4, 6, 5, 3, 9, 2], "B": [4, 4, 6], "C": [3]}
+    jobs = [
+        Job((f"{h}{k}", False), h, _CountingTracker((h, k), n), [1], {}, np.zeros(3), True, truth)
+        for h, ns in lengths.items()
+        for k, n in enumerate(ns)
+    ]
+    engine = Engine(
+        lambda scenes: _FakeEnv(scenes, opened), _NoMaps(), AgentConfig(), LoopConfig(in_flight=4)
+    )
+    results = engine.run(jobs)
+    assert [r["key"] for r in results] == [
+        [h, k] for h, ns in lengths.items() for k in range(len(ns))
+    ]
+    assert [r["steps"] for r in results] == [n for ns in lengths.values() for n in ns]
+    flight = engine.timing.in_flight
+    assert max(flight) == 4 and engine.timing.env_steps == sum(map(sum, lengths.values()))
+    # room is refilled: only the last few steps run below capacity
+    assert sum(f < 4 for f in flight) <= 12
+    # room freed one agent at a time opened further envs of house B (its episodes were waiting)
+    assert [s for s, _ in opened].count("B") >= 2
+    assert sorted(engine._free_ids) == list(range(engine.capacity))  # every row given back
