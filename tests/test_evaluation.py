@@ -513,3 +513,32 @@ def test_the_scheduler_keeps_the_room_full_and_runs_every_job_once():
     # room freed one agent at a time opened further envs of house B (its episodes were waiting)
     assert [s for s, _ in opened].count("B") >= 2
     assert sorted(engine._free_ids) == list(range(engine.capacity))  # every row given back
+
+
+def test_compare_runs_pairs_the_same_episodes(tmp_path):
+    def rec(i, success, spl, stop=True):
+        return {
+            "episode_id": f"e{i}",
+            "oracle_stop": stop,
+            "success": success,
+            "progress": success,
+            "spl": spl,
+            "ppl": spl,
+        }
+
+    for name, recs in {
+        "a": [rec(i, 0.0, 0.0) for i in range(30)],
+        "b": [rec(i, 1.0, 0.5) for i in range(30)] + [rec(99, 1.0, 1.0)],
+    }.items():
+        (tmp_path / name).mkdir()
+        (tmp_path / name / "results.jsonl").write_text("".join(json.dumps(r) + "\n" for r in recs))
+    cmd = [sys.executable, str(ROOT / "tools" / "compare_runs.py"), f"a={tmp_path / 'a'}"]
+    proc = subprocess.run([*cmd, f"b={tmp_path / 'b'}"], capture_output=True, text=True, cwd=ROOT)
+    assert proc.returncode == 0, proc.stderr
+    out = json.loads(proc.stdout)
+    mode = out["oracle_stop=true"]
+    assert mode["n"] == 30 and out["only_b"] == 1  # the unpaired episode is left out
+    assert mode["spl"]["b_minus_a"]["verdict"] == "higher"
+    assert abs(mode["spl"]["b_minus_a"]["mean"] - 0.5) < 1e-9
+    bad = subprocess.run([*cmd, f"b={tmp_path / 'none'}"], capture_output=True, text=True, cwd=ROOT)
+    assert bad.returncode == 1 and "no results" in bad.stderr
