@@ -1,5 +1,5 @@
 # tools/evaluate.py: multi-object navigation evaluation (thesis 4.2.3, table 4.3).
-#   python tools/evaluate.py                               # shipped ensemble, 2 episodes per pair
+#   python tools/evaluate.py                               # shipped ensemble, 8 episodes × 2 stop modes
 #   python tools/evaluate.py method=frontier output=outputs/eval/frontier
 #   python tools/evaluate.py method=oracle output=outputs/eval/oracle
 #   python tools/evaluate.py +experiment=full             # the thesis-sized protocol (680 episodes)
