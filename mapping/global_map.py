@@ -103,41 +103,12 @@ class GlobalMaps:
         variance: torch.Tensor,
         observed: torch.Tensor,
     ) -> None:
-        """Register one step's egocentric predictions (B, C, S, S) and the crop's observed cells
-        (B, S, S) at ``pose`` (B, 3). Only the global cells the crops can cover are touched."""
-        rows, cols = self._window(pose, occupancy.shape[-1])
-        if rows.start >= rows.stop or cols.start >= cols.stop:
-            return  # the crops lie outside the map
-        origin = (
-            self.origin + torch.tensor([cols.start, rows.start], dtype=torch.float32) * self.cell_m
-        )
-        shape = (rows.stop - rows.start, cols.stop - cols.start)
-        occ, inside = register(occupancy, pose, self.cell_m, origin, shape)
-        sem, _ = register(semantic, pose, self.cell_m, origin, shape)
-        var, _ = register(variance, pose, self.cell_m, origin, shape)
-        obs, _ = register(observed.float().unsqueeze(1), pose, self.cell_m, origin, shape)
-        m = inside.unsqueeze(1)
-        o_old, s_old = self.occupancy[..., rows, cols], self.semantic[..., rows, cols]
-        u_old, seen = self.uncertainty[..., rows, cols], self.seen[:, rows, cols]
-        self.occupancy[..., rows, cols] = torch.where(m, _bayes(o_old, occ), o_old)
-        self.semantic[..., rows, cols] = torch.where(m, _bayes(s_old, sem), s_old)
-        first = m & ~(seen.unsqueeze(1))
-        u_new = torch.where(first, var, torch.where(m, (u_old + var) / 2, u_old))
-        self.uncertainty[..., rows, cols] = torch.where(obs > 0.5, torch.zeros_like(u_new), u_new)
-        self.seen[:, rows, cols] = seen | inside
-        self.observed[:, rows, cols] |= obs[:, 0] > 0.5
-
-    def _window(self, pose: torch.Tensor, crop: int) -> tuple[slice, slice]:
-        """Rows and columns of the global cells within the crops' reach (their circumscribed
-        circles), clamped to the map."""
-        reach = crop * self.cell_m / 2 * 2**0.5 + self.cell_m
-        lo = ((pose[:, :2].min(0).values - reach - self.origin) / self.cell_m).floor().long()
-        hi = ((pose[:, :2].max(0).values + reach - self.origin) / self.cell_m).ceil().long()
-        h, w = self.shape
-        return (
-            slice(int(lo[1].clamp(0, h)), int(hi[1].clamp(0, h))),
-            slice(int(lo[0].clamp(0, w)), int(hi[0].clamp(0, w))),
-        )
+        """Register one step's egocentric predictions (1, C, S, S) and the crop's observed cells
+        (1, S, S) at ``pose`` (1, 3) into this (one agent's) map; only the cells the crop can
+        cover are touched. Several agents' maps at once: :func:`update_many`."""
+        if self.occupancy.shape[0] != 1:
+            raise ValueError("GlobalMaps.update takes one agent's map; use update_many for several")
+        update_many([self], pose, occupancy, semantic, variance, observed)
 
 
 def update_many(

@@ -32,6 +32,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from mjnav.categories import CATEGORY_ID
 from mjnav.geometry import STOP
 from policy.agent import AgentConfig, MultiObjectAgent
 from policy.maps import HouseTruth, MapSource
@@ -69,6 +70,25 @@ class Job:
     own_stop: bool
     truth: HouseTruth  # the house's grids (the map frame; the oracle's map; the videos' truth)
     record: bool = False  # keep per-step views for a video
+
+    @classmethod
+    def from_episode(
+        cls, episode, oracle_stop: bool, scene: str, tracker, truth: HouseTruth, **kw
+    ) -> Job:
+        """The job of a habitat-like episode (``episode_id``, ``object_categories``,
+        ``start_position``, ``start_yaw``) in one stop mode."""
+        cats = list(episode.object_categories)
+        return cls(
+            key=(episode.episode_id, oracle_stop),
+            scene=scene,
+            tracker=tracker,
+            targets=[CATEGORY_ID[c] for c in cats],
+            names={CATEGORY_ID[c]: c for c in cats},
+            start_pose=np.array([*episode.start_position[:2], episode.start_yaw]),
+            own_stop=not oracle_stop,
+            truth=truth,
+            **kw,
+        )
 
 
 @dataclass
@@ -118,8 +138,8 @@ class _Episode:
 class _House:
     """One house's env and the agents in it (rows of the map source: ``ids``)."""
 
-    def __init__(self, scene: str, env, ids: list[int], queue: deque[Job]):
-        self.scene, self.env, self.ids, self.queue = scene, env, ids, queue
+    def __init__(self, env, ids: list[int], queue: deque[Job]):
+        self.env, self.ids, self.queue = env, ids, queue
         self.running: dict[int, _Episode] = {}  # local env index → episode
         self.obs: dict | None = None
 
@@ -158,7 +178,7 @@ class Engine:
             self.source.open(self.capacity, np.asarray(env.K))
             self._opened_source = True
         ids = [self._free_ids.pop(0) for _ in range(n)]
-        house = _House(scene, env, ids, queue)
+        house = _House(env, ids, queue)
         jobs = [queue.popleft() for _ in range(n)]
         house.obs, _ = env.reset(options={"poses": np.stack([j.start_pose for j in jobs])})
         self.timing.sim += time.perf_counter() - t0

@@ -23,6 +23,7 @@ import torch
 
 from mapping.online import OnlineMapper
 from mapping.projection import OCCUPIED, ProjectionConfig
+from mjnav.categories import FREE_SPACE, NUM_CATEGORIES
 from mjnav.geometry import GridFrame
 from policy.agent import AgentConfig, MultiObjectAgent
 
@@ -40,19 +41,15 @@ class HouseTruth:
     map_free: np.ndarray  # (H, W) bool free space on ``frame``
 
     @classmethod
-    def from_grids(
-        cls,
-        semantic: np.ndarray,
-        frame: GridFrame,
-        nav: np.ndarray,
-        nav_frame: GridFrame,
-        num_classes: int,
-        free_class: int,
-    ) -> HouseTruth:
-        mu = np.zeros((num_classes, *semantic.shape), np.float32)
-        rows, cols = np.indices(semantic.shape)
-        mu[semantic, rows, cols] = 1.0
-        return cls(frame, mu, nav.astype(bool), nav_frame, semantic == free_class)
+    def from_bundle(cls, bundle) -> HouseTruth:
+        """From a scene bundle's grids (``semantic`` + ``sem_spec``, ``navigation`` +
+        ``nav_spec``; its frames are :class:`~mjnav.geometry.GridFrame`)."""
+        sem = bundle.semantic
+        mu = np.zeros((NUM_CATEGORIES, *sem.shape), np.float32)
+        rows, cols = np.indices(sem.shape)
+        mu[sem, rows, cols] = 1.0
+        nav = bundle.navigation.astype(bool)
+        return cls(bundle.sem_spec, mu, nav, bundle.nav_spec, sem == FREE_SPACE)
 
 
 @dataclass

@@ -7,7 +7,7 @@ import json
 import shutil
 import subprocess
 import sys
-from dataclasses import asdict
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -23,7 +23,6 @@ from mapping.projection import (
     projection_of_windows,
     visible_points,
 )
-from mjnav.categories import CATEGORY_ID, FREE_SPACE, NUM_CATEGORIES
 from mjnav.geometry import GridFrame
 from mjnav.sim.envs import SimConfig
 from mjnav.sim.vector import MjNavVectorEnv
@@ -81,17 +80,6 @@ def _tiny_ensemble(folder: Path, lstm: bool = True) -> Path:
     return folder
 
 
-def _truth(bundle) -> HouseTruth:
-    return HouseTruth.from_grids(
-        bundle.semantic,
-        bundle.sem_spec,  # the bundle's grid frames are mjnav.geometry.GridFrame
-        bundle.navigation,
-        bundle.nav_spec,
-        NUM_CATEGORIES,
-        FREE_SPACE,
-    )
-
-
 def _jobs(scene_dirs, episodes, task: TaskConfig, modes=(False, True)) -> list[Job]:
     """Jobs for every episode × stop mode in each of ``scene_dirs`` (copies of one house)."""
     from mjnav.scene.loader import load_bundle
@@ -99,23 +87,13 @@ def _jobs(scene_dirs, episodes, task: TaskConfig, modes=(False, True)) -> list[J
     jobs = []
     for scene in scene_dirs:
         b = load_bundle(scene)
-        goals, truth = SceneGoals.from_bundle(b), _truth(b)
+        goals, truth = SceneGoals.from_bundle(b), HouseTruth.from_bundle(b)
         for ep in episodes:
             for stop in modes:
-                jobs.append(
-                    Job(
-                        key=(f"{scene.name}/{ep.episode_id}", stop),
-                        scene=str(scene),
-                        tracker=EpisodeTracker(
-                            ep, goals, TaskConfig(**{**asdict(task), "oracle_stop": stop})
-                        ),
-                        targets=[CATEGORY_ID[c] for c in ep.object_categories],
-                        names={CATEGORY_ID[c]: c for c in ep.object_categories},
-                        start_pose=np.array([*ep.start_position[:2], ep.start_yaw]),
-                        own_stop=not stop,
-                        truth=truth,
-                    )
-                )
+                tracker = EpisodeTracker(ep, goals, replace(task, oracle_stop=stop))
+                job = Job.from_episode(ep, stop, str(scene), tracker, truth)
+                job.key = (f"{scene.name}/{ep.episode_id}", stop)  # the copies' episodes apart
+                jobs.append(job)
     return jobs
 
 
@@ -411,7 +389,7 @@ def test_a_bundle_made_for_another_body_is_refused(bundle):
 
 
 def test_map_sources_say_what_the_agent_sees(bundle):
-    truth = _truth(bundle)
+    truth = HouseTruth.from_bundle(bundle)
     oracle = TrueMaps()
     oracle.open(1, np.eye(3))
     oracle.reset(0, truth)

@@ -112,18 +112,23 @@ def _readme_snippet() -> str:
     return section[section.index("```python") + len("```python") : section.index("```\n", 10)]
 
 
-def test_the_readme_simulator_snippet_runs_as_a_script(tmp_path, bundle):
-    code = _readme_snippet().replace("scenes/val/val_00000", str(bundle.path))
-    assert 'if __name__ == "__main__":' in code
-    (tmp_path / "demo.py").write_text(code)
-    proc = subprocess.run(
+def _run_script(folder, code: str) -> subprocess.CompletedProcess:
+    """``code`` saved as demo.py in ``folder`` and run as a script, as a user would."""
+    (folder / "demo.py").write_text(code)
+    return subprocess.run(
         [sys.executable, "demo.py"],
-        cwd=tmp_path,
+        cwd=folder,
         env=ENV,
         capture_output=True,
         text=True,
         timeout=300,
     )
+
+
+def test_the_readme_simulator_snippet_runs_as_a_script(tmp_path, bundle):
+    code = _readme_snippet().replace("scenes/val/val_00000", str(bundle.path))
+    assert 'if __name__ == "__main__":' in code
+    proc = _run_script(tmp_path, code)
     assert proc.returncode == 0, proc.stderr[-2000:]
     assert "(16, 128, 128)" in proc.stdout
 
@@ -132,15 +137,7 @@ def test_without_the_guard_the_error_says_how_to_fix_it(tmp_path, bundle):
     body = _readme_snippet().replace("scenes/val/val_00000", str(bundle.path))
     head, guarded = body.split('if __name__ == "__main__":', 1)
     guarded = guarded.split("\n", 1)[1]  # drop the guard's own comment line
-    (tmp_path / "demo.py").write_text(head + textwrap.dedent(guarded))
-    proc = subprocess.run(
-        [sys.executable, "demo.py"],
-        cwd=tmp_path,
-        env=ENV,
-        capture_output=True,
-        text=True,
-        timeout=300,
-    )
+    proc = _run_script(tmp_path, head + textwrap.dedent(guarded))
     assert proc.returncode != 0
     assert 'if __name__ == "__main__":' in proc.stderr and "num_workers=0" in proc.stderr
     assert len(proc.stderr.splitlines()) < 40  # no worker tracebacks on top of the parent's

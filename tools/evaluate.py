@@ -28,7 +28,7 @@ import json
 import os
 import sys
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
 import hydra
@@ -41,7 +41,6 @@ from tqdm import tqdm
 from mapping.evaluate import load_ensemble
 from mapping.projection import ProjectionConfig
 from mapping.train import segmenter_for
-from mjnav.categories import CATEGORY_ID, FREE_SPACE, NUM_CATEGORIES
 from mjnav.children import die_with_parent
 from mjnav.cli import run_tool
 from mjnav.errors import ConfigError
@@ -117,40 +116,21 @@ def _episodes(cfg: EvaluateConfig) -> tuple[list[Episode], Path]:
     return eps, scenes
 
 
-def house_truth(bundle) -> HouseTruth:
-    """A bundle's grids as the policy sees them."""
-    return HouseTruth.from_grids(
-        bundle.semantic,
-        bundle.sem_spec,  # the bundle's grid frames are mjnav.geometry.GridFrame
-        bundle.navigation,
-        bundle.nav_spec,
-        NUM_CATEGORIES,
-        FREE_SPACE,
-    )
-
-
 def house_jobs(scene_dir: Path, items: list[tuple[Episode, bool]], task: TaskConfig, record: set):
     """The engine's jobs for (episode, oracle_stop) pairs of one house."""
     bundle = load_bundle(scene_dir)
-    goals, truth = SceneGoals.from_bundle(bundle), house_truth(bundle)
-    jobs = []
-    for ep, stop in items:
-        jobs.append(
-            Job(
-                key=(ep.episode_id, stop),
-                scene=str(scene_dir),
-                tracker=EpisodeTracker(
-                    ep, goals, TaskConfig(**{**asdict(task), "oracle_stop": stop})
-                ),
-                targets=[CATEGORY_ID[c] for c in ep.object_categories],
-                names={CATEGORY_ID[c]: c for c in ep.object_categories},
-                start_pose=np.array([*ep.start_position[:2], ep.start_yaw]),
-                own_stop=not stop,
-                truth=truth,
-                record=(ep.episode_id, stop) in record,
-            )
+    goals, truth = SceneGoals.from_bundle(bundle), HouseTruth.from_bundle(bundle)
+    return [
+        Job.from_episode(
+            ep,
+            stop,
+            str(scene_dir),
+            EpisodeTracker(ep, goals, replace(task, oracle_stop=stop)),
+            truth,
+            record=(ep.episode_id, stop) in record,
         )
-    return jobs
+        for ep, stop in items
+    ]
 
 
 def map_source(cfg: EvaluateConfig, camera_height_m: float) -> MapSource:
