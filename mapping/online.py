@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import torch
 
+from mapping.evidence import ObservationCounts
 from mapping.global_map import GlobalMaps, update_many
 from mapping.models import Ensemble
 from mapping.projection import (
@@ -104,6 +105,7 @@ class OnlineMapper:
         segmenter: torch.nn.Module | None = None,
         predict_every: int = 1,
         micro_batch: int = 8,
+        evidence_range_m: float = 4.0,
     ):
         if predict_every < 1:
             raise ValueError(f"mapping.predict_every={predict_every} must be >= 1")
@@ -113,6 +115,9 @@ class OnlineMapper:
         self.K = torch.as_tensor(K, dtype=torch.float32)
         self.segmenter = segmenter
         self.maps: list[GlobalMaps | None] = [None] * batch
+        # what each agent observed itself, point by point (mapping.evidence), within this range
+        self.counts: list[ObservationCounts | None] = [None] * batch
+        self.evidence_range_m = evidence_range_m
         # per agent, the window's steps so far: (visible points, their labels, pose)
         self._frames: list[list[tuple[torch.Tensor, torch.Tensor, torch.Tensor]]] = [
             [] for _ in range(batch)
@@ -124,6 +129,7 @@ class OnlineMapper:
         """Agent ``i`` starts a new episode on a global grid at ``origin`` of ``shape`` cells."""
         n = self.proj.num_classes
         self.maps[i] = GlobalMaps(1, n, shape, origin, self.proj.cell_m)
+        self.counts[i] = ObservationCounts(shape, origin, self.proj, self.evidence_range_m)
         self._frames[i] = []
         self._steps[i] = 0
         _zero_rows(self.states, i)
@@ -145,8 +151,8 @@ class OnlineMapper:
 
     def step(self, agents: list[int], depth, labels, poses) -> None:
         """One step of ``agents`` (indices into the batch): depth (A, H, W) m, labels (A, H, W)
-        category ids, poses (A, 3); updates their global maps (with ``predict_every`` > 1,
-        only the agents whose ensemble predicts this step)."""
+        category ids, poses (A, 3); updates their observation counts and global maps (with
+        ``predict_every`` > 1, only the agents whose ensemble predicts this step)."""
         if not agents:
             return
         depth = torch.as_tensor(depth, dtype=torch.float32)
@@ -159,6 +165,7 @@ class OnlineMapper:
                 self._frames[i] = []
                 _zero_rows(self.states, i)
             self._frames[i].append((*visible[j], poses[j]))
+            self.counts[i].add(*visible[j], poses[j])
         rows = [j for j, i in enumerate(agents) if self.ensemble is None or self._predicts(i)]
         for i in agents:
             self._steps[i] += 1

@@ -103,6 +103,97 @@ def toward_minimum(
     return MOVE_FORWARD
 
 
+def segment_clear(passable: np.ndarray, a: np.ndarray, b: np.ndarray) -> bool:
+    """Whether the straight segment from ``a`` to ``b`` ((row, col), fractional; cell (r, c)
+    spans r − 0.5 … r + 0.5 around its centre) stays on ``passable`` cells, sampled every
+    quarter cell (``a``'s own cell is not checked)."""
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    n = max(int(np.ceil(np.abs(b - a).max() * 4)), 1)
+    t = np.arange(1, n + 1) / n
+    pts = np.floor(a + (b - a) * t[:, None] + 0.5).astype(int)
+    h, w = passable.shape
+    if (pts < 0).any() or (pts[:, 0] >= h).any() or (pts[:, 1] >= w).any():
+        return False
+    own = (pts == np.floor(a + 0.5).astype(int)).all(1)
+    return bool(passable[pts[~own, 0], pts[~own, 1]].all())
+
+
+def pursue(
+    field: np.ndarray,
+    passable: np.ndarray,
+    position: np.ndarray,
+    yaw: float,
+    lookahead: float,
+    tolerance_rad: float,
+    step: float,
+    turn_rad: float = np.deg2rad(10.0),
+) -> int | None:
+    """The path follower with look-ahead: aim at the lowest cell of ``field`` (a cost field, inf
+    where unreachable) within ``lookahead`` cells of ``position`` ((row, col), fractional) that
+    a straight line on ``passable`` reaches — the path's farthest visible point, so the agent
+    cuts no corner and does not stop and turn at every cell; go forward when the heading error
+    is within ``tolerance_rad`` and the next ``step`` cells along the heading are passable, else
+    turn towards the aim (in place, ``turn_rad`` a turn). Where the way towards the aim is blocked
+    (the step would leave ``passable`` or not lower the cost), the agent steps along its heading
+    if that makes progress, else turns the shorter way to the nearest heading that does — never
+    back and forth between two blocked headings. An agent off ``passable`` (in an obstacle's margin) aims
+    at the lowest cell it can see through any cell of finite cost. None when no reachable cell
+    lies within the look-ahead. ``yaw``: 0 = +col, π/2 = +row."""
+    r, c = int(np.floor(position[0] + 0.5)), int(np.floor(position[1] + 0.5))
+    k = int(np.ceil(lookahead))
+    r0, c0 = max(r - k, 0), max(c - k, 0)
+    patch = field[r0 : r + k + 1, c0 : c + k + 1]
+    rr, cc = np.nonzero(np.isfinite(patch))
+    if len(rr) == 0:
+        return None
+    cells = np.stack([rr + r0, cc + c0], 1)
+    near = ((cells - np.asarray(position)) ** 2).sum(1) <= lookahead**2
+    cells = cells[near]
+    if len(cells) == 0:
+        return None
+    order = np.argsort(field[cells[:, 0], cells[:, 1]], kind="stable")
+    inside = 0 <= r < field.shape[0] and 0 <= c < field.shape[1] and passable[r, c]
+    ok = passable if inside else np.isfinite(field)
+    aim = None
+    here = field[r, c] if 0 <= r < field.shape[0] and 0 <= c < field.shape[1] else np.inf
+    for i in order[:64]:
+        if field[tuple(cells[i])] >= here:
+            break  # nothing lower is visible
+        if segment_clear(ok, position, cells[i]):
+            aim = cells[i]
+            break
+    if aim is None:  # no lower cell in sight: the lowest one nearby, as toward_minimum does
+        aim = cells[order[0]]
+    heading = np.arctan2(aim[0] - position[0], aim[1] - position[1])
+    err = float(wrap_angle(heading - yaw))
+    pos = np.asarray(position, float)
+
+    def gains(turns: int) -> bool:  # a step after ``turns`` turns is clear and lowers the cost
+        a = yaw + turns * turn_rad
+        end = pos + step * np.array([np.sin(a), np.cos(a)])
+        e = np.floor(end + 0.5).astype(int)
+        if not (0 <= e[0] < field.shape[0] and 0 <= e[1] < field.shape[1]):
+            return False
+        return bool(field[e[0], e[1]] < here and segment_clear(ok, pos, end))
+
+    toward = int(np.round(err / turn_rad))
+    if toward == 0 or abs(err) <= tolerance_rad:
+        if gains(0):
+            return MOVE_FORWARD
+    elif gains(toward):  # the way towards the aim is open: turn to it
+        return TURN_LEFT if err > 0 else TURN_RIGHT
+    # the way towards the aim is blocked (a corner, a bumped obstacle): step along if the heading
+    # now makes progress, else turn the shorter way to the nearest heading that does
+    if toward != 0 and gains(0):
+        return MOVE_FORWARD
+    n = int(np.ceil(np.pi / turn_rad))
+    for j in range(1, n + 1):
+        for turns in (j, -j) if err >= 0 else (-j, j):
+            if gains(turns):
+                return TURN_LEFT if turns > 0 else TURN_RIGHT
+    return TURN_LEFT if err > 0 else TURN_RIGHT
+
+
 def fmm_distance(
     free: np.ndarray,
     sources: np.ndarray,

@@ -1,9 +1,22 @@
 """The multi-object agent: a semantic map (μ, σ per class), goal selection (eq. 3.3), the local
 planner, and the stop decision, turned into one action per step.
 
-Maps come from outside as plain arrays on a global grid (``origin``, ``cell_m``): the L2M
-ensemble's predictions, or the ground truth for the oracle baseline. Planning runs on a free-space
-map of the agent's own (which may be finer).
+Maps come from outside (:class:`MapView`, on a global grid ``map_frame``): the L2M ensemble's
+predictions with what the agent observed, or the ground truth for the oracle baseline. The agent
+plans on a free-space map of its own (``free_frame``, which may be finer):
+
+- ``planner.map=observed`` (default): obstacles are what the depth projection observed occupied
+  and where the agent collided; the predicted occupancy only makes unobserved cells dearer to
+  cross (``planner.predicted_cost``), never blocks a cell observed free — a door the agent saw
+  open stays open; unobserved cells are crossed at a cost (``planner.unknown_cost``).
+- ``planner.map=predicted``: mjnav's earlier rule — cells with predicted occupancy below
+  ``planner.occupied_threshold`` are free, the rest blocked.
+
+Own stop (``stop.rule``): ``evidence`` (default) stops where the agent has itself seen a target
+class within reach — enough projected points of the class (the segmenter's labels) within
+``stop.distance_m`` through free space, making up a share of what it saw there, with μ agreeing;
+thresholds calibrated on val map windows (``tools/calibrate_stop.py``). ``thesis``: L2M's rule, a
+cell with μ ≥ ``stop.threshold`` within reach.
 """
 
 from __future__ import annotations
@@ -18,14 +31,76 @@ from policy.goals import (
     Candidate,
     GoalConfig,
     PolicyConfigError,
+    TravelMap,
     select_frontier,
     select_greedy,
     select_path,
 )
-from policy.planner import LocalPlanner, PlannerConfig, goal_region, reachable_goal
+from policy.planner import LocalPlanner, PlannerConfig, goal_region, passable, reachable_goal
 
 FRONTIER = -1  # the category of a frontier goal (exploration, not a target)
 SELECTORS = {"eq33": select_path, "greedy": select_greedy, "frontier": select_greedy}
+STOP_RULES = ("evidence", "thesis")
+
+
+@dataclass
+class MapView:
+    """What an agent gets to know of its map at one step (``map_frame`` unless said)."""
+
+    mu: np.ndarray  # (C, H, W) class probabilities
+    sigma: np.ndarray | None  # (C, H, W) their standard deviation, or None (not asked for)
+    # (H', W') bool on the agent's ``free_frame``: where its centre fits, known exactly (the
+    # oracle's navigation grid); None: the agent builds its own from the layers below
+    free: np.ndarray | None = None
+    occupancy: np.ndarray | None = None  # (H, W) predicted P(occupied)
+    obstacles: np.ndarray | None = None  # (H, W) bool: observed occupied (depth projection)
+    unknown: np.ndarray | None = None  # (H, W) bool: never observed; None: all known
+    labels: np.ndarray | None = None  # (C, H, W) observed points per class (above the floor)
+
+
+@dataclass
+class StopConfig:
+    """Schema of ``agent.stop``: when the agent calls stop itself (see the module docstring)."""
+
+    rule: str = "evidence"  # evidence | thesis
+    distance_m: float = 0.9  # a target this close counts (< the success distance)
+    threshold: float = 0.75  # thesis: μ_c needed (L2M's value)
+    # evidence (tools/calibrate_stop.py): points of the class within reach, their share of the
+    # points seen there, and the best μ_c within reach
+    min_points: int = 20
+    min_share: float = 0.2
+    min_mu: float = 0.1
+
+    def validate(self) -> None:
+        if self.rule not in STOP_RULES:
+            raise PolicyConfigError(
+                f"agent.stop.rule={self.rule!r}: use one of {', '.join(STOP_RULES)}"
+            )
+
+    def passes(self, points: np.ndarray, share: np.ndarray, mu_max: np.ndarray) -> np.ndarray:
+        """The evidence rule on per-class statistics (arrays of one shape)."""
+        return (
+            (np.asarray(points) >= self.min_points)
+            & (np.asarray(share) >= self.min_share)
+            & (np.asarray(mu_max) >= self.min_mu)
+        )
+
+
+def stop_statistics(
+    labels: np.ndarray | None, mu: np.ndarray, reach: np.ndarray, cats: list[int]
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per class of ``cats``, within the ``reach`` cells (bool (h, w)) of a patch: the observed
+    points of the class, their share of all observed points there, and the best μ. ``labels``
+    (C, h, w) point counts; None (a map without observations: the oracle's): μ is the evidence,
+    points and share count as saturated."""
+    mu_max = np.array([mu[c][reach].max() if reach.any() else 0.0 for c in cats])
+    if labels is None:
+        inf = np.full(len(cats), np.inf)
+        return inf, np.ones(len(cats)), mu_max
+    seen = labels[:, reach]
+    total = max(float(seen.sum()), 1.0)
+    points = np.array([float(seen[c].sum()) for c in cats])
+    return points, points / total, mu_max
 
 
 @dataclass
@@ -34,18 +109,17 @@ class AgentConfig:
 
     goals: GoalConfig = field(default_factory=GoalConfig)
     planner: PlannerConfig = field(default_factory=PlannerConfig)
+    stop: StopConfig = field(default_factory=StopConfig)
     # eq33: the thesis's multi-object objective; greedy: one target at a time; frontier: the
     # nearest frontier until a target is seen (maps without prediction)
     strategy: str = "eq33"
-    stop_threshold: float = 0.75  # μ_c needed to stop for a target (L2M's value)
     success_distance_m: float = SUCCESS_DISTANCE_M
     approach_m: float = 0.7  # head for the reachable cells this close to the chosen instance
     explore_m: float = 1.0  # frontier: cells the agent came this close to count as explored
-    stop_distance_m: float = 0.9  # own stop: a confident target cell this close (< success)
 
 
 class MultiObjectAgent:
-    """One episode's agent. ``act`` takes the current maps and pose, returns an action."""
+    """One episode's agent. ``act`` takes the current map view and pose, returns an action."""
 
     def __init__(
         self,
@@ -57,21 +131,28 @@ class MultiObjectAgent:
     ):
         self.cfg = cfg or AgentConfig()
         self.cfg.goals.validate()
+        self.cfg.stop.validate()
+        self.cfg.planner.validate()
         if self.cfg.strategy not in SELECTORS:
             raise PolicyConfigError(
                 f"policy.strategy={self.cfg.strategy!r}: use one of {', '.join(SELECTORS)}"
             )
         self.remaining = list(targets)
         self.map_frame, self.free, self.free_frame = map_frame, free, free_frame
+        self.cost: np.ndarray | None = None  # (H', W') ≥ 1 per metre on free_frame; None: 1
         self.planner = LocalPlanner(self.cfg.planner)
         self.path: list[Candidate] = []
         self.steps_since_plan = 0
         self.failure: str | None = None
         self._frontier: tuple[int, int] | None = None  # the frontier being explored
         self._near: np.ndarray | None = None  # cells the agent has been within explore_m of
-        # free space on the semantic map's grid for the stop check, where ``free`` is on another
-        # (finer, inflated) grid; None: ``free`` itself
+        # free space on the semantic map's grid (goal selection, the stop check), where ``free``
+        # is on another (finer, inflated) grid; None: ``free`` itself
         self.map_free: np.ndarray | None = None
+        # where the agent's centre fits on the semantic map's grid (goal selection), where known
+        # exactly (the oracle's); None: ``map_free`` or ``free`` shrunk by the agent's radius
+        self.map_passable: np.ndarray | None = None
+        self._obstacles: np.ndarray | None = None  # observed obstacles (map_frame), latest view
 
     def target_reached(self, category: int) -> None:
         """The task registered ``category``: drop it and re-plan."""
@@ -88,14 +169,59 @@ class MultiObjectAgent:
         """A new free-space map (same frame) for the next plan."""
         self.free = free
 
-    def _plan(
-        self, pose: np.ndarray, mu: np.ndarray, sigma: np.ndarray, unknown: np.ndarray | None
-    ) -> None:
+    def observe(self, view: MapView) -> None:
+        """Build the planning map from ``view`` (see the module docstring)."""
+        pc = self.cfg.planner
+        self._obstacles = view.obstacles
+        if view.free is not None:
+            self.free, self.cost = view.free, None
+        elif pc.map == "predicted" or view.obstacles is None:
+            if view.occupancy is not None:
+                self.free, self.cost = view.occupancy < pc.occupied_threshold, None
+        else:
+            self.free = ~view.obstacles
+            cost = None
+            if view.unknown is not None and view.unknown.any():
+                extra = pc.unknown_cost
+                if view.occupancy is not None:
+                    extra = extra + pc.predicted_cost * view.occupancy
+                cost = np.where(view.unknown, 1.0 + extra, 1.0)
+            self.cost = cost
+        if self.planner.field is not None and self.steps_since_plan % pc.refresh_every == 0:
+            self.planner.update_map(self.free, self.cost)
+
+    # -- goals ---------------------------------------------------------------------------------
+    def travel_map(self) -> TravelMap | None:
+        """The map geodesic legs are measured on (the semantic map's grid); None with the
+        thesis's Euclidean legs."""
+        if self.cfg.goals.legs != "geodesic":
+            return None
+        pc = self.cfg.planner
+        same = self.free_frame.same_as(self.map_frame)
+        if same:
+            free = self.free & ~self.planner.blocked_on(self.free.shape)
+            ok = passable(free, pc)
+            cost = self.cost
+        elif self.map_passable is not None:
+            ok, cost = self.map_passable, None
+        else:
+            free = (
+                self.map_free if self.map_free is not None else np.ones(self.map_frame.shape, bool)
+            )
+            ok = passable(free, PlannerConfig(cell_m=self.map_frame.cell_m))
+            cost = None
+        return TravelMap(ok, self.map_frame.cell_m, cost)
+
+    def _plan(self, pose: np.ndarray, view: MapView, unknown: np.ndarray | None) -> None:
+        mu = view.mu
+        sigma = view.sigma if view.sigma is not None else np.zeros_like(mu)
         start = self.map_frame.cell(pose)
-        self.path = SELECTORS[self.cfg.strategy](start, mu, sigma, self.remaining, self.cfg.goals)
+        self.path = SELECTORS[self.cfg.strategy](
+            start, mu, sigma, self.remaining, self.cfg.goals, self.travel_map(), self.path
+        )
         if self.cfg.strategy == "frontier":
             # only targets the map has actually seen; else explore
-            self.path = [c for c in self.path if c.mu >= self.cfg.stop_threshold]
+            self.path = [c for c in self.path if c.mu >= self.cfg.stop.threshold]
             if not self.path and unknown is not None:
                 cell = self._kept_frontier(pose, unknown)
                 if cell is None:
@@ -126,7 +252,7 @@ class MultiObjectAgent:
         if goal is None:
             self.path = []
             return
-        self.planner.set_goal(self.free, goal)
+        self.planner.set_goal(self.free, goal, self.cost)
 
     def _passed(self, pose: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
         if self._near is None or self._near.shape != shape:
@@ -182,55 +308,77 @@ class MultiObjectAgent:
         )
         return mine[r[:, None], c[None, :]]
 
-    def should_stop(self, pose: np.ndarray, mu: np.ndarray) -> bool:
-        """The agent's own stop: its map says, with μ above the threshold, that a remaining
-        target lies within ``stop_distance_m`` — measured around the obstacles of its free-space
-        map where that map shares the semantic map's grid (not through a wall)."""
+    def _window(self, pose: np.ndarray):
+        """The patch of the semantic grid around the agent that ``stop.distance_m`` can reach:
+        its slices and the cells within that straight-line distance."""
+        dist = self.cfg.stop.distance_m
         r, c = self.map_frame.cell(pose)
-        rad = int(np.ceil(self.cfg.stop_distance_m / self.map_frame.cell_m))
-        h, w = mu.shape[1:]
+        rad = int(np.ceil(dist / self.map_frame.cell_m))
+        h, w = self.map_frame.shape
         r0, r1, c0, c1 = max(r - rad, 0), min(r + rad + 1, h), max(c - rad, 0), min(c + rad + 1, w)
         rr, cc = np.ogrid[r0 - r : r1 - r, c0 - c : c1 - c]
-        near = (rr**2 + cc**2) * self.map_frame.cell_m**2 <= self.cfg.stop_distance_m**2
-        confident = [
-            cat
-            for cat in self.remaining
-            if (mu[cat, r0:r1, c0:c1][near] >= self.cfg.stop_threshold).any()
-        ]
-        free_map = self.map_free if self.map_free is not None else self.free
-        if not confident or free_map.shape != mu.shape[1:]:
-            return bool(confident)
-        # distance from the agent through free space (the target's own cells are entered)
-        free = free_map[r0:r1, c0:c1].copy()
-        free[r - r0, c - c0] = True
-        here = np.zeros(free.shape, bool)
-        here[r - r0, c - c0] = True
-        for cat in confident:
-            hit = mu[cat, r0:r1, c0:c1] >= self.cfg.stop_threshold
-            d = fmm_distance(free | hit, here, self.map_frame.cell_m)
-            if (hit & near & (d <= self.cfg.stop_distance_m)).any():
-                return True
-        return False
+        near = (rr**2 + cc**2) * self.map_frame.cell_m**2 <= dist**2
+        return (slice(r0, r1), slice(c0, c1)), near
 
-    def act(
-        self,
-        pose: np.ndarray,
-        mu: np.ndarray,
-        sigma: np.ndarray,
-        collided: bool,
-        own_stop: bool,
-        unknown: np.ndarray | None = None,
-    ) -> int:
-        """The next action; with ``own_stop`` the agent decides when to stop. ``unknown``:
-        cells of the free-space frame never observed (the frontier strategy explores them;
-        cells the agent passed within ``explore_m`` of count as explored even if the camera never
-        saw them — the floor right beside furniture is below its field of view)."""
+    def _reach(self, pose: np.ndarray, hit: np.ndarray | None = None):
+        """The cells of :meth:`_window` within ``stop.distance_m`` of the agent around the
+        obstacles of its map (where that map shares the semantic grid; ``hit`` cells of the
+        patch may be entered): (slices, mask)."""
+        sl, near = self._window(pose)
+        if self.map_free is not None:
+            free_map = self.map_free
+        elif self.free.shape == tuple(self.map_frame.shape):
+            free_map = self.free & ~self.planner.blocked_on(self.free.shape)
+        else:
+            return sl, near
+        r, c = self.map_frame.cell(pose)
+        r, c = r - sl[0].start, c - sl[1].start
+        free = free_map[sl].copy()
+        if hit is not None:
+            free |= hit
+        free[r, c] = True
+        here = np.zeros(free.shape, bool)
+        here[r, c] = True
+        d = fmm_distance(free, here, self.map_frame.cell_m)
+        return sl, near & (d <= self.cfg.stop.distance_m)
+
+    def should_stop(self, pose: np.ndarray, view: MapView) -> bool:
+        """The agent's own stop (``stop.rule``, see the module docstring), for any remaining
+        target within reach — measured around the obstacles of its free-space map where that
+        map shares the semantic map's grid (not through a wall)."""
+        st, mu = self.cfg.stop, view.mu
+        if st.rule == "thesis":
+            sl, near = self._reach(pose)
+            confident = [c for c in self.remaining if (mu[c][sl][near] >= st.threshold).any()]
+            for cat in confident:  # the target's own cells are entered
+                hit = mu[cat][sl] >= st.threshold
+                sl, reach = self._reach(pose, hit)
+                if (hit & reach).any():
+                    return True
+            return False
+        labels = view.labels
+        sl, _ = self._window(pose)
+        hit = None if labels is None else labels[:, sl[0], sl[1]].sum(0) > 0
+        sl, reach = self._reach(pose, hit)
+        patch = None if labels is None else labels[:, sl[0], sl[1]]
+        points, share, mu_max = stop_statistics(patch, mu[:, sl[0], sl[1]], reach, self.remaining)
+        return bool(st.passes(points, share, mu_max).any())
+
+    def act(self, pose: np.ndarray, view: MapView, collided: bool, own_stop: bool) -> int:
+        """The next action; with ``own_stop`` the agent decides when to stop. ``view.unknown``:
+        cells never observed (the frontier strategy explores them; cells the agent passed within
+        ``explore_m`` of count as explored even if the camera never saw them — the floor right
+        beside furniture is below its field of view)."""
+        self.observe(view)
+        unknown = view.unknown
+        if unknown is not None and unknown.shape != self.free.shape:
+            unknown = None
         if unknown is not None:
             unknown = unknown & ~self._passed(pose, unknown.shape)
-        if own_stop and self.should_stop(pose, mu):
+        if own_stop and self.should_stop(pose, view):
             return STOP
         if self.will_plan:
-            self._plan(pose, mu, sigma if sigma is not None else np.zeros_like(mu), unknown)
+            self._plan(pose, view, unknown)
         self.steps_since_plan += 1
         if not self.path:
             self.failure = "no_target_seen"

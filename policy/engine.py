@@ -46,7 +46,6 @@ class LoopConfig:
     no_path_steps: int = 60  # this many steps without a path or goal in a row: failed, "no_path"
     stuck_window: int = 100  # moved less than ``stuck_distance_m`` over this many steps: "stuck"
     stuck_distance_m: float = 0.5
-    occupied_threshold: float = 0.5  # map cells at least this likely occupied are not free
     in_flight: int = 16  # episodes run at once (mixed schedule), or per chunk (per_house)
     schedule: str = "mixed"  # mixed | per_house (see policy.engine)
 
@@ -263,18 +262,14 @@ class Engine:
             agent, job = ep.agent, ep.job
             recording = self.on_step is not None and job.record
             view = self.source.view(gids[k], agent.will_plan or recording)
-            if view.free is not None:
-                agent.update_free(view.free)
             agent.failure = None
-            actions[id(h)][local] = agent.act(
-                pose[k], view.mu, view.sigma, ep.collided, job.own_stop, view.unknown
-            )
+            actions[id(h)][local] = agent.act(pose[k], view, ep.collided, job.own_stop)
             if recording:
                 self.on_step(
                     gids[k],
                     job,
                     agent,
-                    {"pose": pose[k], "mu": view.mu, "sigma": view.sigma, "free": view.free},
+                    {"pose": pose[k], "mu": view.mu, "sigma": view.sigma, "free": agent.free},
                 )
         t.planning += time.perf_counter() - t0
         t0 = time.perf_counter()

@@ -1,19 +1,32 @@
 """Goal selection with uncertainty (L2M eq. 2.6–2.8; the thesis's multi-object objective eq. 3.3).
 
 Maps are (C, H, W) arrays in the global grid: ``mu`` the ensemble's mean class probabilities,
-``sigma`` their standard deviation. Positions are grid cells (row, col); distances in cells.
+``sigma`` their standard deviation. Positions are grid cells (row, col).
+
+Two ways to measure eq. 3.3's legs (``GoalConfig.legs``):
+
+- ``geodesic`` (default): on the map the agent has (:class:`TravelMap`: where its centre fits,
+  and what each metre costs), by fast marching — one field per candidate instance of all classes
+  but one, plus one from the agent; a leg ends where the agent would stand to reach the instance
+  (within ``approach_m`` of it). Candidates the agent cannot reach and combinations with an
+  untraversable leg are dropped (the thesis: "untraversable paths discarded"); candidates that
+  score alike are ranked by distance, and so are paths. The route's length counts in full
+  (``discount_legs``: as eq. 3.3 writes it, later legs discounted by α0).
+- ``euclidean``: the thesis's exact policy — straight-line legs and visiting order, top-k by
+  score alone, no traversability check.
 """
 
 from __future__ import annotations
 
 import itertools
-from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from scipy import ndimage
 
-from mjnav.geometry import wrap_angle
+from mjnav.geometry import fmm_distance, wrap_angle
+
+LEGS = ("geodesic", "euclidean")
 
 
 class PolicyConfigError(ValueError):
@@ -33,8 +46,25 @@ class GoalConfig:
     # map's most likely places for a class, however unsure the map is (L2M takes the arg max)
     relative_score: float = 0.5
     replan_every: int = 20
+    legs: str = "geodesic"  # geodesic | euclidean (the thesis's; see the module docstring)
+    # candidates whose scores differ by less than this are ties (ranked by distance)
+    tie_tolerance: float = 0.02
+    # hysteresis: a new path replaces the one being followed only if its eq. 3.3 score is higher
+    # by this much (0.1 ≈ 10 cells of α2-weighted leg, or 0.1 of μ)
+    switch_margin: float = 0.1
+    # geodesic legs end within this distance of an instance (where the agent stands to reach it;
+    # the own stop counts a target within 0.9 m)
+    approach_m: float = 0.9
+    # geodesic legs: eq. 3.3 discounts each node's term, its leg included; mjnav discounts the
+    # nodes' μ + α1σ only and counts the route's length in full (a later leg is walked all the
+    # same). true: the discounted legs of eq. 3.3 as written (the euclidean policy always is)
+    discount_legs: bool = False
 
     def validate(self) -> None:
+        if self.legs not in LEGS:
+            raise PolicyConfigError(
+                f"policy.goals.legs={self.legs!r}: use one of {', '.join(LEGS)}"
+            )
         if self.alpha0 <= 1:
             raise PolicyConfigError(
                 f"policy.alpha0={self.alpha0} must be > 1 (later targets weigh less)"
@@ -49,6 +79,10 @@ class Candidate:
     cell: tuple[int, int]
     mu: float
     sigma: float
+    # the instance's cells (K, 2) on the map's grid: its blob (geodesic legs start and end
+    # near it, hysteresis recognises it again); None: the cell alone
+    cells: np.ndarray | None = field(default=None, repr=False)
+    score: float = 0.0  # its best cell's μ + α1σ (the ranking)
 
     def ucb(self, alpha1: float) -> float:
         return self.mu + alpha1 * self.sigma
@@ -59,18 +93,18 @@ def ucb_map(mu: np.ndarray, sigma: np.ndarray, alpha1: float) -> np.ndarray:
     return mu + alpha1 * sigma
 
 
-def top_k_instances(
+def instances(
     score: np.ndarray,
     mu: np.ndarray,
     sigma: np.ndarray,
     category: int,
-    k: int,
     min_score: float,
     relative_score: float = 0.0,
 ) -> list[Candidate]:
-    """The k best *distinct instances* of one class: connected blobs of cells scoring at least
-    ``min_score`` (not k neighbouring cells of one blob), ranked by their best score, each placed
-    at its score-weighted centre (or its best cell, where the centre falls outside the blob)."""
+    """Every *distinct instance* of one class: connected blobs of cells scoring at least
+    ``min_score`` and ``relative_score`` × the class's best score (not neighbouring cells of one
+    blob), ranked by their best score (stable: raster order among equals), each placed at its
+    score-weighted centre (or its best cell, where the centre falls outside the blob)."""
     top = float(score.max()) if score.size else 0.0
     if top <= 0:
         return []
@@ -82,13 +116,203 @@ def top_k_instances(
     peaks = ndimage.maximum(score, labels, index)
     centres = ndimage.center_of_mass(score, labels, index)
     best_cells = ndimage.maximum_position(score, labels, index)
+    slices = ndimage.find_objects(labels)
     out = []
-    for i in np.argsort(-np.asarray(peaks), kind="stable")[:k]:
+    for i in np.argsort(-np.asarray(peaks), kind="stable"):
         cell = tuple(int(round(v)) for v in centres[i])
         if labels[cell] != i + 1:
             cell = tuple(int(v) for v in best_cells[i])
-        out.append(Candidate(category, cell, float(mu[cell]), float(sigma[cell])))
+        sl = slices[i]
+        cells = np.argwhere(labels[sl] == i + 1) + [sl[0].start, sl[1].start]
+        out.append(
+            Candidate(category, cell, float(mu[cell]), float(sigma[cell]), cells, float(peaks[i]))
+        )
     return out
+
+
+def top_k_instances(
+    score: np.ndarray,
+    mu: np.ndarray,
+    sigma: np.ndarray,
+    category: int,
+    k: int,
+    min_score: float,
+    relative_score: float = 0.0,
+) -> list[Candidate]:
+    """The k best :func:`instances` by score alone (the thesis's ranking)."""
+    return instances(score, mu, sigma, category, min_score, relative_score)[:k]
+
+
+def rank_by_distance(
+    cands: list[Candidate], distance: list[float], k: int, tie_tolerance: float
+) -> list[tuple[Candidate, float]]:
+    """The k best of ``cands`` (ranked by score, as :func:`instances` returns them) with their
+    ``distance``: a run of candidates scoring within ``tie_tolerance`` of the run's best is
+    ranked nearest first; unreachable ones (inf) are dropped."""
+    pairs = [(c, d) for c, d in zip(cands, distance, strict=True) if np.isfinite(d)]
+    pairs.sort(key=lambda p: -p[0].score)  # stable: ties keep their order until ranked below
+    out: list[tuple[Candidate, float]] = []
+    i = 0
+    while i < len(pairs) and len(out) < k:
+        j = i
+        while j < len(pairs) and pairs[i][0].score - pairs[j][0].score <= tie_tolerance:
+            j += 1
+        out.extend(sorted(pairs[i:j], key=lambda p: p[1]))
+        i = j
+    return out[:k]
+
+
+@dataclass
+class TravelMap:
+    """The map geodesic legs are measured on: ``passable`` (H, W) bool — where the agent's centre
+    fits — on the semantic map's grid (cells of ``cell_m``), and ``cost`` (H, W) ≥ 1: what a
+    metre through each cell counts (None: 1 everywhere; the planner makes unobserved cells and
+    predicted obstacles dearer)."""
+
+    passable: np.ndarray
+    cell_m: float
+    cost: np.ndarray | None = None
+
+    def field(self, sources: np.ndarray) -> np.ndarray:
+        """Cost (m) from the ``sources`` cells (bool (H, W)) to every cell; inf: unreachable."""
+        speed = None if self.cost is None else 1.0 / self.cost
+        return fmm_distance(self.passable, sources, self.cell_m, order=1, speed=speed)
+
+    def near(self, cand: Candidate, approach_m: float) -> np.ndarray:
+        """The passable cells within ``approach_m`` (straight line) of the instance's cells:
+        where the agent stands when it reaches it (bool (H, W); all False if none)."""
+        cells = cand.cells if cand.cells is not None else np.asarray([cand.cell])
+        pad = int(np.ceil(approach_m / self.cell_m)) + 1
+        h, w = self.passable.shape
+        r0, c0 = np.maximum(cells.min(0) - pad, 0)
+        r1, c1 = np.minimum(cells.max(0) + pad + 1, (h, w))
+        blob = np.zeros((r1 - r0, c1 - c0), bool)
+        blob[cells[:, 0] - r0, cells[:, 1] - c0] = True
+        dist = ndimage.distance_transform_edt(~blob) * self.cell_m
+        out = np.zeros((h, w), bool)
+        out[r0:r1, c0:c1] = (dist <= approach_m) & self.passable[r0:r1, c0:c1]
+        return out
+
+    def snap(self, cell: tuple[int, int], radius_m: float = 0.5) -> tuple[int, int] | None:
+        """The passable cell nearest to ``cell`` within ``radius_m`` (the agent's own cell may
+        lie in an obstacle's margin); None when there is none."""
+        if self.passable[cell]:
+            return cell
+        k = int(np.ceil(radius_m / self.cell_m))
+        r0, c0 = max(cell[0] - k, 0), max(cell[1] - k, 0)
+        patch = np.argwhere(self.passable[r0 : cell[0] + k + 1, c0 : cell[1] + k + 1])
+        if len(patch) == 0:
+            return None
+        best = patch[np.argmin(((patch + [r0, c0] - np.asarray(cell)) ** 2).sum(1))]
+        return int(best[0] + r0), int(best[1] + c0)
+
+
+def _same_instance(a: Candidate, b: Candidate, cell_tolerance: int = 5) -> bool:
+    """Whether candidate ``b`` (of a new plan) is the instance ``a`` (of the last one) again."""
+    if a.category != b.category:
+        return False
+    if b.cells is not None and (np.abs(b.cells - np.asarray(a.cell)).max(1) == 0).any():
+        return True
+    return bool(np.abs(np.subtract(a.cell, b.cell)).max() <= cell_tolerance)
+
+
+def geodesic_paths(
+    start: tuple[int, int],
+    per_class: list[list[Candidate]],
+    travel: TravelMap,
+    cfg: GoalConfig,
+) -> list[tuple[float, float, list[Candidate]]]:
+    """Every combination of one candidate per class, in its shortest geodesic visiting order:
+    (eq. 3.3 score, route length m, path), untraversable ones left out. Candidates are
+    re-ranked first (:func:`rank_by_distance`: the k best, ties nearest first, unreachable ones
+    dropped); classes with no reachable candidate are left out of the combinations. One field
+    from the agent and one per candidate of every class but the one with the most candidates:
+    every leg touches a class with a field (legs are symmetric)."""
+    s = travel.snap(start)
+    if s is None:
+        return []
+    src = np.zeros(travel.passable.shape, bool)
+    src[s] = True
+    from_start = travel.field(src)
+    nears = [[travel.near(c, cfg.approach_m) for c in cands] for cands in per_class]
+
+    def reach(fld: np.ndarray, near: np.ndarray) -> float:
+        return float(fld[near].min()) if near.any() else np.inf
+
+    ranked: list[list[tuple[Candidate, np.ndarray]]] = []
+    for cands, ns in zip(per_class, nears, strict=True):
+        near_of = {id(c): n for c, n in zip(cands, ns, strict=True)}
+        keep = rank_by_distance(cands, [reach(from_start, n) for n in ns], cfg.k, cfg.tie_tolerance)
+        if keep:
+            ranked.append([(c, near_of[id(c)]) for c, _ in keep])
+    if not ranked:
+        return []
+    # fields from the candidates of every class but the one with the most candidates
+    spoke = int(np.argmax([len(r) for r in ranked]))
+    fields = {
+        id(c): travel.field(near) for ci, r in enumerate(ranked) if ci != spoke for c, near in r
+    }
+    leg_cache: dict[tuple[int, int], float] = {}
+
+    def leg(a: tuple[Candidate, np.ndarray], b: tuple[Candidate, np.ndarray]) -> float:
+        key = (id(a[0]), id(b[0]))
+        if key not in leg_cache:
+            v = reach(fields[key[0]], b[1]) if key[0] in fields else reach(fields[key[1]], a[1])
+            leg_cache[key] = leg_cache[(key[1], key[0])] = v
+        return leg_cache[key]
+
+    first = {id(c): reach(from_start, n) for r in ranked for c, n in r}
+    out = []
+    for combo in itertools.product(*ranked):
+        best_len, best_perm = np.inf, None
+        for perm in itertools.permutations(combo):
+            length = first[id(perm[0][0])] + sum(
+                leg(a, b) for a, b in zip(perm[:-1], perm[1:], strict=True)
+            )
+            if length < best_len:
+                best_len, best_perm = length, perm
+        if best_perm is None or not np.isfinite(best_len):
+            continue
+        legs = [first[id(best_perm[0][0])]] + [
+            leg(a, b) for a, b in zip(best_perm[:-1], best_perm[1:], strict=True)
+        ]
+        path = [c for c, _ in best_perm]
+        if cfg.discount_legs:  # eq. 3.3 as written: later legs count less
+            score = sum(
+                cfg.alpha0 ** (-j) * (c.ucb(cfg.alpha1) - cfg.alpha2 * d / travel.cell_m)
+                for j, (c, d) in enumerate(zip(path, legs, strict=True))
+            )
+        else:  # the route is walked whatever the map's confidence: its length in full
+            score = (
+                sum(cfg.alpha0 ** (-j) * c.ucb(cfg.alpha1) for j, c in enumerate(path))
+                - cfg.alpha2 * best_len / travel.cell_m
+            )
+        out.append((float(score), float(best_len), path))
+    return out
+
+
+def choose(
+    scored: list[tuple[float, float, list[Candidate]]],
+    current: list[Candidate] | None,
+    margin: float,
+) -> list[Candidate]:
+    """The best of ``scored`` paths (highest score; equal scores: the shorter route) — unless a
+    path that goes on to the instance being approached (``current[0]``) is within ``margin`` of
+    it: then the best such path (hysteresis)."""
+    if not scored:
+        return []
+
+    def key(p):
+        return (-round(p[0], 9), p[1])
+
+    best = min(scored, key=key)
+    if current:
+        kept = [p for p in scored if _same_instance(current[0], p[2][0])]
+        if kept:
+            k = min(kept, key=key)
+            if best[0] < k[0] + margin:
+                return k[2]
+    return best[2]
 
 
 def visiting_order(start: np.ndarray, nodes: list[Candidate]) -> list[Candidate]:
@@ -115,31 +339,37 @@ def path_score(start: np.ndarray, path: list[Candidate], cfg: GoalConfig) -> flo
     return float(total)
 
 
+def _per_class(mu, sigma, targets, cfg, k):
+    score = ucb_map(mu, sigma, cfg.alpha1)
+    out = [
+        instances(score[c], mu[c], sigma[c], c, cfg.min_score, cfg.relative_score)[:k]
+        for c in targets
+    ]
+    return [cands for cands in out if cands]
+
+
 def select_path(
     start: tuple[int, int],
     mu: np.ndarray,
     sigma: np.ndarray,
     targets: list[int],
     cfg: GoalConfig,
-    traversable: Callable[[tuple[int, int], tuple[int, int]], bool] | None = None,
+    travel: TravelMap | None = None,
+    current: list[Candidate] | None = None,
 ) -> list[Candidate]:
-    """The best path through one candidate per remaining target class (eq. 3.3): top-k instances
-    per class, every combination ordered by its shortest straight-line tour, paths with an
-    untraversable leg dropped. Empty when no class has a candidate."""
+    """The best path through one candidate per remaining target class (eq. 3.3). Geodesic legs
+    (``cfg.legs``, needs ``travel``; see the module docstring): every instance is a candidate
+    before :func:`geodesic_paths` keeps the k best reachable ones per class; ``current`` (the
+    path being followed) is kept unless a new one beats it by ``cfg.switch_margin``. Euclidean
+    legs (the thesis): top-k instances per class by score, every combination ordered by its
+    shortest straight-line tour. Empty when no class has a (reachable) candidate."""
     cfg.validate()
-    score = ucb_map(mu, sigma, cfg.alpha1)
-    per_class = [
-        top_k_instances(score[c], mu[c], sigma[c], c, cfg.k, cfg.min_score, cfg.relative_score)
-        for c in targets
-    ]
-    per_class = [cands for cands in per_class if cands]
+    if cfg.legs == "geodesic" and travel is not None:
+        per_class = _per_class(mu, sigma, targets, cfg, None)
+        return choose(geodesic_paths(start, per_class, travel, cfg), current, cfg.switch_margin)
     best, best_score = [], -np.inf
-    for combo in itertools.product(*per_class):
+    for combo in itertools.product(*_per_class(mu, sigma, targets, cfg, cfg.k)):
         path = visiting_order(np.asarray(start), list(combo))
-        if traversable is not None:
-            legs = zip([start] + [c.cell for c in path[:-1]], [c.cell for c in path], strict=True)
-            if not all(traversable(a, b) for a, b in legs):
-                continue
         s = path_score(np.asarray(start), path, cfg)
         if s > best_score:
             best, best_score = path, s
@@ -147,17 +377,28 @@ def select_path(
 
 
 def select_greedy(
-    start: tuple[int, int], mu: np.ndarray, sigma: np.ndarray, targets: list[int], cfg: GoalConfig
+    start: tuple[int, int],
+    mu: np.ndarray,
+    sigma: np.ndarray,
+    targets: list[int],
+    cfg: GoalConfig,
+    travel: TravelMap | None = None,
+    current: list[Candidate] | None = None,
 ) -> list[Candidate]:
     """Baseline: L2M's single-object policy applied to the targets one by one — the candidate
-    with the best μ + α1σ − α2·d over all remaining classes, alone (no look-ahead)."""
+    with the best μ + α1σ − α2·d over all remaining classes, alone (no look-ahead); d geodesic
+    or straight as ``cfg.legs`` says."""
     cfg.validate()
-    score = ucb_map(mu, sigma, cfg.alpha1)
+    if cfg.legs == "geodesic" and travel is not None:
+        scored = [
+            p
+            for cands in _per_class(mu, sigma, targets, cfg, None)
+            for p in geodesic_paths(start, [cands], travel, cfg)
+        ]
+        return choose(scored, current, cfg.switch_margin)
     best, best_score = [], -np.inf
-    for c in targets:
-        for cand in top_k_instances(
-            score[c], mu[c], sigma[c], c, cfg.k, cfg.min_score, cfg.relative_score
-        ):
+    for cands in _per_class(mu, sigma, targets, cfg, cfg.k):
+        for cand in cands:
             s = cand.ucb(cfg.alpha1) - cfg.alpha2 * float(
                 np.linalg.norm(np.subtract(cand.cell, start))
             )

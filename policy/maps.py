@@ -4,7 +4,7 @@ The evaluation engine (:mod:`policy.engine`) holds a batch of agents; a map sour
 maps. Each step it gets the observations of the agents still running (``step``), and each agent
 reads its own views (``view``): μ (C, H, W) class probabilities on the semantic grid, σ their
 standard deviation (or None), the free space the planner may use, and the cells never observed
-(or None). A source also builds the agent that suits its maps (``agent``): the oracle plans on
+(or None), and what the agent itself observed (obstacles, label points). A source also builds the agent that suits its maps (``agent``): the oracle plans on
 the true, finer navigation grid; projection-only maps explore frontiers.
 
     L2MMaps          the L2M ensemble online (mapping.online.OnlineMapper) — the thesis's method
@@ -25,7 +25,7 @@ from mapping.online import OnlineMapper
 from mapping.projection import OCCUPIED, ProjectionConfig
 from mjnav.categories import FREE_SPACE, NUM_CATEGORIES
 from mjnav.geometry import GridFrame
-from policy.agent import AgentConfig, MultiObjectAgent
+from policy.agent import AgentConfig, MapView, MultiObjectAgent
 
 
 @dataclass
@@ -39,6 +39,9 @@ class HouseTruth:
     nav_free: np.ndarray  # (H', W') bool, already inflated by the agent's radius
     nav_frame: GridFrame
     map_free: np.ndarray  # (H, W) bool free space on ``frame``
+    # (H, W) bool: where the agent's centre fits, on ``frame`` — a cell holding a navigable cell
+    # of the finer navigation grid (None where the grids do not nest)
+    map_passable: np.ndarray | None = None
 
     @classmethod
     def from_bundle(cls, bundle) -> HouseTruth:
@@ -49,15 +52,30 @@ class HouseTruth:
         rows, cols = np.indices(sem.shape)
         mu[sem, rows, cols] = 1.0
         nav = bundle.navigation.astype(bool)
-        return cls(bundle.sem_spec, mu, nav, bundle.nav_spec, sem == FREE_SPACE)
+        return cls(
+            bundle.sem_spec,
+            mu,
+            nav,
+            bundle.nav_spec,
+            sem == FREE_SPACE,
+            pooled(nav, bundle.nav_spec, bundle.sem_spec),
+        )
 
 
-@dataclass
-class MapView:
-    mu: np.ndarray  # (C, H, W)
-    sigma: np.ndarray | None  # (C, H, W) or None (not asked for)
-    free: np.ndarray | None  # (H, W) free space for the planner; None: the agent's own stays
-    unknown: np.ndarray | None  # (H, W) cells never observed; None: everything is known
+def pooled(fine: np.ndarray, fine_frame: GridFrame, frame: GridFrame) -> np.ndarray | None:
+    """A bool grid on a finer frame pooled onto ``frame`` (a cell is True where any of its
+    sub-cells is); None unless the finer cells nest in ``frame``'s (same origin, k × k each)."""
+    k = frame.cell_m / fine_frame.cell_m
+    h, w = frame.shape
+    if (
+        abs(k - round(k)) > 1e-6
+        or not np.allclose(frame.origin, fine_frame.origin)
+        or fine.shape[0] < h * round(k)
+        or fine.shape[1] < w * round(k)
+    ):
+        return None
+    k = int(round(k))
+    return fine[: h * k, : w * k].reshape(h, k, w, k).any(axis=(1, 3))
 
 
 class MapSource:
@@ -97,11 +115,10 @@ class _OnlineMaps(MapSource):
         proj: ProjectionConfig,
         ensemble=None,
         segmenter: torch.nn.Module | None = None,
-        occupied_threshold: float = 0.5,
         predict_every: int = 1,
     ):
         self.proj, self.ensemble, self.segmenter = proj, ensemble, segmenter
-        self.occupied_threshold, self.predict_every = occupied_threshold, predict_every
+        self.predict_every = predict_every
         self.modalities = ("rgb",) if segmenter is not None else ()
         self.mapper: OnlineMapper | None = None
 
@@ -123,12 +140,14 @@ class _OnlineMaps(MapSource):
         self.mapper.step(agents, obs["depth"], labels, poses)
 
     def view(self, i: int, sigma: bool) -> MapView:
-        gm = self.mapper.maps[i]
+        gm, seen = self.mapper.maps[i], self.mapper.counts[i]
         return MapView(
             mu=gm.semantic[0].numpy(),
             sigma=gm.uncertainty[0].clamp(min=0).sqrt().numpy() if sigma else None,
-            free=(gm.occupancy[0, OCCUPIED] < self.occupied_threshold).numpy(),
-            unknown=(~gm.observed[0]).numpy(),
+            occupancy=gm.occupancy[0, OCCUPIED].numpy(),
+            obstacles=seen.obstacles().numpy(),
+            unknown=(~seen.observed()).numpy(),
+            labels=seen.label_counts().numpy(),
         )
 
 
@@ -172,15 +191,17 @@ class TrueMaps(MapSource):
 
     def view(self, i: int, sigma: bool) -> MapView:
         t = self.truths[i]
-        return MapView(t.mu, np.zeros_like(t.mu) if sigma else None, None, None)
+        return MapView(t.mu, np.zeros_like(t.mu) if sigma else None)
 
     def agent(self, targets, truth, cfg):
-        # the navigation grid already holds where the agent's centre fits: no second inflation
-        planner = replace(cfg.planner, cell_m=truth.nav_frame.cell_m, agent_radius_m=0.0)
+        # the navigation grid already holds where the agent's centre fits (at cell centres):
+        # shrunk by one cell, for where in its cell the centre may be
+        nav_cell = truth.nav_frame.cell_m
+        planner = replace(cfg.planner, cell_m=nav_cell, agent_radius_m=nav_cell)
         agent = MultiObjectAgent(
             targets, truth.frame, truth.nav_free, truth.nav_frame, replace(cfg, planner=planner)
         )
-        agent.map_free = truth.map_free
+        agent.map_free, agent.map_passable = truth.map_free, truth.map_passable
         return agent
 
 

@@ -12,11 +12,11 @@ from scipy import ndimage
 
 from mjnav.geometry import (
     BODY_RADIUS_M,
-    MOVE_FORWARD,
-    TURN_LEFT,
     fmm_distance,
-    toward_minimum,
+    pursue,
 )
+
+MAPS = ("observed", "predicted")
 
 
 @dataclass
@@ -28,8 +28,20 @@ class PlannerConfig:
     agent_radius_m: float = BODY_RADIUS_M + 0.07
     lookahead_m: float = 0.5  # aim at the path's point this far ahead
     turn_tolerance_deg: float = 12.0
-    recovery_steps: int = 36  # after a collision: turn (at most a full turn) until the way is clear
     comfort_m: float = 0.2  # paths closer than this to an obstacle (beyond the radius) are slower
+    # the planning map (policy.agent): observed — obstacles seen by depth or bumped into,
+    # predicted occupancy a cost; predicted — free where predicted occupancy < occupied_threshold
+    map: str = "observed"
+    occupied_threshold: float = 0.5
+    unknown_cost: float = 0.5  # extra cost per metre through a never-observed cell
+    predicted_cost: float = 3.0  # … plus this × its predicted occupancy
+    refresh_every: int = 5  # steps between re-computations of the path field on the new map
+
+    def validate(self) -> None:
+        if self.map not in MAPS:
+            raise ValueError(f"agent.planner.map={self.map!r}: use one of {', '.join(MAPS)}")
+        if self.refresh_every < 1:
+            raise ValueError(f"agent.planner.refresh_every={self.refresh_every} must be >= 1")
 
 
 def passable(free: np.ndarray, cfg: PlannerConfig) -> np.ndarray:
@@ -73,18 +85,23 @@ def _goal_mask(goal: Goal, shape: tuple[int, int]) -> np.ndarray:
     return mask
 
 
-def plan_field(free: np.ndarray, goal: Goal, cfg: PlannerConfig) -> np.ndarray:
+def plan_field(
+    free: np.ndarray, goal: Goal, cfg: PlannerConfig, cost: np.ndarray | None = None
+) -> np.ndarray:
     """Travel cost (m at full speed) to ``goal`` through ``free`` (bool (H, W)) shrunk by the
     agent radius (see :func:`passable`); inf where unreachable. Within ``comfort_m`` of the
     shrunk free space's edge the speed drops (to 0.2 at the edge), so paths keep to the middle
-    of gaps and doors instead of grazing their frames. ``goal``: a cell, or a mask of cells (the
-    field then leads to the nearest); goal cells are always allowed."""
+    of gaps and doors instead of grazing their frames. ``cost`` ((H, W) ≥ 1): each cell's cost
+    per metre on top (unobserved cells, predicted obstacles). ``goal``: a cell, or a mask of
+    cells (the field then leads to the nearest); goal cells are always allowed."""
     goal_mask = _goal_mask(goal, free.shape)
     passable_ = passable(free, cfg) | goal_mask
     speed = None
     if cfg.comfort_m > 0:
         margin = ndimage.distance_transform_edt(passable_) * cfg.cell_m
         speed = np.clip(margin / cfg.comfort_m, 0.2, 1.0)
+    if cost is not None:
+        speed = (1.0 if speed is None else speed) / cost
     return fmm_distance(passable_, goal_mask, cfg.cell_m, speed=speed)
 
 
@@ -120,21 +137,34 @@ class LocalPlanner:
 
     def __init__(self, cfg: PlannerConfig | None = None):
         self.cfg = cfg or PlannerConfig()
-        self._recover = 0
-        self._step_out = 0
         self.free: np.ndarray | None = None
         self.goal: tuple[int, int] | None = None
         self.blocked: np.ndarray | None = None  # cells collisions showed to be obstacles (kept)
         self.field: np.ndarray | None = None
+        self.cost: np.ndarray | None = None
 
-    def set_goal(self, free: np.ndarray, goal: Goal) -> None:
+    def blocked_on(self, shape: tuple[int, int]) -> np.ndarray:
+        """The cells collisions showed to be obstacles (bool ``shape``), kept across goals."""
+        if self.blocked is None or self.blocked.shape != tuple(shape):
+            self.blocked = np.zeros(shape, bool)
+        return self.blocked
+
+    def set_goal(self, free: np.ndarray, goal: Goal, cost: np.ndarray | None = None) -> None:
         """Plan to ``goal`` (a cell or a mask of cells) on the free-space map ``free`` (bool
-        (H, W), cells of ``cell_m``)."""
-        if self.blocked is None or self.blocked.shape != free.shape:
-            self.blocked = np.zeros(free.shape, bool)
-        self.free, self.goal = free & ~self.blocked, goal
+        (H, W), cells of ``cell_m``) with per-cell ``cost`` (see :func:`plan_field`)."""
+        self.goal = goal
         self._goal_mask = _goal_mask(goal, free.shape)
-        self.field = plan_field(self.free, goal, self.cfg)
+        self.update_map(free, cost)
+
+    def update_map(self, free: np.ndarray, cost: np.ndarray | None = None) -> None:
+        """The same goal on a new map (the agent saw more)."""
+        self.free = free & ~self.blocked_on(free.shape)
+        self.cost = cost
+        self._refield()
+
+    def _refield(self) -> None:
+        self.field = plan_field(self.free, self.goal, self.cfg, self.cost)
+        self.passable = passable(self.free, self.cfg) | self._goal_mask
 
     def _mark_blocked(self, cell: tuple[int, int], yaw: float) -> None:
         ahead = (self.cfg.agent_radius_m + self.cfg.cell_m) / self.cfg.cell_m
@@ -152,49 +182,24 @@ class LocalPlanner:
                 ):
                     self.free[rr, cc] = False
                     self.blocked[rr, cc] = True  # remembered across new goals and maps
-        self.field = plan_field(self.free, self.goal, self.cfg)
+        self._refield()
 
     def act(self, cell: tuple[int, int], yaw: float, collided: bool) -> int | None:
         """The next action from the agent's ``cell`` and heading ``yaw`` (rad; 0 = +col, π/2 =
-        +row); None when no path to the goal exists from the agent's surroundings (an agent that
-        the map puts in an obstacle's margin heads for the nearest cell with a path)."""
+        +row): :func:`~mjnav.geometry.pursue` along the field, a collision first marking the
+        cells ahead blocked (the field then leads around them); None when no path to the goal
+        exists from the agent's surroundings."""
         if self.field is None:
             raise ValueError("LocalPlanner.act before set_goal")
         if collided:
             self._mark_blocked(cell, yaw)
-            self._recover = self.cfg.recovery_steps
-        r, c = cell
-        w = max(1, int(round(self.cfg.lookahead_m / self.cfg.cell_m)))
-        if not np.isfinite(self.field[max(r - w, 0) : r + w + 1, max(c - w, 0) : c + w + 1]).any():
-            return None  # no path from anywhere near the agent
-        if self._step_out > 0:  # after turning clear: a couple of steps away from the contact
-            self._step_out -= 1
-            if self._clear_ahead(cell, yaw):
-                return MOVE_FORWARD
-            self._step_out = 0
-        if self._recover > 0:
-            # turn until the way ahead is clear on the (updated) map, then step out; a full turn
-            # without a clear heading gives up and follows the field again
-            self._recover -= 1
-            if self._clear_ahead(cell, yaw):
-                self._recover, self._step_out = 0, 1
-                return MOVE_FORWARD
-            return TURN_LEFT
-        return self._turn_towards_path(cell, yaw)
-
-    def _clear_ahead(self, cell: tuple[int, int], yaw: float) -> bool:
-        """Whether the cells along one step (0.25 m) plus the body ahead are free and not
-        blocked."""
-        h, w = self.free.shape
-        reach = 0.25 + self.cfg.agent_radius_m
-        for dist in np.arange(self.cfg.cell_m, reach + 1e-9, self.cfg.cell_m / 2):
-            r = int(round(cell[0] + dist / self.cfg.cell_m * np.sin(yaw)))
-            c = int(round(cell[1] + dist / self.cfg.cell_m * np.cos(yaw)))
-            if not (0 <= r < h and 0 <= c < w) or not self.free[r, c]:
-                return False
-        return True
-
-    def _turn_towards_path(self, cell: tuple[int, int], yaw: float) -> int:
-        w = max(1, int(round(self.cfg.lookahead_m / self.cfg.cell_m)))
-        tol = np.deg2rad(self.cfg.turn_tolerance_deg)
-        return toward_minimum(self.field, np.asarray(cell, float), yaw, w, tol)
+        look = self.cfg.lookahead_m / self.cfg.cell_m
+        return pursue(
+            self.field,
+            self.passable,
+            np.asarray(cell, float),
+            yaw,
+            look,
+            np.deg2rad(self.cfg.turn_tolerance_deg),
+            0.25 / self.cfg.cell_m,
+        )

@@ -27,7 +27,7 @@ def test_eq_3_3_picks_the_path_a_hand_computation_picks():
     _blob(mu[chair], (30, 35), 0.35)  # a weak chair right next to the agent
     _blob(mu[chair], (30, 55), 0.9)  # a strong chair far away, beside the table
     _blob(mu[table], (32, 57), 0.8)
-    cfg = GoalConfig(alpha0=2.0, alpha1=0.1, alpha2=0.01, k=2)
+    cfg = GoalConfig(alpha0=2.0, alpha1=0.1, alpha2=0.01, k=2, legs="euclidean")
     start = (30, 30)
     path = select_path(start, mu, sigma, [chair, table], cfg)
     # by hand: near chair first: 0.35 - 0.01*5 + (0.8 - 0.01*hypot(2, 22)) / 2 = 0.6896
@@ -59,14 +59,136 @@ def test_top_k_returns_distinct_instances():
     assert [c.cell for c in cands] == [(10, 10), (25, 25)]
 
 
-def test_untraversable_candidates_are_dropped():
-    mu, sigma = np.zeros((1, 30, 30)), np.zeros((1, 30, 30))
-    _blob(mu[0], (5, 25), 0.9)  # the best, but behind a wall
-    _blob(mu[0], (25, 25), 0.5)
-    cfg = GoalConfig(k=2, alpha2=0.0)
-    assert select_path((15, 5), mu, sigma, [0], cfg)[0].cell == (5, 25)
-    blocked = lambda a, b: b != (5, 25)  # noqa: E731
-    assert select_path((15, 5), mu, sigma, [0], cfg, traversable=blocked)[0].cell == (25, 25)
+def _walled_room(h=40, w=60):
+    """Free space with a wall across the middle (rows 18–21) and one door at the east end."""
+    free = np.ones((h, w), bool)
+    free[18:22, :] = False
+    free[18:22, 50:58] = True  # the door
+    return free
+
+
+def test_geodesic_legs_pick_the_instance_the_wall_does_not_hide():
+    from policy.goals import TravelMap
+
+    mu, sigma = np.zeros((1, 40, 60)), np.zeros((1, 40, 60))
+    _blob(mu[0], (26, 8), 0.9)  # 1.5 m away in a straight line, but behind the wall
+    _blob(mu[0], (10, 30), 0.9)  # 2.3 m away on the agent's side
+    start = (11, 8)
+    cfg = GoalConfig(k=3, legs="euclidean")
+    assert select_path(start, mu, sigma, [0], cfg)[0].cell == (26, 8)
+    travel = TravelMap(_walled_room(), 0.1)
+    assert select_path(start, mu, sigma, [0], GoalConfig(k=3), travel)[0].cell == (10, 30)
+    # without a door the hidden instance is unreachable: dropped, not chosen
+    closed = _walled_room()
+    closed[18:22, :] = False
+    mu2 = mu.copy()
+    mu2[0, 9:12, 29:32] = 0
+    assert select_path(start, mu2, sigma, [0], GoalConfig(k=3), TravelMap(closed, 0.1)) == []
+
+
+def test_ties_break_by_distance():
+    from policy.goals import TravelMap
+
+    mu, sigma = np.zeros((1, 40, 60)), np.zeros((1, 40, 60))
+    for c in (5, 20, 35, 50):  # four equal instances in a row; raster order puts (5, 5) first
+        _blob(mu[0], (5, c), 1.0)
+    _blob(mu[0], (30, 50), 1.0)  # the nearest, last in raster order
+    start = (30, 40)
+    travel = TravelMap(np.ones((40, 60), bool), 0.1)
+    path = select_path(start, mu, sigma, [0], GoalConfig(k=1, alpha2=0.0), travel)
+    assert path[0].cell == (30, 50)
+    # top-k of three keeps the three nearest, not the first three in raster order
+    from policy.goals import geodesic_paths, instances
+
+    cands = instances(mu[0], mu[0], sigma[0], 0, 0.0, 0.5)
+    kept = {p[2][0].cell for p in geodesic_paths(start, [cands], travel, GoalConfig(k=3))}
+    assert kept == {(30, 50), (5, 35), (5, 50)}
+    # thesis ranking: raster order among equals
+    assert select_path(start, mu, sigma, [0], GoalConfig(k=1, legs="euclidean"))[0].cell == (5, 5)
+
+
+def test_two_target_paths_take_the_walkable_order():
+    from policy.goals import TravelMap
+
+    a, b = 0, 1
+    mu, sigma = np.zeros((2, 40, 60)), np.zeros((2, 40, 60))
+    _blob(mu[a], (26, 10), 1.0)  # straight below the agent, behind the wall
+    _blob(mu[b], (10, 54), 1.0)  # east, by the door
+    start = (10, 10)
+    travel = TravelMap(_walled_room(), 0.1)
+    path = select_path(start, mu, sigma, [a, b], GoalConfig(alpha2=0.0), travel)
+    # on foot b comes first (the door is on the way); in straight lines a is nearer
+    assert [c.category for c in path] == [b, a]
+    straight = select_path(start, mu, sigma, [a, b], GoalConfig(alpha2=0.0, legs="euclidean"))
+    assert [c.category for c in straight] == [a, b]
+
+
+def test_hysteresis_keeps_the_instance_being_approached():
+    from policy.goals import TravelMap
+
+    mu, sigma = np.zeros((1, 40, 60)), np.zeros((1, 40, 60))
+    _blob(mu[0], (20, 30), 0.80)
+    _blob(mu[0], (20, 10), 0.82)
+    travel = TravelMap(np.ones((40, 60), bool), 0.1)
+    start = (20, 20)
+    cfg = GoalConfig(alpha2=0.0, switch_margin=0.1, relative_score=0.0)
+    fresh = select_path(start, mu, sigma, [0], cfg, travel)
+    assert fresh[0].cell == (20, 10)  # the better one, with nothing to keep
+    kept = select_path(start, mu, sigma, [0], cfg, travel, current=[Candidate(0, (20, 30), 0.8, 0)])
+    assert kept[0].cell == (20, 30)  # 0.02 better is not enough to switch
+    mu[0, 19:22, 9:12] = 0.95
+    switched = select_path(start, mu, sigma, [0], cfg, travel, current=kept)
+    assert switched[0].cell == (20, 10)  # 0.15 better is
+
+
+def _random_maps(seed):
+    """Seeded maps for the thesis-policy regression (tests/data/thesis_policy_choices.json was
+    recorded with mjnav's goal selection and own stop before the geodesic stack)."""
+    from scipy import ndimage
+
+    rng = np.random.default_rng(seed)
+    C, H, W = 6, 60, 80
+    mu = ndimage.gaussian_filter(rng.random((C, H, W)), (0, 3, 3))
+    mu = mu / mu.sum(0, keepdims=True)
+    sigma = rng.uniform(0, 0.2, (C, H, W))
+    for c in range(C):
+        for _ in range(rng.integers(1, 4)):
+            r, cc = rng.integers(3, H - 3), rng.integers(3, W - 3)
+            mu[c, r - 2 : r + 3, cc - 2 : cc + 3] = rng.uniform(0.5, 1.0)
+    free = rng.random((H, W)) > 0.1
+    start = (int(rng.integers(0, H)), int(rng.integers(0, W)))
+    targets = [int(t) for t in rng.choice(C, size=int(rng.integers(1, 4)), replace=False)]
+    return mu, sigma, free, start, targets
+
+
+def test_the_thesis_policy_reproduces_the_earlier_choices():
+    import json
+    from pathlib import Path
+
+    from policy.agent import AgentConfig, GridFrame, MapView, MultiObjectAgent, StopConfig
+    from policy.goals import select_greedy
+
+    recorded = json.loads(
+        (Path(__file__).parent / "data" / "thesis_policy_choices.json").read_text()
+    )
+    cfg = GoalConfig(k=3, legs="euclidean")
+    agent_cfg = AgentConfig(goals=cfg, stop=StopConfig(rule="thesis"))
+    for rec in recorded:
+        mu, sigma, free, start, targets = _random_maps(rec["seed"])
+        assert [list(start), targets] == [rec["start"], rec["targets"]]
+        path = select_path(start, mu, sigma, targets, cfg)
+        assert [[c.category, list(c.cell)] for c in path] == rec["path"]
+        greedy = select_greedy(start, mu, sigma, targets, cfg)
+        assert [[c.category, list(c.cell)] for c in greedy] == rec["greedy"]
+        frame = GridFrame(np.zeros(2), 0.1, mu.shape[1:])
+        agent = MultiObjectAgent(targets, frame, free, frame, agent_cfg)
+        rng = np.random.default_rng(1000 + rec["seed"])
+        stops = []
+        for _ in range(10):
+            pose = np.array([rng.uniform(0, 8), rng.uniform(0, 6), 0.0])
+            stops.append(agent.should_stop(pose, MapView(mu, None)))
+        assert stops == rec["stops"]
+    assert sum(sum(r["stops"]) for r in recorded) > 20  # the recording has stops to reproduce
 
 
 def test_visiting_order_is_the_shortest_straight_line_tour():
@@ -124,7 +246,7 @@ def test_with_the_ground_truth_map_and_oracle_stop_the_agent_succeeds_on_easy_ep
     from mjnav.task.generate import EpisodesConfig, scene_episodes
     from mjnav.task.goals import SceneGoals
     from mjnav.task.tracker import EpisodeTracker, TaskConfig
-    from policy.agent import AgentConfig, GridFrame, MultiObjectAgent
+    from policy.agent import AgentConfig, GridFrame, MapView, MultiObjectAgent
 
     goals = SceneGoals.from_bundle(bundle)
     episodes, _ = scene_episodes(
@@ -149,7 +271,7 @@ def test_with_the_ground_truth_map_and_oracle_stop_the_agent_succeeds_on_easy_ep
         collided = False
         while not tracker.done:
             pose = world.poses[0]
-            action = agent.act(pose, mu, sigma, collided, own_stop=False)
+            action = agent.act(pose, MapView(mu, sigma), collided, own_stop=False)
             collided = bool(world.step_actions(np.array([action])).collided[0])
             before = set(tracker.reached)
             tracker.step(action, world.poses[0])

@@ -141,7 +141,7 @@ def map_source(cfg: EvaluateConfig, camera_height_m: float) -> MapSource:
     if segmenter is not None:
         segmenter.for_inference()  # BatchNorm folded, channels-last (same labels, faster)
     proj = ProjectionConfig(camera_height_m=camera_height_m)
-    kw = {"occupied_threshold": cfg.loop.occupied_threshold, "predict_every": cfg.predict_every}
+    kw = {"predict_every": cfg.predict_every}
     if cfg.method == "frontier":
         return ProjectionMaps(proj, segmenter, **kw)
     return L2MMaps(load_ensemble(cfg.checkpoints, cfg.model), proj, segmenter, **kw)
