@@ -152,6 +152,9 @@ class MultiObjectAgent:
         # where the agent's centre fits on the semantic map's grid (goal selection), where known
         # exactly (the oracle's); None: ``map_free`` or ``free`` shrunk by the agent's radius
         self.map_passable: np.ndarray | None = None
+        # free space on ``free_frame`` where ``free`` is already shrunk by the agent's radius (the
+        # oracle's navigation grid): distances to an object are measured through it
+        self.space: np.ndarray | None = None
         self._obstacles: np.ndarray | None = None  # observed obstacles (map_frame), latest view
 
     def target_reached(self, category: int) -> None:
@@ -176,8 +179,9 @@ class MultiObjectAgent:
         if view.free is not None:
             self.free, self.cost = view.free, None
         elif pc.map == "predicted" or view.obstacles is None:
-            if view.occupancy is not None:
-                self.free, self.cost = view.occupancy < pc.occupied_threshold, None
+            if view.occupancy is None:
+                return  # nothing new (the oracle's map)
+            self.free, self.cost = view.occupancy < pc.occupied_threshold, None
         else:
             self.free = ~view.obstacles
             cost = None
@@ -187,7 +191,11 @@ class MultiObjectAgent:
                     extra = extra + pc.predicted_cost * view.occupancy
                 cost = np.where(view.unknown, 1.0 + extra, 1.0)
             self.cost = cost
-        if self.planner.field is not None and self.steps_since_plan % pc.refresh_every == 0:
+        if (
+            self.planner.field is not None
+            and self.steps_since_plan > 0
+            and self.steps_since_plan % pc.refresh_every == 0
+        ):
             self.planner.update_map(self.free, self.cost)
 
     # -- goals ---------------------------------------------------------------------------------
@@ -243,7 +251,9 @@ class MultiObjectAgent:
         goal = None
         if first.category != FRONTIER:
             target = self._instance_cells(first, mu)
-            goal = goal_region(self.free, start_free, target, self.cfg.approach_m, self.cfg.planner)
+            goal = goal_region(
+                self.free, start_free, target, self.cfg.approach_m, self.cfg.planner, self.space
+            )
         if goal is None:
             goal_xy = self.map_frame.world(first.cell)
             goal = reachable_goal(

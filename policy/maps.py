@@ -23,14 +23,15 @@ import torch
 
 from mapping.online import OnlineMapper
 from mapping.projection import OCCUPIED, ProjectionConfig
-from mjnav.categories import FREE_SPACE, NUM_CATEGORIES
+from mjnav.categories import CATEGORY_ID, FREE_SPACE, NUM_CATEGORIES
 from mjnav.geometry import GridFrame
 from policy.agent import AgentConfig, MapView, MultiObjectAgent
 
 
 @dataclass
 class HouseTruth:
-    """A house's ground truth, shared by its episodes: the semantic grid as one-hot μ, the
+    """A house's ground truth, shared by its episodes: the semantic grid as one-hot μ (with every
+    object's footprint in its class, also where another object covers it from above), the
     navigation grid (where the agent's centre fits, on its finer frame) and the semantic grid's
     free space. The oracle plans on it; videos show it beside the prediction."""
 
@@ -51,6 +52,18 @@ class HouseTruth:
         mu = np.zeros((NUM_CATEGORIES, *sem.shape), np.float32)
         rows, cols = np.indices(sem.shape)
         mu[sem, rows, cols] = 1.0
+        # every object's footprint too: the top-down grid shows the topmost category only, and
+        # a chair under a table is still an instance the task counts
+        frame = bundle.sem_spec
+        for obj in bundle.objects.values():
+            cat = CATEGORY_ID.get(obj["category"])
+            if cat is None or obj["category"] in ("structure", "free-space", "void"):
+                continue
+            lo = frame.to_cell(np.asarray(obj["bbox_min"][:2]))
+            hi = frame.to_cell(np.asarray(obj["bbox_max"][:2]))
+            r0, c0 = np.maximum(lo, 0)
+            r1, c1 = np.minimum(hi + 1, frame.shape)
+            mu[cat, r0:r1, c0:c1] = 1.0
         nav = bundle.navigation.astype(bool)
         return cls(
             bundle.sem_spec,
@@ -202,6 +215,12 @@ class TrueMaps(MapSource):
             targets, truth.frame, truth.nav_free, truth.nav_frame, replace(cfg, planner=planner)
         )
         agent.map_free, agent.map_passable = truth.map_free, truth.map_passable
+        k = int(round(truth.frame.cell_m / nav_cell))
+        space = np.repeat(np.repeat(truth.map_free, k, 0), k, 1)
+        if space.shape[0] >= truth.nav_free.shape[0] and space.shape[1] >= truth.nav_free.shape[1]:
+            agent.space = (
+                space[: truth.nav_free.shape[0], : truth.nav_free.shape[1]] | truth.nav_free
+            )
         return agent
 
 

@@ -12,6 +12,9 @@ from scipy import ndimage
 
 from mjnav.geometry import (
     BODY_RADIUS_M,
+    MOVE_FORWARD,
+    TURN_LEFT,
+    TURN_RIGHT,
     fmm_distance,
     pursue,
 )
@@ -29,6 +32,9 @@ class PlannerConfig:
     lookahead_m: float = 0.5  # aim at the path's point this far ahead
     turn_tolerance_deg: float = 12.0
     comfort_m: float = 0.2  # paths closer than this to an obstacle (beyond the radius) are slower
+    # free cells within the radius of an obstacle (the margin) are crossed at this speed, so an
+    # agent that finds itself there (a bump, a tight start) has a way out; 0: never
+    margin_speed: float = 0.1
     # the planning map (policy.agent): observed — obstacles seen by depth or bumped into,
     # predicted occupancy a cost; predicted — free where predicted occupancy < occupied_threshold
     map: str = "observed"
@@ -57,9 +63,10 @@ def passable(free: np.ndarray, cfg: PlannerConfig) -> np.ndarray:
 
 def reachable_goal(
     free: np.ndarray, start: tuple[int, int], goal: tuple[int, int], cfg: PlannerConfig
-) -> tuple[int, int] | None:
-    """The cell the agent can reach that lies nearest (straight line) to ``goal`` — the goal
-    itself when it is reachable; None when nothing is reachable from ``start``."""
+) -> np.ndarray | None:
+    """The cells the agent can reach within 0.3 m of the reachable cell nearest (straight line)
+    to ``goal`` (bool (H, W); around the goal itself when it is reachable); None when nothing is
+    reachable from ``start``."""
     ok = passable(free, cfg)
     if not ok.any():
         return None
@@ -68,10 +75,16 @@ def reachable_goal(
         cells[np.argmin(np.abs(cells - np.asarray(start)).sum(1))]
     )  # start may be in a margin
     field = plan_field(ok, s, PlannerConfig(**{**vars(cfg), "agent_radius_m": 0.0}))
-    reach = np.argwhere(np.isfinite(field) & ok)
+    reachable = np.isfinite(field) & ok
+    reach = np.argwhere(reachable)
     if len(reach) == 0:
         return None
-    return tuple(int(v) for v in reach[np.argmin(np.linalg.norm(reach - np.asarray(goal), axis=1))])
+    best = reach[np.argmin(np.linalg.norm(reach - np.asarray(goal), axis=1))]
+    # a disc of the reachable cells around it: a step of 0.25 m cannot land on a single cell
+    k = max(1, int(np.ceil(0.3 / cfg.cell_m)))
+    rr, cc = np.ogrid[: free.shape[0], : free.shape[1]]
+    disc = (rr - best[0]) ** 2 + (cc - best[1]) ** 2 <= k**2
+    return disc & reachable
 
 
 Goal = tuple[int, int] | np.ndarray  # one cell, or a bool (H, W) mask of goal cells
@@ -100,9 +113,13 @@ def plan_field(
     if cfg.comfort_m > 0:
         margin = ndimage.distance_transform_edt(passable_) * cfg.cell_m
         speed = np.clip(margin / cfg.comfort_m, 0.2, 1.0)
+    domain = passable_
+    if cfg.margin_speed > 0:  # the obstacles' margins: crossed only to get out, or if no other way
+        domain = passable_ | free
+        speed = np.where(passable_, 1.0 if speed is None else speed, cfg.margin_speed)
     if cost is not None:
         speed = (1.0 if speed is None else speed) / cost
-    return fmm_distance(passable_, goal_mask, cfg.cell_m, speed=speed)
+    return fmm_distance(domain, goal_mask, cfg.cell_m, speed=speed)
 
 
 def goal_region(
@@ -111,15 +128,19 @@ def goal_region(
     target: np.ndarray,
     approach_m: float,
     cfg: PlannerConfig,
+    space: np.ndarray | None = None,
 ) -> np.ndarray | None:
     """The cells the agent can reach within ``approach_m`` of the ``target`` cells (bool (H, W):
     an object's predicted cells): where to go to be near the object, whichever side is
     nearest. None when no such cell is reachable."""
     ok = passable(free, cfg)
     # near the object around obstacles, not through a wall: distance through free space
+    # (``space``: the free space itself where ``free`` is already shrunk by the agent's radius)
     if not target.any():
         return None
-    near = target | (fmm_distance(free, target, cfg.cell_m) <= approach_m)
+    near = target | (
+        fmm_distance(free if space is None else space, target, cfg.cell_m) <= approach_m
+    )
     cells = np.argwhere(ok)
     if len(cells) == 0:
         return None
@@ -142,6 +163,8 @@ class LocalPlanner:
         self.blocked: np.ndarray | None = None  # cells collisions showed to be obstacles (kept)
         self.field: np.ndarray | None = None
         self.cost: np.ndarray | None = None
+        self._last: int | None = None  # the action last returned
+        self._flips = 0  # turns reversed in a row
 
     def blocked_on(self, shape: tuple[int, int]) -> np.ndarray:
         """The cells collisions showed to be obstacles (bool ``shape``), kept across goals."""
@@ -191,10 +214,10 @@ class LocalPlanner:
         exists from the agent's surroundings."""
         if self.field is None:
             raise ValueError("LocalPlanner.act before set_goal")
-        if collided:
+        if collided and self._last == MOVE_FORWARD:  # bumped into something ahead
             self._mark_blocked(cell, yaw)
         look = self.cfg.lookahead_m / self.cfg.cell_m
-        return pursue(
+        action = pursue(
             self.field,
             self.passable,
             np.asarray(cell, float),
@@ -203,3 +226,12 @@ class LocalPlanner:
             np.deg2rad(self.cfg.turn_tolerance_deg),
             0.25 / self.cfg.cell_m,
         )
+        turns = (TURN_LEFT, TURN_RIGHT)
+        if action in turns and self._last in turns and action != self._last:
+            self._flips += 1
+            if self._flips >= 2:  # left, right, left…: keep turning one way until it can go
+                action = self._last
+        elif action not in turns:
+            self._flips = 0
+        self._last = action
+        return action

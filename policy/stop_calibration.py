@@ -1,0 +1,170 @@
+"""Calibrating the own stop on map windows (``tools/calibrate_stop.py``).
+
+Each window of a map-data file (``mjnav.datagen``: 10 steps of depth, labels, RGB, poses and the
+ground-truth crops) is run through the agent's own online pipeline — the segmenter (or the
+simulator's labels), the ensemble, the global-map fusion and the observation counts
+(:class:`~mapping.online.OnlineMapper`) — and at its last step the stop statistics
+(:func:`~policy.agent.stop_statistics`) are taken for every target class: the observed points of
+the class within ``distance_m`` of the agent, their share, the best μ. A (window, class) pair is
+positive when the ground truth has a cell of the class within the success distance of the agent.
+Precision and recall of the evidence rule over a grid of thresholds, and of the thesis's rule (μ ≥
+its threshold within reach), say which thresholds to use.
+
+Reach is a straight-line disc here (the agent measures it around obstacles), and a window holds
+10 steps of observations where an episode accumulates all of its steps: the counts an agent sees
+are at least these.
+"""
+
+from __future__ import annotations
+
+import itertools
+from dataclasses import dataclass, field
+
+import h5py
+import numpy as np
+import torch
+from tqdm import tqdm
+
+from mapping.online import OnlineMapper
+from mapping.projection import ProjectionConfig
+from mjnav.categories import CATEGORY_ID, TARGET_CATEGORIES
+from mjnav.geometry import SUCCESS_DISTANCE_M
+from policy.agent import StopConfig, stop_statistics
+
+
+@dataclass
+class CalibrationConfig:
+    """Schema of ``conf/calibrate_stop.yaml``."""
+
+    data: str = "outputs/map_data/val.h5"  # map windows of val houses, collected with rgb=true
+    checkpoints: str = "weights/l2m_baseline"
+    segmentation: str = "learned"  # learned (the segmenter on RGB) or gt (simulator labels)
+    segmenter: str = "weights/segmenter.pt"
+    max_windows: int = 0  # 0: all
+    batch: int = 16
+    distance_m: float = 0.9  # the rule's reach (agent.stop.distance_m)
+    success_m: float = SUCCESS_DISTANCE_M  # a class this close in the ground truth: positive
+    thesis_threshold: float = 0.75
+    min_points: list[int] = field(default_factory=lambda: [1, 5, 10, 20, 50, 100, 200])
+    min_share: list[float] = field(default_factory=lambda: [0.0, 0.05, 0.1, 0.2, 0.3, 0.5])
+    min_mu: list[float] = field(default_factory=lambda: [0.0, 0.05, 0.1, 0.2, 0.3, 0.5])
+    beta: float = 0.5  # thresholds are chosen by F_beta (< 1: precision weighs more)
+    output: str = "outputs/stop_calibration"
+    progress: bool = True
+
+
+def _disc(shape: tuple[int, int], centre: np.ndarray, radius_cells: float) -> np.ndarray:
+    rr, cc = np.indices(shape)
+    return (rr + 0.5 - centre[0]) ** 2 + (cc + 0.5 - centre[1]) ** 2 <= radius_cells**2
+
+
+def window_statistics(
+    f: h5py.File,
+    indices: np.ndarray,
+    mapper_for,
+    labels_of,
+    cfg: CalibrationConfig,
+    cats: list[int],
+) -> tuple[np.ndarray, np.ndarray]:
+    """(len(indices) × len(cats), 3) stop statistics (points, share, best μ) of the windows'
+    last steps, and whether each class is truly within ``success_m`` (bool, same rows)."""
+    cell = float(f.attrs["crop_cell_m"])
+    size = int(f.attrs["crop_size"])
+    stats, truth = [], []
+    b = len(indices)
+    mapper = mapper_for(b)
+    poses = f["pose"][sorted(indices)]
+    order = np.argsort(np.argsort(indices))  # h5py reads sorted rows
+    poses = poses[order]
+    depth = f["depth"][sorted(indices)][order].astype(np.float32)
+    labels = labels_of(f, sorted(indices))[order]
+    gt = f["gt_semantic"][sorted(indices)][order]
+    half = 4.0  # m around the window's last pose: room for every point the window sees
+    n = int(2 * half / cell)
+    for i in range(b):
+        origin = poses[i, -1, :2] - half
+        mapper.reset(i, tuple(float(v) for v in origin), (n, n))
+    for t in range(depth.shape[1]):
+        mapper.step(list(range(b)), depth[:, t], labels[:, t], poses[:, t])
+    r = cfg.distance_m / cell
+    for i in range(b):
+        mu = mapper.maps[i].semantic[0].numpy()
+        counts = mapper.counts[i].label_counts().numpy()
+        reach = _disc((n, n), np.array([half / cell, half / cell]), r)  # the agent: the middle
+        stats.append(np.stack(stop_statistics(counts, mu, reach, cats), 1))
+        # the ground-truth crop at the last step: agent at the centre
+        crop_centre = np.array([size / 2, size / 2])
+        near = _disc((size, size), crop_centre, cfg.success_m / cell)
+        truth.append([bool((gt[i, -1][near] == c).any()) for c in cats])
+    return np.concatenate(stats), np.asarray(truth).reshape(-1)
+
+
+def pr(pred: np.ndarray, truth: np.ndarray, beta: float) -> dict:
+    tp = int((pred & truth).sum())
+    fp = int((pred & ~truth).sum())
+    fn = int((~pred & truth).sum())
+    p = tp / (tp + fp) if tp + fp else 0.0
+    r = tp / (tp + fn) if tp + fn else 0.0
+    b2 = beta**2
+    f = (1 + b2) * p * r / (b2 * p + r) if p + r else 0.0
+    return {"precision": p, "recall": r, "f_beta": f, "fires": tp + fp, "tp": tp}
+
+
+def calibrate(stats: np.ndarray, truth: np.ndarray, cfg: CalibrationConfig) -> dict:
+    """Precision / recall of every threshold combination and of the thesis's rule."""
+    points, share, mu = stats[:, 0], stats[:, 1], stats[:, 2]
+    grid = []
+    for p, s, m in itertools.product(cfg.min_points, cfg.min_share, cfg.min_mu):
+        rule = StopConfig(min_points=p, min_share=s, min_mu=m)
+        grid.append(
+            {"min_points": p, "min_share": s, "min_mu": m}
+            | pr(rule.passes(points, share, mu), truth, cfg.beta)
+        )
+    best = max(grid, key=lambda g: (g["f_beta"], g["precision"]))
+    thesis = pr(mu >= cfg.thesis_threshold, truth, cfg.beta)
+    return {
+        "pairs": len(truth),
+        "positives": int(truth.sum()),
+        "best": best,
+        "thesis_rule": {"threshold": cfg.thesis_threshold} | thesis,
+        "grid": grid,
+    }
+
+
+def run(cfg: CalibrationConfig, ensemble, segmenter) -> dict:
+    """Statistics of every window (in batches), then :func:`calibrate`."""
+    cats = [CATEGORY_ID[c] for c in TARGET_CATEGORIES]
+    with h5py.File(cfg.data, "r") as f:
+        n = f["depth"].shape[0]
+        n = min(n, cfg.max_windows) if cfg.max_windows else n
+        K = np.asarray(f.attrs["K"])
+        proj = ProjectionConfig(
+            size=int(f.attrs["crop_size"]),
+            cell_m=float(f.attrs["crop_cell_m"]),
+            camera_height_m=float(f.attrs["camera_height_m"]),
+        )
+
+        def mapper_for(b):
+            return OnlineMapper(b, K, proj, ensemble, window=int(f.attrs["window"]))
+
+        def labels_of(f, idx):
+            if segmenter is None:
+                return f["semantic"][idx].astype(np.int64)
+            rgb = torch.as_tensor(f["rgb"][idx])
+            b, t = rgb.shape[:2]
+            with torch.no_grad():
+                lab = segmenter.labels(rgb.flatten(0, 1))
+            return lab.view(b, t, *lab.shape[1:]).numpy()
+
+        all_stats, all_truth = [], []
+        batches = range(0, n, cfg.batch)
+        for lo in tqdm(batches, desc="windows", disable=not cfg.progress, unit="batch"):
+            idx = np.arange(lo, min(lo + cfg.batch, n))
+            s, t = window_statistics(f, idx, mapper_for, labels_of, cfg, cats)
+            all_stats.append(s)
+            all_truth.append(t)
+    stats, truth = np.concatenate(all_stats), np.concatenate(all_truth)
+    out = calibrate(stats, truth, cfg)
+    out["windows"] = n
+    out["classes"] = list(TARGET_CATEGORIES)
+    return out | {"_stats": stats, "_truth": truth}
