@@ -205,20 +205,14 @@ class MultiObjectAgent:
         if self.cfg.goals.legs != "geodesic":
             return None
         pc = self.cfg.planner
-        same = self.free_frame.same_as(self.map_frame)
-        if same:
+        if self.free_frame.same_as(self.map_frame):
             free = self.free & ~self.planner.blocked_on(self.free.shape)
-            ok = passable(free, pc)
-            cost = self.cost
-        elif self.map_passable is not None:
-            ok, cost = self.map_passable, None
-        else:
-            free = (
-                self.map_free if self.map_free is not None else np.ones(self.map_frame.shape, bool)
-            )
+            return TravelMap(passable(free, pc), self.map_frame.cell_m, self.cost, free)
+        free = self.map_free if self.map_free is not None else np.ones(self.map_frame.shape, bool)
+        ok = self.map_passable
+        if ok is None:
             ok = passable(free, PlannerConfig(cell_m=self.map_frame.cell_m))
-            cost = None
-        return TravelMap(ok, self.map_frame.cell_m, cost)
+        return TravelMap(ok, self.map_frame.cell_m, None, free | ok)
 
     def _plan(self, pose: np.ndarray, view: MapView, unknown: np.ndarray | None) -> None:
         mu = view.mu

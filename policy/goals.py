@@ -172,6 +172,9 @@ class TravelMap:
     passable: np.ndarray
     cell_m: float
     cost: np.ndarray | None = None
+    # (H, W) bool free space (not shrunk): distances to an instance are measured through it, so
+    # the far side of a wall is not near; None: straight lines
+    space: np.ndarray | None = None
 
     def field(self, sources: np.ndarray) -> np.ndarray:
         """Cost (m) from the ``sources`` cells (bool (H, W)) to every cell; inf: unreachable."""
@@ -179,7 +182,7 @@ class TravelMap:
         return fmm_distance(self.passable, sources, self.cell_m, order=1, speed=speed)
 
     def near(self, cand: Candidate, approach_m: float) -> np.ndarray:
-        """The passable cells within ``approach_m`` (straight line) of the instance's cells:
+        """The passable cells within ``approach_m`` (through ``space``) of the instance's cells:
         where the agent stands when it reaches it (bool (H, W); all False if none)."""
         cells = cand.cells if cand.cells is not None else np.asarray([cand.cell])
         pad = int(np.ceil(approach_m / self.cell_m)) + 1
@@ -188,7 +191,10 @@ class TravelMap:
         r1, c1 = np.minimum(cells.max(0) + pad + 1, (h, w))
         blob = np.zeros((r1 - r0, c1 - c0), bool)
         blob[cells[:, 0] - r0, cells[:, 1] - c0] = True
-        dist = ndimage.distance_transform_edt(~blob) * self.cell_m
+        if self.space is None:
+            dist = ndimage.distance_transform_edt(~blob) * self.cell_m
+        else:
+            dist = fmm_distance(self.space[r0:r1, c0:c1], blob, self.cell_m)
         out = np.zeros((h, w), bool)
         out[r0:r1, c0:c1] = (dist <= approach_m) & self.passable[r0:r1, c0:c1]
         return out

@@ -76,14 +76,17 @@ def test_geodesic_legs_pick_the_instance_the_wall_does_not_hide():
     start = (11, 8)
     cfg = GoalConfig(k=3, legs="euclidean")
     assert select_path(start, mu, sigma, [0], cfg)[0].cell == (26, 8)
-    travel = TravelMap(_walled_room(), 0.1)
+    travel = TravelMap(_walled_room(), 0.1, space=_walled_room())
     assert select_path(start, mu, sigma, [0], GoalConfig(k=3), travel)[0].cell == (10, 30)
     # without a door the hidden instance is unreachable: dropped, not chosen
     closed = _walled_room()
     closed[18:22, :] = False
     mu2 = mu.copy()
     mu2[0, 9:12, 29:32] = 0
-    assert select_path(start, mu2, sigma, [0], GoalConfig(k=3), TravelMap(closed, 0.1)) == []
+    assert (
+        select_path(start, mu2, sigma, [0], GoalConfig(k=3), TravelMap(closed, 0.1, space=closed))
+        == []
+    )
 
 
 def test_ties_break_by_distance():
@@ -115,7 +118,7 @@ def test_two_target_paths_take_the_walkable_order():
     _blob(mu[a], (26, 10), 1.0)  # straight below the agent, behind the wall
     _blob(mu[b], (10, 54), 1.0)  # east, by the door
     start = (10, 10)
-    travel = TravelMap(_walled_room(), 0.1)
+    travel = TravelMap(_walled_room(), 0.1, space=_walled_room())
     path = select_path(start, mu, sigma, [a, b], GoalConfig(alpha2=0.0), travel)
     # on foot b comes first (the door is on the way); in straight lines a is nearer
     assert [c.category for c in path] == [b, a]
@@ -353,3 +356,100 @@ def test_an_unsure_map_still_gives_its_most_likely_places():
     assert (
         top_k_instances(np.zeros((5, 5)), np.zeros((5, 5)), np.zeros((5, 5)), 3, 3, 0.0, 0.5) == []
     )
+
+
+def test_a_predicted_wall_across_an_observed_free_door_does_not_block_the_plan():
+    from policy.agent import AgentConfig, GridFrame, MapView, MultiObjectAgent
+
+    h, w = 40, 60
+    frame = GridFrame(np.zeros(2), 0.1, (h, w))
+    obstacles = np.zeros((h, w), bool)
+    obstacles[18:22, :] = True
+    obstacles[18:22, 25:35] = False  # the door, observed open
+    unknown = np.zeros((h, w), bool)
+    unknown[25:, :] = True  # beyond the door: not seen yet
+    occupancy = np.zeros((h, w))
+    occupancy[18:22, :] = 0.95  # the ensemble predicts a wall across the door
+    mu = np.zeros((2, h, w))
+    _blob(mu[1], (32, 30), 0.9)  # the target, beyond the door
+    view = MapView(mu, np.zeros_like(mu), occupancy=occupancy, obstacles=obstacles, unknown=unknown)
+    pose = np.array([3.0, 0.8, np.pi / 2])  # below the wall, facing +y (the door's way)
+    agent = MultiObjectAgent([1], frame, np.ones((h, w), bool), frame, AgentConfig())
+    action = agent.act(pose, view, collided=False, own_stop=False)
+    assert agent.failure is None and agent.path and agent.path[0].category == 1
+    assert np.isfinite(agent.planner.field[frame.cell(pose)])
+    assert action in (1, 2, 3)
+    # today's rule (predicted occupancy blocks) closes the door: no path
+    old = AgentConfig()
+    old.planner.map = "predicted"
+    agent = MultiObjectAgent([1], frame, np.ones((h, w), bool), frame, old)
+    agent.act(pose, view, collided=False, own_stop=False)
+    field = agent.planner.field
+    assert field is None or not np.isfinite(field[frame.cell(pose)]) or not agent.path
+
+
+def _seen_target(distance_m: float):
+    """A map where the agent (at x = 1 m, y = 2 m) has seen 60 points of class 1 at
+    ``distance_m`` ahead, with μ agreeing."""
+    from policy.agent import AgentConfig, GridFrame, MapView, MultiObjectAgent
+
+    h, w = 40, 60
+    frame = GridFrame(np.zeros(2), 0.1, (h, w))
+    labels = np.zeros((3, h, w), np.int32)
+    col = int((1.0 + distance_m) / 0.1)
+    labels[1, 19:21, col : col + 2] = 15  # 60 points on the object's surface
+    mu = np.full((3, h, w), 1 / 3)
+    mu[1, 19:21, col : col + 2] = 0.4
+    obstacles = labels.sum(0) > 0
+    view = MapView(
+        mu,
+        None,
+        occupancy=np.zeros((h, w)),
+        obstacles=obstacles,
+        unknown=np.zeros((h, w), bool),
+        labels=labels,
+    )
+    agent = MultiObjectAgent([1], frame, np.ones((h, w), bool), frame, AgentConfig())
+    return agent, view, np.array([1.0, 2.0, 0.0])
+
+
+def test_the_stop_rule_fires_on_a_target_seen_within_a_metre_not_at_three():
+    agent, view, pose = _seen_target(0.6)
+    assert agent.should_stop(pose, view)
+    agent, view, pose = _seen_target(3.0)
+    assert not agent.should_stop(pose, view)
+    # a target class the agent is not looking for does not stop it
+    agent, view, pose = _seen_target(0.6)
+    agent.remaining = [2]
+    assert not agent.should_stop(pose, view)
+    # the thesis's rule needs μ ≥ 0.75: the same evidence does not stop it
+    from policy.agent import StopConfig
+
+    agent, view, pose = _seen_target(0.6)
+    agent.cfg.stop = StopConfig(rule="thesis")
+    assert not agent.should_stop(pose, view)
+    view.mu[1, 19:21, 16:18] = 0.8
+    assert agent.should_stop(pose, view)
+
+
+def test_observation_counts_put_points_in_their_world_cells():
+    import torch
+
+    from mapping.evidence import ObservationCounts
+    from mapping.projection import ProjectionConfig
+
+    cfg = ProjectionConfig(num_classes=4)
+    counts = ObservationCounts((30, 30), (0.0, 0.0), cfg)
+    # agent at (1.05, 1) facing +y: a point 1 m ahead at chair height (class 2), one on the floor
+    # 0.5 m ahead (class 1: floor points count as free space, not as labels)
+    pts = torch.tensor([[1.05, 0.0, 0.5 - cfg.camera_height_m], [0.55, 0.0, -cfg.camera_height_m]])
+    counts.add(pts, torch.tensor([2, 1]), torch.tensor([1.05, 1.0, np.pi / 2]))
+    obstacles, observed = counts.obstacles().numpy(), counts.observed().numpy()
+    assert obstacles[20, 10] and obstacles.sum() == 1  # world (1.05, 2.05): row 20, col 10
+    assert observed[15, 10] and not obstacles[15, 10] and observed.sum() == 2
+    labels = counts.label_counts().numpy()
+    assert labels[2, 20, 10] == 1 and labels.sum() == 1
+    # points beyond the range are not counted
+    far = ObservationCounts((30, 30), (0.0, 0.0), cfg, max_range_m=0.8)
+    far.add(pts, torch.tensor([2, 1]), torch.tensor([1.05, 1.0, np.pi / 2]))
+    assert far.observed().numpy().sum() == 1 and not far.obstacles().numpy().any()
