@@ -153,20 +153,32 @@ def pursue(
         return None
     order = np.argsort(field[cells[:, 0], cells[:, 1]], kind="stable")
     inside = 0 <= r < field.shape[0] and 0 <= c < field.shape[1] and passable[r, c]
-    ok = passable if inside else np.isfinite(field)
-    aim = None
     here = field[r, c] if 0 <= r < field.shape[0] and 0 <= c < field.shape[1] else np.inf
+    pos = np.asarray(position, float)
+    # on the passable map first; where no heading makes progress there (a one-cell passage on
+    # a diagonal), through any cell of finite cost (the margins the field crosses slowly)
+    # and last, where even that fails (a diagonal passage a cell wide), any step whose end is
+    # lower (the simulator's collision check is the final word)
+    maps = [passable, np.isfinite(field)] if inside else [np.isfinite(field)]
+    for ok in [*maps, np.ones(field.shape, bool)]:
+        action = _decide(field, ok, cells, order, pos, here, yaw, tolerance_rad, step, turn_rad)
+        if action is not None:
+            return action
+    return TURN_LEFT
+
+
+def _decide(field, ok, cells, order, pos, here, yaw, tolerance_rad, step, turn_rad) -> int | None:
+    """:func:`pursue`'s choice on the map ``ok``; None when no heading makes progress."""
+    aim = None
     for i in order[:64]:
         if field[tuple(cells[i])] >= here:
             break  # nothing lower is visible
-        if segment_clear(ok, position, cells[i]):
+        if segment_clear(ok, pos, cells[i]):
             aim = cells[i]
             break
     if aim is None:  # no lower cell in sight: the lowest one nearby, as toward_minimum does
         aim = cells[order[0]]
-    heading = np.arctan2(aim[0] - position[0], aim[1] - position[1])
-    err = float(wrap_angle(heading - yaw))
-    pos = np.asarray(position, float)
+    err = float(wrap_angle(np.arctan2(aim[0] - pos[0], aim[1] - pos[1]) - yaw))
 
     def gains(turns: int) -> bool:  # a step after ``turns`` turns is clear and lowers the cost
         a = yaw + turns * turn_rad
@@ -191,7 +203,7 @@ def pursue(
         for turns in (j, -j) if err >= 0 else (-j, j):
             if gains(turns):
                 return TURN_LEFT if turns > 0 else TURN_RIGHT
-    return TURN_LEFT if err > 0 else TURN_RIGHT
+    return None
 
 
 def fmm_distance(

@@ -70,12 +70,7 @@ def reachable_goal(
     ok = passable(free, cfg)
     if not ok.any():
         return None
-    cells = np.argwhere(ok)
-    s = tuple(
-        cells[np.argmin(np.abs(cells - np.asarray(start)).sum(1))]
-    )  # start may be in a margin
-    field = plan_field(ok, s, PlannerConfig(**{**vars(cfg), "agent_radius_m": 0.0}))
-    reachable = np.isfinite(field) & ok
+    reachable = _reachable(free, start, cfg) & ok
     reach = np.argwhere(reachable)
     if len(reach) == 0:
         return None
@@ -141,15 +136,30 @@ def goal_region(
     near = target | (
         fmm_distance(free if space is None else space, target, cfg.cell_m) <= approach_m
     )
-    cells = np.argwhere(ok)
-    if len(cells) == 0:
-        return None
-    s = tuple(cells[np.argmin(np.abs(cells - np.asarray(start)).sum(1))])
-    field = plan_field(
-        ok, s, PlannerConfig(**{**vars(cfg), "agent_radius_m": 0.0, "comfort_m": 0.0})
-    )
-    region = near & ok & np.isfinite(field)
+    region = near & ok & _reachable(free, start, cfg)
     return region if region.any() else None
+
+
+def _reachable(free: np.ndarray, start: tuple[int, int], cfg: PlannerConfig) -> np.ndarray:
+    """The cells the planner can lead the agent to from ``start`` (bool (H, W)): through the
+    obstacles' margins too where ``margin_speed`` allows, from the agent's own cell (or the
+    nearest free one, where a bump put it on an obstacle cell)."""
+    s = tuple(start)
+    if not free[s]:
+        cells = np.argwhere(free)
+        if len(cells) == 0:
+            return np.zeros(free.shape, bool)
+        s = tuple(cells[np.argmin(np.abs(cells - np.asarray(start)).sum(1))])
+    if cfg.margin_speed <= 0:
+        ok = passable(free, cfg)
+        if not ok[s]:
+            cells = np.argwhere(ok)
+            if len(cells) == 0:
+                return np.zeros(free.shape, bool)
+            s = tuple(cells[np.argmin(np.abs(cells - np.asarray(start)).sum(1))])
+    mask = np.zeros(free.shape, bool)
+    mask[s] = True
+    return np.isfinite(plan_field(free, mask, PlannerConfig(**{**vars(cfg), "comfort_m": 0.0})))
 
 
 class LocalPlanner:

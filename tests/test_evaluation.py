@@ -30,7 +30,7 @@ from mjnav.task.episode import save_episodes
 from mjnav.task.generate import EpisodesConfig, scene_episodes
 from mjnav.task.goals import SceneGoals
 from mjnav.task.tracker import EpisodeTracker, TaskConfig
-from policy.agent import AgentConfig
+from policy.agent import AgentConfig, StopConfig
 from policy.engine import Engine, Job, LoopConfig, pose_from_gps
 from policy.maps import HouseTruth, L2MMaps, ProjectionMaps, TrueMaps
 from policy.protocol import ResultsLog, select_episodes, split_by_house
@@ -202,13 +202,19 @@ def test_the_users_agent_settings_reach_the_agent(bundle, episodes_file):
             return made
 
     _, eps = episodes_file
-    cfg = AgentConfig(approach_m=0.33, explore_m=0.55, stop_distance_m=0.8)
+    cfg = AgentConfig(
+        approach_m=0.33, explore_m=0.55, stop=StopConfig(distance_m=0.8, min_points=7)
+    )
+    cfg.goals.switch_margin = 0.25
     jobs = _jobs([bundle.path], eps[:1], TaskConfig(max_steps_per_target=5))
     _run(jobs, Recording(), LoopConfig(), agent=cfg)
     assert len(seen) == 2 and all(
-        (c.approach_m, c.explore_m, c.stop_distance_m) == (0.33, 0.55, 0.8) for c in seen
+        (c.approach_m, c.explore_m, c.stop.distance_m, c.stop.min_points, c.goals.switch_margin)
+        == (0.33, 0.55, 0.8, 7, 0.25)
+        for c in seen
     )
-    assert all(c.planner.agent_radius_m == 0.0 for c in seen)  # the oracle's grid is inflated
+    # the oracle's grid is inflated already: one nav cell for where in its cell the agent is
+    assert all(c.planner.agent_radius_m == bundle.nav_spec.cell_m for c in seen)
 
 
 def test_online_mapper_matches_the_training_windows():

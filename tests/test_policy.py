@@ -453,3 +453,21 @@ def test_observation_counts_put_points_in_their_world_cells():
     far = ObservationCounts((30, 30), (0.0, 0.0), cfg, max_range_m=0.8)
     far.add(pts, torch.tensor([2, 1]), torch.tensor([1.05, 1.0, np.pi / 2]))
     assert far.observed().numpy().sum() == 1 and not far.obstacles().numpy().any()
+
+
+def test_stop_calibration_finds_the_thresholds_that_separate_the_classes():
+    from policy.stop_calibration import CalibrationConfig, calibrate
+
+    rng = np.random.default_rng(0)
+    truth = rng.random(400) < 0.2
+    points = np.where(truth, rng.integers(25, 200, 400), rng.integers(0, 16, 400))
+    share = np.where(truth, rng.uniform(0.3, 1.0, 400), rng.uniform(0.0, 0.6, 400))
+    mu = rng.uniform(0, 1, 400)
+    stats = np.stack([points, share, mu], 1).astype(float)
+    out = calibrate(stats, truth, CalibrationConfig())
+    best = out["best"]
+    assert best["precision"] == 1.0 and best["recall"] == 1.0
+    assert best["min_points"] == 20  # the one grid value between the two sides
+    assert out["positives"] == int(truth.sum()) and out["pairs"] == 400
+    # the thesis rule ignores the points: μ is noise here
+    assert out["thesis_rule"]["f_beta"] < 0.6

@@ -35,8 +35,8 @@ from mjnav.cli import machine_info, run_tool
 from mjnav.scene.generate import GenerateConfig
 from mjnav.scene.generate import run as generate_houses
 from mjnav.scene.loader import load_bundle
-from policy.goals import GoalConfig, select_path
-from policy.planner import LocalPlanner, PlannerConfig, reachable_goal
+from policy.goals import GoalConfig, TravelMap, select_path
+from policy.planner import LocalPlanner, PlannerConfig, passable, reachable_goal
 
 
 @dataclass
@@ -75,18 +75,30 @@ def run(cfg: BenchPolicyConfig) -> dict:
     mu = np.eye(NUM_CATEGORIES, dtype=np.float32)[sem].transpose(2, 0, 1)
     sigma = np.random.default_rng(0).uniform(0, 0.3, mu.shape).astype(np.float32)
     free = sem == CATEGORY_ID["free-space"]
+    sem_cell = bundle.sem_spec.cell_m
     start = tuple(int(v) for v in np.argwhere(free)[len(np.argwhere(free)) // 2])
     out: dict = {"machine": machine_info(), "threads": cfg.threads, "map_cells": list(sem.shape)}
-    goal_select = {}
+    # goal selection on the house's map: the thesis's euclidean legs (mjnav's earlier code,
+    # reproduced exactly) beside geodesic legs on the planning map the L2M agent has (free space
+    # shrunk by the agent's radius, passable computed per re-plan as the agent does)
+    goal_select: dict[str, dict[str, float]] = {"euclidean": {}, "geodesic": {}}
+    pc0 = PlannerConfig()
     for n in (2, 3):
         targets = [CATEGORY_ID[c] for c in TARGET_CATEGORIES[:n]]
         for k in (1, 3, 5):
-            g = GoalConfig(k=k)
-            goal_select[f"N{n}_k{k}"] = round(
+            g = GoalConfig(k=k, legs="euclidean")
+            goal_select["euclidean"][f"N{n}_k{k}"] = round(
                 1e3
                 * _time(lambda g=g, t=targets: select_path(start, mu, sigma, t, g), cfg.repeats),
                 3,
             )
+            g = GoalConfig(k=k)
+
+            def geodesic(g=g, t=targets):
+                travel = TravelMap(passable(free, pc0), sem_cell, None, free)
+                return select_path(start, mu, sigma, t, g, travel)
+
+            goal_select["geodesic"][f"N{n}_k{k}"] = round(1e3 * _time(geodesic, cfg.repeats), 3)
     out["goal_selection_ms_per_replan"] = goal_select
     pc = PlannerConfig()
     far = tuple(int(v) for v in np.argwhere(free)[-1])
