@@ -156,6 +156,10 @@ class MultiObjectAgent:
         # oracle's navigation grid): distances to an object are measured through it
         self.space: np.ndarray | None = None
         self._obstacles: np.ndarray | None = None  # observed obstacles (map_frame), latest view
+        # instances the agent stood by without the target being reached (geodesic legs): left
+        # out of later plans
+        self.excluded: list[Candidate] = []
+        self._arrived = 0  # steps in a row in the goal region of the first target
 
     def target_reached(self, category: int) -> None:
         """The task registered ``category``: drop it and re-plan."""
@@ -219,11 +223,23 @@ class MultiObjectAgent:
         sigma = view.sigma if view.sigma is not None else np.zeros_like(mu)
         start = self.map_frame.cell(pose)
         self.path = SELECTORS[self.cfg.strategy](
-            start, mu, sigma, self.remaining, self.cfg.goals, self.travel_map(), self.path
+            start,
+            mu,
+            sigma,
+            self.remaining,
+            self.cfg.goals,
+            self.travel_map(),
+            self.path,
+            self.excluded,
         )
-        if self.cfg.strategy == "frontier":
-            # only targets the map has actually seen; else explore
+        if not self.path and self.excluded:  # nothing else left: look again at what was passed
+            self.excluded = []
+            return self._plan(pose, view, unknown)
+        if self.cfg.strategy == "frontier":  # only targets the map has actually seen
             self.path = [c for c in self.path if c.mu >= self.cfg.stop.threshold]
+        # no target worth heading for (geodesic legs: no candidate reaches goals.explore_below;
+        # frontier: none seen): explore the nearest frontier
+        if self.cfg.strategy == "frontier" or self.cfg.goals.legs == "geodesic":
             if not self.path and unknown is not None:
                 cell = self._kept_frontier(pose, unknown)
                 if cell is None:
@@ -257,6 +273,27 @@ class MultiObjectAgent:
             self.path = []
             return
         self.planner.set_goal(self.free, goal, self.cost)
+
+    def _at_goal(self, cell: tuple[int, int]) -> bool:
+        """Whether the agent has stood in its first target's goal region for two steps without
+        the target being reached (the task registers a target as it arrives): that instance is
+        not what the map said (geodesic legs) — it is left out and the agent plans anew. A
+        frontier reached: the agent plans anew at once."""
+        first = self.path[0]
+        field = self.planner.field
+        if field is None or self.cfg.goals.legs != "geodesic":
+            return False
+        self._arrived = self._arrived + 1 if field[cell] == 0 else 0
+        if first.category == FRONTIER:  # a frontier reached: on to the next one
+            if self._arrived:
+                self.path, self._arrived, self._frontier = [], 0, None
+                return True
+            return False
+        if self._arrived < 2:
+            return False
+        self.excluded.append(first)
+        self.path, self._arrived = [], 0
+        return True
 
     def _passed(self, pose: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
         if self._near is None or self._near.shape != shape:
@@ -387,7 +424,10 @@ class MultiObjectAgent:
         if not self.path:
             self.failure = "no_target_seen"
             return TURN_RIGHT  # turn and look
-        action = self.planner.act(self.free_frame.cell(pose), float(pose[2]), collided)
+        cell = self.free_frame.cell(pose)
+        if self._at_goal(cell):
+            return TURN_RIGHT  # look around; the next step plans anew
+        action = self.planner.act(cell, float(pose[2]), collided)
         if action is None:
             self.failure = "no_path"
             self.path = []

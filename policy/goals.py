@@ -59,6 +59,9 @@ class GoalConfig:
     # nodes' μ + α1σ only and counts the route's length in full (a later leg is walked all the
     # same). true: the discounted legs of eq. 3.3 as written (the euclidean policy always is)
     discount_legs: bool = False
+    # geodesic legs: candidates need μ + α1σ of at least this; where no class has one (a map
+    # that predicts its prior everywhere: 1/27 ≈ 0.04) the agent explores the nearest frontier
+    explore_below: float = 0.15
 
     def validate(self) -> None:
         if self.legs not in LEGS:
@@ -345,10 +348,17 @@ def path_score(start: np.ndarray, path: list[Candidate], cfg: GoalConfig) -> flo
     return float(total)
 
 
-def _per_class(mu, sigma, targets, cfg, k):
+def _per_class(mu, sigma, targets, cfg, k, exclude=()):
+    """Per target class its candidates (the first ``k``; None: all), without the instances of
+    ``exclude`` (ones the agent reached and found not to be targets)."""
     score = ucb_map(mu, sigma, cfg.alpha1)
+    floor = cfg.min_score if cfg.legs == "euclidean" else max(cfg.min_score, cfg.explore_below)
     out = [
-        instances(score[c], mu[c], sigma[c], c, cfg.min_score, cfg.relative_score)[:k]
+        [
+            cand
+            for cand in instances(score[c], mu[c], sigma[c], c, floor, cfg.relative_score)
+            if not any(_same_instance(x, cand) for x in exclude)
+        ][:k]
         for c in targets
     ]
     return [cands for cands in out if cands]
@@ -362,6 +372,7 @@ def select_path(
     cfg: GoalConfig,
     travel: TravelMap | None = None,
     current: list[Candidate] | None = None,
+    exclude: list[Candidate] = (),
 ) -> list[Candidate]:
     """The best path through one candidate per remaining target class (eq. 3.3). Geodesic legs
     (``cfg.legs``, needs ``travel``; see the module docstring): every instance is a candidate
@@ -371,7 +382,7 @@ def select_path(
     shortest straight-line tour. Empty when no class has a (reachable) candidate."""
     cfg.validate()
     if cfg.legs == "geodesic" and travel is not None:
-        per_class = _per_class(mu, sigma, targets, cfg, None)
+        per_class = _per_class(mu, sigma, targets, cfg, None, exclude)
         return choose(geodesic_paths(start, per_class, travel, cfg), current, cfg.switch_margin)
     best, best_score = [], -np.inf
     for combo in itertools.product(*_per_class(mu, sigma, targets, cfg, cfg.k)):
@@ -390,6 +401,7 @@ def select_greedy(
     cfg: GoalConfig,
     travel: TravelMap | None = None,
     current: list[Candidate] | None = None,
+    exclude: list[Candidate] = (),
 ) -> list[Candidate]:
     """Baseline: L2M's single-object policy applied to the targets one by one — the candidate
     with the best μ + α1σ − α2·d over all remaining classes, alone (no look-ahead); d geodesic
@@ -398,7 +410,7 @@ def select_greedy(
     if cfg.legs == "geodesic" and travel is not None:
         scored = [
             p
-            for cands in _per_class(mu, sigma, targets, cfg, None)
+            for cands in _per_class(mu, sigma, targets, cfg, None, exclude)
             for p in geodesic_paths(start, [cands], travel, cfg)
         ]
         return choose(scored, current, cfg.switch_margin)

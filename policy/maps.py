@@ -63,7 +63,10 @@ class HouseTruth:
             hi = frame.to_cell(np.asarray(obj["bbox_max"][:2]))
             r0, c0 = np.maximum(lo, 0)
             r1, c1 = np.minimum(hi + 1, frame.shape)
-            mu[cat, r0:r1, c0:c1] = 1.0
+            # the box's cells some object covers (not the floor a box corner spans)
+            mu[cat, r0:r1, c0:c1] = np.maximum(
+                mu[cat, r0:r1, c0:c1], sem[r0:r1, c0:c1] != FREE_SPACE
+            )
         nav = bundle.navigation.astype(bool)
         return cls(
             bundle.sem_spec,

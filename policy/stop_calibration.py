@@ -45,7 +45,7 @@ class CalibrationConfig:
     distance_m: float = 0.9  # the rule's reach (agent.stop.distance_m)
     success_m: float = SUCCESS_DISTANCE_M  # a class this close in the ground truth: positive
     thesis_threshold: float = 0.75
-    min_points: list[int] = field(default_factory=lambda: [1, 5, 10, 20, 50, 100, 200])
+    min_points: list[int] = field(default_factory=lambda: [1, 10, 20, 50, 100, 200, 400, 800, 1600])
     min_share: list[float] = field(default_factory=lambda: [0.0, 0.05, 0.1, 0.2, 0.3, 0.5])
     min_mu: list[float] = field(default_factory=lambda: [0.0, 0.05, 0.1, 0.2, 0.3, 0.5])
     beta: float = 0.5  # thresholds are chosen by F_beta (< 1: precision weighs more)
