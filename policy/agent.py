@@ -65,11 +65,13 @@ class StopConfig:
     rule: str = "evidence"  # evidence | thesis
     distance_m: float = 0.9  # a target this close counts (< the success distance)
     threshold: float = 0.75  # thesis: μ_c needed (L2M's value)
-    # evidence (tools/calibrate_stop.py): points of the class within reach, their share of the
-    # points seen there, and the best μ_c within reach
-    min_points: int = 20
+    # evidence: points of the class within reach, their share of the points seen there, and the
+    # best μ_c within reach. Calibrated by tools/calibrate_stop.py on 960 val windows (baseline
+    # ensemble, learned segmenter): precision 0.875, recall 0.084 per (window, class); μ adds
+    # nothing there (the ensemble predicts its prior), so min_mu is 0 (docs/policy.md)
+    min_points: int = 400
     min_share: float = 0.2
-    min_mu: float = 0.1
+    min_mu: float = 0.0
 
     def validate(self) -> None:
         if self.rule not in STOP_RULES:

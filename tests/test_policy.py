@@ -384,12 +384,12 @@ def test_a_predicted_wall_across_an_observed_free_door_does_not_block_the_plan()
     old.planner.map = "predicted"
     agent = MultiObjectAgent([1], frame, np.ones((h, w), bool), frame, old)
     agent.act(pose, view, collided=False, own_stop=False)
-    field = agent.planner.field
-    assert field is None or not np.isfinite(field[frame.cell(pose)]) or not agent.path
+    # the target behind it is unreachable there: the agent explores a frontier instead
+    assert not agent.path or agent.path[0].category != 1
 
 
 def _seen_target(distance_m: float):
-    """A map where the agent (at x = 1 m, y = 2 m) has seen 60 points of class 1 at
+    """A map where the agent (at x = 1 m, y = 2 m) has seen 600 points of class 1 at
     ``distance_m`` ahead, with μ agreeing."""
     from policy.agent import AgentConfig, GridFrame, MapView, MultiObjectAgent
 
@@ -397,7 +397,7 @@ def _seen_target(distance_m: float):
     frame = GridFrame(np.zeros(2), 0.1, (h, w))
     labels = np.zeros((3, h, w), np.int32)
     col = int((1.0 + distance_m) / 0.1)
-    labels[1, 19:21, col : col + 2] = 15  # 60 points on the object's surface
+    labels[1, 19:21, col : col + 2] = 150  # 600 points on the object's surface
     mu = np.full((3, h, w), 1 / 3)
     mu[1, 19:21, col : col + 2] = 0.4
     obstacles = labels.sum(0) > 0
