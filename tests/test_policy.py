@@ -471,3 +471,23 @@ def test_stop_calibration_finds_the_thresholds_that_separate_the_classes():
     assert out["positives"] == int(truth.sum()) and out["pairs"] == 400
     # the thesis rule ignores the points: μ is noise here
     assert out["thesis_rule"]["f_beta"] < 0.6
+
+
+def test_an_instance_reached_without_the_task_registering_it_is_left_out():
+    from policy.agent import AgentConfig, GridFrame, MapView, MultiObjectAgent
+
+    h, w = 40, 60
+    frame = GridFrame(np.zeros(2), 0.1, (h, w))
+    mu = np.zeros((2, h, w))
+    _blob(mu[1], (20, 14), 1.0)  # right beside the agent: the map's nearest chair
+    _blob(mu[1], (20, 50), 1.0)  # another one, 4 m away
+    view = MapView(mu, np.zeros_like(mu))
+    agent = MultiObjectAgent([1], frame, np.ones((h, w), bool), frame, AgentConfig())
+    pose = np.array([1.05, 2.05, 0.0])  # cell (20, 10): 0.4 m from the first chair
+    agent.act(pose, view, collided=False, own_stop=False)
+    assert agent.path[0].cell == (20, 14)
+    for _ in range(3):  # standing by it, and the task does not register it
+        agent.act(pose, view, collided=False, own_stop=False)
+    assert len(agent.excluded) == 1 and agent.excluded[0].cell == (20, 14)
+    agent.act(pose, view, collided=False, own_stop=False)
+    assert agent.path[0].cell == (20, 50)
