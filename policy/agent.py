@@ -15,8 +15,9 @@ plans on a free-space map of its own (``free_frame``, which may be finer):
 Own stop (``stop.rule``): ``evidence`` (default) stops where the agent has itself seen a target
 class within reach — enough projected points of the class (the segmenter's labels) within
 ``stop.distance_m`` through free space, making up a share of what it saw there, with μ agreeing;
-thresholds calibrated on val map windows (``tools/calibrate_stop.py``). ``thesis``: L2M's rule, a
-cell with μ ≥ ``stop.threshold`` within reach.
+thresholds calibrated on val map windows (``tools/calibrate_stop.py``); a map without observations
+(the oracle's) stops on μ ≥ ``stop.threshold``. ``thesis``: L2M's rule, a cell with μ ≥
+``stop.threshold`` within reach.
 """
 
 from __future__ import annotations
@@ -89,16 +90,12 @@ class StopConfig:
 
 
 def stop_statistics(
-    labels: np.ndarray | None, mu: np.ndarray, reach: np.ndarray, cats: list[int]
+    labels: np.ndarray, mu: np.ndarray, reach: np.ndarray, cats: list[int]
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Per class of ``cats``, within the ``reach`` cells (bool (h, w)) of a patch: the observed
-    points of the class, their share of all observed points there, and the best μ. ``labels``
-    (C, h, w) point counts; None (a map without observations: the oracle's): μ is the evidence,
-    points and share count as saturated."""
+    points of the class, their share of all observed points there, and the best μ. ``labels``:
+    (C, h, w) point counts."""
     mu_max = np.array([mu[c][reach].max() if reach.any() else 0.0 for c in cats])
-    if labels is None:
-        inf = np.full(len(cats), np.inf)
-        return inf, np.ones(len(cats)), mu_max
     seen = labels[:, reach]
     total = max(float(seen.sum()), 1.0)
     points = np.array([float(seen[c].sum()) for c in cats])
@@ -390,7 +387,9 @@ class MultiObjectAgent:
         target within reach — measured around the obstacles of its free-space map where that
         map shares the semantic map's grid (not through a wall)."""
         st, mu = self.cfg.stop, view.mu
-        if st.rule == "thesis":
+        # the thesis's rule; and for a map without observations (the oracle's), whose μ is the
+        # evidence itself
+        if st.rule == "thesis" or view.labels is None:
             sl, near = self._reach(pose)
             confident = [c for c in self.remaining if (mu[c][sl][near] >= st.threshold).any()]
             for cat in confident:  # the target's own cells are entered
@@ -401,9 +400,9 @@ class MultiObjectAgent:
             return False
         labels = view.labels
         sl, _ = self._window(pose)
-        hit = None if labels is None else labels[:, sl[0], sl[1]].sum(0) > 0
+        hit = labels[:, sl[0], sl[1]].sum(0) > 0
         sl, reach = self._reach(pose, hit)
-        patch = None if labels is None else labels[:, sl[0], sl[1]]
+        patch = labels[:, sl[0], sl[1]]
         points, share, mu_max = stop_statistics(patch, mu[:, sl[0], sl[1]], reach, self.remaining)
         return bool(st.passes(points, share, mu_max).any())
 
