@@ -115,21 +115,24 @@ def instances(
     labels, n = ndimage.label(mask, structure=np.ones((3, 3), dtype=int))
     if n == 0:
         return []
-    index = np.arange(1, n + 1)
-    peaks = ndimage.maximum(score, labels, index)
-    centres = ndimage.center_of_mass(score, labels, index)
-    best_cells = ndimage.maximum_position(score, labels, index)
-    slices = ndimage.find_objects(labels)
+    # per blob, on its bounding box (the whole-grid label statistics sort every cell)
+    blobs = []
+    for i, sl in enumerate(ndimage.find_objects(labels)):
+        own = labels[sl] == i + 1
+        cells = np.argwhere(own)
+        vals = score[sl][own]
+        best = int(np.argmax(vals))  # the first best cell in raster order
+        w = vals.sum()
+        centre = (cells * vals[:, None]).sum(0) / w if w > 0 else cells[best].astype(float)
+        off = np.array([sl[0].start, sl[1].start])
+        blobs.append((float(vals[best]), centre + off, tuple(cells[best] + off), cells + off))
     out = []
-    for i in np.argsort(-np.asarray(peaks), kind="stable"):
-        cell = tuple(int(round(v)) for v in centres[i])
+    for i in np.argsort(-np.asarray([b[0] for b in blobs]), kind="stable"):
+        peak, centre, best_cell, cells = blobs[i]
+        cell = tuple(int(round(v)) for v in centre)
         if labels[cell] != i + 1:
-            cell = tuple(int(v) for v in best_cells[i])
-        sl = slices[i]
-        cells = np.argwhere(labels[sl] == i + 1) + [sl[0].start, sl[1].start]
-        out.append(
-            Candidate(category, cell, float(mu[cell]), float(sigma[cell]), cells, float(peaks[i]))
-        )
+            cell = tuple(int(v) for v in best_cell)
+        out.append(Candidate(category, cell, float(mu[cell]), float(sigma[cell]), cells, peak))
     return out
 
 
@@ -166,6 +169,28 @@ def rank_by_distance(
 
 
 @dataclass
+class Region:
+    """Cells of a grid of ``shape``, kept as the mask of a crop at (``r0``, ``c0``)."""
+
+    r0: int
+    c0: int
+    mask: np.ndarray
+    shape: tuple[int, int]
+
+    def min_of(self, field: np.ndarray) -> float:
+        """The lowest value of ``field`` on the region's cells (inf if it has none)."""
+        h, w = self.mask.shape
+        vals = field[self.r0 : self.r0 + h, self.c0 : self.c0 + w][self.mask]
+        return float(vals.min()) if vals.size else np.inf
+
+    def full(self) -> np.ndarray:
+        out = np.zeros(self.shape, bool)
+        h, w = self.mask.shape
+        out[self.r0 : self.r0 + h, self.c0 : self.c0 + w] = self.mask
+        return out
+
+
+@dataclass
 class TravelMap:
     """The map geodesic legs are measured on: ``passable`` (H, W) bool — where the agent's centre
     fits — on the semantic map's grid (cells of ``cell_m``), and ``cost`` (H, W) ≥ 1: what a
@@ -184,9 +209,10 @@ class TravelMap:
         speed = None if self.cost is None else 1.0 / self.cost
         return fmm_distance(self.passable, sources, self.cell_m, order=1, speed=speed)
 
-    def near(self, cand: Candidate, approach_m: float) -> np.ndarray:
-        """The passable cells within ``approach_m`` (through ``space``) of the instance's cells:
-        where the agent stands when it reaches it (bool (H, W); all False if none)."""
+    def near(self, cand: Candidate, approach_m: float, exact: bool = True) -> Region:
+        """The passable cells within ``approach_m`` (through ``space``; ``exact=False`` or no
+        ``space``: straight lines) of the instance's cells: where the agent stands when it
+        reaches it (empty if none)."""
         cells = cand.cells if cand.cells is not None else np.asarray([cand.cell])
         pad = int(np.ceil(approach_m / self.cell_m)) + 1
         h, w = self.passable.shape
@@ -194,13 +220,12 @@ class TravelMap:
         r1, c1 = np.minimum(cells.max(0) + pad + 1, (h, w))
         blob = np.zeros((r1 - r0, c1 - c0), bool)
         blob[cells[:, 0] - r0, cells[:, 1] - c0] = True
-        if self.space is None:
+        if self.space is None or not exact:
             dist = ndimage.distance_transform_edt(~blob) * self.cell_m
         else:
             dist = fmm_distance(self.space[r0:r1, c0:c1], blob, self.cell_m)
-        out = np.zeros((h, w), bool)
-        out[r0:r1, c0:c1] = (dist <= approach_m) & self.passable[r0:r1, c0:c1]
-        return out
+        mask = (dist <= approach_m) & self.passable[r0:r1, c0:c1]
+        return Region(int(r0), int(c0), mask, (h, w))
 
     def snap(self, cell: tuple[int, int], radius_m: float = 0.5) -> tuple[int, int] | None:
         """The passable cell nearest to ``cell`` within ``radius_m`` (the agent's own cell may
@@ -243,27 +268,37 @@ def geodesic_paths(
     src = np.zeros(travel.passable.shape, bool)
     src[s] = True
     from_start = travel.field(src)
-    nears = [[travel.near(c, cfg.approach_m) for c in cands] for cands in per_class]
 
-    def reach(fld: np.ndarray, near: np.ndarray) -> float:
-        return float(fld[near].min()) if near.any() else np.inf
+    def reach(fld: np.ndarray, near: Region) -> float:
+        return near.min_of(fld)
 
-    ranked: list[list[tuple[Candidate, np.ndarray]]] = []
-    for cands, ns in zip(per_class, nears, strict=True):
-        near_of = {id(c): n for c, n in zip(cands, ns, strict=True)}
-        keep = rank_by_distance(cands, [reach(from_start, n) for n in ns], cfg.k, cfg.tie_tolerance)
-        if keep:
-            ranked.append([(c, near_of[id(c)]) for c, _ in keep])
+    # every candidate ranked by its straight-line approach region (cheap), the k kept measured
+    # through free space (not through a wall)
+    ranked: list[list[tuple[Candidate, Region]]] = []
+    for cands in per_class:
+        rough = [reach(from_start, travel.near(c, cfg.approach_m, exact=False)) for c in cands]
+        kept = []
+        for c, _ in rank_by_distance(cands, rough, len(cands), cfg.tie_tolerance):
+            near = travel.near(c, cfg.approach_m)
+            if np.isfinite(reach(from_start, near)):
+                kept.append((c, near))
+            if len(kept) == cfg.k:
+                break
+        if kept:
+            ranked.append(kept)
     if not ranked:
         return []
     # fields from the candidates of every class but the one with the most candidates
     spoke = int(np.argmax([len(r) for r in ranked]))
     fields = {
-        id(c): travel.field(near) for ci, r in enumerate(ranked) if ci != spoke for c, near in r
+        id(c): travel.field(near.full())
+        for ci, r in enumerate(ranked)
+        if ci != spoke
+        for c, near in r
     }
     leg_cache: dict[tuple[int, int], float] = {}
 
-    def leg(a: tuple[Candidate, np.ndarray], b: tuple[Candidate, np.ndarray]) -> float:
+    def leg(a: tuple[Candidate, Region], b: tuple[Candidate, Region]) -> float:
         key = (id(a[0]), id(b[0]))
         if key not in leg_cache:
             v = reach(fields[key[0]], b[1]) if key[0] in fields else reach(fields[key[1]], a[1])
@@ -351,12 +386,13 @@ def path_score(start: np.ndarray, path: list[Candidate], cfg: GoalConfig) -> flo
 def _per_class(mu, sigma, targets, cfg, k, exclude=()):
     """Per target class its candidates (the first ``k``; None: all), without the instances of
     ``exclude`` (ones the agent reached and found not to be targets)."""
-    score = ucb_map(mu, sigma, cfg.alpha1)
     floor = cfg.min_score if cfg.legs == "euclidean" else max(cfg.min_score, cfg.explore_below)
     out = [
         [
             cand
-            for cand in instances(score[c], mu[c], sigma[c], c, floor, cfg.relative_score)
+            for cand in instances(
+                ucb_map(mu[c], sigma[c], cfg.alpha1), mu[c], sigma[c], c, floor, cfg.relative_score
+            )
             if not any(_same_instance(x, cand) for x in exclude)
         ][:k]
         for c in targets
