@@ -10,6 +10,8 @@ below ``floor_band_m`` above the floor a point is floor, above ``agent_height_m`
 
 from __future__ import annotations
 
+from collections import deque
+
 import torch
 
 from mapping.projection import ProjectionConfig
@@ -27,13 +29,19 @@ class ObservationCounts:
         origin: tuple[float, float],
         cfg: ProjectionConfig,
         max_range_m: float = 0.0,
+        recent: int = 0,
     ):
         self.shape, self.cfg, self.max_range_m = tuple(shape), cfg, max_range_m
+        # ``recent`` > 0: also the label counts of the latest ``recent`` frames only (what the
+        # own stop weighs: the calibration's windows hold as many steps)
+        self.recent = recent
+        self._frames: deque[torch.Tensor] = deque()
         self.origin = torch.tensor(origin, dtype=torch.float32)
         h, w = self.shape
         self.floor = torch.zeros(h * w, dtype=torch.int32)
         self.obstacle = torch.zeros(h * w, dtype=torch.int32)
         self.labels = torch.zeros(cfg.num_classes * h * w, dtype=torch.int32)
+        self.recent_labels = torch.zeros(cfg.num_classes * h * w, dtype=torch.int32)
 
     def add(self, points: torch.Tensor, labels: torch.Tensor | None, pose: torch.Tensor) -> None:
         """One frame's :func:`~mapping.projection.visible_points` (P, 3) and their labels (P,)
@@ -59,7 +67,14 @@ class ObservationCounts:
         self.obstacle.index_add_(0, o, one.expand(len(o)))
         if labels is not None:
             lab = labels[above].long().clamp(0, self.cfg.num_classes - 1)
-            self.labels.index_add_(0, lab * h * w + o, one.expand(len(o)))
+            idx = lab * h * w + o
+            self.labels.index_add_(0, idx, one.expand(len(o)))
+            if self.recent > 0:
+                self.recent_labels.index_add_(0, idx, one.expand(len(idx)))
+                self._frames.append(idx)
+                if len(self._frames) > self.recent:
+                    old = self._frames.popleft()
+                    self.recent_labels.index_add_(0, old, (-one).expand(len(old)))
 
     def observed(self) -> torch.Tensor:
         """(H, W) bool: cells any point fell in."""
@@ -69,6 +84,7 @@ class ObservationCounts:
         """(H, W) bool: cells with an obstacle point (as in the projection, occupied wins)."""
         return (self.obstacle > 0).view(self.shape)
 
-    def label_counts(self) -> torch.Tensor:
-        """(C, H, W) obstacle points per class."""
-        return self.labels.view(self.cfg.num_classes, *self.shape)
+    def label_counts(self, recent: bool = False) -> torch.Tensor:
+        """(C, H, W) obstacle points per class (``recent``: of the latest ``recent`` frames)."""
+        counts = self.recent_labels if recent else self.labels
+        return counts.view(self.cfg.num_classes, *self.shape)

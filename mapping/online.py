@@ -129,7 +129,9 @@ class OnlineMapper:
         """Agent ``i`` starts a new episode on a global grid at ``origin`` of ``shape`` cells."""
         n = self.proj.num_classes
         self.maps[i] = GlobalMaps(1, n, shape, origin, self.proj.cell_m)
-        self.counts[i] = ObservationCounts(shape, origin, self.proj, self.evidence_range_m)
+        self.counts[i] = ObservationCounts(
+            shape, origin, self.proj, self.evidence_range_m, recent=self.window
+        )
         self._frames[i] = []
         self._steps[i] = 0
         _zero_rows(self.states, i)

@@ -56,7 +56,9 @@ class MapView:
     occupancy: np.ndarray | None = None  # (H, W) predicted P(occupied)
     obstacles: np.ndarray | None = None  # (H, W) bool: observed occupied (depth projection)
     unknown: np.ndarray | None = None  # (H, W) bool: never observed; None: all known
-    labels: np.ndarray | None = None  # (C, H, W) observed points per class (above the floor)
+    # (C, H, W) points per class (above the floor) the agent observed in its latest steps (a
+    # window's worth: the own stop's evidence)
+    labels: np.ndarray | None = None
 
 
 @dataclass

@@ -163,7 +163,7 @@ class _OnlineMaps(MapSource):
             occupancy=gm.occupancy[0, OCCUPIED].numpy(),
             obstacles=seen.obstacles().numpy(),
             unknown=(~seen.observed()).numpy(),
-            labels=seen.label_counts().numpy(),
+            labels=seen.label_counts(recent=True).numpy(),
         )
 
 

@@ -89,7 +89,7 @@ def window_statistics(
     r = cfg.distance_m / cell
     for i in range(b):
         mu = mapper.maps[i].semantic[0].numpy()
-        counts = mapper.counts[i].label_counts().numpy()
+        counts = mapper.counts[i].label_counts(recent=True).numpy()
         reach = _disc((n, n), np.array([half / cell, half / cell]), r)  # the agent: the middle
         stats.append(np.stack(stop_statistics(counts, mu, reach, cats), 1))
         # the ground-truth crop at the last step: agent at the centre

@@ -491,3 +491,20 @@ def test_an_instance_reached_without_the_task_registering_it_is_left_out():
     assert len(agent.excluded) == 1 and agent.excluded[0].cell == (20, 14)
     agent.act(pose, view, collided=False, own_stop=False)
     assert agent.path[0].cell == (20, 50)
+
+
+def test_recent_label_counts_keep_only_the_latest_frames():
+    import torch
+
+    from mapping.evidence import ObservationCounts
+    from mapping.projection import ProjectionConfig
+
+    cfg = ProjectionConfig(num_classes=4)
+    counts = ObservationCounts((30, 30), (0.0, 0.0), cfg, recent=2)
+    pose = torch.tensor([1.05, 1.0, np.pi / 2])
+    point = torch.tensor([[1.05, 0.0, 0.5 - cfg.camera_height_m]])
+    for label in (1, 2, 3):  # three frames, each seeing the same cell as another class
+        counts.add(point, torch.tensor([label]), pose)
+    episode, recent = counts.label_counts().numpy(), counts.label_counts(recent=True).numpy()
+    assert episode[1:, 20, 10].tolist() == [1, 1, 1]
+    assert recent[1:, 20, 10].tolist() == [0, 1, 1]  # the first frame has dropped out
