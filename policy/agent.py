@@ -70,10 +70,12 @@ class StopConfig:
     threshold: float = 0.75  # thesis: μ_c needed (L2M's value)
     # evidence: points of the class within reach, their share of the points seen there, and the
     # best μ_c within reach. Calibrated by tools/calibrate_stop.py on 960 val windows (baseline
-    # ensemble, learned segmenter): precision 0.875, recall 0.084 per (window, class); μ adds
-    # nothing there (the ensemble predicts its prior), so min_mu is 0 (docs/policy.md)
+    # ensemble, learned segmenter): precision 0.93, recall 0.04 per (window, class) — the
+    # share 0.2 that scores best there (precision 0.875) stops wrongly in most episodes, which
+    # check the rule at every step; μ adds nothing (the ensemble predicts its prior), so min_mu
+    # is 0 (docs/policy.md)
     min_points: int = 400
-    min_share: float = 0.2
+    min_share: float = 0.5
     min_mu: float = 0.0
 
     def validate(self) -> None:
