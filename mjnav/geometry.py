@@ -159,8 +159,10 @@ def pursue(
     # a diagonal), through any cell of finite cost (the margins the field crosses slowly)
     # and last, where even that fails (a diagonal passage a cell wide), any step whose end is
     # lower (the simulator's collision check is the final word)
-    maps = [passable, np.isfinite(field)] if inside else [np.isfinite(field)]
-    for ok in [*maps, np.ones(field.shape, bool)]:
+    # (built only when needed: the follower runs every step)
+    maps = (passable, lambda: np.isfinite(field), lambda: np.ones(field.shape, bool))
+    for ok in maps if inside else maps[1:]:
+        ok = ok() if callable(ok) else ok
         action = _decide(field, ok, cells, order, pos, here, yaw, tolerance_rad, step, turn_rad)
         if action is not None:
             return action

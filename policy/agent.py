@@ -158,7 +158,6 @@ class MultiObjectAgent:
         # free space on ``free_frame`` where ``free`` is already shrunk by the agent's radius (the
         # oracle's navigation grid): distances to an object are measured through it
         self.space: np.ndarray | None = None
-        self._obstacles: np.ndarray | None = None  # observed obstacles (map_frame), latest view
         # instances the agent stood by without the target being reached (geodesic legs): left
         # out of later plans
         self.excluded: list[Candidate] = []
@@ -175,14 +174,9 @@ class MultiObjectAgent:
         """Whether the next ``act`` selects goals (and so needs σ)."""
         return not self.path or self.steps_since_plan >= self.cfg.goals.replan_every
 
-    def update_free(self, free: np.ndarray) -> None:
-        """A new free-space map (same frame) for the next plan."""
-        self.free = free
-
     def observe(self, view: MapView) -> None:
         """Build the planning map from ``view`` (see the module docstring)."""
         pc = self.cfg.planner
-        self._obstacles = view.obstacles
         if view.free is not None:
             self.free, self.cost = view.free, None
         elif pc.map == "predicted" or view.obstacles is None:

@@ -43,6 +43,9 @@ class HouseTruth:
     # (H, W) bool: where the agent's centre fits, on ``frame`` — a cell holding a navigable cell
     # of the finer navigation grid (None where the grids do not nest)
     map_passable: np.ndarray | None = None
+    # (H', W') bool: free space on ``nav_frame`` (``map_free`` at the finer cells, with every
+    # navigable cell): distances to objects are measured through it; None where grids do not nest
+    nav_space: np.ndarray | None = None
 
     @classmethod
     def from_bundle(cls, bundle) -> HouseTruth:
@@ -68,14 +71,14 @@ class HouseTruth:
                 mu[cat, r0:r1, c0:c1], sem[r0:r1, c0:c1] != FREE_SPACE
             )
         nav = bundle.navigation.astype(bool)
-        return cls(
-            bundle.sem_spec,
-            mu,
-            nav,
-            bundle.nav_spec,
-            sem == FREE_SPACE,
-            pooled(nav, bundle.nav_spec, bundle.sem_spec),
-        )
+        free = sem == FREE_SPACE
+        space = None
+        if (passable_ := pooled(nav, bundle.nav_spec, bundle.sem_spec)) is not None:
+            k = int(round(bundle.sem_spec.cell_m / bundle.nav_spec.cell_m))  # they nest
+            up = np.repeat(np.repeat(free, k, 0), k, 1)
+            if up.shape[0] >= nav.shape[0] and up.shape[1] >= nav.shape[1]:
+                space = up[: nav.shape[0], : nav.shape[1]] | nav
+        return cls(bundle.sem_spec, mu, nav, bundle.nav_spec, free, passable_, space)
 
 
 def pooled(fine: np.ndarray, fine_frame: GridFrame, frame: GridFrame) -> np.ndarray | None:
@@ -218,12 +221,7 @@ class TrueMaps(MapSource):
             targets, truth.frame, truth.nav_free, truth.nav_frame, replace(cfg, planner=planner)
         )
         agent.map_free, agent.map_passable = truth.map_free, truth.map_passable
-        k = int(round(truth.frame.cell_m / nav_cell))
-        space = np.repeat(np.repeat(truth.map_free, k, 0), k, 1)
-        if space.shape[0] >= truth.nav_free.shape[0] and space.shape[1] >= truth.nav_free.shape[1]:
-            agent.space = (
-                space[: truth.nav_free.shape[0], : truth.nav_free.shape[1]] | truth.nav_free
-            )
+        agent.space = truth.nav_space
         return agent
 
 

@@ -68,9 +68,7 @@ def reachable_goal(
     to ``goal`` (bool (H, W); around the goal itself when it is reachable); None when nothing is
     reachable from ``start``."""
     ok = passable(free, cfg)
-    if not ok.any():
-        return None
-    reachable = _reachable(free, start, cfg) & ok
+    reachable = _reachable(free, ok, start, cfg) & ok
     reach = np.argwhere(reachable)
     if len(reach) == 0:
         return None
@@ -136,30 +134,26 @@ def goal_region(
     near = target | (
         fmm_distance(free if space is None else space, target, cfg.cell_m) <= approach_m
     )
-    region = near & ok & _reachable(free, start, cfg)
+    region = near & ok & _reachable(free, ok, start, cfg)
     return region if region.any() else None
 
 
-def _reachable(free: np.ndarray, start: tuple[int, int], cfg: PlannerConfig) -> np.ndarray:
-    """The cells the planner can lead the agent to from ``start`` (bool (H, W)): through the
-    obstacles' margins too where ``margin_speed`` allows, from the agent's own cell (or the
-    nearest free one, where a bump put it on an obstacle cell)."""
+def _reachable(
+    free: np.ndarray, ok: np.ndarray, start: tuple[int, int], cfg: PlannerConfig
+) -> np.ndarray:
+    """The cells :func:`plan_field` can lead the agent to from ``start`` (bool (H, W)): its
+    4-connected region of ``free`` where the margins may be crossed (``margin_speed`` > 0), else
+    of ``ok`` (``free`` shrunk by the radius) — from the agent's own cell, or the nearest one of
+    that region where a bump put it outside."""
+    domain = free if cfg.margin_speed > 0 else ok
+    cells = np.argwhere(domain)
+    if len(cells) == 0:
+        return np.zeros(free.shape, bool)
     s = tuple(start)
-    if not free[s]:
-        cells = np.argwhere(free)
-        if len(cells) == 0:
-            return np.zeros(free.shape, bool)
+    if not domain[s]:
         s = tuple(cells[np.argmin(np.abs(cells - np.asarray(start)).sum(1))])
-    if cfg.margin_speed <= 0:
-        ok = passable(free, cfg)
-        if not ok[s]:
-            cells = np.argwhere(ok)
-            if len(cells) == 0:
-                return np.zeros(free.shape, bool)
-            s = tuple(cells[np.argmin(np.abs(cells - np.asarray(start)).sum(1))])
-    mask = np.zeros(free.shape, bool)
-    mask[s] = True
-    return np.isfinite(plan_field(free, mask, PlannerConfig(**{**vars(cfg), "comfort_m": 0.0})))
+    labels, _ = ndimage.label(domain)  # 4-connected, as fast marching propagates
+    return labels == labels[s]
 
 
 class LocalPlanner:

@@ -60,25 +60,24 @@ def _disc(shape: tuple[int, int], centre: np.ndarray, radius_cells: float) -> np
 
 def window_statistics(
     f: h5py.File,
-    indices: np.ndarray,
+    rows: slice,
     mapper_for,
     labels_of,
     cfg: CalibrationConfig,
     cats: list[int],
 ) -> tuple[np.ndarray, np.ndarray]:
-    """(len(indices) × len(cats), 3) stop statistics (points, share, best μ) of the windows'
-    last steps, and whether each class is truly within ``success_m`` (bool, same rows)."""
+    """(windows × len(cats), 3) stop statistics (points, share, best μ) at the last steps of
+    the windows ``rows``, and whether each class is truly within ``success_m`` (bool, same
+    rows)."""
     cell = float(f.attrs["crop_cell_m"])
     size = int(f.attrs["crop_size"])
     stats, truth = [], []
-    b = len(indices)
+    poses = f["pose"][rows]
+    b = len(poses)
     mapper = mapper_for(b)
-    poses = f["pose"][sorted(indices)]
-    order = np.argsort(np.argsort(indices))  # h5py reads sorted rows
-    poses = poses[order]
-    depth = f["depth"][sorted(indices)][order].astype(np.float32)
-    labels = labels_of(f, sorted(indices))[order]
-    gt = f["gt_semantic"][sorted(indices)][order]
+    depth = f["depth"][rows].astype(np.float32)
+    labels = labels_of(f, rows)
+    gt = f["gt_semantic"][rows]
     half = 4.0  # m around the window's last pose: room for every point the window sees
     n = int(2 * half / cell)
     for i in range(b):
@@ -159,8 +158,8 @@ def run(cfg: CalibrationConfig, ensemble, segmenter) -> dict:
         all_stats, all_truth = [], []
         batches = range(0, n, cfg.batch)
         for lo in tqdm(batches, desc="windows", disable=not cfg.progress, unit="batch"):
-            idx = np.arange(lo, min(lo + cfg.batch, n))
-            s, t = window_statistics(f, idx, mapper_for, labels_of, cfg, cats)
+            rows = slice(lo, min(lo + cfg.batch, n))
+            s, t = window_statistics(f, rows, mapper_for, labels_of, cfg, cats)
             all_stats.append(s)
             all_truth.append(t)
     stats, truth = np.concatenate(all_stats), np.concatenate(all_truth)

@@ -469,9 +469,6 @@ class _CountingTracker:
 class _StillAgent:
     will_plan, failure, path = False, None, []
 
-    def update_free(self, free):
-        pass
-
     def act(self, *args):
         return 1
 
