@@ -19,7 +19,7 @@ from torch.utils.data import Dataset
 from mapping.projection import ProjectionConfig, accumulated_projection
 from mjnav.geometry import CAMERA_HEIGHT_M
 
-CACHE_FORMAT = 1
+CACHE_FORMAT = 2  # 2: class histograms stored sparse (the nonzero uint8 entries)
 
 REQUIRED = ("depth", "semantic", "pose", "gt_semantic", "gt_occupancy")
 
@@ -119,9 +119,11 @@ def input_cache(
     root: str | Path | None = None,
     progress: bool = True,
 ) -> Path:
-    """The model inputs of every window of ``path``, computed once and stored beside it (uint8:
-    the spatial class index and the class histograms ×255), so that the ensemble's members and
-    epochs read them instead of re-projecting. Keyed by the data file (size, mtime), the labels'
+    """The model inputs of every window of ``path``, computed once and stored beside it, so that
+    the ensemble's members and epochs read them instead of re-projecting: the spatial class
+    index per cell (uint8, dense) and the class histograms ×255 (uint8), sparse — only their
+    nonzero entries (a flat index within the window, uint32, and the value), ≈ 14× smaller than
+    dense (most cells hold one class or none). Keyed by the data file (size, mtime), the labels'
     source and the projection config; built in a temporary folder and renamed, so an
     interrupted build leaves nothing half-written. Returns the cache folder."""
     path = Path(path)
@@ -148,24 +150,55 @@ def input_cache(
     tmp.mkdir(parents=True)
     n, t, s = attrs["windows"], int(attrs["window"]), cfg.size
     spatial = np.lib.format.open_memmap(tmp / "spatial.npy", "w+", np.uint8, (n, t, s, s))
-    semantic = np.lib.format.open_memmap(
-        tmp / "semantic.npy", "w+", np.uint8, (n, t, num_classes, s, s)
-    )
+    offsets = np.zeros(n + 1, np.int64)
     K = torch.tensor(np.asarray(attrs["K"]), dtype=torch.float32)
     from tqdm import tqdm
 
-    with h5py.File(path, "r") as f:
+    with (
+        h5py.File(path, "r") as f,
+        open(tmp / "semantic_index.bin", "wb") as fi,
+        open(tmp / "semantic_value.bin", "wb") as fv,
+    ):
         for a in tqdm(range(0, n, 8), desc="input cache", unit="x8 windows", disable=not progress):
             sp, se = _window_inputs(f, slice(a, min(a + 8, n)), K, cfg, segmenter, path)
             spatial[a : a + len(sp)] = sp.argmax(2).numpy().astype(np.uint8)
-            semantic[a : a + len(se)] = (se * 255).round().numpy().astype(np.uint8)
+            q = (se * 255).round().to(torch.uint8).reshape(len(se), -1).numpy()
+            for j, row in enumerate(q):
+                idx = np.flatnonzero(row).astype(np.uint32)
+                fi.write(idx.tobytes())
+                fv.write(row[idx].tobytes())
+                offsets[a + j + 1] = offsets[a + j] + len(idx)
     spatial.flush()
-    semantic.flush()
-    del spatial, semantic
+    del spatial
+    np.save(tmp / "semantic_offsets.npy", offsets)
     (tmp / "key.json").write_text(key)
     shutil.rmtree(folder, ignore_errors=True)
     os.replace(tmp, folder)
     return folder
+
+
+class CachedInputs:
+    """The inputs of an :func:`input_cache` folder, read per window (memory-mapped)."""
+
+    def __init__(self, folder: Path, num_classes: int):
+        self.spatial = np.load(folder / "spatial.npy", mmap_mode="r")
+        self.offsets = np.load(folder / "semantic_offsets.npy")
+        size = int(self.offsets[-1])
+        self.index = np.memmap(folder / "semantic_index.bin", np.uint32, "r", shape=(size,))
+        self.value = np.memmap(folder / "semantic_value.bin", np.uint8, "r", shape=(size,))
+        self.num_classes = num_classes
+
+    def __getitem__(self, k: int) -> tuple[torch.Tensor, torch.Tensor]:
+        idx = torch.from_numpy(self.spatial[k].astype(np.int64))
+        t, s, _ = idx.shape
+        # contiguous: this torch build crashes in backward on permuted views
+        spatial = torch.nn.functional.one_hot(idx, 3).permute(0, 3, 1, 2).float().contiguous()
+        a, b = self.offsets[k], self.offsets[k + 1]
+        semantic = torch.zeros(t * self.num_classes * s * s)
+        semantic[torch.from_numpy(self.index[a:b].astype(np.int64))] = torch.from_numpy(
+            self.value[a:b].astype(np.float32) / 255.0
+        )
+        return spatial, semantic.view(t, self.num_classes, s, s)
 
 
 class MapWindows(Dataset):
@@ -191,7 +224,7 @@ class MapWindows(Dataset):
         self.cfg = _projection_config(self.attrs, num_classes)
         self.cache = Path(cache) if cache else None
         self._file: h5py.File | None = None
-        self._cached: tuple[np.ndarray, np.ndarray] | None = None
+        self._cached: CachedInputs | None = None
 
     def __len__(self) -> int:
         return len(self.indices)
@@ -206,15 +239,8 @@ class MapWindows(Dataset):
             sp, se = _window_inputs(self._f(), k, self.K, self.cfg, self.segmenter, self.path)
             return sp[0], se[0]
         if self._cached is None:
-            self._cached = (
-                np.load(self.cache / "spatial.npy", mmap_mode="r"),
-                np.load(self.cache / "semantic.npy", mmap_mode="r"),
-            )
-        idx = torch.from_numpy(self._cached[0][k].astype(np.int64))
-        # contiguous: this torch build crashes in backward on permuted views
-        spatial = torch.nn.functional.one_hot(idx, 3).permute(0, 3, 1, 2).float().contiguous()
-        semantic = torch.from_numpy(self._cached[1][k].astype(np.float32)) / 255.0
-        return spatial, semantic
+            self._cached = CachedInputs(self.cache, self.cfg.num_classes)
+        return self._cached[k]
 
     def __getitem__(self, i: int) -> dict[str, torch.Tensor]:
         f, k = self._f(), int(self.indices[i])

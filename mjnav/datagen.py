@@ -1,5 +1,14 @@
-"""Map-prediction training data: agents driven through houses (along shortest paths to goals,
-with exploratory turns, as L2M does), stored as windows of consecutive steps in HDF5.
+"""Map-prediction training data: windows of consecutive agent steps in HDF5.
+
+``sampling=goal_paths`` (default, L2M's protocol): per house, many shortest paths from random
+starts to object goals (an instance of a category drawn uniformly among the house's categories;
+``explore_paths`` of them to random free cells instead), planned on the navigation grid with the
+agent's own moves (``sim.agent.forward_m``, ``sim.agent.turn_deg``: 30° is L2M's), with random
+turns at ``explore_prob``; one random window of ``window`` steps is cut from each path of
+``min_path_steps``–``max_path_steps`` steps, and the window is driven in the simulator
+(``envs_per_house`` agents at once in one world) from the window's first pose.
+``sampling=walk`` is mjnav's earlier protocol (one agent per house, consecutive windows of one
+long walk to random goals), kept to reproduce the weights trained on it.
 
 File layout (the seam to ``mapping.dataset``; plain arrays, no learning here)::
 
@@ -30,9 +39,17 @@ from tqdm import tqdm
 
 from mjnav.categories import FREE_SPACE, NUM_CATEGORIES, VOID
 from mjnav.errors import ConfigError
-from mjnav.geometry import TURN_LEFT, TURN_RIGHT, toward_minimum
+from mjnav.geometry import (
+    MOVE_FORWARD,
+    TURN_LEFT,
+    TURN_RIGHT,
+    pursue,
+    toward_minimum,
+    wrap_angle,
+)
 from mjnav.scene.generate import GenerateConfig
 from mjnav.scene.generate import run as generate_houses
+from mjnav.scene.grids import main_component
 from mjnav.scene.house import HouseConfig
 from mjnav.scene.loader import SceneBundle, load_bundle
 from mjnav.sim.envs import SimConfig
@@ -55,6 +72,13 @@ class CollectConfig:
     crop_size: int = 64
     crop_cell_m: float = 0.1
     explore_prob: float = 0.15  # chance of a random turn instead of following the path
+    sampling: str = "goal_paths"  # goal_paths (L2M's) | walk (mjnav's earlier protocol)
+    min_path_steps: int = 11  # goal_paths: paths shorter than this are not used (L2M: 11-50)
+    max_path_steps: int = 50
+    explore_paths: float = 0.2  # goal_paths: share of paths to a random free cell, not an object
+    envs_per_house: int = 8  # goal_paths: agents driven at once in one world
+    shard: int = 0  # this job collects the houses i with i % num_shards == shard
+    num_shards: int = 1
     rgb: bool = False
     seed: int = 0
     progress: bool = True
@@ -124,6 +148,110 @@ class PathFollower:
         return toward_minimum(self.field, position, float(pose[2]), win, np.deg2rad(12))
 
 
+class GoalPaths:
+    """Shortest paths to goals on a house's navigation grid, in the agent's discrete moves, and
+    random windows cut from them (``sampling=goal_paths``)."""
+
+    def __init__(self, bundle: SceneBundle, cfg: CollectConfig, rng: np.random.Generator):
+        self.bundle, self.cfg, self.rng = bundle, cfg, rng
+        self.spec = bundle.nav_spec
+        self.nav = main_component(bundle.navigation)
+        self.free = np.flatnonzero(self.nav)
+        if not len(self.free):
+            raise ConfigError(f"{bundle.path}: no navigable cell to collect map data in")
+        by_category: dict[int, list[np.ndarray]] = {}
+        for oid in np.unique(bundle.view_point_object_ids):
+            cells = self._view_cells(int(oid))
+            if len(cells):
+                by_category.setdefault(int(bundle.object_category_id[oid]), []).append(cells)
+        self.goals = [by_category[c] for c in sorted(by_category)]
+        self.fields: dict[tuple, np.ndarray] = {}
+        agent = cfg.sim.agent
+        self.step_cells = agent.forward_m / self.spec.cell_m
+        self.turn = np.deg2rad(agent.turn_deg)
+        self.tolerance = max(np.deg2rad(12.0), 0.75 * self.turn)
+
+    def _view_cells(self, oid: int) -> np.ndarray:
+        i = np.searchsorted(self.bundle.view_point_object_ids, oid)
+        cells = self.bundle.view_point_cells[
+            self.bundle.view_point_offsets[i] : self.bundle.view_point_offsets[i + 1]
+        ]
+        return cells[self.nav.flat[cells]]
+
+    def _goal(self) -> tuple[tuple, np.ndarray]:
+        """A goal (key, field): an instance of a random category, or a random free cell."""
+        if not self.goals or self.rng.random() < self.cfg.explore_paths:
+            cell = int(self.free[self.rng.integers(len(self.free))])
+            key, cells = ("cell", cell), np.array([cell])
+        else:
+            instances = self.goals[self.rng.integers(len(self.goals))]
+            k = int(self.rng.integers(len(instances)))
+            key, cells = ("object", id(instances), k), instances[k]
+        if key not in self.fields:
+            if len(self.fields) > 64:
+                self.fields.clear()
+            self.fields[key] = geodesic_field(self.nav, cells, self.spec.cell_m)
+        return key, self.fields[key]
+
+    def path(self) -> tuple[np.ndarray, np.ndarray] | None:
+        """(poses (P, 3) x, y, yaw; actions (P - 1,)) of one path, or None when the draw gave
+        no usable start."""
+        cfg = self.cfg
+        _, field = self._goal()
+        reach = 0.5 * cfg.max_path_steps * cfg.sim.agent.forward_m  # turns take steps too
+        d = field.flat[self.free]
+        ok = self.free[np.isfinite(d) & (d > 2 * cfg.sim.agent.forward_m) & (d < reach)]
+        if not len(ok):
+            return None
+        cell = np.unravel_index(int(ok[self.rng.integers(len(ok))]), self.spec.shape)
+        pos = np.array(cell, float)  # (row, col) of the cell centre
+        yaw = float(self.rng.uniform(-np.pi, np.pi))
+        poses, actions, last = [(pos.copy(), yaw)], [], None
+        for _ in range(cfg.max_path_steps):
+            r, c = int(round(pos[0])), int(round(pos[1]))
+            if field[r, c] <= 0.5 * cfg.sim.agent.forward_m:  # at the goal
+                break
+            spin = int(np.ceil(2 * np.pi / self.turn))
+            if len(actions) >= spin and MOVE_FORWARD not in actions[-spin:]:
+                break  # a full turn on the spot: the follower found no way on
+            action = pursue(
+                field, self.nav, pos, yaw, 10.0, self.tolerance, self.step_cells, self.turn
+            )
+            if action is None:
+                break
+            turns = (TURN_LEFT, TURN_RIGHT)
+            if action in turns and last in turns and action != last:
+                action = last  # never back and forth between two headings
+            last = action
+            if self.rng.random() < cfg.explore_prob:
+                action, last = int(self.rng.choice(turns)), None
+            if action == MOVE_FORWARD:
+                pos = pos + self.step_cells * np.array([np.sin(yaw), np.cos(yaw)])
+            else:
+                yaw = float(wrap_angle(yaw + (self.turn if action == TURN_LEFT else -self.turn)))
+            poses.append((pos.copy(), yaw))
+            actions.append(action)
+        if len(actions) < cfg.min_path_steps or len(actions) + 1 < cfg.window:
+            return None
+        rc = np.array([p for p, _ in poses])
+        xy = self.spec.origin + (rc[:, ::-1] + 0.5) * self.spec.cell_m
+        return np.column_stack([xy, [y for _, y in poses]]), np.array(actions, dtype=np.int64)
+
+    def window(self, tries: int = 50) -> tuple[np.ndarray, np.ndarray]:
+        """(first pose (3,), the window's ``window - 1`` actions) of a random window of a path."""
+        for _ in range(tries):
+            drawn = self.path()
+            if drawn is None:
+                continue
+            poses, actions = drawn
+            start = int(self.rng.integers(len(poses) - self.cfg.window + 1))
+            return poses[start], actions[start : start + self.cfg.window - 1]
+        raise ConfigError(
+            f"{self.bundle.path}: no path of {self.cfg.min_path_steps}-{self.cfg.max_path_steps} "
+            f"steps in {tries} draws; lower min_path_steps or check the house's navigation grid"
+        )
+
+
 def _datasets(f: h5py.File, cfg: CollectConfig, h: int, w: int) -> None:
     t, s = cfg.window, cfg.crop_size
     specs = {
@@ -156,19 +284,36 @@ def _append(f: h5py.File, name: str, rows: np.ndarray) -> None:
     d[n:] = rows
 
 
+def _sim_config(cfg: CollectConfig) -> SimConfig:
+    return SimConfig(
+        **{**vars(cfg.sim), "modalities": ["depth", "semantic"] + (["rgb"] if cfg.rgb else [])}
+    )
+
+
+def _record(window: dict, bundle: SceneBundle, obs: dict, pose: np.ndarray, j: int, cfg) -> None:
+    sem = semantic_crop(bundle, pose, cfg.crop_size, cfg.crop_cell_m)
+    window["depth"].append(obs["depth"][j].astype(np.float16))
+    window["semantic"].append(obs["semantic"][j].copy())
+    window["pose"].append(pose.astype(np.float32))
+    window["gt_semantic"].append(sem)
+    window["gt_occupancy"].append(occupancy_crop(sem))
+    if cfg.rgb:
+        window["rgb"].append(obs["rgb"][j].copy())
+
+
+FIELDS = ("depth", "semantic", "pose", "gt_semantic", "gt_occupancy", "rgb")
+
+
 def collect_house(
     bundle_path: Path, cfg: CollectConfig, rng: np.random.Generator
 ) -> dict[str, np.ndarray]:
     """``windows_per_house`` windows of ``window`` steps in one house."""
+    if cfg.sampling == "goal_paths":
+        return _collect_goal_paths(bundle_path, cfg, rng)
     bundle = load_bundle(bundle_path)
-    sim = SimConfig(
-        **{**vars(cfg.sim), "modalities": ["depth", "semantic"] + (["rgb"] if cfg.rgb else [])}
-    )
-    env = MjNavVectorEnv([bundle_path], sim)
+    env = MjNavVectorEnv([bundle_path], _sim_config(cfg))
     follower = PathFollower(bundle, rng, cfg.explore_prob)
-    out: dict[str, list] = {
-        k: [] for k in ("depth", "semantic", "pose", "gt_semantic", "gt_occupancy", "rgb")
-    }
+    out: dict[str, list] = {k: [] for k in FIELDS}
     try:
         obs, info = env.reset(seed=int(rng.integers(1 << 31)))
         collided = False
@@ -176,14 +321,7 @@ def collect_house(
             window: dict[str, list] = {k: [] for k in out}
             for _ in range(cfg.window):
                 pose = info["pose"][0].copy()
-                sem = semantic_crop(bundle, pose, cfg.crop_size, cfg.crop_cell_m)
-                window["depth"].append(obs["depth"][0].astype(np.float16))
-                window["semantic"].append(obs["semantic"][0].copy())
-                window["pose"].append(pose.astype(np.float32))
-                window["gt_semantic"].append(sem)
-                window["gt_occupancy"].append(occupancy_crop(sem))
-                if cfg.rgb:
-                    window["rgb"].append(obs["rgb"][0].copy())
+                _record(window, bundle, obs, pose, 0, cfg)
                 action = follower.act(pose, collided)
                 obs, _, _, _, info = env.step(np.array([action]))
                 collided = bool(info["collided"][0])
@@ -195,14 +333,68 @@ def collect_house(
     return {k: np.stack(v) for k, v in out.items() if v}
 
 
+def _collect_goal_paths(
+    bundle_path: Path, cfg: CollectConfig, rng: np.random.Generator
+) -> dict[str, np.ndarray]:
+    """Windows cut from shortest paths to goals, ``envs_per_house`` driven at once."""
+    bundle = load_bundle(bundle_path)
+    paths = GoalPaths(bundle, cfg, rng)
+    plans = [paths.window() for _ in range(cfg.windows_per_house)]
+    n_env = max(1, min(cfg.envs_per_house, len(plans)))
+    env = MjNavVectorEnv([bundle_path] * n_env, _sim_config(cfg))
+    out: dict[str, list] = {k: [] for k in FIELDS}
+    try:
+        for a in range(0, len(plans), n_env):
+            chunk = plans[a : a + n_env]
+            idx = list(range(len(chunk)))
+            obs, info = env.reset(
+                seed=[int(rng.integers(1 << 31)) for _ in idx],
+                options={"indices": idx, "poses": np.stack([p for p, _ in chunk])},
+            )
+            windows = [{k: [] for k in FIELDS} for _ in chunk]
+            for t in range(cfg.window):
+                for j, w in enumerate(windows):
+                    _record(w, bundle, obs, info["pose"][j].copy(), j, cfg)
+                if t + 1 < cfg.window:
+                    actions = np.zeros(n_env, dtype=np.int64)  # idle envs stop (no move)
+                    actions[: len(chunk)] = [acts[t] for _, acts in chunk]
+                    obs, _, _, _, info = env.step(actions)
+            for w in windows:
+                for k, v in w.items():
+                    if v:
+                        out[k].append(np.stack(v))
+    finally:
+        env.close()
+    return {k: np.stack(v) for k, v in out.items() if v}
+
+
 def run(cfg: CollectConfig) -> Path:
     """Collect (or resume) the dataset; returns the HDF5 path.
 
-    The file on disk is only ever replaced whole: each house is appended to a copy
-    (``.<name>.partial``) that is renamed over it, so a run killed at any moment leaves the
-    last complete file (or none), and the rerun resumes from there."""
+    Each house is written to its own part file (``<output>.parts/<house>.h5``, written to a
+    temporary name and renamed), and the parts are then appended, in the houses' order, to a
+    copy of ``output`` (``.<name>.partial``) renamed over it: the data file is only ever
+    replaced whole and copied once per run, not once per house, so a run killed at any moment
+    leaves the last complete file and its finished parts, and the rerun resumes from there.
+    With ``num_shards`` > 1 each job writes only its houses' parts (jobs may run side by side
+    or on other machines sharing the folder); a run without ``shard`` then collects whatever
+    is missing and merges."""
     if cfg.window < 1 or cfg.windows_per_house < 1:
         raise ConfigError("window and windows_per_house must be >= 1")
+    if cfg.sampling not in ("goal_paths", "walk"):
+        raise ConfigError(f"sampling={cfg.sampling!r}: use goal_paths or walk")
+    if not 0 <= cfg.shard < cfg.num_shards:
+        raise ConfigError(
+            f"shard must lie in 0..num_shards-1, got shard={cfg.shard}, num_shards={cfg.num_shards}"
+        )
+    if cfg.sampling == "goal_paths" and not (
+        1 <= cfg.min_path_steps <= cfg.max_path_steps and cfg.window <= cfg.max_path_steps + 1
+    ):
+        raise ConfigError(
+            f"min_path_steps={cfg.min_path_steps}, max_path_steps={cfg.max_path_steps}, "
+            f"window={cfg.window}: need 1 <= min_path_steps <= max_path_steps and "
+            "window <= max_path_steps + 1"
+        )
     houses = [Path(p) for p in cfg.scenes] or generate_houses(
         GenerateConfig(
             split=cfg.split,
@@ -212,17 +404,36 @@ def run(cfg: CollectConfig) -> Path:
         )
     )
     out = Path(cfg.output)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    done = _houses_done(out)
-    for i, path in enumerate(tqdm(houses, desc="collect", unit="house", disable=not cfg.progress)):
-        if path.name in done:
+    parts = out.with_name(out.name + ".parts")
+    parts.mkdir(parents=True, exist_ok=True)
+    merged = _houses_done(out)
+    mine = [(i, p) for i, p in enumerate(houses) if i % cfg.num_shards == cfg.shard]
+    for i, path in tqdm(mine, desc="collect", unit="house", disable=not cfg.progress):
+        part = parts / f"{path.name}.h5"
+        if path.name in merged or part.exists():
             continue
         data = collect_house(path, cfg, np.random.default_rng([cfg.seed, i]))
-        done.add(path.name)
-        _append_house(out, cfg, data, done)
-    if not out.exists():  # nothing to collect (no houses): an empty, valid file
-        _append_house(out, cfg, {}, done)
+        _append_house(part, cfg, data, {path.name})
+    if cfg.num_shards > 1:
+        return parts
+    _merge(out, cfg, [p.name for p in houses if p.name not in merged], parts, merged)
     return out
+
+
+def _merge(out: Path, cfg: CollectConfig, names: list[str], parts: Path, done: set[str]) -> None:
+    """Append the part files of ``names`` (in that order) to a copy of ``out``, rename it over
+    ``out``, then drop the parts."""
+    if out.exists() and not names:
+        shutil.rmtree(parts, ignore_errors=True)
+        return
+    data: dict[str, list] = {}
+    for name in names:
+        with h5py.File(parts / f"{name}.h5", "r") as f:
+            for k in FIELDS:
+                if k in f and len(f[k]):
+                    data.setdefault(k, []).append(f[k][:])
+    _append_house(out, cfg, {k: np.concatenate(v) for k, v in data.items()}, done | set(names))
+    shutil.rmtree(parts, ignore_errors=True)
 
 
 def _houses_done(out: Path) -> set[str]:
@@ -241,7 +452,7 @@ def _houses_done(out: Path) -> set[str]:
 
 
 def _append_house(out: Path, cfg: CollectConfig, data: dict, done: set[str]) -> None:
-    """``out`` with one more house, written to a copy and renamed over it."""
+    """``out`` with ``data`` appended, written to a copy and renamed over it."""
     tmp = out.with_name(f".{out.name}.partial")
     if out.exists():
         shutil.copyfile(out, tmp)

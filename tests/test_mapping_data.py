@@ -1,6 +1,7 @@
 """Map data from the real simulator in HDF5, and training on it."""
 
 import json
+import shutil
 
 import h5py
 import numpy as np
@@ -11,8 +12,11 @@ from mapping.dataset import DatasetError, MapWindows, check_file, input_cache
 from mapping.metrics import l2m_metrics
 from mapping.models import HierarchicalMapper, UNetConfig
 from mapping.train import TrainConfig, TrainingError, load_member, run
-from mjnav.datagen import CollectConfig, bytes_per_step, collect_house
+from mjnav.datagen import CollectConfig, GoalPaths, bytes_per_step, collect_house
 from mjnav.datagen import run as collect
+from mjnav.geometry import MOVE_FORWARD
+from mjnav.sim.agent import AgentConfig
+from mjnav.sim.envs import SimConfig
 
 
 @pytest.fixture(scope="module")
@@ -67,6 +71,9 @@ def test_input_cache_matches_the_projection_and_follows_the_file(map_data, tmp_p
         assert (a["semantic"] - b["semantic"]).abs().max() <= 0.5 / 255 + 1e-6
         assert torch.equal(a["semantic_target"], b["semantic_target"])
     assert not list((tmp_path / "cache").glob(".*.tmp"))  # built then renamed
+    n, t, s = len(direct), *direct[0]["semantic"].shape[:1], direct[0]["semantic"].shape[-1]
+    sparse = sum(f.stat().st_size for f in folder.glob("semantic_*"))
+    assert sparse < n * t * 27 * s * s / 5  # the dense uint8 histograms it replaces
     # another segmenter (labels) or a changed file gets its own cache
     seg = torch.nn.Module()
     seg.register_buffer("w", torch.ones(1))
@@ -343,3 +350,53 @@ def test_exported_weights_keep_the_whole_training_history(map_data, tmp_path):
     assert torch.allclose(
         load_member(shipped / "member0.pt").state_dict()[conv], trained[conv], atol=1e-3
     )
+
+
+def test_goal_paths_are_the_agents_own_moves_towards_goals(bundle):
+    cfg = CollectConfig(sim=SimConfig(agent=AgentConfig(turn_deg=30.0)))
+    paths = GoalPaths(bundle, cfg, np.random.default_rng(0))
+    nav, spec = paths.nav, bundle.nav_spec
+    drawn = [d for d in (paths.path() for _ in range(40)) if d is not None]
+    assert len(drawn) >= 20
+    ended = 0
+    for poses, actions in drawn:
+        assert cfg.min_path_steps <= len(actions) <= cfg.max_path_steps
+        step = np.diff(poses, axis=0)
+        moved = np.hypot(step[:, 0], step[:, 1])
+        turned = np.abs((step[:, 2] + np.pi) % (2 * np.pi) - np.pi)
+        forward = actions == MOVE_FORWARD
+        np.testing.assert_allclose(moved[forward], 0.25, atol=1e-9)
+        np.testing.assert_allclose(turned[forward], 0.0, atol=1e-9)
+        np.testing.assert_allclose(moved[~forward], 0.0, atol=1e-9)
+        np.testing.assert_allclose(turned[~forward], np.deg2rad(30.0), atol=1e-9)
+        rc = spec.to_cell(poses[:, :2])
+        assert nav[rc[:, 0], rc[:, 1]].all()  # never through an obstacle
+        ended += len(actions) < cfg.max_path_steps
+    assert ended >= len(drawn) // 2  # most paths reach their goal within the step limit
+    first, acts = paths.window()
+    assert first.shape == (3,) and len(acts) == cfg.window - 1
+
+
+def test_sharded_collection_merges_into_the_same_file_as_one_run(bundle, tmp_path):
+    scenes = tmp_path / "scenes"
+    for name in ("house_a", "house_b"):
+        shutil.copytree(bundle.path, scenes / name)
+    base = dict(
+        scenes=[str(scenes / "house_a"), str(scenes / "house_b")],
+        windows_per_house=3,
+        window=4,
+        crop_size=16,
+        progress=False,
+    )
+    one = collect(CollectConfig(**base, output=str(tmp_path / "one.h5")))
+    sharded = tmp_path / "sharded.h5"
+    for k in (1, 0):  # the shards finish in either order
+        parts = collect(CollectConfig(**base, output=str(sharded), shard=k, num_shards=2))
+        assert parts.is_dir() and not sharded.exists()
+    assert sorted(p.name for p in parts.iterdir()) == ["house_a.h5", "house_b.h5"]
+    collect(CollectConfig(**base, output=str(sharded)))  # merges, collects nothing
+    assert not parts.exists()
+    with h5py.File(one, "r") as a, h5py.File(sharded, "r") as b:
+        assert a.attrs["scenes_done"] == b.attrs["scenes_done"]
+        for k in ("depth", "semantic", "pose", "gt_semantic"):
+            np.testing.assert_array_equal(a[k][:], b[k][:])
