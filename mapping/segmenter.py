@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import os
+import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
@@ -20,6 +21,7 @@ from torch.nn import functional as F
 from mapping.checkpoint import load_model
 from mapping.metrics import class_metrics, confusion
 from mapping.models import UNet, UNetConfig, prepare_for_inference
+from mjnav.categories import CATEGORIES
 
 
 @dataclass
@@ -27,29 +29,47 @@ class SegmenterConfig:
     """Schema of ``conf/train_segmenter.yaml``."""
 
     data: str = "outputs/map_data/train_rgb.h5"
+    val_data: str = ""  # frames of houses never trained on; empty: hold out val_fraction
     val_fraction: float = 0.1
-    max_frames: int = 0  # train on this many random frames (0: all); validation is held out first
+    val_frames: int = 3000  # at most this many validation frames (whole windows, seeded)
+    max_frames: int = 0  # train on the frames of random windows up to this many (0: all)
     model: UNetConfig = field(default_factory=lambda: UNetConfig(width=8))
+    input_size: int = 0  # the network sees RGB resized to this (0: as rendered); logits come
+    #                      back at the rendered size (bilinear), so callers see no difference
     epochs: int = 10
     batch_size: int = 16
     lr: float = 5e-4
+    schedule: str = "cosine"  # cosine (with warm-up) | constant
+    warmup_steps: int = 200
+    augment: bool = True  # horizontal flips, brightness / contrast / colour-gain jitter
+    class_weights: str = "sqrt_inverse"  # sqrt_inverse (of the training pixel share) | none
+    max_minutes: float = 0.0  # stop (checkpointed, resumable) after this long; 0: no limit
+    num_threads: int = 0
     seed: int = 0
     num_classes: int = 27
     progress: bool = True
+    device: str = "auto"
     output: str = "outputs/segmenter"
 
 
 class Segmenter(torch.nn.Module):
-    """(B, H, W, 3) uint8 RGB → (B, C, H, W) logits."""
+    """(B, H, W, 3) uint8 RGB → (B, C, H, W) logits (computed at ``input_size`` when set)."""
 
-    def __init__(self, num_classes: int = 27, cfg: UNetConfig | None = None):
+    def __init__(self, num_classes: int = 27, cfg: UNetConfig | None = None, input_size: int = 0):
         super().__init__()
         self.net = UNet(3, num_classes, cfg or UNetConfig(width=8))
+        self.input_size = input_size
 
     def forward(self, rgb: torch.Tensor) -> torch.Tensor:
         # contiguous: this torch build crashed in backward on the permuted (channels-last) view
-        x = rgb.permute(0, 3, 1, 2).contiguous().float().div(255.0).unsqueeze(1)  # (B, 1, 3, H, W)
-        return self.net(x)[:, 0]
+        x = rgb.permute(0, 3, 1, 2).contiguous().float().div(255.0)
+        size = x.shape[-2:]
+        if self.input_size and tuple(size) != (self.input_size, self.input_size):
+            x = F.interpolate(x, size=(self.input_size,) * 2, mode="area")
+        logits = self.net(x.unsqueeze(1))[:, 0]  # (B, 1, 3, H, W) in, one time step
+        if logits.shape[-2:] != size:
+            logits = F.interpolate(logits, size=size, mode="bilinear", align_corners=False)
+        return logits
 
     @torch.no_grad()
     def labels(self, rgb: torch.Tensor) -> torch.Tensor:
@@ -62,78 +82,211 @@ class Segmenter(torch.nn.Module):
         return prepare_for_inference(self)
 
 
-def _frames(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
+def _windows(path: str | Path, n: int, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    """The RGB and labels of whole windows of ``path`` (random ones, read in file order, up to
+    ``n`` frames; 0: all), as frames."""
     with h5py.File(path, "r") as f:
         if "rgb" not in f:
             raise ValueError(
                 f"{path} has no RGB; collect it with tools/collect_map_data.py rgb=true"
             )
-        rgb, sem = f["rgb"][:], f["semantic"][:]
+        windows, t = f["rgb"].shape[:2]
+        k = windows if not n else min(windows, max(1, n // t))
+        pick = np.sort(rng.choice(windows, k, replace=False))
+        rgb = np.concatenate([f["rgb"][a : a + 1] for a in pick]) if k < windows else f["rgb"][:]
+        sem = (
+            np.concatenate([f["semantic"][a : a + 1] for a in pick])
+            if k < windows
+            else f["semantic"][:]
+        )
     return rgb.reshape(-1, *rgb.shape[2:]), sem.reshape(-1, *sem.shape[2:])
 
 
-def run(cfg: SegmenterConfig) -> dict:
-    """Train the segmenter; writes segmenter.pt (with its config) and metrics.json."""
-    rgb, sem = _frames(cfg.data)
-    rng = np.random.default_rng(cfg.seed)
+def _split(cfg: SegmenterConfig, rng: np.random.Generator):
+    """(train rgb, train labels, val rgb, val labels): validation on ``val_data``'s houses, or
+    on held-out windows of ``data``."""
+    if cfg.val_data:
+        rgb, sem = _windows(cfg.data, cfg.max_frames, rng)
+        vr, vs = _windows(cfg.val_data, cfg.val_frames, rng)
+        return rgb, sem, vr, vs
+    rgb, sem = _windows(cfg.data, 0, rng)
     order = rng.permutation(len(rgb))
-    n_val = max(1, int(len(rgb) * cfg.val_fraction))
+    n_val = min(max(1, int(len(rgb) * cfg.val_fraction)), cfg.val_frames or len(rgb))
     val, train = order[:n_val], order[n_val:]
     if cfg.max_frames:
         train = train[: cfg.max_frames]
+    return rgb[train], sem[train], rgb[val], sem[val]
+
+
+def _augment(rgb: torch.Tensor, sem: torch.Tensor, g: torch.Generator):
+    """Random horizontal flips, and per-image brightness, contrast and colour gains."""
+    b = len(rgb)
+    flip = torch.rand(b, generator=g) < 0.5
+    rgb, sem = rgb.clone(), sem.clone()
+    rgb[flip], sem[flip] = rgb[flip].flip(2), sem[flip].flip(2)
+    x = rgb.float()
+    mean = x.mean((1, 2, 3), keepdim=True)
+    contrast = 0.8 + 0.4 * torch.rand(b, 1, 1, 1, generator=g)
+    gain = (0.8 + 0.4 * torch.rand(b, 1, 1, 1, generator=g)) * (
+        0.95 + 0.1 * torch.rand(b, 1, 1, 3, generator=g)
+    )
+    x = ((x - mean) * contrast + mean) * gain
+    return x.clamp(0, 255).round().to(torch.uint8), sem
+
+
+def class_weight_vector(sem: np.ndarray, num_classes: int, kind: str) -> torch.Tensor | None:
+    """Cross-entropy weights ∝ 1/√(pixel share), mean 1 over the classes present, capped at 10×
+    the smallest (``sqrt_inverse``); None for ``none``."""
+    if kind == "none":
+        return None
+    if kind != "sqrt_inverse":
+        raise ValueError(f"class_weights={kind!r}: use sqrt_inverse or none")
+    counts = np.bincount(sem.ravel(), minlength=num_classes).astype(float)
+    present = counts > 0
+    w = np.zeros(num_classes)
+    w[present] = 1.0 / np.sqrt(counts[present] / counts.sum())
+    w[present] = np.minimum(w[present], 10 * w[present].min())
+    w[present] /= w[present].mean()
+    return torch.tensor(w, dtype=torch.float32)
+
+
+def _lr_at(step: int, total: int, cfg: SegmenterConfig) -> float:
+    if cfg.schedule == "constant":
+        return cfg.lr
+    if cfg.schedule != "cosine":
+        raise ValueError(f"schedule={cfg.schedule!r}: use cosine or constant")
+    if step < cfg.warmup_steps:
+        return cfg.lr * (step + 1) / cfg.warmup_steps
+    t = (step - cfg.warmup_steps) / max(total - cfg.warmup_steps, 1)
+    return cfg.lr * 0.5 * (1 + np.cos(np.pi * min(t, 1.0)))
+
+
+def _device(name: str) -> torch.device:
+    if name == "auto":
+        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    return torch.device(name)
+
+
+def run(cfg: SegmenterConfig) -> dict:
+    """Train (or resume) the segmenter; writes segmenter.pt (the best epoch by validation mean
+    IoU, with its config), last.pt (to resume: weights, optimiser, epoch, history) and
+    metrics.json (per epoch: loss, pixel accuracy, mean IoU / F1, per-class IoU)."""
+    if cfg.num_threads:
+        torch.set_num_threads(cfg.num_threads)
+    device = _device(cfg.device)
+    rng = np.random.default_rng(cfg.seed)
+    rgb, sem, val_rgb, val_sem = _split(cfg, rng)
     torch.manual_seed(cfg.seed)
-    model = Segmenter(cfg.num_classes, cfg.model)
+    model = Segmenter(cfg.num_classes, cfg.model, cfg.input_size).to(device)
     opt = torch.optim.Adam(model.parameters(), lr=cfg.lr)
-    history = []
+    weights = class_weight_vector(sem, cfg.num_classes, cfg.class_weights)
+    weights = None if weights is None else weights.to(device)
     out = Path(cfg.output)
     out.mkdir(parents=True, exist_ok=True)
+    history, start, step = [], 0, 0
+    last_path = out / "last.pt"
+    if last_path.exists():
+        from mapping.checkpoint import load_checkpoint
+
+        blob = load_checkpoint(last_path, ("config", "model", "optimizer", "epoch"), device)
+        if blob["config"]["model"] != asdict(cfg.model):
+            raise ValueError(
+                f"{last_path} holds a model of config {blob['config']['model']}; use another output"
+            )
+        model.load_state_dict(blob["model"])
+        opt.load_state_dict(blob["optimizer"])
+        history, start, step = blob["history"], blob["epoch"] + 1, blob["step"]
+    per_epoch = -(-len(rgb) // cfg.batch_size)
+    total = per_epoch * cfg.epochs
+    g = torch.Generator().manual_seed(cfg.seed)
+    t0 = time.monotonic()
     from tqdm import tqdm
 
-    for epoch in range(cfg.epochs):
+    for epoch in range(start, cfg.epochs):
         model.train()
-        rng.shuffle(train)
+        order = np.random.default_rng([cfg.seed, epoch]).permutation(len(rgb))
         losses = []
-        starts = range(0, len(train), cfg.batch_size)
         for s in tqdm(
-            starts, desc=f"segmenter epoch {epoch}", unit="batch", disable=not cfg.progress
+            range(0, len(order), cfg.batch_size),
+            desc=f"segmenter epoch {epoch}",
+            unit="batch",
+            disable=not cfg.progress,
         ):
-            idx = np.sort(train[s : s + cfg.batch_size])
-            logits = model(torch.from_numpy(rgb[idx]))
-            loss = F.cross_entropy(logits, torch.from_numpy(sem[idx].astype(np.int64)))
+            idx = np.sort(order[s : s + cfg.batch_size])
+            x, y = torch.from_numpy(rgb[idx]), torch.from_numpy(sem[idx].astype(np.int64))
+            if cfg.augment:
+                x, y = _augment(x, y, g)
+            for group in opt.param_groups:
+                group["lr"] = _lr_at(step, total, cfg)
+            loss = F.cross_entropy(model(x.to(device)), y.to(device), weight=weights)
             opt.zero_grad()
             loss.backward()
             opt.step()
+            step += 1
             losses.append(float(loss.detach()))
         history.append(
             {
                 "epoch": epoch,
                 "train_loss": float(np.mean(losses)),
-                **evaluate(model, rgb[val], sem[val], cfg.num_classes),
+                "frames": len(rgb),
+                "minutes": (time.monotonic() - t0) / 60,
+                **evaluate(model, val_rgb, val_sem, cfg.num_classes, device),
             }
         )
         # keep the epoch with the best held-out mean IoU (later epochs can get worse)
         if history[-1]["mean_iou"] >= max(h["mean_iou"] for h in history):
-            tmp = out / f".segmenter.{os.getpid()}.pt"
-            torch.save({"config": asdict(cfg), "model": model.state_dict(), "epoch": epoch}, tmp)
-            os.replace(tmp, out / "segmenter.pt")
+            _save(
+                out / "segmenter.pt",
+                {"config": asdict(cfg), "model": model.state_dict(), "epoch": epoch},
+            )
+        _save(
+            last_path,
+            {
+                "config": asdict(cfg),
+                "model": model.state_dict(),
+                "optimizer": opt.state_dict(),
+                "epoch": epoch,
+                "step": step,
+                "history": history,
+            },
+        )
         (out / "metrics.json").write_text(json.dumps(history, indent=1))
+        if cfg.max_minutes and (time.monotonic() - t0) / 60 >= cfg.max_minutes:
+            break
     return max(history, key=lambda h: h["mean_iou"])
 
 
-def evaluate(model: Segmenter, rgb: np.ndarray, sem: np.ndarray, num_classes: int) -> dict:
+def _save(path: Path, blob: dict) -> None:
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    torch.save(blob, tmp)
+    os.replace(tmp, path)
+
+
+def evaluate(
+    model: Segmenter, rgb: np.ndarray, sem: np.ndarray, num_classes: int, device=None
+) -> dict:
+    """Pixel accuracy, mean IoU / F1 over the classes present, and per-class IoU (by name)."""
     cm = np.zeros((num_classes, num_classes), np.int64)
+    device = device or torch.device("cpu")
     for s in range(0, len(rgb), 32):
-        pred = model.labels(torch.from_numpy(rgb[s : s + 32])).numpy()
+        pred = model.labels(torch.from_numpy(rgb[s : s + 32]).to(device)).cpu().numpy()
         cm += confusion(pred, sem[s : s + 32].astype(np.int64), num_classes)
     m = class_metrics(cm)
+    names = CATEGORIES if num_classes == len(CATEGORIES) else [str(i) for i in range(num_classes)]
     return {
         "pixel_accuracy": m["overall_accuracy"],
         "mean_iou": m["mean"]["iou"],
         "mean_f1": m["mean"]["f1"],
+        "per_class_iou": {
+            names[i]: v for i, v in enumerate(m["per_class"]["iou"]) if v is not None
+        },
+        "pixels": {names[i]: int(n) for i, n in enumerate(cm.sum(1)) if n},
     }
 
 
 def load_segmenter(path: str | Path) -> Segmenter:
     """The RGB segmenter of ``path``; CheckpointError names the file when it is not one."""
-    build = lambda cfg: Segmenter(cfg["num_classes"], UNetConfig(**cfg["model"]))  # noqa: E731
+    build = lambda cfg: Segmenter(  # noqa: E731
+        cfg["num_classes"], UNetConfig(**cfg["model"]), cfg.get("input_size", 0)
+    )
     return load_model(path, build, "segmenter")

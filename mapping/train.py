@@ -45,7 +45,12 @@ class TrainConfig:
     epochs: int = 40
     batch_size: int = 12
     lr: float = 2e-4
-    lr_decay: float = 0.99
+    lr_decay: float = 0.99  # schedule=exponential: ×lr_decay per epoch (thesis table A.2)
+    betas: list[float] = field(default_factory=lambda: [0.9, 0.999])  # L2M: (0.5, 0.999)
+    schedule: str = "exponential"  # exponential | cosine (per step, after warmup_steps)
+    warmup_steps: int = 0
+    max_minutes: float = 0.0  # time limit for the whole run (split over the members left); 0: none
+    amp: bool = True  # bfloat16 autocast on CUDA (ignored on CPU)
     seed: int = 0
     max_batches_per_epoch: int = 0  # 0: the whole dataset
     num_threads: int = 0  # torch threads; 0: leave torch's default
@@ -102,6 +107,8 @@ def _identity(cfg: TrainConfig) -> dict:
         "loss": asdict(cfg.loss),
         "lr": cfg.lr,
         "batch_size": cfg.batch_size,
+        "betas": list(cfg.betas),
+        "schedule": cfg.schedule,
         "data": str(cfg.data),
     } | ({"init": str(cfg.init)} if cfg.init else {})
 
@@ -156,18 +163,50 @@ def evaluate(
     }
 
 
+def _schedule(opt: torch.optim.Optimizer, cfg: TrainConfig, steps_per_epoch: int):
+    """The LR schedule, stepped once per optimiser step."""
+    if cfg.schedule == "exponential":  # ×lr_decay per epoch, as table A.2
+        return torch.optim.lr_scheduler.LambdaLR(
+            opt, lambda k: cfg.lr_decay ** (k // max(steps_per_epoch, 1))
+        )
+    if cfg.schedule == "cosine":
+        total = max(steps_per_epoch * cfg.epochs, 1)
+        w = cfg.warmup_steps
+
+        def factor(k: int) -> float:
+            if k < w:
+                return (k + 1) / w
+            return 0.5 * (1 + math.cos(math.pi * min((k - w) / max(total - w, 1), 1.0)))
+
+        return torch.optim.lr_scheduler.LambdaLR(opt, factor)
+    raise TrainingError(f"schedule={cfg.schedule!r}: use exponential or cosine")
+
+
 def train_member(
-    member: int, cfg: TrainConfig, train: MapWindows, val: MapWindows, out: Path
+    member: int,
+    cfg: TrainConfig,
+    train: MapWindows,
+    val: MapWindows,
+    out: Path,
+    deadline: float = math.inf,
 ) -> dict:
-    """Train (or resume) one ensemble member; returns its last validation record."""
+    """Train (or resume) one ensemble member; returns its last validation record. At
+    ``deadline`` (time.monotonic()) the epoch in progress ends early (validated and
+    checkpointed, its record says how many batches it ran) and training stops; rerunning goes
+    on with the next epoch."""
     device = _device(cfg.device)
     ckpt_path = out / f"member{member}.pt"
     torch.manual_seed(cfg.seed * 1000 + member)
     # not channels-last: 17 % faster here at width 8, but this CPU build of torch segfaults in
     # its backward at width 4 (inference uses it: Ensemble.for_inference)
     model = HierarchicalMapper(train.cfg.num_classes, cfg.model).to(device)
-    opt = torch.optim.Adam(model.parameters(), lr=cfg.lr)
-    sched = torch.optim.lr_scheduler.ExponentialLR(opt, gamma=cfg.lr_decay)
+    opt = torch.optim.Adam(model.parameters(), lr=cfg.lr, betas=tuple(cfg.betas))
+    g = torch.Generator().manual_seed(cfg.seed * 1000 + member)
+    loader = DataLoader(
+        train, batch_size=cfg.batch_size, shuffle=True, generator=g, num_workers=cfg.loader_workers
+    )
+    per_epoch = min(len(loader), cfg.max_batches_per_epoch or len(loader))
+    sched = _schedule(opt, cfg, per_epoch)
     start, last = 0, {}
     if ckpt_path.exists():
         blob = load_checkpoint(
@@ -183,29 +222,29 @@ def train_member(
         start, last = blob["epoch"] + 1, blob.get("last", {})
     elif cfg.init:
         model.load_state_dict(_initial_weights(member, cfg))
-    g = torch.Generator().manual_seed(cfg.seed * 1000 + member)
-    loader = DataLoader(
-        train, batch_size=cfg.batch_size, shuffle=True, generator=g, num_workers=cfg.loader_workers
-    )
     val_loader = DataLoader(val, batch_size=cfg.batch_size, num_workers=cfg.loader_workers)
+    amp = cfg.amp and device.type == "cuda"
     for epoch in range(start, cfg.epochs):
+        if epoch > start and time.monotonic() >= deadline:
+            break  # (every member trains at least one batch of one epoch per run)
         model.train()
-        t0, seen, total = time.perf_counter(), 0, 0.0
+        t0, seen, total, batches = time.perf_counter(), 0, 0.0, 0
         bar = tqdm(
             loader,
             desc=f"member {member} epoch {epoch}",
             unit="batch",
             disable=not cfg.progress,
-            total=min(len(loader), cfg.max_batches_per_epoch or len(loader)),
+            total=per_epoch,
         )
         for k, batch in enumerate(bar):
-            if cfg.max_batches_per_epoch and k >= cfg.max_batches_per_epoch:
+            if k >= per_epoch or (k > 0 and time.monotonic() >= deadline):
                 break
-            b = {key: v.to(device) for key, v in batch.items()}
-            occ, sem, _ = model(b["spatial"], b["semantic"])
-            loss = mapping_loss(occ, sem, b["occupancy_target"], b["semantic_target"], cfg.loss)[
-                "loss"
-            ]
+            b = {key: v.to(device, non_blocking=True) for key, v in batch.items()}
+            with torch.autocast(device.type, dtype=torch.bfloat16, enabled=amp):
+                occ, sem, _ = model(b["spatial"], b["semantic"])
+                loss = mapping_loss(
+                    occ.float(), sem.float(), b["occupancy_target"], b["semantic_target"], cfg.loss
+                )["loss"]
             if not math.isfinite(float(loss.detach())):
                 raise TrainingError(
                     f"member {member}, epoch {epoch}, batch {k}: the loss is {float(loss.detach())}; lower lr or check the data"
@@ -213,12 +252,15 @@ def train_member(
             opt.zero_grad()
             loss.backward()
             opt.step()
+            sched.step()
+            batches += 1
             seen += len(b["spatial"])
             total += float(loss.detach()) * len(b["spatial"])
-        sched.step()
         last = {
             "member": member,
             "epoch": epoch,
+            "batches": batches,
+            "lr": opt.param_groups[0]["lr"],
             "train_loss": total / max(seen, 1),
             "samples_per_s": seen / (time.perf_counter() - t0),
             **evaluate(model, val_loader, cfg, device),
@@ -249,7 +291,14 @@ def run(cfg: TrainConfig) -> dict:
     (out / "config.json").write_text(json.dumps(asdict(cfg), indent=1))
     train, val = _split(cfg)
     members = cfg.members or list(range(cfg.ensemble))
-    return {m: train_member(m, cfg, train, val, out) for m in members}
+    records, t0 = {}, time.monotonic()
+    for i, m in enumerate(members):
+        deadline = math.inf
+        if cfg.max_minutes:  # the time left, shared by the members left
+            left = cfg.max_minutes * 60 - (time.monotonic() - t0)
+            deadline = time.monotonic() + left / (len(members) - i)
+        records[m] = train_member(m, cfg, train, val, out, deadline)
+    return records
 
 
 def load_member(path: str | Path, num_classes: int = 27, device: str = "cpu") -> HierarchicalMapper:

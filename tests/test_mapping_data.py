@@ -2,6 +2,7 @@
 
 import json
 import shutil
+import time
 
 import h5py
 import numpy as np
@@ -133,6 +134,46 @@ def test_training_lowers_the_loss_checkpoints_and_resumes(map_data, tmp_path):
     cfg.model = UNetConfig(width=8)
     with pytest.raises(TrainingError, match="another config"):
         run(cfg)
+
+
+def test_the_recipe_reaches_the_optimiser_and_a_time_limit_stops_a_resumable_run(
+    map_data, tmp_path
+):
+    path, _ = map_data
+    cfg = TrainConfig(
+        data=str(path),
+        ensemble=2,
+        epochs=200,
+        batch_size=2,
+        lr=1e-3,
+        betas=[0.5, 0.999],
+        schedule="cosine",
+        warmup_steps=2,
+        val_fraction=0.34,
+        max_minutes=0.1,
+        model=UNetConfig(width=4),
+        output=str(tmp_path / "run"),
+        progress=False,
+    )
+    t0 = time.monotonic()
+    run(cfg)
+    assert time.monotonic() - t0 < 60  # stopped at the limit (6 s), not after 200 epochs each
+    lines = (tmp_path / "run" / "metrics.jsonl").read_text().splitlines()
+    done = {
+        m: [json.loads(x)["epoch"] for x in lines if json.loads(x)["member"] == m] for m in (0, 1)
+    }
+    assert 1 <= len(done[0]) < 200 and 1 <= len(done[1]) < 200  # both members got a share
+    blob = torch.load(tmp_path / "run" / "member0.pt", weights_only=True)
+    assert tuple(blob["optimizer"]["param_groups"][0]["betas"]) == (0.5, 0.999)
+    steps = blob["scheduler"]["last_epoch"]  # optimiser steps so far: warm-up, then cosine
+    total = 200 * 2  # epochs × batches per epoch (4 training windows, batch 2)
+    expect = 1e-3 * 0.5 * (1 + np.cos(np.pi * (steps - 2) / (total - 2)))
+    assert blob["optimizer"]["param_groups"][0]["lr"] == pytest.approx(expect, rel=1e-6)
+    cfg.epochs, cfg.max_minutes = done[0][-1] + 2, 0.0  # resumes at the next epoch
+    run(cfg)
+    lines = (tmp_path / "run" / "metrics.jsonl").read_text().splitlines()
+    again = [json.loads(x)["epoch"] for x in lines if json.loads(x)["member"] == 0]
+    assert again == done[0] + [done[0][-1] + 1]
 
 
 def test_training_can_start_from_an_ensemble_and_checks_its_config(map_data, tmp_path):
