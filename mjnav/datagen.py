@@ -422,17 +422,28 @@ def run(cfg: CollectConfig) -> Path:
 
 def _merge(out: Path, cfg: CollectConfig, names: list[str], parts: Path, done: set[str]) -> None:
     """Append the part files of ``names`` (in that order) to a copy of ``out``, rename it over
-    ``out``, then drop the parts."""
+    ``out``, then drop the parts. Streams one part at a time and copies the compressed chunks
+    as they are (a chunk is one window; no decompression, so merging costs a file copy)."""
     if out.exists() and not names:
         shutil.rmtree(parts, ignore_errors=True)
         return
-    data: dict[str, list] = {}
-    for name in names:
-        with h5py.File(parts / f"{name}.h5", "r") as f:
-            for k in FIELDS:
-                if k in f and len(f[k]):
-                    data.setdefault(k, []).append(f[k][:])
-    _append_house(out, cfg, {k: np.concatenate(v) for k, v in data.items()}, done | set(names))
+    tmp = out.with_name(f".{out.name}.partial")
+    _append_house(tmp, cfg, {}, set(), rename=False, base=out if out.exists() else None)
+    with h5py.File(tmp, "a") as f:
+        for name in names:
+            with h5py.File(parts / f"{name}.h5", "r") as part:
+                for k in FIELDS:
+                    if k not in part or k not in f or not len(part[k]):
+                        continue
+                    src, dst = part[k], f[k]
+                    n, m = dst.shape[0], src.shape[0]
+                    dst.resize(n + m, axis=0)
+                    zeros = (0,) * (src.ndim - 1)
+                    for i in range(m):
+                        mask, chunk = src.id.read_direct_chunk((i, *zeros))
+                        dst.id.write_direct_chunk((n + i, *zeros), chunk, mask)
+        f.attrs["scenes_done"] = json.dumps(sorted(done | set(names)))
+    os.replace(tmp, out)
     shutil.rmtree(parts, ignore_errors=True)
 
 
@@ -451,11 +462,20 @@ def _houses_done(out: Path) -> set[str]:
         ) from None
 
 
-def _append_house(out: Path, cfg: CollectConfig, data: dict, done: set[str]) -> None:
-    """``out`` with ``data`` appended, written to a copy and renamed over it."""
-    tmp = out.with_name(f".{out.name}.partial")
-    if out.exists():
-        shutil.copyfile(out, tmp)
+def _append_house(
+    out: Path,
+    cfg: CollectConfig,
+    data: dict,
+    done: set[str],
+    rename: bool = True,
+    base: Path | None = None,
+) -> None:
+    """``out`` (or ``base``) with ``data`` appended, written to a copy and renamed over ``out``
+    (``rename=False``: ``out`` is the copy, written in place)."""
+    tmp = out.with_name(f".{out.name}.partial") if rename else out
+    base = out if rename and base is None else base
+    if base is not None and base.exists():
+        shutil.copyfile(base, tmp)
     elif tmp.exists():
         tmp.unlink()
     agent = cfg.sim.agent
@@ -475,8 +495,13 @@ def _append_house(out: Path, cfg: CollectConfig, data: dict, done: set[str]) -> 
         )
         for name, rows in data.items():
             _append(f, name, rows)
-        f.attrs["scenes_done"] = json.dumps(sorted(done))
-    os.replace(tmp, out)
+        f.attrs["scenes_done"] = json.dumps(sorted(done | _houses_in(f)))
+    if rename:
+        os.replace(tmp, out)
+
+
+def _houses_in(f: h5py.File) -> set[str]:
+    return set(json.loads(f.attrs.get("scenes_done", "[]")))
 
 
 def bytes_per_step(path: str | Path) -> float:
