@@ -140,3 +140,36 @@ def test_drive_writes_a_video_of_the_requested_actions(bundle, tmp_path):
         frames += 1
     assert frames == 4  # the start and one frame per action
     assert not list(tmp_path.glob("*.partial*"))
+
+
+@pytest.mark.slow
+def test_the_gpu_script_runs_end_to_end_on_a_cpu_in_its_smoke_setting(tmp_path):
+    """tools/train_gpu.sh at toy sizes with DEVICE=cpu (≈ 2 min): houses, sharded map data,
+    both ensembles under the time limit, evaluation and export."""
+    root = Path(__file__).resolve().parents[1]
+    env = {
+        **__import__("os").environ,
+        "HOUSES": "2",
+        "WINDOWS": "4",
+        "VAL_HOUSES": "1",
+        "VAL_WINDOWS": "4",
+        "MINUTES": "0.2",
+        "WIDTH": "4",
+        "EPOCHS": "2",
+        "DEVICE": "cpu",
+        "JOBS": "2",
+        "OUT": str(tmp_path),
+        "PYTHON": sys.executable,
+    }
+    proc = subprocess.run(
+        ["bash", str(root / "tools" / "train_gpu.sh")], env=env, capture_output=True, text=True
+    )
+    assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
+    for name in ("l2m_baseline", "l2m_best"):
+        folder = tmp_path / "weights" / name
+        assert sorted(p.name for p in folder.glob("member*.pt")) == [
+            f"member{k}.pt" for k in range(4)
+        ]
+        summary = json.loads((folder / "eval_summary.json").read_text())
+        assert summary  # evaluated on the val windows
+        assert (folder / "metrics.jsonl").read_text().strip()
