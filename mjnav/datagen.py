@@ -504,6 +504,44 @@ def _houses_in(f: h5py.File) -> set[str]:
     return set(json.loads(f.attrs.get("scenes_done", "[]")))
 
 
+def subset(source: str | Path, output: str | Path, windows: int, seed: int = 0) -> Path:
+    """A file of ``windows`` random windows of ``source`` (seeded, in file order), copied as
+    compressed chunks; written to a temporary name and renamed. For training on a part of a
+    large collection (the input cache is built per file)."""
+    source, output = Path(source), Path(output)
+    with h5py.File(source, "r") as src:
+        n = src["depth"].shape[0]
+        if not 1 <= windows <= n:
+            raise ConfigError(f"windows={windows}: {source} holds {n}; choose 1..{n}")
+        pick = np.sort(np.random.default_rng(seed).choice(n, windows, replace=False))
+        tmp = output.with_name(f".{output.name}.partial")
+        with h5py.File(tmp, "w") as dst:
+            dst.attrs.update(dict(src.attrs))
+            dst.attrs["subset_of"] = json.dumps(
+                {"file": str(source), "windows": windows, "seed": seed}
+            )
+            for k in FIELDS:
+                if k not in src:
+                    continue
+                d = src[k]
+                out = dst.create_dataset(
+                    k,
+                    shape=(windows, *d.shape[1:]),
+                    maxshape=(None, *d.shape[1:]),
+                    dtype=d.dtype,
+                    chunks=d.chunks,
+                    compression=d.compression,
+                    compression_opts=d.compression_opts,
+                    shuffle=d.shuffle,
+                )
+                zeros = (0,) * (d.ndim - 1)
+                for j, i in enumerate(pick):
+                    mask, chunk = d.id.read_direct_chunk((int(i), *zeros))
+                    out.id.write_direct_chunk((j, *zeros), chunk, mask)
+    os.replace(tmp, output)
+    return output
+
+
 def bytes_per_step(path: str | Path) -> float:
     """Disk use of the file per stored step."""
     with h5py.File(path, "r") as f:

@@ -441,3 +441,19 @@ def test_sharded_collection_merges_into_the_same_file_as_one_run(bundle, tmp_pat
         assert a.attrs["scenes_done"] == b.attrs["scenes_done"]
         for k in ("depth", "semantic", "pose", "gt_semantic"):
             np.testing.assert_array_equal(a[k][:], b[k][:])
+
+
+def test_a_subset_holds_the_chosen_windows_and_refuses_impossible_sizes(map_data, tmp_path):
+    from mjnav.datagen import subset
+    from mjnav.errors import ConfigError
+
+    path, _ = map_data
+    out = subset(path, tmp_path / "sub.h5", 3, seed=1)
+    pick = np.sort(np.random.default_rng(1).choice(6, 3, replace=False))
+    with h5py.File(path, "r") as a, h5py.File(out, "r") as b:
+        for k in ("depth", "semantic", "pose", "gt_semantic", "gt_occupancy"):
+            np.testing.assert_array_equal(a[k][pick], b[k][:])
+        assert b.attrs["crop_size"] == a.attrs["crop_size"]
+    assert check_file(out)["windows"] == 3
+    with pytest.raises(ConfigError, match="holds 6"):
+        subset(path, tmp_path / "big.h5", 7)
