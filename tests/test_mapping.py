@@ -364,3 +364,32 @@ def test_per_window_confusions_add_up_and_a_grouped_statistic_pools_them():
     # resampling house 2 twice counts its one window twice
     twice = per[:2].sum(0) + 2 * per[4]
     assert stat(np.array([[0, 2, 2]]))[0] == pytest.approx(l2m_metrics(twice)["f1"])
+
+
+def test_segmenter_augmentation_flips_image_and_labels_together():
+    from mapping.segmenter import _augment
+
+    rgb = torch.zeros(64, 8, 8, 3, dtype=torch.uint8)
+    rgb[:, :, :4] = 200  # bright left half
+    sem = torch.zeros(64, 8, 8, dtype=torch.long)
+    sem[:, :, :4] = 5  # labelled 5 on the left
+    out, lab = _augment(rgb, sem, torch.Generator().manual_seed(0))
+    flipped = lab[:, 0, 0] == 0
+    assert 10 < int(flipped.sum()) < 54  # about half flipped
+    bright = out.float().mean(-1) > out.float().mean((1, 2, 3)).view(-1, 1, 1)
+    assert torch.equal(bright, lab == 5)  # the labels follow the pixels
+    assert not torch.equal(out[~flipped], rgb[~flipped])  # colours jittered
+
+
+def test_segmenter_class_weights_and_input_size():
+    from mapping.segmenter import Segmenter, class_weight_vector
+
+    sem = np.array([0] * 900 + [1] * 100 + [2] * 1)
+    w = class_weight_vector(sem, 4, "sqrt_inverse")
+    assert w[3] == 0 and w[0] < w[1] < w[2]
+    assert float(w[:3].mean()) == pytest.approx(1.0)
+    assert float(w[2] / w[0]) <= 10 + 1e-6  # capped
+    assert class_weight_vector(sem, 4, "none") is None
+    seg = Segmenter(27, UNetConfig(width=4), input_size=32).eval()
+    logits = seg(torch.zeros(2, 128, 96, 3, dtype=torch.uint8))
+    assert logits.shape == (2, 27, 128, 96)  # back at the rendered size

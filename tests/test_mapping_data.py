@@ -310,6 +310,20 @@ def test_learned_segmenter_trains_and_feeds_the_projection(bundle, tmp_path):
     assert 0 <= last["pixel_accuracy"] <= 1
     history = json.loads((tmp_path / "seg" / "metrics.json").read_text())
     assert history[-1]["train_loss"] < history[0]["train_loss"]
+    assert "free-space" in history[-1]["per_class_iou"]  # per-class IoU by name
+    train_segmenter(  # a longer run over the same folder resumes after epoch 3
+        SegmenterConfig(
+            data=str(path),
+            epochs=5,
+            batch_size=4,
+            model=UNetConfig(width=4),
+            output=str(tmp_path / "seg"),
+            val_fraction=0.2,
+            progress=False,
+        )
+    )
+    resumed = json.loads((tmp_path / "seg" / "metrics.json").read_text())
+    assert [h["epoch"] for h in resumed] == [0, 1, 2, 3, 4] and resumed[:4] == history
     seg = load_segmenter(tmp_path / "seg" / "segmenter.pt")
     item = MapWindows(path, segmenter=seg)[0]
     assert item["semantic"].shape == (3, 27, 32, 32)
