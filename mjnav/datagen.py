@@ -184,9 +184,9 @@ class GoalPaths:
             cell = int(self.free[self.rng.integers(len(self.free))])
             key, cells = ("cell", cell), np.array([cell])
         else:
-            instances = self.goals[self.rng.integers(len(self.goals))]
-            k = int(self.rng.integers(len(instances)))
-            key, cells = ("object", id(instances), k), instances[k]
+            category = int(self.rng.integers(len(self.goals)))
+            k = int(self.rng.integers(len(self.goals[category])))
+            key, cells = ("object", category, k), self.goals[category][k]
         if key not in self.fields:
             if len(self.fields) > 64:
                 self.fields.clear()
@@ -245,6 +245,9 @@ class GoalPaths:
                 continue
             poses, actions = drawn
             start = int(self.rng.integers(len(poses) - self.cfg.window + 1))
+            r, c = self.spec.to_cell(poses[start, :2])
+            if not self.nav[r, c]:  # (the follower's last resort can cut a corner)
+                continue
             return poses[start], actions[start : start + self.cfg.window - 1]
         raise ConfigError(
             f"{self.bundle.path}: no path of {self.cfg.min_path_steps}-{self.cfg.max_path_steps} "
