@@ -471,3 +471,30 @@ def test_a_subset_holds_the_chosen_windows_and_refuses_impossible_sizes(map_data
     assert check_file(out)["windows"] == 3
     with pytest.raises(ConfigError, match="holds 6"):
         subset(path, tmp_path / "big.h5", 7)
+
+
+def test_learning_curves_read_every_member_and_plot(tmp_path):
+    from mapping.curves import plot_curves, read_metrics
+
+    run = tmp_path / "run"
+    run.mkdir()
+    rows = [
+        {
+            "member": m,
+            "epoch": e,
+            "batches": 10,
+            "occupancy": {"f1": 0.1 * e},
+            "semantic": {"f1": 0.01 * e},
+        }
+        for m in (0, 1)
+        for e in (0, 1, 2)
+    ]
+    rows.append({**rows[2], "occupancy": {"f1": 0.9}})  # member 0's epoch 2 again (resumed)
+    (run / "metrics.jsonl").write_text("\n".join(json.dumps(r) for r in rows) + "\n")
+    metrics = read_metrics(run)
+    assert sorted(metrics) == [0, 1] and [r["epoch"] for r in metrics[0]] == [0, 1, 2]
+    assert metrics[0][-1]["occupancy"]["f1"] == 0.9  # the last record of an epoch wins
+    out = plot_curves({"run": run}, tmp_path / "curves.png")
+    assert out.stat().st_size > 5000
+    with pytest.raises(FileNotFoundError, match="training run"):
+        read_metrics(tmp_path / "missing")

@@ -1,0 +1,62 @@
+"""Learning curves of a training run: validation F1 per epoch (and optimiser step) of every
+member, read from the run's ``metrics.jsonl``."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+
+def read_metrics(path: str | Path) -> dict[int, list[dict]]:
+    """member → its epoch records in order (a resumed run's repeated epochs: the last wins)."""
+    path = Path(path)
+    if path.is_dir():
+        path = path / "metrics.jsonl"
+    if not path.exists():
+        raise FileNotFoundError(f"{path} does not exist: point at a training run's output folder")
+    members: dict[int, dict[int, dict]] = {}
+    for line in path.read_text().splitlines():
+        if line.strip():
+            r = json.loads(line)
+            members.setdefault(int(r["member"]), {})[int(r["epoch"])] = r
+    return {m: [e[k] for k in sorted(e)] for m, e in sorted(members.items())}
+
+
+def plot_curves(runs: dict[str, str | Path], output: str | Path) -> Path:
+    """Validation occupancy and semantic F1 after each epoch, one line per member and run,
+    against optimiser steps (epochs for runs whose records do not count their batches);
+    ``runs``: label → run folder (or metrics.jsonl). Writes a PNG."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    fig, axes = plt.subplots(1, 2, figsize=(10, 3.6))
+    by_steps = True
+    for i, (label, folder) in enumerate(runs.items()):
+        for k, records in enumerate(read_metrics(folder).values()):
+            if all("batches" in r for r in records):
+                x = np.cumsum([r["batches"] for r in records])
+            else:
+                x, by_steps = np.arange(1, len(records) + 1), False
+            for ax, part in zip(axes, ("occupancy", "semantic"), strict=True):
+                ax.plot(
+                    x,
+                    [r[part]["f1"] for r in records],
+                    marker="o",
+                    color=f"C{i}",
+                    alpha=0.7,
+                    label=label if k == 0 else None,
+                )
+    for ax, part in zip(axes, ("occupancy", "semantic"), strict=True):
+        ax.set_title(f"validation {part} F1 (mjnav's class mean)", fontsize=10)
+        ax.set_xlabel("optimiser steps" if by_steps else "epochs (or steps where counted)")
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=8)
+    fig.tight_layout()
+    output = Path(output)
+    output.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(output, dpi=120)
+    plt.close(fig)
+    return output
