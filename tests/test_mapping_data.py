@@ -167,7 +167,10 @@ def test_the_recipe_reaches_the_optimiser_and_a_time_limit_stops_a_resumable_run
     assert tuple(blob["optimizer"]["param_groups"][0]["betas"]) == (0.5, 0.999)
     steps = blob["scheduler"]["last_epoch"]  # optimiser steps so far: warm-up, then cosine
     total = 200 * 2  # epochs × batches per epoch (4 training windows, batch 2)
-    expect = 1e-3 * 0.5 * (1 + np.cos(np.pi * (steps - 2) / (total - 2)))
+    if steps < 2:  # (a loaded machine may stop member 0 after its first step: warm-up)
+        expect = 1e-3 * (steps + 1) / 2
+    else:
+        expect = 1e-3 * 0.5 * (1 + np.cos(np.pi * (steps - 2) / (total - 2)))
     assert blob["optimizer"]["param_groups"][0]["lr"] == pytest.approx(expect, rel=1e-6)
     cfg.epochs, cfg.max_minutes = done[0][-1] + 2, 0.0  # resumes at the next epoch
     run(cfg)
