@@ -122,8 +122,8 @@ def input_cache(
     """The model inputs of every window of ``path``, computed once and stored beside it, so that
     the ensemble's members and epochs read them instead of re-projecting: the spatial class
     index per cell (uint8, dense) and the class histograms ×255 (uint8), sparse — only their
-    nonzero entries (a flat index within the window, uint32, and the value), ≈ 14× smaller than
-    dense (most cells hold one class or none). Keyed by the data file (size, mtime), the labels'
+    nonzero entries (a flat index within the window, uint32, and the value): 64 kB per window in
+    all on the val windows, 17× less than dense (most cells hold one class or none). Keyed by the data file (size, mtime), the labels'
     source and the projection config; built in a temporary folder and renamed, so an
     interrupted build leaves nothing half-written. Returns the cache folder."""
     path = Path(path)

@@ -161,7 +161,8 @@ class GoalPaths:
             raise ConfigError(f"{bundle.path}: no navigable cell to collect map data in")
         by_category: dict[int, list[np.ndarray]] = {}
         for oid in np.unique(bundle.view_point_object_ids):
-            cells = self._view_cells(int(oid))
+            cells = bundle.view_point_cells_of(int(oid))
+            cells = cells[self.nav.flat[cells]]
             if len(cells):
                 by_category.setdefault(int(bundle.object_category_id[oid]), []).append(cells)
         self.goals = [by_category[c] for c in sorted(by_category)]
@@ -170,13 +171,7 @@ class GoalPaths:
         self.step_cells = agent.forward_m / self.spec.cell_m
         self.turn = np.deg2rad(agent.turn_deg)
         self.tolerance = max(np.deg2rad(12.0), 0.75 * self.turn)
-
-    def _view_cells(self, oid: int) -> np.ndarray:
-        i = np.searchsorted(self.bundle.view_point_object_ids, oid)
-        cells = self.bundle.view_point_cells[
-            self.bundle.view_point_offsets[i] : self.bundle.view_point_offsets[i + 1]
-        ]
-        return cells[self.nav.flat[cells]]
+        self.spin = int(np.ceil(2 * np.pi / self.turn))  # turns in a full turn on the spot
 
     def _goal(self) -> tuple[tuple, np.ndarray]:
         """A goal (key, field): an instance of a random category, or a random free cell."""
@@ -211,8 +206,7 @@ class GoalPaths:
             r, c = int(round(pos[0])), int(round(pos[1]))
             if field[r, c] <= 0.5 * cfg.sim.agent.forward_m:  # at the goal
                 break
-            spin = int(np.ceil(2 * np.pi / self.turn))
-            if len(actions) >= spin and MOVE_FORWARD not in actions[-spin:]:
+            if len(actions) >= self.spin and MOVE_FORWARD not in actions[-self.spin :]:
                 break  # a full turn on the spot: the follower found no way on
             action = pursue(
                 field, self.nav, pos, yaw, 10.0, self.tolerance, self.step_cells, self.turn
@@ -307,6 +301,13 @@ def _record(window: dict, bundle: SceneBundle, obs: dict, pose: np.ndarray, j: i
 FIELDS = ("depth", "semantic", "pose", "gt_semantic", "gt_occupancy", "rgb")
 
 
+def _stack_into(out: dict[str, list], window: dict[str, list]) -> None:
+    """One window's steps, stacked, appended to ``out`` (fields it recorded only)."""
+    for k, v in window.items():
+        if v:
+            out[k].append(np.stack(v))
+
+
 def collect_house(
     bundle_path: Path, cfg: CollectConfig, rng: np.random.Generator
 ) -> dict[str, np.ndarray]:
@@ -328,9 +329,7 @@ def collect_house(
                 action = follower.act(pose, collided)
                 obs, _, _, _, info = env.step(np.array([action]))
                 collided = bool(info["collided"][0])
-            for k, v in window.items():
-                if v:
-                    out[k].append(np.stack(v))
+            _stack_into(out, window)
     finally:
         env.close()
     return {k: np.stack(v) for k, v in out.items() if v}
@@ -363,9 +362,7 @@ def _collect_goal_paths(
                     actions[: len(chunk)] = [acts[t] for _, acts in chunk]
                     obs, _, _, _, info = env.step(actions)
             for w in windows:
-                for k, v in w.items():
-                    if v:
-                        out[k].append(np.stack(v))
+                _stack_into(out, w)
     finally:
         env.close()
     return {k: np.stack(v) for k, v in out.items() if v}
@@ -423,6 +420,15 @@ def run(cfg: CollectConfig) -> Path:
     return out
 
 
+def _copy_windows(src: h5py.Dataset, dst: h5py.Dataset, rows, at: int) -> None:
+    """Copy windows ``rows`` of ``src`` to ``dst`` from row ``at`` on as compressed chunks (a
+    chunk is one window; nothing is decompressed)."""
+    zeros = (0,) * (src.ndim - 1)
+    for j, i in enumerate(rows):
+        mask, chunk = src.id.read_direct_chunk((int(i), *zeros))
+        dst.id.write_direct_chunk((at + j, *zeros), chunk, mask)
+
+
 def _merge(out: Path, cfg: CollectConfig, names: list[str], parts: Path, done: set[str]) -> None:
     """Append the part files of ``names`` (in that order) to a copy of ``out``, rename it over
     ``out``, then drop the parts. Streams one part at a time and copies the compressed chunks
@@ -430,21 +436,17 @@ def _merge(out: Path, cfg: CollectConfig, names: list[str], parts: Path, done: s
     if out.exists() and not names:
         shutil.rmtree(parts, ignore_errors=True)
         return
-    tmp = out.with_name(f".{out.name}.partial")
-    _append_house(tmp, cfg, {}, set(), rename=False, base=out if out.exists() else None)
+    tmp = _copy_to_partial(out)
     with h5py.File(tmp, "a") as f:
+        _write_header(f, cfg)
         for name in names:
             with h5py.File(parts / f"{name}.h5", "r") as part:
                 for k in FIELDS:
                     if k not in part or k not in f or not len(part[k]):
                         continue
-                    src, dst = part[k], f[k]
-                    n, m = dst.shape[0], src.shape[0]
-                    dst.resize(n + m, axis=0)
-                    zeros = (0,) * (src.ndim - 1)
-                    for i in range(m):
-                        mask, chunk = src.id.read_direct_chunk((i, *zeros))
-                        dst.id.write_direct_chunk((n + i, *zeros), chunk, mask)
+                    n = f[k].shape[0]
+                    f[k].resize(n + len(part[k]), axis=0)
+                    _copy_windows(part[k], f[k], range(len(part[k])), n)
         f.attrs["scenes_done"] = json.dumps(sorted(done | set(names)))
     os.replace(tmp, out)
     shutil.rmtree(parts, ignore_errors=True)
@@ -465,46 +467,43 @@ def _houses_done(out: Path) -> set[str]:
         ) from None
 
 
-def _append_house(
-    out: Path,
-    cfg: CollectConfig,
-    data: dict,
-    done: set[str],
-    rename: bool = True,
-    base: Path | None = None,
-) -> None:
-    """``out`` (or ``base``) with ``data`` appended, written to a copy and renamed over ``out``
-    (``rename=False``: ``out`` is the copy, written in place)."""
-    tmp = out.with_name(f".{out.name}.partial") if rename else out
-    base = out if rename and base is None else base
-    if base is not None and base.exists():
-        shutil.copyfile(base, tmp)
+def _write_header(f: h5py.File, cfg: CollectConfig) -> None:
+    """The datasets (if new) and attributes of a map-data file."""
+    agent = cfg.sim.agent
+    _datasets(f, cfg, agent.height, agent.width)
+    f.attrs.update(
+        {
+            "format": FORMAT,
+            "K": agent.K,
+            "crop_size": cfg.crop_size,
+            "crop_cell_m": cfg.crop_cell_m,
+            "num_classes": NUM_CATEGORIES,
+            "window": cfg.window,
+            "camera_height_m": agent.camera_height_m,
+            "config": json.dumps(asdict(cfg), default=str),
+        }
+    )
+
+
+def _copy_to_partial(out: Path) -> Path:
+    """``.<name>.partial`` beside ``out``: a copy of ``out``, or none (removed) if it is new."""
+    tmp = out.with_name(f".{out.name}.partial")
+    if out.exists():
+        shutil.copyfile(out, tmp)
     elif tmp.exists():
         tmp.unlink()
-    agent = cfg.sim.agent
+    return tmp
+
+
+def _append_house(out: Path, cfg: CollectConfig, data: dict, done: set[str]) -> None:
+    """``out`` with ``data`` appended, written to a copy and renamed over it."""
+    tmp = _copy_to_partial(out)
     with h5py.File(tmp, "a") as f:
-        _datasets(f, cfg, agent.height, agent.width)
-        f.attrs.update(
-            {
-                "format": FORMAT,
-                "K": agent.K,
-                "crop_size": cfg.crop_size,
-                "crop_cell_m": cfg.crop_cell_m,
-                "num_classes": NUM_CATEGORIES,
-                "window": cfg.window,
-                "camera_height_m": agent.camera_height_m,
-                "config": json.dumps(asdict(cfg), default=str),
-            }
-        )
+        _write_header(f, cfg)
         for name, rows in data.items():
             _append(f, name, rows)
-        f.attrs["scenes_done"] = json.dumps(sorted(done | _houses_in(f)))
-    if rename:
-        os.replace(tmp, out)
-
-
-def _houses_in(f: h5py.File) -> set[str]:
-    return set(json.loads(f.attrs.get("scenes_done", "[]")))
+        f.attrs["scenes_done"] = json.dumps(sorted(done))
+    os.replace(tmp, out)
 
 
 def subset(source: str | Path, output: str | Path, windows: int, seed: int = 0) -> Path:
@@ -537,10 +536,7 @@ def subset(source: str | Path, output: str | Path, windows: int, seed: int = 0) 
                     compression_opts=d.compression_opts,
                     shuffle=d.shuffle,
                 )
-                zeros = (0,) * (d.ndim - 1)
-                for j, i in enumerate(pick):
-                    mask, chunk = d.id.read_direct_chunk((int(i), *zeros))
-                    out.id.write_direct_chunk((j, *zeros), chunk, mask)
+                _copy_windows(d, out, pick, 0)
     os.replace(tmp, output)
     return output
 

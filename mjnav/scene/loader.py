@@ -73,15 +73,21 @@ class SceneBundle:
         """(ngeom,) uint8 category id of each geom."""
         return self.object_category_id[self.geom_object_id]
 
+    def view_point_cells_of(self, object_id: int) -> np.ndarray:
+        """Flat indices into ``navigation`` of an object's view points (empty if it has none)."""
+        idx = np.searchsorted(self.view_point_object_ids, object_id)
+        if idx >= len(self.view_point_object_ids) or self.view_point_object_ids[idx] != object_id:
+            return np.zeros(0, dtype=self.view_point_cells.dtype)
+        return self.view_point_cells[
+            self.view_point_offsets[idx] : self.view_point_offsets[idx + 1]
+        ]
+
     def view_points(self, object_id: int) -> np.ndarray:
         """(K, 2) world x, y of the view points of an object (navigable cells within the
         success distance of its footprint)."""
-        idx = np.searchsorted(self.view_point_object_ids, object_id)
-        if idx >= len(self.view_point_object_ids) or self.view_point_object_ids[idx] != object_id:
+        cells = self.view_point_cells_of(object_id)
+        if not len(cells):
             return np.zeros((0, 2))
-        cells = self.view_point_cells[
-            self.view_point_offsets[idx] : self.view_point_offsets[idx + 1]
-        ]
         rc = np.stack(np.unravel_index(cells, self.nav_spec.shape), -1)
         return self.nav_spec.to_world(rc)
 
