@@ -2,7 +2,12 @@
 
     MUJOCO_GL=egl python tools/bench_scenes.py [num_houses=5] [frames=200] [split=val]
 
-Reports: time to generate and convert one house with a cold and a warm CoACD cache, CoACD time,
+    MUJOCO_GL=egl python tools/bench_scenes.py only=kit   # the importer on real furniture only
+
+Reports: the importer on a kit of real third-party meshes (``kit``, default the Kenney kit in
+../shared/realdata): conversion time per mesh cold and cached with the importer's settings and
+cold with the whole-mesh CoACD settings it replaced, each with its parts and fidelity (Monte-Carlo
+symmetric difference against the visual mesh, footprint IoU on the 5 cm navigation grid); time to generate and convert one house with a cold and a warm CoACD cache, CoACD time,
 parts and fidelity per mesh template at the default settings, MJCF compile time, geoms and
 triangles, rooms and floor area per house for large and small houses, and single-camera fps at 128×128 (depth + segmentation, and RGB) with
 ``mujoco.Renderer``.
@@ -14,6 +19,7 @@ import json
 import os
 import tempfile
 import time
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -24,20 +30,34 @@ import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 from hydra.core.config_store import ConfigStore  # noqa: E402
 from omegaconf import DictConfig, OmegaConf  # noqa: E402
+from tqdm import tqdm  # noqa: E402
 
 from mjnav.cli import machine_info  # noqa: E402
+from mjnav.errors import DecompositionError  # noqa: E402
 from mjnav.scene.bundle import VISUAL_GROUP, write_bundle  # noqa: E402
-from mjnav.scene.decompose import CoacdConfig, decompose, symmetric_difference_fraction  # noqa: E402
+from mjnav.scene.decompose import (  # noqa: E402
+    CoacdConfig,
+    decompose,
+    footprint_agreement,
+    symmetric_difference_fraction,
+)
 from mjnav.scene.furniture import FurnitureLibrary, _reference_mesh  # noqa: E402
 from mjnav.scene.house import HouseConfig, generate_house, house_scene, split_seed  # noqa: E402
+from mjnav.scene.importer import import_coacd_config, mesh_to_model, recentre  # noqa: E402
 from mjnav.scene.layout_large import floor_area  # noqa: E402
 from mjnav.scene.loader import load_bundle  # noqa: E402
+from mjnav.scene.mesh_io import SUPPORTED_SUFFIXES, load_mesh  # noqa: E402
 from mjnav.scene.snapshots import SnapshotRenderer, room_poses  # noqa: E402
 from mjnav.scene.templates_mesh import MESH_TEMPLATES  # noqa: E402
 
 
 @dataclass
 class BenchScenesConfig:
+    only: str = ""  # "kit": the importer benchmark alone
+    kit: str = "../shared/realdata/kenney-furniture-kit"  # a folder of meshes; "" to skip
+    kit_unit_scale: float = 0.65  # the Kenney kit's unit is ≈ 0.65 m (chair 0.89 m tall)
+    kit_up_axis: str = "y"
+    kit_baseline: bool = True  # also the whole-mesh CoACD settings (slow: minutes per mesh)
     split: str = "val"
     num_houses: int = 5
     frames: int = 200
@@ -82,6 +102,84 @@ def bench_coacd(tmp: Path) -> dict:
             "hull_volume_ratio": round(sum(_hull_volume(p) for p in parts) / mesh.volume, 3),
         }
     return out
+
+
+def _fidelity(mesh, model) -> dict:
+    hulls = [p.points() for p in model.parts]
+    return {
+        "parts": len(hulls),
+        "symmetric_difference": round(symmetric_difference_fraction(mesh, hulls, 20000), 4),
+        "footprint": footprint_agreement(mesh, hulls),
+    }
+
+
+def bench_kit(cfg: BenchScenesConfig, tmp: Path) -> dict:
+    """The importer on every mesh of ``cfg.kit``: seconds cold / cached and fidelity, beside the
+    whole-mesh CoACD settings (``CoacdConfig()``, what the importer used before) cold."""
+    folder = Path(cfg.kit)
+    files = sorted(f for f in folder.glob("*") if f.suffix.lower() in SUPPORTED_SUFFIXES)
+    if not files:
+        return {"skipped": f"no meshes in {folder.resolve()}"}
+    rows = {}
+    for k, f in enumerate(tqdm(files, desc="kit", unit="mesh")):
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            mesh = load_mesh(f, cfg.kit_unit_scale, cfg.kit_up_axis)
+        recentre(mesh)
+        row = {"triangles": int(len(mesh.faces))}
+        settings = {"components": import_coacd_config(cache_dir=str(tmp / f"kit{k}"))}
+        if cfg.kit_baseline:
+            settings["whole_mesh"] = CoacdConfig(cache_dir=str(tmp / f"kit_whole{k}"))
+        for label, coacd_cfg in settings.items():
+            try:
+                model, cold = _timed(
+                    lambda c=coacd_cfg, m=mesh, n=f.stem: mesh_to_model(m, "other", c, n)
+                )
+            except DecompositionError as e:
+                row[label] = {"cold_s": None, "error": str(e)[:120]}
+                continue
+            _, cached = _timed(
+                lambda c=coacd_cfg, m=mesh, n=f.stem: mesh_to_model(m, "other", c, n)
+            )
+            row[label] = {
+                "cold_s": round(cold, 3),
+                "cached_s": round(cached, 3),
+                **_fidelity(mesh, model),
+                **(
+                    {"pieces": model.info["decomposition"]} if "decomposition" in model.info else {}
+                ),
+            }
+        rows[f.name] = row
+    summary = {}
+    for label in ("components", "whole_mesh"):
+        cold = [r[label]["cold_s"] for r in rows.values() if label in r]
+        if not cold:
+            continue
+        done = [c for c in cold if c is not None]
+        sd = [
+            r[label]["symmetric_difference"]
+            for r in rows.values()
+            if r.get(label, {}).get("cold_s")
+        ]
+        iou = [
+            r[label]["footprint"]["iou"] for r in rows.values() if r.get(label, {}).get("cold_s")
+        ]
+        summary[label] = {
+            "meshes": len(cold),
+            "failed": len(cold) - len(done),
+            "cold_s_median": round(float(np.median(done)), 3) if done else None,
+            "cold_s_max": round(float(np.max(done)), 3) if done else None,
+            "cold_s_total": round(float(np.sum(done)), 3),
+            "symmetric_difference_median": round(float(np.median(sd)), 4) if sd else None,
+            "footprint_iou_median": round(float(np.median(iou)), 4) if iou else None,
+        }
+    return {
+        "folder": str(folder.resolve()),
+        "unit_scale": cfg.kit_unit_scale,
+        "up_axis": cfg.kit_up_axis,
+        "summary": summary,
+        "meshes": rows,
+    }
 
 
 def _hull_volume(vertices: np.ndarray) -> float:
@@ -144,9 +242,13 @@ def bench_render(bundle_path: str, cfg: BenchScenesConfig) -> dict:
 def run(cfg: BenchScenesConfig) -> dict:
     with tempfile.TemporaryDirectory(prefix="mjnav-bench-") as tmp:
         tmp = Path(tmp)
+        kit = bench_kit(cfg, tmp) if cfg.kit else {"skipped": "kit=''"}
+        if cfg.only == "kit":
+            return {"machine": machine_info(), "importer_kit": kit}
         conversion = bench_conversion(split_seed(cfg.split, 0), tmp)
         result = {
             "machine": machine_info(),
+            "importer_kit": kit,
             "conversion": {k: v for k, v in conversion.items() if k != "bundle"},
             "coacd_per_template_cold": bench_coacd(tmp),
             "per_house_mean": {

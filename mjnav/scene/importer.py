@@ -36,7 +36,7 @@ from mjnav.categories import (
 )
 from mjnav.errors import BundleError, ConfigError, MeshImportError
 from mjnav.scene.bundle import BundleConfig, SceneDescription, write_bundle
-from mjnav.scene.decompose import CoacdConfig, decompose
+from mjnav.scene.decompose import CoacdConfig, decompose, decompose_components
 from mjnav.scene.mesh_io import (
     GLTF_SUFFIXES,
     MeshNode,
@@ -90,6 +90,23 @@ CATEGORY_MATERIAL: dict[str, str] = {
 # --- models -----------------------------------------------------------------------------------
 
 
+IMPORT_COACD = {
+    "components": True,
+    "mcts_iterations": 20,
+    "mcts_nodes": 10,
+    "resolution": 500,
+    "max_convex_hull": 16,
+    "timeout_s": 15.0,  # per mesh: pieces CoACD has not finished by then become voxel boxes
+}
+
+
+def import_coacd_config(**overrides) -> CoacdConfig:
+    """The importer's decomposition settings: pieces first (hulls for the near-convex ones, boxes
+    for sheets), CoACD at a cheaper search for the rest, within a time budget per mesh (see
+    :mod:`mjnav.scene.decompose`; measured in docs/scenes.md)."""
+    return CoacdConfig(**{**IMPORT_COACD, **overrides})
+
+
 def checked_category(name: str) -> str:
     """``name`` if it is one of the 27 categories, else ConfigError listing them."""
     try:
@@ -138,11 +155,16 @@ def mesh_to_model(
     """
     mesh = mesh.copy()
     anchor = recentre(mesh)
+    coacd_cfg = coacd_cfg or import_coacd_config()
     part = _convex_part(mesh)
+    report = None
     if part is not None:
         parts, decomposed = [part], False
     else:
-        hulls = decompose(mesh, coacd_cfg, name)
+        if coacd_cfg.components:
+            hulls, report = decompose_components(mesh, coacd_cfg, name)
+        else:
+            hulls = decompose(mesh, coacd_cfg, name)
         parts = [Part("mesh", np.zeros(3), np.zeros(3), h) for h in hulls]
         decomposed = True
     visuals = palette_visuals(mesh, CATEGORY_MATERIAL.get(category, DEFAULT_MATERIAL))
@@ -152,6 +174,8 @@ def mesh_to_model(
         "watertight": bool(mesh.is_watertight),
         "anchor": [float(v) for v in anchor],  # where the recentred origin was, m
     }
+    if report is not None:
+        info["decomposition"] = report.as_dict()
     return FurnitureModel(category, f"imported/{name}", visuals, parts, decomposed, info)
 
 
@@ -429,7 +453,7 @@ class ConvertConfig:
     mode: str = "auto"  # auto | mesh | scene | room
     mapping: str | None = None  # scene mode: JSON {node name: category}
     overwrite: bool = False
-    coacd: CoacdConfig = field(default_factory=CoacdConfig)
+    coacd: CoacdConfig = field(default_factory=import_coacd_config)
     bundle: BundleConfig = field(default_factory=BundleConfig)
 
     def validate(self) -> None:
