@@ -66,6 +66,7 @@ class BundleConfig:
     zfar_m: float = 50.0
     extra_lights: int = 1  # directional lights besides the headlight
     overwrite: bool = False
+    min_navigable_m2: float = 0.0  # refuse a bundle with less navigable floor (imports: 1 m²)
 
 
 @dataclass
@@ -78,6 +79,9 @@ class SceneDescription:
     doors: list[dict] = field(default_factory=list)  # {id, rooms, position, axis, width_m}
     bounds: tuple[float, float, float, float] | None = None  # x0, y0, x1, y1
     source: dict = field(default_factory=dict)  # generator/converter, version, inputs' hashes
+    # an invisible wall just outside this rectangle (x0, y0, x1, y1) that agents cannot cross:
+    # imported objects and rooms have no walls of their own on every side
+    fence: tuple[float, float, float, float] | None = None
 
     def floor_rects(self) -> list[tuple]:
         return [tuple(r["rect"]) for r in self.rooms]
@@ -137,7 +141,37 @@ def build_spec(
     geoms: list[dict] = []
     for obj in scene.objects:
         _add_object(spec, obj, assets, geoms)
+    if scene.fence is not None:
+        _add_fence(spec, scene.fence)
     return spec, geoms
+
+
+FENCE_HEIGHT_M, FENCE_THICKNESS_M = 1.5, 0.2
+
+
+def _add_fence(spec: mujoco.MjSpec, rect: tuple[float, float, float, float]) -> None:
+    """Four collision-only boxes just outside ``rect`` (never rendered, in no grid: the
+    navigation grid already ends at the floor's edge)."""
+    x0, y0, x1, y1 = rect
+    t, h = FENCE_THICKNESS_M, FENCE_HEIGHT_M
+    cx, cy, sx, sy = (x0 + x1) / 2, (y0 + y1) / 2, (x1 - x0) / 2 + t, (y1 - y0) / 2 + t
+    sides = [
+        ((cx, y0 - t / 2), (sx, t / 2)),
+        ((cx, y1 + t / 2), (sx, t / 2)),
+        ((x0 - t / 2, cy), (t / 2, sy)),
+        ((x1 + t / 2, cy), (t / 2, sy)),
+    ]
+    for k, ((px, py), (hx, hy)) in enumerate(sides):
+        spec.worldbody.add_geom(
+            name=f"fence{k}",
+            type=mujoco.mjtGeom.mjGEOM_BOX,
+            size=[hx, hy, h / 2],
+            pos=[px, py, h / 2],
+            group=COLLISION_GROUP,
+            rgba=[0.5, 0.5, 0.5, 0.0],
+            contype=1,
+            conaffinity=1,
+        )
 
 
 def _add_mesh_file(
@@ -325,6 +359,15 @@ def _write_into(scene: SceneDescription, tmp: Path, cfg: BundleConfig) -> None:
     (tmp / "scene.xml").write_text(xml)
     compile_s = time.perf_counter() - t0
     grids = _grids(scene, cfg)
+    navigable_m2 = float(grids["nav"].sum()) * grids["nav_spec"].cell_m ** 2
+    if navigable_m2 < cfg.min_navigable_m2:
+        raise BundleError(
+            f"scene '{scene.name}': only {navigable_m2:.2f} m² of floor is navigable (less than "
+            f"{cfg.min_navigable_m2:g} m²) for an agent of radius {cfg.agent_radius_m} m: the "
+            "floor is covered by obstacles lower than the agent's height "
+            f"({cfg.body_height_m} m); check up_axis and unit_scale, or that the floor is "
+            "recognised as the lowest large horizontal surface"
+        )
     np.savez_compressed(
         tmp / "grids.npz",
         navigation=grids["nav"],
@@ -363,6 +406,7 @@ def _manifest(
         "objects": objects,
         "rooms": scene.rooms,
         "doors": scene.doors,
+        "fence": list(scene.fence) if scene.fence is not None else None,
         "geoms": geoms,
         "grids": {
             "navigation": _spec_dict(grids["nav_spec"]),

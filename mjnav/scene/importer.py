@@ -87,6 +87,41 @@ CATEGORY_MATERIAL: dict[str, str] = {
 }
 
 
+# Heights (m) that furniture of these categories stands; an import whose height is outside while
+# one of its horizontal extents is inside lies flat or on its back (a wrong up_axis)
+UPRIGHT_HEIGHT_M: dict[str, tuple[float, float]] = {
+    "chair": (0.7, 1.2),
+    "sofa": (0.6, 1.1),
+    "bed": (0.3, 1.4),
+    "table": (0.4, 1.1),
+    "toilet": (0.6, 0.95),
+    "stool": (0.35, 0.85),
+    "cabinet": (0.4, 2.4),
+    "bathtub": (0.4, 0.75),
+    "counter": (0.8, 1.0),
+    "chest_of_drawers": (0.5, 1.5),
+    "shower": (1.9, 2.5),
+    "fireplace": (0.8, 1.6),
+    "seating": (0.4, 1.1),
+}
+
+
+def check_upright(extents: np.ndarray, category: str, source: str, up_axis: str) -> None:
+    """Warn when an object of ``category`` looks like it lies flat or on its back."""
+    if category not in UPRIGHT_HEIGHT_M:
+        return
+    lo, hi = UPRIGHT_HEIGHT_M[category]
+    inside = [bool(lo <= float(e) <= hi) for e in extents]
+    if not inside[2] and (inside[0] or inside[1]):
+        other = "z" if up_axis == "y" else "y"
+        warnings.warn(
+            f"{source}: a {category} {extents[2]:.2f} m tall (extents {np.round(extents, 2)} m) "
+            f"lies flat or on its back — a {category} stands {lo}–{hi} m; if the file is "
+            f"{other.upper()}-up pass up_axis={other} (or check unit_scale)",
+            stacklevel=3,
+        )
+
+
 # --- models -----------------------------------------------------------------------------------
 
 
@@ -201,7 +236,8 @@ def floor_scene(
     rect: tuple[float, float, float, float] | None = None,
 ) -> SceneDescription:
     """``objects`` on a free-space floor slab (0.1 m thick, top at z = 0) covering their
-    footprint plus ``margin_m`` (or ``rect``), as one room of type ``custom``."""
+    footprint plus ``margin_m`` (or ``rect``), as one room of type ``custom``, fenced at its
+    edge by invisible walls (an agent cannot drive off it)."""
     rect = rect or _objects_rect(objects, margin_m)
     x0, y0, x1, y1 = rect
     slab = box((x0 + x1) / 2, (y0 + y1) / 2, -0.1, x1 - x0, y1 - y0, 0.1)
@@ -209,7 +245,18 @@ def floor_scene(
     floor_id = max(o.id for o in objects) + 1
     floor = SceneObject(floor_id, "free-space", floor_model, np.zeros(3), info={"kind": "floor"})
     rooms = [{"id": 0, "type": "custom", "rect": list(rect), "polygon": _rect_polygon(rect)}]
-    return SceneDescription(name, [*objects, floor], rooms, [], rect, source)
+    return SceneDescription(name, [*objects, floor], rooms, [], rect, source, fence=rect)
+
+
+MIN_NAVIGABLE_M2 = 1.0
+
+
+def import_bundle_config(bundle_cfg: BundleConfig | None = None) -> BundleConfig:
+    """``bundle_cfg`` (default settings when None) refusing bundles with under 1 m² navigable."""
+    bundle_cfg = bundle_cfg or BundleConfig()
+    if bundle_cfg.min_navigable_m2 <= 0:
+        bundle_cfg = replace(bundle_cfg, min_navigable_m2=MIN_NAVIGABLE_M2)
+    return bundle_cfg
 
 
 def check_output(output: str | Path, bundle_cfg: BundleConfig | None) -> None:
@@ -250,10 +297,12 @@ def import_mesh_file(
         checked_category(category)
     mesh = load_mesh(path, unit_scale, up_axis)
     category = category or resolve_category_or_other(path.stem)
+    check_upright(mesh.extents, category, str(path), up_axis)
     model = mesh_to_model(mesh, category, coacd_cfg, path.stem)
     obj = SceneObject(1, category, model, np.zeros(3), room_id=0, info={"source": path.name})
     source = _source(path, "mesh", unit_scale=unit_scale, up_axis=up_axis, category=category)
-    return write_bundle(floor_scene(path.stem, [obj], source), output, bundle_cfg)
+    scene = floor_scene(path.stem, [obj], source)
+    return write_bundle(scene, output, import_bundle_config(bundle_cfg))
 
 
 def load_mapping(mapping_file: str | Path | None) -> dict[str, str]:
@@ -311,9 +360,17 @@ def import_gltf_scene(
     for group, members in groups.items():
         mesh = trimesh.util.concatenate([m.mesh for m in members])
         category = _group_category(group, members, extra)
-        if category is None:
+        items.append((group, category, clean_mesh(mesh, f"{path}: node '{group}'")))
+    footprint = _footprint_area(np.array([[m.bounds[0], m.bounds[1]] for *_, m in items]))
+    floor_z = min(m.bounds[0, 2] for *_, m in items)
+    for k, (group, category, mesh) in enumerate(items):
+        if category is None and is_floor_slab(mesh, footprint, floor_z):
+            items[k] = (group, "free-space", mesh)  # walked on, never an obstacle
+        elif category is None:
             unknown.append(group)
-        items.append((group, category or "other", clean_mesh(mesh, f"{path}: node '{group}'")))
+            items[k] = (group, "other", mesh)
+        elif category not in ("free-space", "structure"):
+            check_upright(mesh.extents, category, f"{path.name}: node '{group}'", up_axis)
     if unknown:
         warnings.warn(
             f"{path.name}: {len(unknown)} node names match no category and became 'other': "
@@ -323,7 +380,10 @@ def import_gltf_scene(
     open_nodes = [g for g, _, m in items if not m.is_watertight]
     if open_nodes:
         names = ", ".join(open_nodes)
-        warnings.warn(f"{path.name}: not closed (CoACD pre-processes them): {names}", stacklevel=2)
+        warnings.warn(
+            f"{path.name}: not closed (holes closed before CoACD, sheets as boxes): {names}",
+            stacklevel=2,
+        )
     solid = [m.bounds[0, 2] for _, c, m in items if c != "free-space"]
     floor_z = float(min(solid or [m.bounds[0, 2] for *_, m in items]))
     bounds = np.array([[m.bounds[0], m.bounds[1]] for *_, m in items])
@@ -342,7 +402,43 @@ def import_gltf_scene(
         floor_shift_m=-floor_z,
         mapping=str(mapping_file) if mapping_file else None,
     )
-    return write_bundle(floor_scene(path.stem, objects, source), output, bundle_cfg)
+    scene = floor_scene(path.stem, objects, source)
+    return write_bundle(scene, output, import_bundle_config(bundle_cfg))
+
+
+def _footprint_area(bounds: np.ndarray) -> float:
+    """Area (m²) of the xy bounding box of (N, 2, 3) bounds."""
+    lo, hi = bounds[:, 0, :2].min(0), bounds[:, 1, :2].max(0)
+    return float(np.prod(hi - lo))
+
+
+def is_floor_slab(mesh: trimesh.Trimesh, footprint_m2: float, floor_z: float) -> bool:
+    """A node that is the floor: at the scene's bottom, at most 0.3 m thick, covering at least
+    half of the scene's footprint with an upward horizontal surface."""
+    if mesh.bounds[0, 2] > floor_z + 0.05 or mesh.extents[2] > 0.3:
+        return False
+    up = mesh.face_normals[:, 2] > 0.95
+    return float(mesh.area_faces[up].sum()) >= 0.5 * footprint_m2
+
+
+def floor_height(mesh: trimesh.Trimesh, bin_m: float = 0.02, min_share: float = 0.25) -> float:
+    """The height of the lowest large horizontal surface that faces up (the floor): the lowest
+    ``bin_m`` band of heights whose upward faces cover ``min_share`` of the mesh's footprint;
+    the mesh's lowest point when there is none."""
+    lo = float(mesh.bounds[0, 2])
+    up = mesh.face_normals[:, 2] > 0.95
+    if not up.any():
+        return lo
+    z = mesh.triangles_center[up, 2]
+    area = mesh.area_faces[up]
+    bins = np.floor((z - lo) / bin_m).astype(int)
+    totals = np.bincount(bins, weights=area)
+    footprint = float(np.prod(mesh.extents[:2]))
+    large = np.flatnonzero(totals >= min_share * footprint)
+    if not len(large):
+        return lo
+    in_bin = bins == large[0]
+    return float(np.average(z[in_bin], weights=area[in_bin]))
 
 
 # --- rooms ------------------------------------------------------------------------------------
@@ -402,13 +498,15 @@ def import_room_mesh(
     band_m: tuple[float, float] = (0.05, 1.8),
 ) -> Path:
     """A whole-room mesh (a scan, no labels) → one ``structure`` object: the mesh is its visual;
-    its collision is boxes from the floor (the mesh's lowest point, moved to z = 0) to ``band_m[1]``
-    over every cell of ``cell_m`` where the surface passes through the height band ``band_m``.
-    The room's floor is the mesh's bounding-box footprint."""
+    its collision is boxes from the floor (the lowest large upward horizontal surface, moved to
+    z = 0: :func:`floor_height`) to ``band_m[1]`` over every cell of ``cell_m`` where the surface
+    passes through the height band ``band_m``. The room's floor is the mesh's bounding-box
+    footprint, fenced (an open side of a scan cannot be driven through)."""
     path = Path(path)
     check_output(output, bundle_cfg)
     mesh = load_mesh(path, unit_scale, up_axis, warn_open=False)  # no CoACD here
-    mesh.apply_translation([0.0, 0.0, -mesh.bounds[0, 2]])
+    floor_z = floor_height(mesh)  # a thick floor slab's top, not its underside
+    mesh.apply_translation([0.0, 0.0, -floor_z])
     lo, hi = mesh.bounds[:, :2]
     shape = tuple(int(v) for v in np.ceil((hi - lo) / cell_m)[::-1])
     occupied = band_occupancy(mesh, lo, shape, cell_m, band_m)
@@ -428,14 +526,20 @@ def import_room_mesh(
             f"{path}: no surface between {band_m[0]} and {band_m[1]} m above its floor; check "
             "up_axis and unit_scale"
         )
-    visual = trimesh.Trimesh(mesh.vertices, mesh.faces, process=False)
-    info = {"cells": int(occupied.sum()), "cell_m": cell_m, "band_m": list(band_m)}
-    model = FurnitureModel("structure", "imported/room", {"wall": visual}, parts, info=info)
+    visuals = palette_visuals(mesh, "wall")  # a scan's colours, to the nearest palette colour
+    info = {
+        "cells": int(occupied.sum()),
+        "cell_m": cell_m,
+        "band_m": list(band_m),
+        "floor_shift_m": round(-floor_z, 4),
+    }
+    model = FurnitureModel("structure", "imported/room", visuals, parts, info=info)
     obj_info = {"kind": "room_mesh", "source": path.name}
     obj = SceneObject(1, "structure", model, np.zeros(3), info=obj_info)
     rect = tuple(round(float(v), 4) for v in (*lo, *hi))
     source = _source(path, "room", unit_scale=unit_scale, up_axis=up_axis, **info)
-    return write_bundle(floor_scene(path.stem, [obj], source, rect=rect), output, bundle_cfg)
+    scene = floor_scene(path.stem, [obj], source, rect=rect)
+    return write_bundle(scene, output, import_bundle_config(bundle_cfg))
 
 
 # --- the convert tool -------------------------------------------------------------------------
@@ -469,11 +573,26 @@ class ConvertConfig:
 
 
 def resolve_mode(cfg: ConvertConfig) -> str:
-    """``cfg.mode``, or for ``auto``: a glTF with more than one mesh node → scene; a name with
-    "room" or "scan" → room; otherwise mesh."""
+    """``cfg.mode``, or for ``auto``: ``category=`` given → mesh (one object of that category,
+    whatever the file's nodes); an .xml file → mjcf; a glTF with more than one mesh node → scene;
+    a name with "room" or "scan" → room; otherwise mesh. ConfigError when ``category=`` is given
+    with a mode that has no single object to give it to."""
+    path = Path(cfg.input)
+    if cfg.category and cfg.mode in ("scene", "room", "mjcf"):
+        raise ConfigError(
+            f"category={cfg.category} names the one object of mode=mesh, but mode={cfg.mode} "
+            + (
+                "makes a room scan (structure)"
+                if cfg.mode == "room"
+                else "makes one object per node: pass mapping=<json {node name: category}> instead"
+            )
+        )
     if cfg.mode != "auto":
         return cfg.mode
-    path = Path(cfg.input)
+    if cfg.category:
+        return "mesh"
+    if path.suffix.lower() == ".xml":
+        return "mjcf"
     if path.suffix.lower() in GLTF_SUFFIXES and path.is_file() and count_mesh_nodes(path) > 1:
         return "scene"
     if any(word in path.stem.lower() for word in ("room", "scan")):

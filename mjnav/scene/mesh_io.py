@@ -12,6 +12,7 @@ a PLY's colours) is kept as the mesh's face colours; alpha 0 means "no colour gi
 
 from __future__ import annotations
 
+import io
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
@@ -76,14 +77,88 @@ def read_scene(path: str | Path, up_axis: str = "z") -> trimesh.Scene:
             "pass up_axis=y unless the file was exported Z-up",
             stacklevel=3,
         )
+    head = path.read_bytes()[:512]
+    kind = sniff_format(head, path.stat().st_size)
+    if kind in FOREIGN_FORMATS:
+        raise MeshImportError(
+            f"{path} is {FOREIGN_FORMATS[kind]}, not a mesh (its first bytes say so); give the "
+            f"mesh file itself ({', '.join(SUPPORTED_SUFFIXES)})"
+        )
+    file_type = kind or path.suffix.lower().lstrip(".")
+    if (
+        kind
+        and f".{kind}" != path.suffix.lower()
+        and not (kind == "glb" and path.suffix == ".gltf")
+    ):
+        warnings.warn(
+            f"{path.name}: the content is {kind.upper()}, not what '{path.suffix}' says; read as "
+            f"{kind.upper()}",
+            stacklevel=3,
+        )
     try:
-        scene = trimesh.load(str(path), force="scene")
+        if file_type == "obj":  # decoded here: trimesh would need charset_normalizer for Latin-1
+            text = _decode_text(path.read_bytes())
+            scene = trimesh.load(
+                io.BytesIO(text.encode("utf-8")),
+                file_type="obj",
+                force="scene",
+                resolver=trimesh.resolvers.FilePathResolver(str(path.parent)),
+                process=False,  # trimesh would drop NaN vertices silently: clean_mesh counts them
+            )
+        else:
+            scene = trimesh.load(str(path), file_type=file_type, force="scene", process=False)
     except Exception as e:  # trimesh's loaders raise anything from IndexError to KeyError
         raise MeshImportError(
             f"could not read {path} ({type(e).__name__}: {e}); the file is empty or corrupt: "
             "re-export it"
         ) from None
     return scene
+
+
+FOREIGN_FORMATS = {
+    "png": "a PNG image",
+    "jpeg": "a JPEG image",
+    "zip": "a ZIP archive (unpack it first)",
+    "pdf": "a PDF document",
+    "gzip": "a gzip archive (unpack it first)",
+    "xml": "an XML file (MJCF models: input=<model>.xml is read by the MJCF importer)",
+}
+
+
+def sniff_format(head: bytes, size: int) -> str | None:
+    """The format the first bytes of a file show: glb, ply, stl, gltf, one of
+    :data:`FOREIGN_FORMATS`, or None (text: OBJ, or an empty or unknown file)."""
+    signatures = {
+        b"glTF": "glb",
+        b"\x89PNG": "png",
+        b"\xff\xd8\xff": "jpeg",
+        b"PK\x03\x04": "zip",
+        b"%PDF": "pdf",
+        b"\x1f\x8b": "gzip",
+        b"ply": "ply",
+    }
+    for magic, kind in signatures.items():
+        if head.startswith(magic):
+            return kind
+    stripped = head.lstrip()
+    if stripped.startswith(b"solid") or (
+        size >= 84 and size == 84 + 50 * int.from_bytes(head[80:84], "little")
+    ):
+        return "stl"
+    if stripped.startswith(b"{"):
+        return "gltf"
+    if stripped.startswith(b"<"):
+        return "xml"
+    return None
+
+
+def _decode_text(raw: bytes) -> str:
+    """A text file's bytes as text: UTF-8 (with or without a BOM), else Latin-1 (which decodes
+    any bytes; OBJ keywords and numbers are ASCII, only names and comments differ)."""
+    try:
+        return raw.decode("utf-8-sig")
+    except UnicodeDecodeError:
+        return raw.decode("latin-1")
 
 
 def _node_colour(geom: trimesh.Trimesh) -> np.ndarray:
@@ -100,6 +175,32 @@ def _node_colour(geom: trimesh.Trimesh) -> np.ndarray:
     return NO_COLOUR
 
 
+def _face_colours(geom: trimesh.Trimesh) -> np.ndarray:
+    """(F, 4) uint8 colour of each face: the mean of its vertices' colours (a scan's vertex
+    colours), the texture sampled at the face's centre (times the base colour), or the node's
+    one base colour; NO_COLOUR rows where the file gives none."""
+    visual, faces = geom.visual, np.asarray(geom.faces)
+    if visual.kind == "vertex":
+        colours = np.asarray(visual.vertex_colors, float)[faces].mean(axis=1)
+        return np.clip(np.round(colours), 0, 255).astype(np.uint8)
+    if visual.kind == "texture":
+        uv = getattr(visual, "uv", None)
+        material = getattr(visual, "material", None)
+        image = getattr(material, "baseColorTexture", None) or getattr(material, "image", None)
+        if uv is not None and image is not None and len(uv) == len(geom.vertices):
+            texture = np.asarray(image.convert("RGBA"), float)
+            h, w = texture.shape[:2]
+            centre = np.asarray(uv, float)[faces].mean(axis=1) % 1.0
+            rows = np.clip(((1 - centre[:, 1]) * h).astype(int), 0, h - 1)
+            cols = np.clip((centre[:, 0] * w).astype(int), 0, w - 1)
+            colours = texture[rows, cols]
+            factor = getattr(material, "baseColorFactor", None)
+            if factor is not None:
+                colours = colours * np.asarray(factor, float)[:4] / 255.0
+            return np.clip(np.round(colours), 0, 255).astype(np.uint8)
+    return np.tile(_node_colour(geom), (len(faces), 1))
+
+
 def scene_nodes(scene: trimesh.Scene) -> list[MeshNode]:
     """Every triangle-mesh node of ``scene`` with its node transform applied, in the file's frame.
 
@@ -113,9 +214,10 @@ def scene_nodes(scene: trimesh.Scene) -> list[MeshNode]:
         if not isinstance(geom, trimesh.Trimesh) or len(geom.faces) == 0:
             continue  # point clouds and paths carry no surface
         mesh = trimesh.Trimesh(geom.vertices.copy(), geom.faces.copy(), process=False)
-        colours = np.tile(_node_colour(geom), (len(geom.faces), 1))
+        colours = _face_colours(geom)
         mesh.visual = trimesh.visual.ColorVisuals(mesh, face_colors=colours)
-        mesh.merge_vertices()  # UV seams split vertices; without UVs they are one surface
+        with np.errstate(invalid="ignore"):  # NaN vertices: counted by clean_mesh
+            mesh.merge_vertices()  # UV seams split vertices; without UVs they are one surface
         mesh.apply_transform(matrix)
         nodes.append(MeshNode(str(node), _root_of(scene.graph, node, roots), mesh))
     return nodes
@@ -160,9 +262,22 @@ def to_mujoco_frame(mesh: trimesh.Trimesh, unit_scale: float, up_axis: str) -> t
 
 
 def clean_mesh(mesh: trimesh.Trimesh, source: str) -> trimesh.Trimesh:
-    """Drop zero-area faces (with a warning) and unused vertices; MeshImportError if none remain."""
+    """Drop faces on non-finite (NaN / inf) vertices and zero-area faces (each counted in a
+    warning) and unused vertices; MeshImportError if none remain."""
     if len(mesh.faces) == 0:
         raise MeshImportError(f"{source} contains no triangles; export the mesh with its faces")
+    finite = np.isfinite(mesh.vertices).all(axis=1)
+    if not finite.all():
+        keep = finite[mesh.faces].all(axis=1)
+        if not keep.any():
+            raise MeshImportError(f"{source}: every vertex is NaN or infinite; re-export the mesh")
+        warnings.warn(
+            f"{source}: {int((~finite).sum())} vertices are NaN or infinite; removed the "
+            f"{int((~keep).sum())} faces that use them (of {len(keep)})",
+            stacklevel=3,
+        )
+        mesh.update_faces(keep)
+        mesh.remove_unreferenced_vertices()
     extent = float(np.max(mesh.extents)) if len(mesh.vertices) else 0.0
     good = mesh.area_faces > (1e-7 * max(extent, 1e-9)) ** 2
     if not good.all():
@@ -233,8 +348,8 @@ def load_mesh(
     check_scale(mesh.extents, str(path), unit_scale)
     if warn_open and not mesh.is_watertight:
         warnings.warn(
-            f"{path}: the surface is not closed (not watertight); its collision parts come from "
-            "CoACD's manifold pre-processing, which is slower and less tight",
+            f"{path}: the surface is not closed (not watertight); its pieces' holes are closed "
+            "before CoACD, and open sheets are covered by boxes (docs/scenes.md)",
             stacklevel=2,
         )
     return mesh
