@@ -49,11 +49,12 @@ from mjnav.scene.mesh_io import (
     palette_visuals,
     up_axis_matrix,
 )
+from mjnav.scene.mjcf_import import check_collision_mode, collision_hulls, load_mjcf
 from mjnav.scene.objects import SceneObject
 from mjnav.scene.parts import FurnitureModel, Part, box, model_from_parts
 
 CONVERTER_VERSION = "convert-1"
-MODES = ("auto", "mesh", "scene", "room")
+MODES = ("auto", "mesh", "scene", "room", "mjcf")
 USAGE = "python tools/convert.py input=<file> output=<bundle dir> [category=…] [unit_scale=…]"
 FLOOR_MARGIN_M = 1.5
 CONVEX_VOLUME_TOL = 0.01  # a mesh within 1 % of its hull's volume is kept as one convex part
@@ -171,12 +172,18 @@ def _convex_part(mesh: trimesh.Trimesh) -> Part | None:
     hull = mesh.convex_hull
     if abs(mesh.volume) < (1 - CONVEX_VOLUME_TOL) * hull.volume:
         return None
-    lo, hi = hull.bounds
-    v = hull.vertices
+    return hull_part(hull.vertices)
+
+
+def hull_part(vertices: np.ndarray) -> Part:
+    """A convex part from hull vertices: a box primitive when they are an axis-aligned box's
+    8 corners (MuJoCo collides boxes fastest), else a mesh part."""
+    v = np.asarray(vertices, float)
+    lo, hi = v.min(0), v.max(0)
     corners = np.all(np.isclose(v, lo, atol=1e-6) | np.isclose(v, hi, atol=1e-6))
-    if len(v) == 8 and corners:
+    if len(v) == 8 and corners and len(np.unique(np.round(v, 6), axis=0)) == 8:
         return Part("box", hi - lo, (lo + hi) / 2)
-    return Part("mesh", np.zeros(3), np.zeros(3), np.asarray(hull.vertices, float))
+    return Part("mesh", np.zeros(3), np.zeros(3), v)
 
 
 def mesh_to_model(
@@ -200,7 +207,7 @@ def mesh_to_model(
             hulls, report = decompose_components(mesh, coacd_cfg, name)
         else:
             hulls = decompose(mesh, coacd_cfg, name)
-        parts = [Part("mesh", np.zeros(3), np.zeros(3), h) for h in hulls]
+        parts = [hull_part(h) for h in hulls]
         decomposed = True
     visuals = palette_visuals(mesh, CATEGORY_MATERIAL.get(category, DEFAULT_MATERIAL))
     info = {
@@ -441,6 +448,82 @@ def floor_height(mesh: trimesh.Trimesh, bin_m: float = 0.02, min_share: float = 
     return float(np.average(z[in_bin], weights=area[in_bin]))
 
 
+def import_mjcf(
+    path: str | Path,
+    output: str | Path,
+    mapping_file: str | Path | None = None,
+    unit_scale: float = 1.0,
+    up_axis: str = "z",
+    collision: str = "keep",
+    coacd_cfg: CoacdConfig | None = None,
+    bundle_cfg: BundleConfig | None = None,
+) -> Path:
+    """An MJCF model → one object per top-level body (see :mod:`mjnav.scene.mjcf_import`):
+    visuals from its visible geoms, collision kept as MuJoCo's (``collision=keep``) or
+    decomposed from the visuals (``decompose``, or where a body has no collision geom)."""
+    path = Path(path)
+    check_collision_mode(collision)
+    check_output(output, bundle_cfg)
+    extra = load_mapping(mapping_file)
+    groups: dict[str, list] = {}
+    for geom in load_mjcf(path, unit_scale, up_axis):
+        groups.setdefault(geom.group, []).append(geom)
+    items, unknown = [], []
+    for group, geoms in groups.items():
+        body = geoms[0].body
+        category = None
+        for candidate in [body, *(g.name for g in geoms)] if body else [group]:
+            category = category or resolve_category(candidate, extra)
+        if category is None:
+            unknown.append(group)
+        shown = [g for g in geoms if g.visual] or geoms
+        visual = trimesh.util.concatenate([g.mesh for g in shown])
+        visual = clean_mesh(visual, f"{path}: body '{group}'")
+        hulls = collision_hulls(geoms) if collision == "keep" else []
+        items.append((group, category or "other", visual, hulls))
+    if unknown:
+        warnings.warn(
+            f"{path.name}: {len(unknown)} bodies match no category and became 'other': "
+            f"{', '.join(unknown)}; rename them or pass mapping=<json {{name: category}}>",
+            stacklevel=2,
+        )
+    bottoms = [
+        min([v.bounds[0, 2], *(h[:, 2].min() for h in hulls)])
+        for _, c, v, hulls in items
+        if c != "free-space"
+    ]
+    floor_z = float(min(bottoms or [v.bounds[0, 2] for _, _, v, _ in items]))
+    objects = []
+    for k, (group, category, visual, hulls) in enumerate(items, start=1):
+        visual.apply_translation([0.0, 0.0, -floor_z])
+        name = f"{path.stem}/{group}"
+        if hulls:
+            check_upright(visual.extents, category, f"{path.name}: body '{group}'", up_axis)
+            anchor = recentre(visual)
+            parts = [hull_part(h - anchor - [0.0, 0.0, floor_z]) for h in hulls]
+            material = CATEGORY_MATERIAL.get(category, DEFAULT_MATERIAL)
+            info = {"source": name, "triangles": int(len(visual.faces)), "collision": "kept"}
+            info["anchor"] = [float(v) for v in anchor]
+            model = FurnitureModel(
+                category, f"imported/{name}", palette_visuals(visual, material), parts, False, info
+            )
+        else:
+            model = mesh_to_model(visual, category, coacd_cfg, name)
+            anchor = np.array(model.info["anchor"], float)
+        objects.append(SceneObject(k, category, model, anchor, room_id=0, info={"body": group}))
+    source = _source(
+        path,
+        "mjcf",
+        unit_scale=unit_scale,
+        up_axis=up_axis,
+        collision=collision,
+        floor_shift_m=-floor_z,
+        mapping=str(mapping_file) if mapping_file else None,
+    )
+    scene = floor_scene(path.stem, objects, source)
+    return write_bundle(scene, output, import_bundle_config(bundle_cfg))
+
+
 # --- rooms ------------------------------------------------------------------------------------
 
 
@@ -534,7 +617,7 @@ def import_room_mesh(
         "floor_shift_m": round(-floor_z, 4),
     }
     model = FurnitureModel("structure", "imported/room", visuals, parts, info=info)
-    obj_info = {"kind": "room_mesh", "source": path.name}
+    obj_info = {"kind": "room_mesh", "source": path.name, "materials": sorted(visuals)}
     obj = SceneObject(1, "structure", model, np.zeros(3), info=obj_info)
     rect = tuple(round(float(v), 4) for v in (*lo, *hi))
     source = _source(path, "room", unit_scale=unit_scale, up_axis=up_axis, **info)
@@ -555,7 +638,8 @@ class ConvertConfig:
     unit_scale: float = 1.0  # metres per file unit (0.001 for mm, 0.01 for cm)
     up_axis: str = "z"  # "y" for glTF's convention, "z" for MuJoCo's
     mode: str = "auto"  # auto | mesh | scene | room
-    mapping: str | None = None  # scene mode: JSON {node name: category}
+    mapping: str | None = None  # scene / mjcf mode: JSON {node or body name: category}
+    collision: str = "keep"  # mjcf mode: keep the model's collision geoms, or decompose
     overwrite: bool = False
     coacd: CoacdConfig = field(default_factory=import_coacd_config)
     bundle: BundleConfig = field(default_factory=BundleConfig)
@@ -566,6 +650,7 @@ class ConvertConfig:
                 raise ConfigError(f"{name} is required: {USAGE}")
         up_axis_matrix(self.up_axis)
         check_unit_scale(self.unit_scale)
+        check_collision_mode(self.collision)
         if self.mode not in MODES:
             raise ConfigError(f"mode='{self.mode}' is not one of {', '.join(MODES)}")
         if self.category:
@@ -611,6 +696,15 @@ def run(cfg: ConvertConfig) -> Path:
         return import_gltf_scene(cfg.input, cfg.output, cfg.mapping, coacd_cfg=cfg.coacd, **common)
     if mode == "room":
         return import_room_mesh(cfg.input, cfg.output, **common)
+    if mode == "mjcf":
+        return import_mjcf(
+            cfg.input,
+            cfg.output,
+            cfg.mapping,
+            collision=cfg.collision,
+            coacd_cfg=cfg.coacd,
+            **common,
+        )
     return import_mesh_file(cfg.input, cfg.output, cfg.category, coacd_cfg=cfg.coacd, **common)
 
 
