@@ -1,13 +1,16 @@
 """Benchmark the mapping ensemble on this CPU; prints JSON.
 
     python tools/bench_mapping.py [threads=2]
+    python tools/bench_mapping.py '+shipped={old: weights/l2m_baseline, new: weights/l2m_baseline_paths}'
 
 Ensemble inference latency per step (n = 4, 64×64, with and without the LSTM) for one env and
 per env with 16 envs batched, of the plain modules and of ``Ensemble.for_inference()`` (what
 evaluation runs), training samples/s (windows of 10 steps, batch 12), peak memory,
 the time to build one window's inputs (accumulated projections) from depth, and data-collection
 frames/s (``tools/collect_map_data.py``'s loop: render, crop the ground truth, write HDF5) with
-and without RGB.
+and without RGB. With ``shipped`` ({label: checkpoint folder}): the same latencies of each shipped
+ensemble as loaded for evaluation, and training windows/s of its member architecture under its
+stored optimiser settings, all in this one process (so old and new are compared like with like).
 """
 
 from __future__ import annotations
@@ -17,16 +20,19 @@ import json
 import resource
 import tempfile
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from pathlib import Path
 
 import hydra
 import torch
 from hydra.core.config_store import ConfigStore
 from omegaconf import DictConfig, OmegaConf
 
+from mapping.evaluate import load_ensemble
 from mapping.losses import LossConfig, mapping_loss
 from mapping.models import Ensemble, HierarchicalMapper, UNetConfig, count_parameters
 from mapping.projection import ProjectionConfig, accumulated_projection
+from mapping.train import load_member
 from mjnav.cli import machine_info
 from mjnav.datagen import CollectConfig
 from mjnav.datagen import run as collect
@@ -39,6 +45,7 @@ class BenchMappingConfig:
     threads: int = 2
     repeats: int = 20
     collect_houses: int = 1  # data collection: houses × 40 windows × 10 steps (0: skip)
+    shipped: dict = field(default_factory=dict)  # {label: checkpoint folder} to compare
 
 
 def _latency(ens: Ensemble, batch: int, repeats: int) -> float:
@@ -67,9 +74,50 @@ def _collect_rate(houses: int) -> dict:
     return rates
 
 
+def _train_rate(model: torch.nn.Module, stored: dict, steps: int = 3) -> float:
+    """Training windows/s of one member (batch 12 windows of 10 steps) with its optimiser."""
+    lr = float(stored.get("lr", 2e-4))
+    betas = tuple(stored.get("betas", (0.9, 0.999)))
+    opt = torch.optim.Adam(model.parameters(), lr=lr, betas=betas)
+    x, y = torch.rand(12, 10, 3, 64, 64), torch.rand(12, 10, 27, 64, 64)
+    to, ts = torch.randint(0, 3, (12, 10, 64, 64)), torch.randint(0, 27, (12, 10, 64, 64))
+    loss_cfg = LossConfig(**stored.get("loss", {}))
+    model.train()
+    t0 = time.perf_counter()
+    for _ in range(steps):
+        o, s, _ = model(x, y)
+        loss = mapping_loss(o, s, to, ts, loss_cfg)["loss"]
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+    return 12 * steps / (time.perf_counter() - t0)
+
+
+def bench_shipped(cfg: BenchMappingConfig) -> dict:
+    """Latency and training throughput of each shipped ensemble in ``cfg.shipped``."""
+    out = {}
+    for label, folder in cfg.shipped.items():
+        ens = load_ensemble(folder)
+        member = load_member(sorted(Path(folder).glob("member*.pt"))[0])
+        stored = member.stored_config
+        out[label] = {
+            "checkpoints": str(folder),
+            "model": stored.get("model", {}),
+            "parameters": count_parameters(ens),
+            "ms_per_step_1_env": round(_latency(ens, 1, cfg.repeats) * 1e3, 2),
+            "ms_per_env_16_batched": round(
+                _latency(ens, 16, max(3, cfg.repeats // 4)) / 16 * 1e3, 2
+            ),
+            "training_windows_per_s": round(_train_rate(member, stored), 2),
+        }
+    return out
+
+
 def run(cfg: BenchMappingConfig) -> dict:
     torch.set_num_threads(cfg.threads)
     out: dict = {"machine": machine_info(), "threads": cfg.threads}
+    if cfg.shipped:
+        out["shipped"] = bench_shipped(cfg)
     for lstm in (False, True):
         ens = Ensemble(4, cfg=UNetConfig(lstm=lstm)).eval()
         row = {"parameters": count_parameters(ens)}
