@@ -366,7 +366,7 @@ def box_cover(occupied: np.ndarray) -> list[tuple[tuple[int, ...], tuple[int, ..
     rects: dict[tuple[int, int, int, int], int] = {}  # open (r0, r1, c0, c1) → first layer
     boxes = []
     for z in range(occupied.shape[0] + 1):
-        now = set(_rects_2d(occupied[z])) if z < occupied.shape[0] else set()
+        now = set(merge_cells(occupied[z])) if z < occupied.shape[0] else set()
         for rect in [r for r in rects if r not in now]:
             z0 = rects.pop(rect)
             boxes.append(((z0, rect[0], rect[2]), (z, rect[1], rect[3])))
@@ -375,7 +375,9 @@ def box_cover(occupied: np.ndarray) -> list[tuple[tuple[int, ...], tuple[int, ..
     return boxes
 
 
-def _rects_2d(occupied: np.ndarray) -> list[tuple[int, int, int, int]]:
+def merge_cells(occupied: np.ndarray) -> list[tuple[int, int, int, int]]:
+    """Cover the True cells of a 2-D array by rectangles (r0, r1, c0, c1), ends exclusive: each
+    row's runs, merged with the identical runs of the rows below (greedy)."""
     rects, open_runs = [], {}
     for r in range(occupied.shape[0] + 1):
         row = occupied[r] if r < occupied.shape[0] else np.zeros(occupied.shape[1], bool)

@@ -36,7 +36,7 @@ from mjnav.categories import (
 )
 from mjnav.errors import BundleError, ConfigError, MeshImportError
 from mjnav.scene.bundle import BundleConfig, SceneDescription, write_bundle
-from mjnav.scene.decompose import CoacdConfig, decompose, decompose_components
+from mjnav.scene.decompose import CoacdConfig, decompose, decompose_components, merge_cells
 from mjnav.scene.mesh_io import (
     GLTF_SUFFIXES,
     MeshNode,
@@ -551,24 +551,6 @@ def band_occupancy(
     keep = (rows >= 0) & (rows < shape[0]) & (cols >= 0) & (cols < shape[1])
     occupied[rows[keep], cols[keep]] = True
     return occupied
-
-
-def _runs(row: np.ndarray) -> list[tuple[int, int]]:
-    d = np.diff(np.concatenate([[0], row.astype(np.int8), [0]]))
-    return list(zip(np.flatnonzero(d == 1).tolist(), np.flatnonzero(d == -1).tolist(), strict=True))
-
-
-def merge_cells(occupied: np.ndarray) -> list[tuple[int, int, int, int]]:
-    """Cover the occupied cells by rectangles (r0, r1, c0, c1), ends exclusive: each row's runs,
-    merged with the identical runs of the rows below (greedy)."""
-    rects, open_runs = [], {}
-    for r in range(occupied.shape[0] + 1):
-        runs = set(_runs(occupied[r])) if r < occupied.shape[0] else set()
-        for run in [k for k in open_runs if k not in runs]:
-            rects.append((open_runs.pop(run), r, *run))
-        for run in runs:
-            open_runs.setdefault(run, r)
-    return rects
 
 
 def import_room_mesh(
