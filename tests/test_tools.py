@@ -173,3 +173,25 @@ def test_the_gpu_script_runs_end_to_end_on_a_cpu_in_its_smoke_setting(tmp_path):
         summary = json.loads((folder / "eval_summary.json").read_text())
         assert summary  # evaluated on the val windows
         assert (folder / "metrics.jsonl").read_text().strip()
+
+
+def test_bench_scenes_kit_reports_time_and_fidelity_per_mesh(tmp_path):
+    import trimesh
+
+    kit = tmp_path / "kit"
+    kit.mkdir()
+    trimesh.creation.box((0.5, 0.5, 0.9)).export(kit / "crate.obj")
+    legs = [trimesh.creation.box((0.05, 0.05, 0.7)) for _ in range(2)]
+    for k, leg in enumerate(legs):
+        leg.apply_translation([0.6 * k, 0, 0.35])
+    trimesh.util.concatenate(legs).export(kit / "stand.stl")
+    (kit / "notes.txt").write_text("not a mesh")
+    cmd = [sys.executable, "tools/bench_scenes.py", "only=kit", f"kit={kit}", "kit_up_axis=z"]
+    cmd += ["kit_unit_scale=1.0", "kit_baseline=false"]
+    out = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=300, check=True)
+    report = json.loads(out.stdout)["importer_kit"]
+    assert sorted(report["meshes"]) == ["crate.obj", "stand.stl"]
+    stand = report["meshes"]["stand.stl"]["components"]
+    assert stand["pieces"]["components"] == 2 and stand["pieces"]["hulls"] == 2
+    assert stand["footprint"]["iou"] == 1.0 and stand["symmetric_difference"] < 0.05
+    assert report["summary"]["components"]["meshes"] == 2
