@@ -403,6 +403,11 @@ def test_exported_weights_keep_the_whole_training_history(map_data, tmp_path):
     assert "optimizer" not in blob
     summary = json.loads((shipped / "eval_summary.json").read_text())
     assert {"uncertainty_auroc", "uncertainty_auroc_all_classes"} <= set(summary)
+    hashes = json.loads((shipped / "data_hashes.json").read_text())
+    import hashlib
+
+    assert hashes["data"]["sha256"] == hashlib.sha256(Path(path).read_bytes()).hexdigest()
+    assert hashes["eval_data"]["path"] == str(path)
     trained = load_member(tmp_path / "b" / "member0.pt").state_dict()
     conv = "semantic.encoder.stem.0.weight"
     assert torch.allclose(

@@ -8,6 +8,7 @@ loads like the originals.
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 from dataclasses import dataclass
@@ -26,6 +27,7 @@ from mjnav.cli import run_tool
 class ExportConfig:
     source: str = "outputs/mapper/best"  # a folder of member*.pt, or one .pt file
     output: str = "weights/l2m_best"
+    eval: str = ""  # tools/eval_mapper.py's output for these weights (empty: <source>/eval.json)
 
 
 def _slim(blob: dict) -> dict:
@@ -52,6 +54,31 @@ def _history(src: Path) -> dict[str, str]:
         if before and not before.endswith("\n"):
             before += "\n"
         out[name] = before if text and before.endswith(text) else before + text
+    return out
+
+
+def file_sha256(path: Path, chunk: int = 1 << 24) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        while block := f.read(chunk):
+            h.update(block)
+    return h.hexdigest()
+
+
+def _data_hashes(src: Path, extra: list[str]) -> dict:
+    """sha256 and size of the data files the run names (``data``, ``val_data``) and ``extra``
+    ones (the evaluation's), where they exist here: which data made these weights."""
+    cfg = json.loads((src / "config.json").read_text()) if (src / "config.json").exists() else {}
+    out = {}
+    for key, name in [("data", cfg.get("data")), ("val_data", cfg.get("val_data"))] + [
+        ("eval_data", e) for e in extra
+    ]:
+        if name and Path(name).is_file():
+            out[key] = {
+                "path": name,
+                "bytes": Path(name).stat().st_size,
+                "sha256": file_sha256(Path(name)),
+            }
     return out
 
 
@@ -83,8 +110,12 @@ def run(cfg: ExportConfig) -> list[str]:
     for name, text in history.items():
         if text:
             (out / name).write_text(text)
-    if (src / "eval.json").exists():
-        ev = json.loads((src / "eval.json").read_text())
+    evaluation = Path(cfg.eval) if cfg.eval else src / "eval.json"
+    ev = json.loads(evaluation.read_text()) if evaluation.exists() else None
+    hashes = _data_hashes(src, [ev["data"]] if ev and ev.get("data") else [])
+    if hashes:
+        (out / "data_hashes.json").write_text(json.dumps(hashes, indent=1) + "\n")
+    if ev is not None:
         (out / "eval_summary.json").write_text(
             json.dumps(
                 {
