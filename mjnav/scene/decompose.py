@@ -151,9 +151,9 @@ def _coacd_many(
             parts = _load_parts(dst)
             if not parts:
                 raise DecompositionError(f"CoACD returned no convex parts for {name}")
-            partial = cached[k].with_suffix(f".{os.getpid()}.tmp.npz")
-            os.replace(dst, partial)
-            os.replace(partial, cached[k])
+            staged = cached[k].with_suffix(f".{os.getpid()}.tmp.npz")
+            os.replace(dst, staged)
+            os.replace(staged, cached[k])
             out[k] = parts
     return out  # type: ignore[return-value]
 
@@ -169,7 +169,7 @@ class Decomposition:
     sheets: int = 0  # open sheets covered by voxel boxes
     coacd: int = 0  # pieces sent to CoACD
     closed: int = 0  # of those, made watertight by closing their holes
-    timed_out: int = 0  # of those, not done in coacd.timeout_s: voxel boxes instead
+    timed_out: int = 0  # of those, not done in coacd.timeout_s (or CoACD failed): voxel boxes
     parts: int = 0  # convex parts in the result
 
     def as_dict(self) -> dict:
@@ -192,11 +192,11 @@ def decompose_components(
     if report.timed_out:
         return parts, report  # not cached: a later run (more time, a faster machine) retries
     cache_dir.mkdir(parents=True, exist_ok=True)
-    partial = cached.with_suffix(f".{os.getpid()}.tmp.npz")
-    with open(partial, "wb") as f:
+    staged = cached.with_suffix(f".{os.getpid()}.tmp.npz")
+    with open(staged, "wb") as f:
         arrays = {f"v{i}": v for i, v in enumerate(parts)}
         np.savez(f, count=len(parts), report=json.dumps(report.as_dict()), **arrays)
-    os.replace(partial, cached)
+    os.replace(staged, cached)
     return parts, report
 
 
