@@ -215,6 +215,10 @@ def test_unsupported_extension(tmp_path):
     src.write_text("x")
     with pytest.raises(MeshImportError, match=r"chair\.fbx.*\.obj"):
         load_mesh(src)
+    xml = tmp_path / "chair.xml"
+    xml.write_text("<mujoco/>")
+    with pytest.raises(MeshImportError, match="mode=mjcf"):
+        load_mesh(xml)  # a mesh reader handed an MJCF model says where it goes
 
 
 def test_flat_mesh_is_rejected(tmp_path):

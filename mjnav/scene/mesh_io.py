@@ -70,6 +70,7 @@ def read_scene(path: str | Path, up_axis: str = "z") -> trimesh.Scene:
         raise MeshImportError(
             f"{path}: '{path.suffix}' files are not supported; export it as one of "
             f"{', '.join(SUPPORTED_SUFFIXES)}"
+            + (" (an MJCF model: mode=mjcf or mode=auto)" if path.suffix.lower() == ".xml" else "")
         )
     if path.suffix.lower() in GLTF_SUFFIXES and up_axis == "z":
         warnings.warn(
