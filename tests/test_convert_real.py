@@ -316,6 +316,11 @@ def test_a_room_too_narrow_for_the_agent_is_refused_with_the_reason(tmp_path):
     with pytest.raises(BundleError, match=r"0\.00 m² of floor is navigable"):
         import_room_mesh(src, tmp_path / "r")
     assert not (tmp_path / "r").exists()
+    from mjnav.scene.bundle import BundleConfig
+
+    # a caller's own bundle settings are used as given: 0 switches the check off
+    out = import_room_mesh(src, tmp_path / "s", bundle_cfg=BundleConfig(min_navigable_m2=0.0))
+    assert load_bundle(out).navigation.sum() == 0
 
 
 # --- saying what is done -------------------------------------------------------------------------

@@ -132,19 +132,8 @@ def run(cfg: BenchMappingConfig) -> dict:
             }
         out[f"inference_lstm_{lstm}"] = row
     model = HierarchicalMapper(cfg=UNetConfig(lstm=True))
-    opt = torch.optim.Adam(model.parameters(), lr=2e-4)
-    x, y = torch.rand(12, 10, 3, 64, 64), torch.rand(12, 10, 27, 64, 64)
-    to, ts = torch.randint(0, 3, (12, 10, 64, 64)), torch.randint(0, 27, (12, 10, 64, 64))
-    steps = 3
-    t0 = time.perf_counter()
-    for _ in range(steps):
-        o, s, _ = model(x, y)
-        loss = mapping_loss(o, s, to, ts, LossConfig())["loss"]
-        opt.zero_grad()
-        loss.backward()
-        opt.step()
-    out["training"] = {
-        "windows_per_s": round(12 * steps / (time.perf_counter() - t0), 2),
+    out["training"] = {  # Adam at the thesis's lr 2e-4, the default losses
+        "windows_per_s": round(_train_rate(model, {}), 2),
         "member_parameters": count_parameters(model),
     }
     depth = torch.rand(1, 10, 128, 128) * 4 + 0.5

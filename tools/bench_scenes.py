@@ -113,6 +113,10 @@ def _fidelity(mesh, model) -> dict:
     }
 
 
+def _median(values: list[float], digits: int) -> float:
+    return round(float(np.median(values)), digits)
+
+
 def bench_kit(cfg: BenchScenesConfig, tmp: Path) -> dict:
     """The importer on every mesh of ``cfg.kit``: seconds cold / cached and fidelity, beside the
     whole-mesh CoACD settings (``CoacdConfig()``, what the importer used before) cold."""
@@ -152,26 +156,19 @@ def bench_kit(cfg: BenchScenesConfig, tmp: Path) -> dict:
         rows[f.name] = row
     summary = {}
     for label in ("components", "whole_mesh"):
-        cold = [r[label]["cold_s"] for r in rows.values() if label in r]
-        if not cold:
+        tried = [r[label] for r in rows.values() if label in r]
+        done = [t for t in tried if t["cold_s"] is not None]
+        if not done:
             continue
-        done = [c for c in cold if c is not None]
-        sd = [
-            r[label]["symmetric_difference"]
-            for r in rows.values()
-            if r.get(label, {}).get("cold_s")
-        ]
-        iou = [
-            r[label]["footprint"]["iou"] for r in rows.values() if r.get(label, {}).get("cold_s")
-        ]
+        cold = [t["cold_s"] for t in done]
         summary[label] = {
-            "meshes": len(cold),
-            "failed": len(cold) - len(done),
-            "cold_s_median": round(float(np.median(done)), 3) if done else None,
-            "cold_s_max": round(float(np.max(done)), 3) if done else None,
-            "cold_s_total": round(float(np.sum(done)), 3),
-            "symmetric_difference_median": round(float(np.median(sd)), 4) if sd else None,
-            "footprint_iou_median": round(float(np.median(iou)), 4) if iou else None,
+            "meshes": len(tried),
+            "failed": len(tried) - len(done),
+            "cold_s_median": _median(cold, 3),
+            "cold_s_max": round(float(np.max(cold)), 3),
+            "cold_s_total": round(float(np.sum(cold)), 3),
+            "symmetric_difference_median": _median([t["symmetric_difference"] for t in done], 4),
+            "footprint_iou_median": _median([t["footprint"]["iou"] for t in done], 4),
         }
     return {
         "folder": str(folder.resolve()),

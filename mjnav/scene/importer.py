@@ -258,12 +258,33 @@ def floor_scene(
 MIN_NAVIGABLE_M2 = 1.0
 
 
-def import_bundle_config(bundle_cfg: BundleConfig | None = None) -> BundleConfig:
-    """``bundle_cfg`` (default settings when None) refusing bundles with under 1 m² navigable."""
-    bundle_cfg = bundle_cfg or BundleConfig()
-    if bundle_cfg.min_navigable_m2 <= 0:
-        bundle_cfg = replace(bundle_cfg, min_navigable_m2=MIN_NAVIGABLE_M2)
-    return bundle_cfg
+def import_bundle_config() -> BundleConfig:
+    """The bundle settings of imports: refuse a bundle with under 1 m² navigable floor (a
+    caller's own BundleConfig, e.g. ``bundle.min_navigable_m2=0``, is used as given)."""
+    return BundleConfig(min_navigable_m2=MIN_NAVIGABLE_M2)
+
+
+def _write_imported(
+    path: Path,
+    mode: str,
+    objects: list[SceneObject],
+    output: str | Path,
+    bundle_cfg: BundleConfig | None,
+    rect: tuple[float, float, float, float] | None = None,
+    **source,
+) -> Path:
+    """The imported ``objects`` on their fenced floor slab, written as the bundle ``output``."""
+    scene = floor_scene(path.stem, objects, _source(path, mode, **source), rect=rect)
+    return write_bundle(scene, output, bundle_cfg or import_bundle_config())
+
+
+def _warn_unknown(path: Path, names: list[str], what: str) -> None:
+    if names:
+        warnings.warn(
+            f"{path.name}: {len(names)} {what} names match no category and became 'other': "
+            f"{', '.join(names)}; rename them or pass mapping=<json {{name: category}}>",
+            stacklevel=3,
+        )
 
 
 def check_output(output: str | Path, bundle_cfg: BundleConfig | None) -> None:
@@ -307,9 +328,8 @@ def import_mesh_file(
     check_upright(mesh.extents, category, str(path), up_axis)
     model = mesh_to_model(mesh, category, coacd_cfg, path.stem)
     obj = SceneObject(1, category, model, np.zeros(3), room_id=0, info={"source": path.name})
-    source = _source(path, "mesh", unit_scale=unit_scale, up_axis=up_axis, category=category)
-    scene = floor_scene(path.stem, [obj], source)
-    return write_bundle(scene, output, import_bundle_config(bundle_cfg))
+    common = dict(unit_scale=unit_scale, up_axis=up_axis, category=category)
+    return _write_imported(path, "mesh", [obj], output, bundle_cfg, **common)
 
 
 def load_mapping(mapping_file: str | Path | None) -> dict[str, str]:
@@ -333,8 +353,9 @@ def load_mapping(mapping_file: str | Path | None) -> dict[str, str]:
     return data
 
 
-def _group_category(group: str, members: list[MeshNode], extra: dict[str, str]) -> str | None:
-    """The category of an object node: its own name first, then its mesh nodes' names."""
+def _group_category(group: str, members: list, extra: dict[str, str]) -> str | None:
+    """The category of an object (a glTF node, an MJCF body): its own name first, then its
+    members' (mesh nodes', geoms') ``name``."""
     for candidate in [group, *(m.name for m in members)]:
         category = resolve_category(candidate, extra)
         if category is not None:
@@ -378,12 +399,7 @@ def import_gltf_scene(
             items[k] = (group, "other", mesh)
         elif category not in ("free-space", "structure"):
             check_upright(mesh.extents, category, f"{path.name}: node '{group}'", up_axis)
-    if unknown:
-        warnings.warn(
-            f"{path.name}: {len(unknown)} node names match no category and became 'other': "
-            f"{', '.join(unknown)}; rename them or pass mapping=<json {{name: category}}>",
-            stacklevel=2,
-        )
+    _warn_unknown(path, unknown, "node")
     open_nodes = [g for g, _, m in items if not m.is_watertight]
     if open_nodes:
         names = ", ".join(open_nodes)
@@ -401,16 +417,17 @@ def import_gltf_scene(
         model = mesh_to_model(mesh, category, coacd_cfg, f"{path.stem}/{group}")
         anchor = np.array(model.info["anchor"], float)
         objects.append(SceneObject(k, category, model, anchor, room_id=0, info={"node": group}))
-    source = _source(
+    return _write_imported(
         path,
         "scene",
+        objects,
+        output,
+        bundle_cfg,
         unit_scale=unit_scale,
         up_axis=up_axis,
         floor_shift_m=-floor_z,
         mapping=str(mapping_file) if mapping_file else None,
     )
-    scene = floor_scene(path.stem, objects, source)
-    return write_bundle(scene, output, import_bundle_config(bundle_cfg))
 
 
 def _footprint_area(bounds: np.ndarray) -> float:
@@ -470,10 +487,7 @@ def import_mjcf(
         groups.setdefault(geom.group, []).append(geom)
     items, unknown = [], []
     for group, geoms in groups.items():
-        body = geoms[0].body
-        category = None
-        for candidate in [body, *(g.name for g in geoms)] if body else [group]:
-            category = category or resolve_category(candidate, extra)
+        category = _group_category(group, geoms, extra)  # the body's name, then its geoms'
         if category is None:
             unknown.append(group)
         shown = [g for g in geoms if g.visual] or geoms
@@ -481,12 +495,7 @@ def import_mjcf(
         visual = clean_mesh(visual, f"{path}: body '{group}'")
         hulls = collision_hulls(geoms) if collision == "keep" else []
         items.append((group, category or "other", visual, hulls))
-    if unknown:
-        warnings.warn(
-            f"{path.name}: {len(unknown)} bodies match no category and became 'other': "
-            f"{', '.join(unknown)}; rename them or pass mapping=<json {{name: category}}>",
-            stacklevel=2,
-        )
+    _warn_unknown(path, unknown, "body")
     bottoms = [
         min([v.bounds[0, 2], *(h[:, 2].min() for h in hulls)])
         for _, c, v, hulls in items
@@ -511,17 +520,18 @@ def import_mjcf(
             model = mesh_to_model(visual, category, coacd_cfg, name)
             anchor = np.array(model.info["anchor"], float)
         objects.append(SceneObject(k, category, model, anchor, room_id=0, info={"body": group}))
-    source = _source(
+    return _write_imported(
         path,
         "mjcf",
+        objects,
+        output,
+        bundle_cfg,
         unit_scale=unit_scale,
         up_axis=up_axis,
         collision=collision,
         floor_shift_m=-floor_z,
         mapping=str(mapping_file) if mapping_file else None,
     )
-    scene = floor_scene(path.stem, objects, source)
-    return write_bundle(scene, output, import_bundle_config(bundle_cfg))
 
 
 # --- rooms ------------------------------------------------------------------------------------
@@ -602,9 +612,8 @@ def import_room_mesh(
     obj_info = {"kind": "room_mesh", "source": path.name, "materials": sorted(visuals)}
     obj = SceneObject(1, "structure", model, np.zeros(3), info=obj_info)
     rect = tuple(round(float(v), 4) for v in (*lo, *hi))
-    source = _source(path, "room", unit_scale=unit_scale, up_axis=up_axis, **info)
-    scene = floor_scene(path.stem, [obj], source, rect=rect)
-    return write_bundle(scene, output, import_bundle_config(bundle_cfg))
+    common = dict(unit_scale=unit_scale, up_axis=up_axis, **info)
+    return _write_imported(path, "room", [obj], output, bundle_cfg, rect=rect, **common)
 
 
 # --- the convert tool -------------------------------------------------------------------------
@@ -624,7 +633,7 @@ class ConvertConfig:
     collision: str = "keep"  # mjcf mode: keep the model's collision geoms, or decompose
     overwrite: bool = False
     coacd: CoacdConfig = field(default_factory=import_coacd_config)
-    bundle: BundleConfig = field(default_factory=BundleConfig)
+    bundle: BundleConfig = field(default_factory=import_bundle_config)
 
     def validate(self) -> None:
         for name in ("input", "output"):

@@ -78,7 +78,8 @@ def read_scene(path: str | Path, up_axis: str = "z") -> trimesh.Scene:
             "pass up_axis=y unless the file was exported Z-up",
             stacklevel=3,
         )
-    head = path.read_bytes()[:512]
+    with open(path, "rb") as f:
+        head = f.read(512)
     kind = sniff_format(head, path.stat().st_size)
     if kind in FOREIGN_FORMATS:
         raise MeshImportError(
