@@ -19,7 +19,7 @@ from torch.utils.data import DataLoader
 from mapping.checkpoint import CheckpointError
 from mapping.dataset import MapWindows, input_cache
 from mapping.metrics import class_metrics, confusion_per_window, l2m_metrics
-from mapping.models import Ensemble
+from mapping.models import Ensemble, inference_precision
 from mapping.projection import UNKNOWN
 from mapping.train import load_member, segmenter_for
 
@@ -36,6 +36,7 @@ class EvalConfig:
     segmenter: str = "outputs/segmenter/segmenter.pt"
     cache: bool = True  # reuse (or build) the projected inputs beside the data file
     output: str = ""  # empty: <checkpoints>/eval.json
+    precision: str = "fp32"  # fp32 or bf16 inference (mapping.models.inference_precision)
 
 
 def load_ensemble(folder: str | Path, expect_model: dict | None = None) -> Ensemble:
@@ -92,7 +93,8 @@ def run(cfg: EvalConfig) -> dict:
     windows_unobs, windows_copy = [], []  # the same, on the cells not observed yet
     sigma, sigma_all, confidence, wrong, unobs = [], [], [], [], []
     for batch in DataLoader(data, batch_size=cfg.batch_size):
-        out = ens.predict(batch["spatial"], batch["semantic"])
+        with inference_precision(cfg.precision):
+            out = ens.predict(batch["spatial"], batch["semantic"])
         occ_p, sem_p = out["occupancy"].argmax(2).numpy(), out["semantic"].argmax(2).numpy()
         occ_t, sem_t = batch["occupancy_target"].numpy(), batch["semantic_target"].numpy()
         windows_o.append(confusion_per_window(occ_p, occ_t, 3))

@@ -160,12 +160,16 @@ def update_many(
         s_old[k, :, wr, wc] = m.semantic[0, :, rows, cols]
         u_old[k, :, wr, wc] = m.uncertainty[0, :, rows, cols]
         seen[k, wr, wc] = m.seen[0, rows, cols]
-    msk = inside.unsqueeze(1)
-    o_new = torch.where(msk, _bayes(o_old, occ), o_old)
-    s_new = torch.where(msk, _bayes(s_old, sem), s_old)
-    first = msk & ~seen.unsqueeze(1)
-    u_new = torch.where(first, var, torch.where(msk, (u_old + var) / 2, u_old))
-    u_new = torch.where(obs.unsqueeze(1) > 0.5, torch.zeros_like(u_new), u_new)
+    # fused in place on the registered window (its buffers are not needed afterwards); masks
+    # select by multiplying with exact 0 / 1 (x·1 + y·0 = x for finite values: bit-identical to
+    # torch.where, which is ≈ 8× slower here with a mask broadcast over the channels)
+    msk = inside.unsqueeze(1).float()
+    o_new = _select(msk, _bayes(o_old, occ, inplace=True), o_old)
+    s_new = _select(msk, _bayes(s_old, sem, inplace=True), s_old)
+    # uncertainty: the crop's variance where a cell is first covered, the mean of old and new
+    # where it was covered before ((v + v) / 2 = v exactly), zero where the crop observed it
+    var = var.add_(_select(seen.unsqueeze(1).float(), u_old, var)).mul_(0.5)
+    u_new = _select(msk, var, u_old).mul_((obs.unsqueeze(1) <= 0.5).float())
     seen_new = seen | inside
     for k, m in enumerate(maps):
         if spans[k] is None:
@@ -178,6 +182,14 @@ def update_many(
         m.observed[0, rows, cols] |= obs[k, wr, wc] > 0.5
 
 
-def _bayes(prior: torch.Tensor, likelihood: torch.Tensor, eps: float = 1e-4) -> torch.Tensor:
-    post = prior * likelihood.clamp(min=eps)
-    return post / post.sum(1, keepdim=True).clamp(min=1e-12)
+def _select(mask: torch.Tensor, a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
+    """``torch.where(mask > 0, a, b)`` for a float 0 / 1 ``mask`` and finite ``a``, ``b``."""
+    return (a * mask).addcmul_(b, 1.0 - mask)
+
+
+def _bayes(
+    prior: torch.Tensor, likelihood: torch.Tensor, eps: float = 1e-4, inplace: bool = False
+) -> torch.Tensor:
+    """Posterior ∝ prior × likelihood over dim 1; ``inplace`` writes it into ``likelihood``."""
+    post = (likelihood.clamp_(min=eps) if inplace else likelihood.clamp(min=eps)).mul_(prior)
+    return post.div_(post.sum(1, keepdim=True).clamp_(min=1e-12))

@@ -183,7 +183,9 @@ class Ensemble(nn.Module):
         for m, st in zip(self.members, states, strict=True):
             o, s, st = m(spatial.unsqueeze(1), semantic.unsqueeze(1), st)
             # softmax over channels of a channels-last tensor is torch's slow path: copy first
-            moments.add(o[:, 0].contiguous().softmax(1), s[:, 0].contiguous().softmax(1))
+            # (in float32: logits are bfloat16 under ``inference_precision("bf16")``)
+            o, s = o[:, 0].float().contiguous(), s[:, 0].float().contiguous()
+            moments.add(o.softmax(1), s.softmax(1))
             new.append(st)
         return moments.result(), new
 
@@ -198,7 +200,7 @@ class Ensemble(nn.Module):
         moments = _Moments()
         for m in self.members:
             o, s, _ = m(spatial, semantic)
-            moments.add(o.softmax(2), s.softmax(2))
+            moments.add(o.float().softmax(2), s.float().softmax(2))
         return moments.result()
 
     def for_inference(self) -> Ensemble:
@@ -236,6 +238,31 @@ class _Moments:
             out[name] = mean
             out[name + "_var"] = (m2 / self.n).clamp_min_(0).contiguous()
         return out
+
+
+PRECISIONS = ("fp32", "bf16")
+
+
+def inference_precision(precision: str):
+    """The context networks run in at inference: ``fp32`` (exact, the default) or ``bf16``
+    (bfloat16 autocast on the CPU: convolutions on AMX / AVX-512-BF16 units, ≈ 2× faster for
+    these small UNets where the CPU has them; outputs differ from fp32 in the low bits — see
+    docs/mapping.md for what it changes in F1 and navigation). Outputs are float32 either way
+    once :func:`as_float` is applied."""
+    if precision not in PRECISIONS:
+        raise ValueError(f"precision={precision!r}: use one of {', '.join(PRECISIONS)}")
+    return torch.autocast("cpu", dtype=torch.bfloat16, enabled=precision == "bf16")
+
+
+def as_float(tree):
+    """Nested (tuples, lists, dicts of) tensors with floating ones in float32; None stays."""
+    if tree is None:
+        return None
+    if isinstance(tree, torch.Tensor):
+        return tree.float() if tree.is_floating_point() else tree
+    if isinstance(tree, dict):
+        return {k: as_float(v) for k, v in tree.items()}
+    return type(tree)(as_float(t) for t in tree)
 
 
 def prepare_for_inference(module: nn.Module) -> nn.Module:

@@ -22,7 +22,7 @@ import torch
 
 from mapping.evidence import ObservationCounts
 from mapping.global_map import GlobalMaps, update_many
-from mapping.models import Ensemble
+from mapping.models import Ensemble, as_float, inference_precision
 from mapping.projection import (
     UNKNOWN,
     ProjectionConfig,
@@ -106,9 +106,12 @@ class OnlineMapper:
         predict_every: int = 1,
         micro_batch: int = 8,
         evidence_range_m: float = 4.0,
+        precision: str = "fp32",
     ):
         if predict_every < 1:
             raise ValueError(f"mapping.predict_every={predict_every} must be >= 1")
+        inference_precision(precision)  # refuses an unknown name now, not at the first step
+        self.precision = precision
         self.batch, self.proj, self.ensemble, self.window = batch, proj, ensemble, window
         self.predict_every, self.micro_batch = predict_every, micro_batch
         self._steps = [0] * batch  # steps of each agent's episode so far
@@ -141,7 +144,7 @@ class OnlineMapper:
         if self.segmenter is None:
             return torch.as_tensor(semantic).long()
         rgb = torch.as_tensor(rgb)
-        with torch.no_grad():
+        with torch.no_grad(), inference_precision(self.precision):
             return fixed_batches(self.segmenter.labels, len(rgb), self.micro_batch, rgb)
 
     def _predicts(self, i: int) -> bool:
@@ -180,14 +183,17 @@ class OnlineMapper:
         if self.ensemble is not None:
             idx = torch.as_tensor(agents)
             states = None if self.states is None else [_rows(s, idx) for s in self.states]
-            out, new = fixed_batches(
-                lambda sp, se, st: self.ensemble.step(sp, se, st),
-                len(agents),
-                self.micro_batch,
-                spatial,
-                semantic,
-                states,
-            )
+            with inference_precision(self.precision):
+                out, new = as_float(
+                    fixed_batches(
+                        lambda sp, se, st: self.ensemble.step(sp, se, st),
+                        len(agents),
+                        self.micro_batch,
+                        spatial,
+                        semantic,
+                        states,
+                    )
+                )
             if self.ensemble.has_lstm:
                 self.states = [
                     _put_rows(None if self.states is None else self.states[m], s, idx, self.batch)

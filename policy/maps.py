@@ -135,9 +135,10 @@ class _OnlineMaps(MapSource):
         ensemble=None,
         segmenter: torch.nn.Module | None = None,
         predict_every: int = 1,
+        precision: str = "fp32",
     ):
         self.proj, self.ensemble, self.segmenter = proj, ensemble, segmenter
-        self.predict_every = predict_every
+        self.predict_every, self.precision = predict_every, precision
         self.modalities = ("rgb",) if segmenter is not None else ()
         self.mapper: OnlineMapper | None = None
 
@@ -149,6 +150,7 @@ class _OnlineMaps(MapSource):
             self.ensemble,
             segmenter=self.segmenter,
             predict_every=self.predict_every,
+            precision=self.precision,
         )
 
     def reset(self, i: int, truth: HouseTruth) -> None:

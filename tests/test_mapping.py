@@ -393,3 +393,72 @@ def test_segmenter_class_weights_and_input_size():
     seg = Segmenter(27, UNetConfig(width=4), input_size=32).eval()
     logits = seg(torch.zeros(2, 128, 96, 3, dtype=torch.uint8))
     assert logits.shape == (2, 27, 128, 96)  # back at the rendered size
+
+
+def _update_reference(maps, pose, occ, sem, var, observed):
+    """update_many as the plain formulas (whole maps, torch.where): the fused version must give
+    the same bits."""
+    for k, m in enumerate(maps):
+        p = pose[k : k + 1]
+        reg_o, inside = register(occ[k : k + 1], p, m.cell_m, m.origin, m.shape)
+        reg_s, _ = register(sem[k : k + 1], p, m.cell_m, m.origin, m.shape)
+        reg_v, _ = register(var[k : k + 1], p, m.cell_m, m.origin, m.shape)
+        reg_obs, _ = register(observed[k : k + 1, None].float(), p, m.cell_m, m.origin, m.shape)
+        msk = inside.unsqueeze(1)
+
+        def bayes(prior, lik):
+            post = prior * lik.clamp(min=1e-4)
+            return post / post.sum(1, keepdim=True).clamp(min=1e-12)
+
+        m.occupancy = torch.where(msk, bayes(m.occupancy, reg_o), m.occupancy)
+        m.semantic = torch.where(msk, bayes(m.semantic, reg_s), m.semantic)
+        first = msk & ~m.seen.unsqueeze(1)
+        u = torch.where(first, reg_v, torch.where(msk, (m.uncertainty + reg_v) / 2, m.uncertainty))
+        m.uncertainty = torch.where(reg_obs > 0.5, torch.zeros_like(u), u)
+        m.seen = m.seen | inside
+        m.observed = m.observed | (reg_obs[:, 0] > 0.5)
+
+
+def test_fused_update_of_several_maps_equals_the_plain_formulas():
+    from mapping.global_map import update_many
+
+    torch.manual_seed(1)
+    shapes = [(90, 110), (120, 80), (100, 100)]
+    fused = [GlobalMaps(1, 6, s, (-1.0 + i, -2.0), 0.1) for i, s in enumerate(shapes)]
+    plain = [GlobalMaps(1, 6, s, (-1.0 + i, -2.0), 0.1) for i, s in enumerate(shapes)]
+    for _ in range(4):  # overlapping updates: cells seen before average their uncertainty
+        pose = torch.rand(3, 3) * torch.tensor([6.0, 6.0, 6.28]) + torch.tensor([1.0, 1.0, 0.0])
+        occ = torch.softmax(torch.randn(3, 3, 32, 32), 1)
+        sem = torch.softmax(torch.randn(3, 6, 32, 32), 1)
+        var = torch.rand(3, 6, 32, 32) * 0.1
+        observed = torch.rand(3, 32, 32) > 0.6
+        update_many(fused, pose, occ, sem, var, observed)
+        _update_reference(plain, pose, occ, sem, var, observed)
+    for a, b in zip(fused, plain, strict=True):
+        torch.testing.assert_close(a.semantic, b.semantic, atol=2e-5, rtol=1e-4)  # float grids
+        torch.testing.assert_close(a.uncertainty, b.uncertainty, atol=2e-5, rtol=1e-4)
+        assert torch.equal(a.observed, b.observed) and a.observed.any()
+        assert torch.equal(a.seen, b.seen)
+
+
+def test_bf16_inference_keeps_float32_outputs_and_the_shipped_ensembles_predictions():
+    from mapping.evaluate import load_ensemble
+    from mapping.models import inference_precision
+
+    with pytest.raises(ValueError, match="fp32, bf16"):
+        inference_precision("fp16")
+    ens = load_ensemble("weights/l2m_baseline_paths")
+    torch.manual_seed(0)
+    spatial = torch.zeros(4, 3, 64, 64)
+    spatial[:, 0] = 1.0
+    spatial[:, :, 20:44, 16:48] = torch.eye(3)[torch.randint(1, 3, (24, 32))].permute(2, 0, 1)
+    semantic = torch.zeros(4, 27, 64, 64)
+    semantic[:, 1, 30:44, 16:48] = 1.0  # floor seen ahead
+    exact, _ = ens.step(spatial, semantic)
+    with inference_precision("bf16"):
+        fast, _ = ens.step(spatial, semantic)
+    for k in exact:
+        assert fast[k].dtype == torch.float32 and fast[k].shape == exact[k].shape
+    assert (fast["semantic"] - exact["semantic"]).abs().max() < 0.05
+    agree = (fast["semantic"].argmax(1) == exact["semantic"].argmax(1)).float().mean()
+    assert agree > 0.98

@@ -39,6 +39,7 @@ from omegaconf import DictConfig
 from tqdm import tqdm
 
 from mapping.evaluate import load_ensemble
+from mapping.models import PRECISIONS
 from mapping.projection import ProjectionConfig
 from mapping.train import segmenter_for
 from mjnav.children import die_with_parent
@@ -71,6 +72,7 @@ class EvaluateConfig:
     segmentation: str = "learned"  # learned (the segmenter on RGB) or gt (simulator labels)
     segmenter: str = "weights/segmenter.pt"
     predict_every: int = 1  # the ensemble predicts every k steps (1: every step, the thesis)
+    precision: str = "fp32"  # the networks' inference: fp32, or bf16 (≈ 2× faster with AMX)
     episodes: str = ""  # an episodes file; empty: generate ``generate`` (cached)
     generate: EpisodesConfig = field(default_factory=lambda: EpisodesConfig(split="val"))
     scenes_dir: str = ""  # where the episodes' scenes are; empty: scenes/<split>
@@ -141,7 +143,7 @@ def map_source(cfg: EvaluateConfig, camera_height_m: float) -> MapSource:
     if segmenter is not None:
         segmenter.for_inference()  # BatchNorm folded, channels-last (same labels, faster)
     proj = ProjectionConfig(camera_height_m=camera_height_m)
-    kw = {"predict_every": cfg.predict_every}
+    kw = {"predict_every": cfg.predict_every, "precision": cfg.precision}
     if cfg.method == "frontier":
         return ProjectionMaps(proj, segmenter, **kw)
     return L2MMaps(load_ensemble(cfg.checkpoints, cfg.model), proj, segmenter, **kw)
@@ -241,6 +243,8 @@ def run(cfg: EvaluateConfig) -> Path:
     cfg.loop.validate()
     if cfg.predict_every < 1:
         raise ConfigError(f"predict_every={cfg.predict_every} must be >= 1")
+    if cfg.precision not in PRECISIONS:
+        raise ConfigError(f"precision={cfg.precision!r}: use one of {', '.join(PRECISIONS)}")
     out = Path(cfg.output)
     if cfg.num_shards > 1:
         out = out / f"shard{cfg.shard}"
