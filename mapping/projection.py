@@ -200,24 +200,44 @@ def projection_of_windows(
     )
     last = torch.cumsum(torch.tensor([len(w) for w in windows]), 0) - 1
     rel = relative_pose(poses, poses[last][owner_of_frame])  # each frame in its agent's now
-    counts = torch.tensor([len(p) for p, _, _ in frames])
-    pts = torch.cat([p for p, _, _ in frames])
-    frame_of_point = torch.repeat_interleave(torch.arange(len(frames)), counts)
-    r = rel[frame_of_point]
-    c, s = torch.cos(r[:, 2]), torch.sin(r[:, 2])
-    moved = torch.stack(
-        [
-            c * pts[:, 0] - s * pts[:, 1] + r[:, 0],
-            s * pts[:, 0] + c * pts[:, 1] + r[:, 1],
-            pts[:, 2],
-        ],
-        1,
-    )
+    cos, sin = torch.cos(rel[:, 2]).tolist(), torch.sin(rel[:, 2]).tolist()
+    # each frame moved by its own rotation and offset (Python floats: float32 values, applied
+    # as scalars — the same float32 products as per-point gathered tensors)
+    xs, ys = [], []
+    for (p, _, _), c, s, (dx, dy) in zip(frames, cos, sin, rel[:, :2].tolist(), strict=True):
+        xs.append(p[:, 0] * c - p[:, 1] * s + dx)
+        ys.append(p[:, 0] * s + p[:, 1] * c + dy)
+    per_agent = torch.tensor([sum(len(p) for p, _, _ in w) for w in windows])
+    owner = torch.repeat_interleave(torch.arange(len(windows)), per_agent)
     labs = None if frames[0][1] is None else torch.cat([lab for _, lab, _ in frames])
-    spatial, hist = _bin(
-        moved, labs, owner_of_frame[frame_of_point], len(windows), cfg, visible=True
-    )
+    z = torch.cat([p[:, 2] for p, _, _ in frames])
+    spatial, hist = _bin_visible(torch.cat(xs), torch.cat(ys), z, labs, owner, len(windows), cfg)
     return spatial_classes(spatial), _normalised(hist)
+
+
+def _bin_visible(x, y, z, labels, owner, b: int, cfg: ProjectionConfig):
+    """:func:`_bin` of :func:`visible_points` moved into the current frame, as coordinate
+    columns: the same cells and counts with fewer passes over the points — no stacked copy, and
+    no mask: rows and columns are clamped to one cell beyond the grid, counted on a grid with a
+    one-cell border, and the border dropped (boolean indexing and masked fills are the slowest
+    passes on CPU)."""
+    half, s, nc = cfg.size // 2, cfg.size, cfg.num_classes
+    p = s + 2  # the padded grid's side
+    p2 = p * p
+    row = (half - torch.floor(x / cfg.cell_m).long()).clamp_(0, s + 1)  # padded: row + 1
+    col = (half - torch.floor(y / cfg.cell_m).long()).clamp_(0, s + 1)
+    cell = row.mul_(p).add_(col)
+    # FREE = OCCUPIED + 1: below the floor band a point is free
+    cls = (z + cfg.camera_height_m < cfg.floor_band_m).long().add_(OCCUPIED)
+    spatial = torch.bincount((owner * 3).add_(cls).mul_(p2).add_(cell), minlength=b * 3 * p2)
+    spatial = spatial.view(b, 3, p, p)[:, :, 1:-1, 1:-1].float()
+    if labels is not None:
+        idx = (owner * nc).add_(labels.long()).mul_(p2).add_(cell)
+        semantic = torch.bincount(idx, minlength=b * nc * p2)
+        semantic = semantic.view(b, nc, p, p)[:, :, 1:-1, 1:-1].float()
+    else:
+        semantic = torch.zeros(b, nc, s, s)
+    return spatial, semantic
 
 
 def _window_points(depth, K, labels):
