@@ -316,7 +316,7 @@ class Engine:
         ep.bumps = ep.bumps + 1 if ep.collided else 0
         ep.lost = ep.lost + 1 if ep.agent.failure else 0
         if not done and ep.bumps >= cfg.stuck_collisions:
-            tr.fail("stuck")
+            tr.fail("stuck", "collisions")
             return True
         ep.trail.append(pose[:2])
         ep.moves += 1
@@ -326,7 +326,7 @@ class Engine:
                 not done
                 and np.linalg.norm(recent - recent[-1], axis=1).max() < cfg.stuck_distance_m
             ):
-                tr.fail("stuck")
+                tr.fail("stuck", "no_progress")
                 return True
         if not done and ep.lost >= cfg.no_path_steps:
             tr.fail(ep.agent.failure)

@@ -49,6 +49,7 @@ class BenchPolicyConfig:
     settings: list[str] = field(default_factory=lambda: ["per_house", "batched"])
     methods: list[str] = field(default_factory=lambda: ["l2m"])
     predict_every: list[int] = field(default_factory=lambda: [1])
+    precision: list[str] = field(default_factory=lambda: ["fp32"])  # of the batched engine
     hog: bool = True  # each setting again beside a process that keeps one core busy
     checkpoints: str = "weights/l2m_best"
     segmenter: str = "weights/segmenter.pt"
@@ -130,40 +131,47 @@ def _evaluation(cfg: BenchPolicyConfig) -> dict:
     }
     res: dict = {}
     for method in cfg.methods:
-        for k in cfg.predict_every if method == "l2m" else [1]:
-            for name in cfg.settings:
-                for hog in [False, True] if cfg.hog else [False]:
-                    ctx = mp.get_context("spawn")
-                    stop = ctx.Event()
-                    hogger = ctx.Process(target=_spin, args=(stop,), daemon=True) if hog else None
+        runs = [
+            (k, p, setting)
+            for k in (cfg.predict_every if method == "l2m" else [1])
+            for setting in cfg.settings
+            for p in (cfg.precision if method != "oracle" and setting == "batched" else ["fp32"])
+        ]
+        for k, precision, name in runs:
+            for hog in [False, True] if cfg.hog else [False]:
+                ctx = mp.get_context("spawn")
+                stop = ctx.Event()
+                hogger = ctx.Process(target=_spin, args=(stop,), daemon=True) if hog else None
+                if hogger is not None:
+                    hogger.start()
+                try:
+                    with tempfile.TemporaryDirectory() as tmp:
+                        e = engines[name]
+                        ecfg = evaluate_tool.EvaluateConfig(
+                            method=method,
+                            checkpoints=cfg.checkpoints,
+                            segmenter=cfg.segmenter,
+                            per_combination=2,  # spread over the houses
+                            num_episodes=cfg.eval_episodes,
+                            predict_every=k,
+                            precision=precision,
+                            videos=0,
+                            output=tmp,
+                            progress=False,
+                            workers=e["workers"],
+                            threads=e["threads"],
+                        )
+                        ecfg.loop.schedule = e["loop"]["schedule"]
+                        ecfg.loop.in_flight = e["loop"]["in_flight"]
+                        ecfg.task.max_steps_total = cfg.max_steps
+                        t = json.loads((evaluate_tool.run(ecfg) / "timing.json").read_text())
+                finally:
                     if hogger is not None:
-                        hogger.start()
-                    try:
-                        with tempfile.TemporaryDirectory() as tmp:
-                            e = engines[name]
-                            ecfg = evaluate_tool.EvaluateConfig(
-                                method=method,
-                                checkpoints=cfg.checkpoints,
-                                segmenter=cfg.segmenter,
-                                per_combination=2,  # spread over the houses
-                                num_episodes=cfg.eval_episodes,
-                                predict_every=k,
-                                videos=0,
-                                output=tmp,
-                                progress=False,
-                                workers=e["workers"],
-                                threads=e["threads"],
-                            )
-                            ecfg.loop.schedule = e["loop"]["schedule"]
-                            ecfg.loop.in_flight = e["loop"]["in_flight"]
-                            ecfg.task.max_steps_total = cfg.max_steps
-                            t = json.loads((evaluate_tool.run(ecfg) / "timing.json").read_text())
-                    finally:
-                        if hogger is not None:
-                            stop.set()
-                            hogger.join()
-                    key = f"{method}_{name}" + (f"_k{k}" if method == "l2m" else "")
-                    res[key + ("_hog" if hog else "")] = t
+                        stop.set()
+                        hogger.join()
+                key = f"{method}_{name}" + (f"_k{k}" if method == "l2m" else "")
+                key += "" if precision == "fp32" else f"_{precision}"
+                res[key + ("_hog" if hog else "")] = t
     for key in [k for k in res if not k.endswith("_hog")]:
         if key + "_hog" in res:
             res[key]["slowdown_with_hog"] = round(

@@ -58,6 +58,7 @@ class EpisodeTracker:
         self.reached: list[str] = []
         self.steps, self.path_m = 0, 0.0
         self.failure: str | None = None
+        self.failure_detail: str | None = None
         self.position = np.array(episode.start_position[:2], dtype=float)
         self.budget = cfg.budget(len(episode.object_categories))
         if cfg.oracle_stop:
@@ -99,10 +100,11 @@ class EpisodeTracker:
             self.failure = "step_budget"
         return self.done
 
-    def fail(self, reason: str) -> None:
-        """End the episode for a reason the agent knows (stuck, no_path)."""
+    def fail(self, reason: str, detail: str | None = None) -> None:
+        """End the episode for a reason the agent knows (stuck, no_path); ``detail``: which
+        rule fired (kept in the record as ``failure_detail``)."""
         if not self.done:
-            self.failure = reason
+            self.failure, self.failure_detail = reason, detail
 
     def result(self) -> dict:
         """Per-episode record: metrics, what was reached, why it ended."""
@@ -123,6 +125,7 @@ class EpisodeTracker:
             "geodesic_distance_m": d_all,
             "reached_route_m": round(d_reached, 4),
             "failure": None if not self.remaining else (self.failure or "unfinished"),
+            "failure_detail": self.failure_detail if self.remaining else None,
             "oracle_stop": self.cfg.oracle_stop,
             "step_budget": self.budget,
             **metrics,
