@@ -506,3 +506,40 @@ def test_learning_curves_read_every_member_and_plot(tmp_path):
     assert out.stat().st_size > 5000
     with pytest.raises(FileNotFoundError, match="training run"):
         read_metrics(tmp_path / "missing")
+
+
+def test_compare_maps_pairs_two_evaluations_of_the_same_windows(map_data, tmp_path):
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tools"))
+    from compare_maps import CompareMapsConfig
+    from compare_maps import run as compare
+
+    from mapping.evaluate import EvalConfig
+    from mapping.evaluate import run as evaluate
+    from mjnav.errors import ConfigError
+
+    path, _ = map_data
+    cfg = dict(data=str(path), ensemble=2, epochs=1, batch_size=2, model=UNetConfig(width=4))
+    run(TrainConfig(**cfg, output=str(tmp_path / "ens")))
+    outs = {}
+    for name, kw in {
+        "fp32": {},
+        "bf16": {"precision": "bf16"},
+        "short": {"max_windows": 2},
+    }.items():
+        outs[name] = str(tmp_path / f"{name}.json")
+        evaluate(
+            EvalConfig(checkpoints=str(tmp_path / "ens"), data=str(path), output=outs[name], **kw)
+        )
+    same = compare(CompareMapsConfig(a=outs["fp32"], b=outs["fp32"]))
+    f1 = same["semantic_f1_l2m"]
+    assert f1["a_minus_b"]["mean"] == 0 and f1["a_minus_b"]["verdict"] == "not distinguishable"
+    stored = json.loads(Path(outs["fp32"]).read_text())
+    assert f1["a"] == pytest.approx(stored["semantic"]["l2m"]["f1"])
+    assert same["occupancy_f1_mjnav"]["a"] == pytest.approx(stored["occupancy"]["mean"]["f1"])
+    fast = compare(CompareMapsConfig(a=outs["bf16"], b=outs["fp32"]))
+    assert abs(fast["semantic_f1_l2m"]["a_minus_b"]["mean"]) < 0.02  # bf16: nearly the same maps
+    with pytest.raises(ConfigError, match="different windows"):
+        compare(CompareMapsConfig(a=outs["fp32"], b=outs["short"]))

@@ -1,0 +1,93 @@
+"""Two ensembles evaluated on the same map windows, compared window by window; prints JSON.
+
+    python tools/compare_maps.py a=outputs/mapper_eval/best.json b=outputs/mapper_eval/baseline.json
+
+Reads the two ``tools/eval_mapper.py`` outputs (``eval.json`` and the ``*_confusion.npz`` beside
+it: each window's confusion matrices and house). For occupancy and semantics, Acc / IoU / F1
+under L2M's definition (table 4.2) and mjnav's: each side's value and the paired difference
+a − b with a 95 % cluster-bootstrap interval over houses (windows of one house are resampled
+together: they are not independent) and its verdict (``higher`` / ``lower`` when the interval
+excludes 0, else ``not distinguishable``); per-class F1 and the uncertainty AUROCs of both.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+import hydra
+import numpy as np
+from hydra.core.config_store import ConfigStore
+from omegaconf import DictConfig
+
+from mapping.metrics import grouped_metric, l2m_metrics
+from mjnav.cli import run_tool
+from mjnav.errors import ConfigError
+from mjnav.task.stats import resampled_difference
+
+AUROCS = (
+    "uncertainty_auroc",
+    "uncertainty_auroc_all_classes",
+    "uncertainty_auroc_unobserved",
+)
+
+
+@dataclass
+class CompareMapsConfig:
+    a: str = ""  # an eval_mapper output (eval.json; its _confusion.npz beside it)
+    b: str = ""
+
+
+ConfigStore.instance().store(name="compare_maps_schema", node=CompareMapsConfig)
+
+
+def _load(path: str) -> tuple[dict, dict]:
+    p = Path(path)
+    npz = p.with_name(p.stem + "_confusion.npz")
+    if not p.exists() or not npz.exists():
+        raise ConfigError(
+            f"{p} (and {npz.name} beside it) not found: write them with tools/eval_mapper.py "
+            f"output={p}"
+        )
+    with np.load(npz) as z:
+        return json.loads(p.read_text()), {k: z[k] for k in z.files}
+
+
+def run(cfg: CompareMapsConfig) -> dict:
+    (ja, ca), (jb, cb) = _load(cfg.a), _load(cfg.b)
+    if not np.array_equal(ca["window"], cb["window"]) or ja["data"] != jb["data"]:
+        raise ConfigError(
+            f"{cfg.a} and {cfg.b} were evaluated on different windows ({ja['data']}: "
+            f"{len(ca['window'])}, {jb['data']}: {len(cb['window'])}); evaluate both on one file "
+            "with the same max_windows"
+        )
+    out: dict = {"a": cfg.a, "b": cfg.b, "data": ja["data"], "windows": int(len(ca["window"]))}
+    out["houses"] = int(len(np.unique(ca["house"])))
+    for head in ("occupancy", "semantic"):
+        for definition in ("l2m", "mjnav"):
+            for metric in ("accuracy", "iou", "f1"):
+                fa = grouped_metric(ca[head], ca["house"], metric, definition)
+                fb = grouped_metric(cb[head], cb["house"], metric, definition)
+                whole = np.arange(fa.num_units)[None]
+                d = resampled_difference(lambda idx, fa=fa, fb=fb: fa(idx) - fb(idx), fa.num_units)
+                out[f"{head}_{metric}_{definition}"] = {
+                    "a": float(fa(whole)[0]),
+                    "b": float(fb(whole)[0]),
+                    "a_minus_b": d,
+                }
+    out["per_class_f1"] = {
+        "a": l2m_metrics(ca["semantic"].sum(0))["per_class_f1"],
+        "b": l2m_metrics(cb["semantic"].sum(0))["per_class_f1"],
+    }
+    out["auroc"] = {k: {"a": ja.get(k), "b": jb.get(k)} for k in AUROCS}
+    return out
+
+
+@hydra.main(version_base="1.3", config_path="../conf", config_name="compare_maps")
+def main(cfg: DictConfig) -> None:
+    print(json.dumps(run_tool(run, cfg), indent=1))
+
+
+if __name__ == "__main__":
+    main()
