@@ -306,3 +306,37 @@ def test_partial_reset_moves_only_the_chosen_envs(bundle):
         np.testing.assert_array_equal(info["pose"][[0, 2]], before[[0, 2]])
     finally:
         env.close()
+
+
+@pytest.fixture(scope="module")
+def other_bundle(library, tmp_path_factory):
+    from mjnav.scene.bundle import BundleConfig, write_bundle
+    from mjnav.scene.house import HouseConfig, generate_house, house_scene
+    from mjnav.scene.loader import load_bundle
+
+    house = generate_house(1_000_004, HouseConfig(size="small"), library=library)
+    out = tmp_path_factory.mktemp("other") / "house"
+    return load_bundle(write_bundle(house_scene(house), out, BundleConfig()))
+
+
+def test_renderers_of_different_houses_in_one_thread_draw_their_own_images(bundle, other_bundle):
+    """The engine keeps several houses open in one process: each renderer must draw in its own
+    GL context (drawing in the last-made one read another house's framebuffer, or a freed one)."""
+    cfg = SimConfig(num_workers=0, modalities=["depth", "semantic", "rgb"])
+    pose = np.array([*open_spot(bundle), 0.3])
+    a = MjNavEnv(bundle.path, cfg)
+    try:
+        first = {k: v.copy() for k, v in a.reset(options={"pose": pose})[0].items()}
+        b = MjNavEnv(other_bundle.path, cfg)  # its context is made current
+        there = np.array([*open_spot(other_bundle, 0.5), 0.3])
+        other = {k: v.copy() for k, v in b.reset(options={"pose": there})[0].items()}
+        assert not np.array_equal(other["depth"], first["depth"])
+        again = a.reset(options={"pose": pose})[0]
+        for k in ("depth", "semantic", "rgb"):
+            assert np.array_equal(again[k], first[k]), k
+        b.close()  # the context that was current is freed
+        again = a.reset(options={"pose": pose})[0]
+        for k in ("depth", "semantic", "rgb"):
+            assert np.array_equal(again[k], first[k]), k
+    finally:
+        a.close()

@@ -268,6 +268,10 @@ class BatchRenderer:
         poses: (N, 3) camera x, y, yaw in the world (to pick the culled scene). depth: metres
         along the optical axis, 0 where nothing lies within the far plane.
         """
+        # this renderer's GL context first: with several renderers in one thread (the engine
+        # batches houses) the current context is whichever was made current last, and drawing
+        # with another context's MjrContext reads its framebuffer — another house's images
+        self.gl.make_current()
         scenes = self.scenes_for(poses)
         self._draw(data, scenes, segment=True)
         mujoco.mjr_readPixels(self._rgb, self._depth, self.full_viewport, self.context)
@@ -293,6 +297,7 @@ class BatchRenderer:
         out[z <= 0.0] = 0.0
 
     def close(self) -> None:
+        self.gl.make_current()  # free this context's GL resources, not the current one's
         self.context.free()
         self.gl.free()
 
