@@ -190,11 +190,11 @@ def test_batched_engine_gives_the_per_house_loops_results(bundle, episodes_file,
         assert max(engine.timing.in_flight) == 5  # both houses at once, refilled
         assert len(mixed) == 12
         # the same episodes: every discrete outcome exactly (steps, targets reached, failure),
-        # the metrics to what MuJoCo's one constraint solve for all bodies of a house leaves:
-        # where agents touch obstacles at the same step their poses differ by ≈ 1e-9 m, which
-        # the oracle's metrics show in their last digits and which can flip one of the learned
-        # maps' cell assignments, hence one action (a step of path, 0.25 m)
-        tol = {"oracle": 1e-4, "l2m": 0.26}[source.name]
+        # the metrics to what MuJoCo's one constraint solve for all bodies of a house leaves
+        # (≈ 1e-9 m in the poses where agents touch obstacles at the same step). The learned
+        # maps needed 0.26 m here while renderers drew in the last-made GL context (fixed
+        # 2026-12-18): one wrong image flipped a cell, hence an action
+        tol = 1e-4
         for a, b in zip(mixed, per_house, strict=True):
             assert {k: v for k, v in a.items() if not isinstance(v, float)} == {
                 k: v for k, v in b.items() if not isinstance(v, float)
