@@ -85,18 +85,14 @@ def _bin(
     owner: torch.Tensor,
     b: int,
     cfg: ProjectionConfig,
-    visible: bool = False,
 ) -> tuple[torch.Tensor, torch.Tensor]:
     """Points (N, 3) (agent frame, z up from the camera) of ``b`` grids, point k in grid
-    ``owner[k]`` → (counts (b, 3, S, S), semantic histogram (b, C, S, S)). ``visible``: the
-    points are :func:`visible_points` (finite, not above the agent), which need no checks."""
+    ``owner[k]`` → (counts (b, 3, S, S), semantic histogram (b, C, S, S)); invalid points (NaN,
+    above the agent) are dropped (:func:`_bin_visible` bins points known to be valid)."""
     height = pts[:, 2] + cfg.camera_height_m
-    if visible:
-        row, col, keep = to_cells(pts[:, :2], cfg)
-    else:
-        valid = torch.isfinite(height) & (height <= cfg.agent_height_m)
-        row, col, inside = to_cells(torch.nan_to_num(pts[:, :2], nan=1e6), cfg)
-        keep = valid & inside
+    valid = torch.isfinite(height) & (height <= cfg.agent_height_m)
+    row, col, inside = to_cells(torch.nan_to_num(pts[:, :2], nan=1e6), cfg)
+    keep = valid & inside
     cls = torch.where(height < cfg.floor_band_m, FREE, OCCUPIED)
     s = cfg.size
     flat = (row * s + col).clamp(0, s * s - 1)
