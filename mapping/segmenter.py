@@ -74,7 +74,7 @@ class Segmenter(torch.nn.Module):
 
     @torch.no_grad()
     def labels(self, rgb: torch.Tensor) -> torch.Tensor:
-        # max's indices: the first maximum, as argmax gives, 3× faster over the channels here
+        # max's indices: the first maximum, as argmax gives, 1.7–3× faster over the channels here
         return self.eval()(rgb).max(1).indices
 
     def for_inference(self) -> Segmenter:
