@@ -245,24 +245,13 @@ PRECISIONS = ("fp32", "bf16")
 
 def inference_precision(precision: str):
     """The context networks run in at inference: ``fp32`` (exact, the default) or ``bf16``
-    (bfloat16 autocast on the CPU: convolutions on AMX / AVX-512-BF16 units, ≈ 2× faster for
-    these small UNets where the CPU has them; outputs differ from fp32 in the low bits — see
-    docs/mapping.md for what it changes in F1 and navigation). Outputs are float32 either way
-    once :func:`as_float` is applied."""
+    (bfloat16 autocast on the CPU: convolutions on AMX / AVX-512-BF16 units, 1.8× faster for
+    the 4-member ensemble on this project's CPU; outputs differ from fp32 in the low bits —
+    see docs/mapping.md for what it changes in F1). :meth:`Ensemble.step` / ``predict`` return
+    float32 either way; LSTM states may come back in bfloat16."""
     if precision not in PRECISIONS:
         raise ValueError(f"precision={precision!r}: use one of {', '.join(PRECISIONS)}")
     return torch.autocast("cpu", dtype=torch.bfloat16, enabled=precision == "bf16")
-
-
-def as_float(tree):
-    """Nested (tuples, lists, dicts of) tensors with floating ones in float32; None stays."""
-    if tree is None:
-        return None
-    if isinstance(tree, torch.Tensor):
-        return tree.float() if tree.is_floating_point() else tree
-    if isinstance(tree, dict):
-        return {k: as_float(v) for k, v in tree.items()}
-    return type(tree)(as_float(t) for t in tree)
 
 
 def prepare_for_inference(module: nn.Module) -> nn.Module:

@@ -22,7 +22,7 @@ import torch
 
 from mapping.evidence import ObservationCounts
 from mapping.global_map import GlobalMaps, update_many
-from mapping.models import Ensemble, as_float, inference_precision
+from mapping.models import Ensemble, inference_precision
 from mapping.projection import (
     UNKNOWN,
     ProjectionConfig,
@@ -31,15 +31,26 @@ from mapping.projection import (
 )
 
 
-def _rows(tree, idx: torch.Tensor):
-    """Select batch rows of nested (tuples, lists, dicts of) tensors; None stays None."""
+def _map_tree(fn, tree):
+    """``fn`` applied to every tensor of nested (tuples, lists, dicts of) tensors; None stays."""
     if tree is None:
         return None
     if isinstance(tree, torch.Tensor):
-        return tree[idx]
+        return fn(tree)
     if isinstance(tree, dict):
-        return {k: _rows(v, idx) for k, v in tree.items()}
-    return type(tree)(_rows(t, idx) for t in tree)
+        return {k: _map_tree(fn, v) for k, v in tree.items()}
+    return type(tree)(_map_tree(fn, t) for t in tree)
+
+
+def _rows(tree, idx: torch.Tensor):
+    """Select batch rows of nested tensors."""
+    return _map_tree(lambda t: t[idx], tree)
+
+
+def _as_float(tree):
+    """Nested tensors with the floating ones in float32 (bf16 inference hands back bfloat16
+    LSTM states)."""
+    return _map_tree(lambda t: t.float() if t.is_floating_point() else t, tree)
 
 
 def _put_rows(dst, src, idx: torch.Tensor, batch: int):
@@ -184,7 +195,7 @@ class OnlineMapper:
             idx = torch.as_tensor(agents)
             states = None if self.states is None else [_rows(s, idx) for s in self.states]
             with inference_precision(self.precision):
-                out, new = as_float(
+                out, new = _as_float(
                     fixed_batches(
                         lambda sp, se, st: self.ensemble.step(sp, se, st),
                         len(agents),

@@ -39,7 +39,7 @@ from omegaconf import DictConfig
 from tqdm import tqdm
 
 from mapping.evaluate import load_ensemble
-from mapping.models import PRECISIONS
+from mapping.models import inference_precision
 from mapping.projection import ProjectionConfig
 from mapping.train import segmenter_for
 from mjnav.children import die_with_parent
@@ -243,8 +243,7 @@ def run(cfg: EvaluateConfig) -> Path:
     cfg.loop.validate()
     if cfg.predict_every < 1:
         raise ConfigError(f"predict_every={cfg.predict_every} must be >= 1")
-    if cfg.precision not in PRECISIONS:
-        raise ConfigError(f"precision={cfg.precision!r}: use one of {', '.join(PRECISIONS)}")
+    inference_precision(cfg.precision)  # an unknown name fails here, not in every worker
     out = Path(cfg.output)
     if cfg.num_shards > 1:
         out = out / f"shard{cfg.shard}"
