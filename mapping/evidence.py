@@ -88,3 +88,33 @@ class ObservationCounts:
         """(C, H, W) obstacle points per class (``recent``: of the latest ``recent`` frames)."""
         counts = self.recent_labels if recent else self.labels
         return counts.view(self.cfg.num_classes, *self.shape)
+
+
+def with_observed_labels(
+    mu: torch.Tensor, counts: ObservationCounts, prediction_points: float
+) -> torch.Tensor:
+    """Class probabilities ``mu`` (C, H, W) on ``counts``' grid, revised where the agent observed
+    labelled points: in such a cell the mean of the Dirichlet posterior with ``mu`` as its prior,
+    weighted as ``prediction_points`` points — (n_c + w μ_c) / (N + w) for N points of which n_c
+    of class c. Few points leave the prediction's say; many make the cell what the camera saw,
+    however sure the fused prediction was of something else (a weak ensemble's repeated Bayes
+    fusion drives an observed target's μ to 1e-12). Elsewhere ``mu`` unchanged; a new tensor."""
+    if prediction_points < 0:
+        raise ValueError(f"prediction_points={prediction_points} must be >= 0")
+    c, h, w = mu.shape
+    if (c, h, w) != (counts.cfg.num_classes, *counts.shape):
+        raise ValueError(
+            f"μ of shape {tuple(mu.shape)} does not match the counts' grid "
+            f"({counts.cfg.num_classes}, {h}, {w})"
+        )
+    out = mu.clone()
+    cells = (counts.obstacle > 0).nonzero().squeeze(1)  # flat cells with above-floor points
+    if len(cells) == 0:
+        return out
+    n = counts.labels.view(c, h * w)[:, cells].float()  # (C, K)
+    total = n.sum(0)
+    has = total > 0
+    cells, n, total = cells[has], n[:, has], total[has]
+    flat = out.view(c, h * w)
+    flat[:, cells] = (n + prediction_points * flat[:, cells]) / (total + prediction_points)
+    return out

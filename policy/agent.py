@@ -229,13 +229,10 @@ class MultiObjectAgent:
             self.path,
             self.excluded,
         )
-        if not self.path and self.excluded:  # nothing else left: look again at what was passed
-            self.excluded = []
-            return self._plan(pose, view, unknown)
         if self.cfg.strategy == "frontier":  # only targets the map has actually seen
             self.path = [c for c in self.path if c.mu >= self.cfg.stop.threshold]
         # no target worth heading for (geodesic legs: no candidate reaches goals.explore_below;
-        # frontier: none seen): explore the nearest frontier
+        # frontier: none seen) other than instances already passed: explore the nearest frontier
         if self.cfg.strategy == "frontier" or self.cfg.goals.legs == "geodesic":
             if not self.path and unknown is not None:
                 cell = self._kept_frontier(pose, unknown)
@@ -250,6 +247,11 @@ class MultiObjectAgent:
                 if cell is not None:
                     xy = self.free_frame.world(cell)
                     self.path = [Candidate(FRONTIER, self.map_frame.cell(xy), 0.0, 0.0)]
+        # nothing else left, not even a frontier: look again at the instances passed (going
+        # back to one before the house is explored would loop between it and the exclusion)
+        if not self.path and self.excluded:
+            self.excluded = []
+            return self._plan(pose, view, unknown)
         self.steps_since_plan = 0
         if not self.path:
             return

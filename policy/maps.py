@@ -21,11 +21,16 @@ from dataclasses import dataclass, replace
 import numpy as np
 import torch
 
+from mapping.evidence import with_observed_labels
 from mapping.online import OnlineMapper
 from mapping.projection import OCCUPIED, ProjectionConfig
 from mjnav.categories import CATEGORY_ID, FREE_SPACE, NUM_CATEGORIES
 from mjnav.geometry import GridFrame
 from policy.agent import AgentConfig, MapView, MultiObjectAgent
+
+# L2M's μ where the agent observed labelled points: the prediction weighs as this many points (a
+# cell 2–3 m away gets about as many from one frame)
+PREDICTION_POINTS = 10.0
 
 
 @dataclass
@@ -136,9 +141,17 @@ class _OnlineMaps(MapSource):
         segmenter: torch.nn.Module | None = None,
         predict_every: int = 1,
         precision: str = "fp32",
+        prediction_points: float | None = None,
     ):
         self.proj, self.ensemble, self.segmenter = proj, ensemble, segmenter
         self.predict_every, self.precision = predict_every, precision
+        # where the agent observed labelled points, μ is revised by them, the map's μ weighted
+        # as this many points (mapping.evidence.with_observed_labels); None: μ as fused
+        if prediction_points is not None and prediction_points < 0:
+            raise ValueError(
+                f"prediction_points={prediction_points} must be >= 0 (or None: μ as fused)"
+            )
+        self.prediction_points = prediction_points
         self.modalities = ("rgb",) if segmenter is not None else ()
         self.mapper: OnlineMapper | None = None
 
@@ -162,8 +175,11 @@ class _OnlineMaps(MapSource):
 
     def view(self, i: int, sigma: bool) -> MapView:
         gm, seen = self.mapper.maps[i], self.mapper.counts[i]
+        mu = gm.semantic[0]
+        if self.prediction_points is not None:
+            mu = with_observed_labels(mu, seen, self.prediction_points)
         return MapView(
-            mu=gm.semantic[0].numpy(),
+            mu=mu.numpy(),
             sigma=gm.uncertainty[0].clamp(min=0).sqrt().numpy() if sigma else None,
             occupancy=gm.occupancy[0, OCCUPIED].numpy(),
             obstacles=seen.obstacles().numpy(),
@@ -173,14 +189,24 @@ class _OnlineMaps(MapSource):
 
 
 class L2MMaps(_OnlineMaps):
-    """The L2M ensemble's predictions, registered into each agent's global map (thesis 2.3)."""
+    """The L2M ensemble's predictions, registered into each agent's global map (thesis 2.3).
+    ``prediction_points`` (default 10): where the agent observed labelled points, μ is revised
+    by them, the prediction weighted as that many points — what the agent saw counts, whatever
+    the ensemble makes of it (None: μ is the fused prediction alone, as in the thesis)."""
 
     name = "l2m"
 
-    def __init__(self, ensemble, proj: ProjectionConfig, segmenter=None, **kw):
+    def __init__(
+        self,
+        ensemble,
+        proj: ProjectionConfig,
+        segmenter=None,
+        prediction_points: float | None = PREDICTION_POINTS,
+        **kw,
+    ):
         if ensemble is None:
             raise ValueError("L2MMaps needs an ensemble (ProjectionMaps is the map without one)")
-        super().__init__(proj, ensemble, segmenter, **kw)
+        super().__init__(proj, ensemble, segmenter, prediction_points=prediction_points, **kw)
 
 
 class ProjectionMaps(_OnlineMaps):

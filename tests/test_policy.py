@@ -455,6 +455,36 @@ def test_observation_counts_put_points_in_their_world_cells():
     assert far.observed().numpy().sum() == 1 and not far.obstacles().numpy().any()
 
 
+def test_observed_labels_revise_a_prediction_sure_of_something_else():
+    import torch
+
+    from mapping.evidence import ObservationCounts, with_observed_labels
+    from mapping.projection import ProjectionConfig
+
+    cfg = ProjectionConfig(num_classes=4)
+    counts = ObservationCounts((30, 30), (0.0, 0.0), cfg)
+    pose = torch.tensor([1.05, 1.0, np.pi / 2])
+    # 30 points of class 2 in cell (20, 10), 2 of class 3 in cell (20, 12), floor at (15, 10)
+    above = 0.5 - cfg.camera_height_m
+    pts = [[1.05, 0.0, above]] * 30 + [[1.05, -0.2, above]] * 2 + [[0.55, 0.0, -cfg.camera_height_m]]
+    labels = [2] * 30 + [3] * 2 + [1]
+    counts.add(torch.tensor(pts), torch.tensor(labels), pose)
+    mu = torch.full((4, 30, 30), 1e-12)
+    mu[0] = 1.0 - 3e-12  # the fused prediction: class 0 everywhere, all but certain
+    out = with_observed_labels(mu, counts, prediction_points=10.0)
+    assert out[2, 20, 10] == pytest.approx(30 / 40) and out[0, 20, 10] == pytest.approx(10 / 40)
+    # two points: the prediction keeps most of its say
+    assert out[3, 20, 12] == pytest.approx(2 / 12) and out[0, 20, 12] == pytest.approx(10 / 12)
+    assert torch.allclose(out.sum(0), torch.ones(30, 30))
+    # floor points and unobserved cells: the prediction, untouched (and the input not changed)
+    assert torch.equal(out[:, 15, 10], mu[:, 15, 10]) and torch.equal(out[:, 0, 0], mu[:, 0, 0])
+    assert mu[2, 20, 10] == 1e-12
+    with pytest.raises(ValueError, match="prediction_points"):
+        with_observed_labels(mu, counts, -1.0)
+    with pytest.raises(ValueError, match="does not match"):
+        with_observed_labels(mu[:3], counts, 10.0)
+
+
 def test_stop_calibration_finds_the_thresholds_that_separate_the_classes():
     from policy.stop_calibration import CalibrationConfig, calibrate
 
@@ -491,6 +521,31 @@ def test_an_instance_reached_without_the_task_registering_it_is_left_out():
     assert len(agent.excluded) == 1 and agent.excluded[0].cell == (20, 14)
     agent.act(pose, view, collided=False, own_stop=False)
     assert agent.path[0].cell == (20, 50)
+
+
+def test_an_instance_passed_is_revisited_only_when_no_frontier_is_left():
+    """The only instance the map has, reached without the task registering it (a segmenter's
+    false positive): the agent explores rather than turning back to it, which would loop
+    between it and its exclusion; with the house explored it looks at it again."""
+    from policy.agent import FRONTIER, AgentConfig, GridFrame, MapView, MultiObjectAgent
+
+    h, w = 40, 60
+    frame = GridFrame(np.zeros(2), 0.1, (h, w))
+    mu = np.zeros((2, h, w))
+    _blob(mu[1], (20, 14), 1.0)
+    pose = np.array([1.05, 2.05, 0.0])
+    for unexplored, expected in ((slice(50, 60), FRONTIER), (slice(0, 0), 1)):
+        unknown = np.zeros((h, w), bool)
+        unknown[:, unexplored] = True
+        view = MapView(mu, np.zeros_like(mu), unknown=unknown)
+        agent = MultiObjectAgent([1], frame, np.ones((h, w), bool), frame, AgentConfig())
+        agent.act(pose, view, collided=False, own_stop=False)
+        assert agent.path[0].cell == (20, 14)
+        for _ in range(4):  # standing by it, and the task does not register it
+            agent.act(pose, view, collided=False, own_stop=False)
+        assert agent.path and agent.path[0].category == expected
+        if expected == FRONTIER:
+            assert agent.path[0].cell[1] >= 45 and len(agent.excluded) == 1
 
 
 def test_recent_label_counts_keep_only_the_latest_frames():

@@ -58,7 +58,15 @@ from mjnav.task.report import combination_plots, summary, table
 from mjnav.task.tracker import EpisodeTracker, TaskConfig
 from policy.agent import AgentConfig
 from policy.engine import Engine, Job, LoopConfig, Timing
-from policy.maps import SOURCES, HouseTruth, L2MMaps, MapSource, ProjectionMaps, TrueMaps
+from policy.maps import (
+    PREDICTION_POINTS,
+    SOURCES,
+    HouseTruth,
+    L2MMaps,
+    MapSource,
+    ProjectionMaps,
+    TrueMaps,
+)
 from policy.protocol import Recorder, ResultsLog, run_workers, select_episodes, split_by_house
 
 
@@ -73,6 +81,9 @@ class EvaluateConfig:
     segmenter: str = "weights/segmenter.pt"
     predict_every: int = 1  # the ensemble predicts every k steps (1: every step, the thesis)
     precision: str = "fp32"  # the networks' inference: fp32, or bf16 (≈ 2× faster with AMX)
+    # l2m: where the agent observed labelled points, μ is revised by them, the prediction
+    # weighted as this many points; null: μ is the fused prediction alone (the thesis)
+    prediction_points: float | None = PREDICTION_POINTS
     episodes: str = ""  # an episodes file; empty: generate ``generate`` (cached)
     generate: EpisodesConfig = field(default_factory=lambda: EpisodesConfig(split="val"))
     scenes_dir: str = ""  # where the episodes' scenes are; empty: scenes/<split>
@@ -146,7 +157,13 @@ def map_source(cfg: EvaluateConfig, camera_height_m: float) -> MapSource:
     kw = {"predict_every": cfg.predict_every, "precision": cfg.precision}
     if cfg.method == "frontier":
         return ProjectionMaps(proj, segmenter, **kw)
-    return L2MMaps(load_ensemble(cfg.checkpoints, cfg.model), proj, segmenter, **kw)
+    return L2MMaps(
+        load_ensemble(cfg.checkpoints, cfg.model),
+        proj,
+        segmenter,
+        prediction_points=cfg.prediction_points,
+        **kw,
+    )
 
 
 def _sim(cfg: EvaluateConfig) -> SimConfig:
