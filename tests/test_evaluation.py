@@ -422,6 +422,39 @@ def test_map_sources_say_what_the_agent_sees(bundle):
         L2MMaps(None, ProjectionConfig())
 
 
+def test_l2m_maps_plan_on_what_the_agent_saw(bundle, tmp_path):
+    """Cells where the agent observed labelled points: μ revised by the counts
+    (``prediction_points``); elsewhere, and with ``prediction_points=None``, the fused map."""
+    from mapping.evaluate import load_ensemble
+    from mapping.evidence import with_observed_labels
+
+    truth = HouseTruth.from_bundle(bundle)
+    ens = load_ensemble(_tiny_ensemble(tmp_path / "ens"))
+    K = np.array([[8.0, 0, 8], [0, 8.0, 8], [0, 0, 1]])
+    depth = np.full((1, 16, 16), 1.5, np.float32)  # a wall of class 7 filling the view
+    obs = {"depth": depth, "semantic": np.full((1, 16, 16), 7, np.uint8)}
+    pose = np.array([[truth.frame.world((20, 20))[0], truth.frame.world((20, 20))[1], 0.0]])
+    views = {}
+    for points in (10.0, None):
+        source = L2MMaps(ens, ProjectionConfig(), prediction_points=points)
+        source.open(1, K)
+        source.reset(0, truth)
+        source.step([0], obs, pose)
+        views[points] = source.view(0, sigma=True)
+        fused = source.mapper.maps[0].semantic[0]
+        counts = source.mapper.counts[0]
+    labelled = counts.label_counts()[7].numpy() > 0
+    assert labelled.sum() >= 2
+    np.testing.assert_array_equal(views[None].mu, fused.numpy())
+    np.testing.assert_allclose(
+        views[10.0].mu, with_observed_labels(fused, counts, 10.0).numpy(), rtol=1e-6
+    )
+    assert (views[10.0].mu[7][labelled] > views[None].mu[7][labelled]).all()
+    np.testing.assert_array_equal(views[10.0].mu[:, ~labelled], views[None].mu[:, ~labelled])
+    with pytest.raises(ValueError, match="prediction_points"):
+        L2MMaps(ens, ProjectionConfig(), prediction_points=-1.0)
+
+
 class _FakeEnv:
     """A vector env with no world: poses stay at the start (the engine only moves data)."""
 

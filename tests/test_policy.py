@@ -466,7 +466,9 @@ def test_observed_labels_revise_a_prediction_sure_of_something_else():
     pose = torch.tensor([1.05, 1.0, np.pi / 2])
     # 30 points of class 2 in cell (20, 10), 2 of class 3 in cell (20, 12), floor at (15, 10)
     above = 0.5 - cfg.camera_height_m
-    pts = [[1.05, 0.0, above]] * 30 + [[1.05, -0.2, above]] * 2 + [[0.55, 0.0, -cfg.camera_height_m]]
+    pts = (
+        [[1.05, 0.0, above]] * 30 + [[1.05, -0.2, above]] * 2 + [[0.55, 0.0, -cfg.camera_height_m]]
+    )
     labels = [2] * 30 + [3] * 2 + [1]
     counts.add(torch.tensor(pts), torch.tensor(labels), pose)
     mu = torch.full((4, 30, 30), 1e-12)
