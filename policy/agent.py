@@ -37,7 +37,14 @@ from policy.goals import (
     select_greedy,
     select_path,
 )
-from policy.planner import LocalPlanner, PlannerConfig, goal_region, passable, reachable_goal
+from policy.planner import (
+    LocalPlanner,
+    PlannerConfig,
+    goal_region,
+    passable,
+    reachable_from,
+    reachable_goal,
+)
 
 FRONTIER = -1  # the category of a frontier goal (exploration, not a target)
 SELECTORS = {"eq33": select_path, "greedy": select_greedy, "frontier": select_greedy}
@@ -233,15 +240,16 @@ class MultiObjectAgent:
             self.path = [c for c in self.path if c.mu >= self.cfg.stop.threshold]
         # no target worth heading for (geodesic legs: no candidate reaches goals.explore_below;
         # frontier: none seen) other than instances already passed: explore the nearest frontier
+        # the map the local planner plans on: with the cells collisions blocked
+        free = self.free & ~self.planner.blocked_on(self.free.shape)
+        start_free = self.free_frame.cell(pose)
         if self.cfg.strategy == "frontier" or self.cfg.goals.legs == "geodesic":
             if not self.path and unknown is not None:
-                cell = self._kept_frontier(pose, unknown)
+                reach = reachable_from(free, start_free, self.cfg.planner)
+                cell = self._kept_frontier(pose, unknown, reach)
                 if cell is None:
                     cell = select_frontier(
-                        self.free_frame.cell(pose),
-                        self.free & ~unknown,
-                        unknown,
-                        yaw=float(pose[2]),
+                        start_free, free & ~unknown, unknown, yaw=float(pose[2]), reachable=reach
                     )
                 self._frontier = cell
                 if cell is not None:
@@ -252,26 +260,37 @@ class MultiObjectAgent:
         if not self.path and self.excluded:
             self.excluded = []
             return self._plan(pose, view, unknown)
+        if not self.path and self._forget_collisions():
+            return self._plan(pose, view, unknown)
         self.steps_since_plan = 0
         if not self.path:
             return
         first = self.path[0]
-        start_free = self.free_frame.cell(pose)
         goal = None
         if first.category != FRONTIER:
             target = self._instance_cells(first, mu)
             goal = goal_region(
-                self.free, start_free, target, self.cfg.approach_m, self.cfg.planner, self.space
+                free, start_free, target, self.cfg.approach_m, self.cfg.planner, self.space
             )
         if goal is None:
             goal_xy = self.map_frame.world(first.cell)
-            goal = reachable_goal(
-                self.free, start_free, self.free_frame.cell(goal_xy), self.cfg.planner
-            )
+            goal = reachable_goal(free, start_free, self.free_frame.cell(goal_xy), self.cfg.planner)
         if goal is None:
+            if self._forget_collisions():
+                return self._plan(pose, view, unknown)
             self.path = []
             return
         self.planner.set_goal(self.free, goal, self.cost)
+
+    def _forget_collisions(self) -> bool:
+        """Clear the cells collisions blocked, where there are any (True). A bump at a door's
+        frame blocks a 3 × 3 patch ahead, which can seal a narrow passage — and the agent in
+        with it: when nothing is reachable any more, they are forgotten."""
+        blocked = self.planner.blocked
+        if blocked is None or not blocked.any():
+            return False
+        blocked[:] = False
+        return True
 
     def _at_goal(self, cell: tuple[int, int]) -> bool:
         """Whether the agent has stood in its first target's goal region for two steps without
@@ -308,11 +327,14 @@ class MultiObjectAgent:
         ]
         return self._near
 
-    def _kept_frontier(self, pose: np.ndarray, unknown: np.ndarray) -> tuple[int, int] | None:
-        """The frontier being explored, while it still borders the unknown and is not reached
-        (committing to it avoids swinging between frontiers as the map grows)."""
+    def _kept_frontier(
+        self, pose: np.ndarray, unknown: np.ndarray, reachable: np.ndarray
+    ) -> tuple[int, int] | None:
+        """The frontier being explored, while it still borders the unknown, is not reached and
+        can still be reached (committing to it avoids swinging between frontiers as the map
+        grows)."""
         cell = self._frontier
-        if cell is None:
+        if cell is None or not reachable[cell]:
             return None
         here = np.asarray(self.free_frame.cell(pose))
         r, c = cell
@@ -429,8 +451,8 @@ class MultiObjectAgent:
         if self._at_goal(cell):
             return TURN_RIGHT  # look around; the next step plans anew
         action = self.planner.act(cell, float(pose[2]), collided)
-        if action is None:
+        if action is None:  # the goal cannot be reached from here: plan anew
             self.failure = "no_path"
-            self.path = []
+            self.path, self._frontier = [], None
             return TURN_RIGHT
         return action

@@ -474,12 +474,16 @@ def select_frontier(
     min_distance_cells: int = 10,
     yaw: float | None = None,
     turn_cost_cells: float = 10.0,
+    reachable: np.ndarray | None = None,
 ) -> tuple[int, int] | None:
     """Baseline without prediction: the nearest frontier cell at least ``min_distance_cells``
     away (closer ones are explored by getting there); with ``yaw`` (rad, 0 = +col, π/2 = +row)
     turning to face it costs up to ``turn_cost_cells`` more, so the agent keeps going rather
-    than swinging round to a frontier just behind it. None when the map has no frontier."""
+    than swinging round to a frontier just behind it; with ``reachable`` (bool (H, W)) only
+    frontier cells the agent can get to. None when the map has no (reachable) frontier."""
     cells = frontier_cells(free, unknown)
+    if reachable is not None:
+        cells = cells[reachable[cells[:, 0], cells[:, 1]]]
     if len(cells) == 0:
         return None
     delta = cells - np.asarray(start)

@@ -138,6 +138,12 @@ def goal_region(
     return region if region.any() else None
 
 
+def reachable_from(free: np.ndarray, start: tuple[int, int], cfg: PlannerConfig) -> np.ndarray:
+    """The cells :func:`plan_field` can lead the agent to from ``start`` on ``free`` (bool
+    (H, W))."""
+    return _reachable(free, passable(free, cfg), start, cfg)
+
+
 def _reachable(
     free: np.ndarray, ok: np.ndarray, start: tuple[int, int], cfg: PlannerConfig
 ) -> np.ndarray:
@@ -215,11 +221,18 @@ class LocalPlanner:
         """The next action from the agent's ``cell`` and heading ``yaw`` (rad; 0 = +col, π/2 =
         +row): :func:`~mjnav.geometry.pursue` along the field, a collision first marking the
         cells ahead blocked (the field then leads around them); None when no path to the goal
-        exists from the agent's surroundings."""
+        exists from the agent's surroundings: where the agent stands on free space and neither
+        its cell nor the eight around it have a finite cost (cells the field reaches beyond
+        them, across cells a collision blocked, are no way out; an agent a bump left on an
+        obstacle cell aims at what it can see)."""
         if self.field is None:
             raise ValueError("LocalPlanner.act before set_goal")
         if collided and self._last == MOVE_FORWARD:  # bumped into something ahead
             self._mark_blocked(cell, yaw)
+        r, c = cell
+        around = self.field[max(r - 1, 0) : r + 2, max(c - 1, 0) : c + 2]
+        if self.free[r, c] and not np.isfinite(around).any():
+            return None
         look = self.cfg.lookahead_m / self.cfg.cell_m
         action = pursue(
             self.field,

@@ -242,6 +242,60 @@ def test_the_planner_reaches_a_goal_around_an_obstacle_in_a_real_scene(bundle):
     assert np.linalg.norm(world.poses[0, :2] - g) < 0.35
 
 
+def test_the_frontier_chosen_is_one_the_agent_can_get_to():
+    from policy.goals import select_frontier
+    from policy.planner import reachable_from
+
+    free = np.ones((40, 60), bool)
+    free[:, 30] = False  # a wall from edge to edge: the left half is out of reach
+    unknown = np.zeros_like(free)
+    unknown[15:25, 20:26] = True  # behind the wall, 14 cells away
+    unknown[15:25, 58:] = True  # on the agent's side, 17 cells away
+    start = (20, 40)
+    assert select_frontier(start, free & ~unknown, unknown)[1] == 26  # the nearest
+    reach = reachable_from(free, start, PlannerConfig())
+    assert select_frontier(start, free & ~unknown, unknown, reachable=reach)[1] == 57
+
+
+def _corridor():
+    free = np.zeros((40, 60), bool)
+    free[12:28, :] = True  # a corridor 1.6 m wide
+    return free
+
+
+def test_the_planner_says_no_path_when_collisions_sealed_the_agent_in():
+    free = _corridor()
+    planner = LocalPlanner(PlannerConfig())
+    planner.set_goal(free, (20, 50))
+    assert planner.act((20, 10), 0.0, collided=False) is not None
+    planner.blocked_on(free.shape)[12:28, 30] = True  # bumps blocked the corridor across
+    planner.update_map(free)
+    # cells beyond the block lie within the look-ahead: no way to them all the same
+    assert np.isfinite(planner.field[20, 31]) and not np.isfinite(planner.field[20, 28])
+    assert planner.act((20, 28), 0.0, collided=False) is None
+
+
+def test_an_agent_sealed_in_by_its_own_collision_marks_forgets_them():
+    from policy.agent import FRONTIER, AgentConfig, GridFrame, MapView, MultiObjectAgent
+
+    free = _corridor()
+    frame = GridFrame(np.zeros(2), 0.1, free.shape)
+    unknown = np.zeros_like(free)
+    unknown[:, 56:] = True  # the corridor's far end is unexplored
+    mu = np.full((2, *free.shape), 0.01)  # nothing worth heading for: explore
+    view = MapView(mu, np.zeros_like(mu), unknown=unknown)
+    agent = MultiObjectAgent([1], frame, free, frame, AgentConfig())
+    pose = np.array([1.05, 2.05, 0.0])  # cell (20, 10)
+    agent.act(pose, view, collided=False, own_stop=False)
+    assert agent.path[0].category == FRONTIER
+    agent.planner.blocked_on(free.shape)[12:28, 30] = True  # bumps blocked the corridor across
+    agent.path = []  # plan anew
+    agent.act(pose, view, collided=False, own_stop=False)
+    assert agent.path and agent.path[0].category == FRONTIER and agent.path[0].cell[1] >= 50
+    assert not agent.planner.blocked.any()
+    assert np.isfinite(agent.planner.field[20, 10])
+
+
 def test_with_the_ground_truth_map_and_oracle_stop_the_agent_succeeds_on_easy_episodes(bundle):
     from mjnav.categories import CATEGORY_ID, NUM_CATEGORIES
     from mjnav.sim.agent import AgentConfig as SimAgentConfig
