@@ -28,8 +28,9 @@ from mjnav.categories import CATEGORY_ID, FREE_SPACE, NUM_CATEGORIES
 from mjnav.geometry import GridFrame
 from policy.agent import AgentConfig, MapView, MultiObjectAgent
 
-# L2M's μ where the agent observed labelled points: the prediction weighs as this many points (a
-# cell 2–3 m away gets about as many from one frame)
+# L2M's μ where the agent observed labelled points: the prediction weighs as this many points —
+# about what one 128 × 128 frame (79° field of view) puts in a cell of a 0.5 m tall object 5 m
+# away (estimated from the geometry, not measured); one look from closer outweighs it
 PREDICTION_POINTS = 10.0
 
 
