@@ -238,11 +238,11 @@ class MultiObjectAgent:
         )
         if self.cfg.strategy == "frontier":  # only targets the map has actually seen
             self.path = [c for c in self.path if c.mu >= self.cfg.stop.threshold]
-        # no target worth heading for (geodesic legs: no candidate reaches goals.explore_below;
-        # frontier: none seen) other than instances already passed: explore the nearest frontier
         # the map the local planner plans on: with the cells collisions blocked
         free = self.free & ~self.planner.blocked_on(self.free.shape)
         start_free = self.free_frame.cell(pose)
+        # no target worth heading for (geodesic legs: no candidate reaches goals.explore_below;
+        # frontier: none seen) other than instances already passed: explore the nearest frontier
         if self.cfg.strategy == "frontier" or self.cfg.goals.legs == "geodesic":
             if not self.path and unknown is not None:
                 reach = reachable_from(free, start_free, self.cfg.planner)

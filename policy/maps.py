@@ -148,7 +148,7 @@ class _OnlineMaps(MapSource):
         self.predict_every, self.precision = predict_every, precision
         # where the agent observed labelled points, μ is revised by them, the map's μ weighted
         # as this many points (mapping.evidence.with_observed_labels); None: μ as fused
-        if prediction_points is not None and prediction_points < 0:
+        if prediction_points is not None and prediction_points < 0:  # fail at the start
             raise ValueError(
                 f"prediction_points={prediction_points} must be >= 0 (or None: μ as fused)"
             )
