@@ -12,6 +12,7 @@ from __future__ import annotations
 
 from collections import deque
 
+import numpy as np
 import torch
 
 from mapping.projection import ProjectionConfig
@@ -43,9 +44,12 @@ class ObservationCounts:
         self.labels = torch.zeros(cfg.num_classes * h * w, dtype=torch.int32)
         self.recent_labels = torch.zeros(cfg.num_classes * h * w, dtype=torch.int32)
 
-    def add(self, points: torch.Tensor, labels: torch.Tensor | None, pose: torch.Tensor) -> None:
+    def add(
+        self, points: torch.Tensor, labels: torch.Tensor | None, pose: torch.Tensor
+    ) -> tuple[int, int, int, int] | None:
         """One frame's :func:`~mapping.projection.visible_points` (P, 3) and their labels (P,)
-        (or None) seen from ``pose`` (x, y, yaw)."""
+        (or None) seen from ``pose`` (x, y, yaw). Returns the bounding box (row0, row1, col0,
+        col1; ends exclusive) of the cells whose obstacle and label counts changed, or None."""
         if self.max_range_m > 0:
             keep = points[:, :2].square().sum(1) <= self.max_range_m**2
             points = points[keep]
@@ -65,6 +69,10 @@ class ObservationCounts:
         above = inside & ~floor
         o = flat[above]
         self.obstacle.index_add_(0, o, one.expand(len(o)))
+        box = None
+        if len(o):
+            r, c = row[above], col[above]
+            box = (int(r.min()), int(r.max()) + 1, int(c.min()), int(c.max()) + 1)
         if labels is not None:
             lab = labels[above].long().clamp(0, self.cfg.num_classes - 1)
             idx = lab * h * w + o
@@ -75,6 +83,7 @@ class ObservationCounts:
                 if len(self._frames) > self.recent:
                     old = self._frames.popleft()
                     self.recent_labels.index_add_(0, old, (-one).expand(len(old)))
+        return box
 
     def observed(self) -> torch.Tensor:
         """(H, W) bool: cells any point fell in."""
@@ -90,33 +99,90 @@ class ObservationCounts:
         return counts.view(self.cfg.num_classes, *self.shape)
 
 
+def check_prediction_points(value: float | None) -> None:
+    """Refuse a negative prediction weight (None: μ is not revised)."""
+    if value is not None and value < 0:
+        raise ValueError(f"prediction_points={value} must be >= 0 (or null: μ as fused)")
+
+
 def with_observed_labels(
-    mu: torch.Tensor, counts: ObservationCounts, prediction_points: float
+    mu: torch.Tensor,
+    counts: ObservationCounts,
+    prediction_points: float,
+    region: tuple[slice, slice] | None = None,
 ) -> torch.Tensor:
     """Class probabilities ``mu`` (C, H, W) on ``counts``' grid, revised where the agent observed
     labelled points: in such a cell the mean of the Dirichlet posterior with ``mu`` as its prior,
     weighted as ``prediction_points`` points — (n_c + w μ_c) / (N + w) for N points of which n_c
     of class c. Few points leave the prediction's say; many make the cell what the camera saw,
     however sure the fused prediction was of something else (a weak ensemble's repeated Bayes
-    fusion drives an observed target's μ to 1e-12). Elsewhere ``mu`` unchanged; a new tensor."""
-    if prediction_points < 0:
-        raise ValueError(f"prediction_points={prediction_points} must be >= 0")
+    fusion drives an observed target's μ to 1e-12). Elsewhere ``mu`` unchanged; a new tensor.
+    ``region`` (rows, cols slices of the grid): ``mu`` is that part of the grid (C, h, w) and
+    so is the result — a cell's revision depends on its own μ and counts only, so a map kept
+    revised is brought up to date by revising the cells that changed (:class:`RevisedMu`)."""
+    check_prediction_points(prediction_points)
     c, h, w = mu.shape
-    if (c, h, w) != (counts.cfg.num_classes, *counts.shape):
+    gh, gw = counts.shape
+    rows, cols = region if region is not None else (slice(0, gh), slice(0, gw))
+    rows, cols = slice(*rows.indices(gh)[:2]), slice(*cols.indices(gw)[:2])
+    if (c, h, w) != (counts.cfg.num_classes, rows.stop - rows.start, cols.stop - cols.start):
         raise ValueError(
             f"μ of shape {tuple(mu.shape)} does not match the counts' grid "
-            f"({counts.cfg.num_classes}, {h}, {w})"
+            f"({counts.cfg.num_classes}, {gh}, {gw})"
+            + (
+                f" at rows {rows.start}:{rows.stop}, cols {cols.start}:{cols.stop}"
+                if region
+                else ""
+            )
         )
-    # (a numpy copy: ≈ 2× faster than torch's clone on one thread; the map is called on every
-    # step of every agent)
-    out = torch.from_numpy(mu.contiguous().numpy().copy())
-    cells = (counts.obstacle > 0).nonzero().squeeze(1)  # flat cells with above-floor points
+    # (a numpy copy: ≈ 2× faster than torch's clone on one thread)
+    out = torch.from_numpy(np.array(mu.numpy(), order="C", copy=True))
+    obstacle = counts.obstacle.view(gh, gw)[rows, cols]
+    cells = (obstacle > 0).flatten().nonzero().squeeze(1)  # cells with above-floor points
     if len(cells) == 0:
         return out
     flat = out.view(c, h * w)
-    n = counts.labels.view(c, h * w).index_select(1, cells).float()  # (C, K)
+    labels = counts.labels.view(c, gh, gw)[:, rows, cols].reshape(c, h * w)
+    n = labels.index_select(1, cells).float()  # (C, K)
     prior = flat.index_select(1, cells)
     total = n.sum(0)
     revised = (n + prediction_points * prior) / (total + prediction_points)
     flat.index_copy_(1, cells, torch.where(total > 0, revised, prior))  # unlabelled: μ as is
     return out
+
+
+class RevisedMu:
+    """:func:`with_observed_labels` of one agent's μ kept up to date: ``mark`` the boxes of cells
+    whose μ or counts changed, ``get`` revises only those (what the full computation gives, at
+    the cost of the changed window instead of the whole map on every step)."""
+
+    def __init__(self, prediction_points: float):
+        check_prediction_points(prediction_points)
+        self.prediction_points = prediction_points
+        self.mu: torch.Tensor | None = None
+        self._box: list[int] | None = None  # row0, row1, col0, col1 changed since the last get
+
+    def mark(self, box: tuple[int, int, int, int] | None) -> None:
+        if box is None:
+            return
+        if self._box is None:
+            self._box = list(box)
+        else:
+            b = self._box
+            b[0], b[1] = min(b[0], box[0]), max(b[1], box[1])
+            b[2], b[3] = min(b[2], box[2]), max(b[3], box[3])
+
+    def get(self, mu: torch.Tensor, counts: ObservationCounts) -> torch.Tensor:
+        """The revised μ (C, H, W); the same tensor from call to call, updated in place."""
+        if self.mu is None or self.mu.shape != mu.shape:
+            self.mu, self._box = with_observed_labels(mu, counts, self.prediction_points), None
+        elif self._box is not None:
+            r0, r1, c0, c1 = self._box
+            h, w = counts.shape
+            region = (slice(max(r0, 0), min(r1, h)), slice(max(c0, 0), min(c1, w)))
+            if region[0].start < region[0].stop and region[1].start < region[1].stop:
+                self.mu[:, region[0], region[1]] = with_observed_labels(
+                    mu[:, region[0], region[1]], counts, self.prediction_points, region
+                )
+            self._box = None
+        return self.mu

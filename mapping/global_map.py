@@ -118,13 +118,14 @@ def update_many(
     semantic: torch.Tensor,
     variance: torch.Tensor,
     observed: torch.Tensor,
-) -> None:
+) -> list[tuple[int, int, int, int] | None]:
     """:meth:`GlobalMaps.update` for several agents' maps at once (maps of one agent each, of
     any shapes): row a of the (A, …) inputs goes into ``maps[a]``. The crops are registered
     into equal windows around each pose in one sampling call, fused with the maps' cells in
-    one pass, and written back where the windows overlap the maps."""
+    one pass, and written back where the windows overlap the maps. Returns per map the box of
+    cells written (row0, row1, col0, col1; ends exclusive), None where the window missed it."""
     if not maps:
-        return
+        return []
     cell_m = maps[0].cell_m
     crop = occupancy.shape[-1]
     nc, no = semantic.shape[1], occupancy.shape[1]
@@ -180,6 +181,9 @@ def update_many(
         m.uncertainty[0, :, rows, cols] = u_new[k, :, wr, wc]
         m.seen[0, rows, cols] = seen_new[k, wr, wc]
         m.observed[0, rows, cols] |= obs[k, wr, wc] > 0.5
+    return [
+        None if sp is None else (sp[0].start, sp[0].stop, sp[1].start, sp[1].stop) for sp in spans
+    ]
 
 
 def _select(mask: torch.Tensor, a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:

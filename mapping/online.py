@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import torch
 
-from mapping.evidence import ObservationCounts
+from mapping.evidence import ObservationCounts, RevisedMu, check_prediction_points
 from mapping.global_map import GlobalMaps, update_many
 from mapping.models import Ensemble, inference_precision
 from mapping.projection import (
@@ -118,6 +118,7 @@ class OnlineMapper:
         micro_batch: int = 8,
         evidence_range_m: float = 4.0,
         precision: str = "fp32",
+        prediction_points: float | None = None,
     ):
         if predict_every < 1:
             raise ValueError(f"mapping.predict_every={predict_every} must be >= 1")
@@ -136,6 +137,11 @@ class OnlineMapper:
         self._frames: list[list[tuple[torch.Tensor, torch.Tensor, torch.Tensor]]] = [
             [] for _ in range(batch)
         ]
+        # where the agent observed labelled points, μ revised by them (mapping.evidence
+        # .with_observed_labels, the prediction weighted as this many points); None: as fused
+        check_prediction_points(prediction_points)  # fail at the start
+        self.prediction_points = prediction_points
+        self._revised: list[RevisedMu | None] = [None] * batch
         self.states = None  # per member (occupancy, semantic) LSTM states, rows = agents
         self.last: dict[str, torch.Tensor] = {}  # the latest egocentric predictions, rows = agents
 
@@ -148,7 +154,18 @@ class OnlineMapper:
         )
         self._frames[i] = []
         self._steps[i] = 0
+        if self.prediction_points is not None:
+            self._revised[i] = RevisedMu(self.prediction_points)
         _zero_rows(self.states, i)
+
+    def mu(self, i: int) -> torch.Tensor:
+        """Agent ``i``'s class probabilities (C, H, W): the fused map, revised by the labels it
+        observed where ``prediction_points`` is set (kept up to date cell-box by cell-box: only
+        the cells the latest steps changed are revised again). A view: later steps change it."""
+        fused = self.maps[i].semantic[0]
+        if self._revised[i] is None:
+            return fused
+        return self._revised[i].get(fused, self.counts[i])
 
     def labels(self, rgb, semantic):
         """The label images the projection uses: the segmenter's from RGB, or the given ones."""
@@ -181,7 +198,9 @@ class OnlineMapper:
                 self._frames[i] = []
                 _zero_rows(self.states, i)
             self._frames[i].append((*visible[j], poses[j]))
-            self.counts[i].add(*visible[j], poses[j])
+            box = self.counts[i].add(*visible[j], poses[j])
+            if self._revised[i] is not None:
+                self._revised[i].mark(box)
         rows = [j for j, i in enumerate(agents) if self.ensemble is None or self._predicts(i)]
         for i in agents:
             self._steps[i] += 1
@@ -229,4 +248,7 @@ class OnlineMapper:
             "semantic": sem,
             "variance": var,
         }
-        update_many([self.maps[i] for i in agents], poses, occ, sem, var, observed)
+        boxes = update_many([self.maps[i] for i in agents], poses, occ, sem, var, observed)
+        for i, box in zip(agents, boxes, strict=True):
+            if self._revised[i] is not None:
+                self._revised[i].mark(box)

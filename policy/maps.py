@@ -21,7 +21,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 import torch
 
-from mapping.evidence import with_observed_labels
+from mapping.evidence import check_prediction_points
 from mapping.online import OnlineMapper
 from mapping.projection import OCCUPIED, ProjectionConfig
 from mjnav.categories import CATEGORY_ID, FREE_SPACE, NUM_CATEGORIES
@@ -147,11 +147,8 @@ class _OnlineMaps(MapSource):
         self.proj, self.ensemble, self.segmenter = proj, ensemble, segmenter
         self.predict_every, self.precision = predict_every, precision
         # where the agent observed labelled points, μ is revised by them, the map's μ weighted
-        # as this many points (mapping.evidence.with_observed_labels); None: μ as fused
-        if prediction_points is not None and prediction_points < 0:  # fail at the start
-            raise ValueError(
-                f"prediction_points={prediction_points} must be >= 0 (or None: μ as fused)"
-            )
+        # as this many points (mapping.online.OnlineMapper.mu); None: μ as fused
+        check_prediction_points(prediction_points)  # fail at construction, not at open
         self.prediction_points = prediction_points
         self.modalities = ("rgb",) if segmenter is not None else ()
         self.mapper: OnlineMapper | None = None
@@ -165,6 +162,7 @@ class _OnlineMaps(MapSource):
             segmenter=self.segmenter,
             predict_every=self.predict_every,
             precision=self.precision,
+            prediction_points=self.prediction_points,
         )
 
     def reset(self, i: int, truth: HouseTruth) -> None:
@@ -176,11 +174,8 @@ class _OnlineMaps(MapSource):
 
     def view(self, i: int, sigma: bool) -> MapView:
         gm, seen = self.mapper.maps[i], self.mapper.counts[i]
-        mu = gm.semantic[0]
-        if self.prediction_points is not None:
-            mu = with_observed_labels(mu, seen, self.prediction_points)
         return MapView(
-            mu=mu.numpy(),
+            mu=self.mapper.mu(i).numpy(),
             sigma=gm.uncertainty[0].clamp(min=0).sqrt().numpy() if sigma else None,
             occupancy=gm.occupancy[0, OCCUPIED].numpy(),
             obstacles=seen.obstacles().numpy(),

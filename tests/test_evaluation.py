@@ -455,6 +455,44 @@ def test_l2m_maps_plan_on_what_the_agent_saw(bundle, tmp_path):
         L2MMaps(ens, ProjectionConfig(), prediction_points=-1.0)
 
 
+@pytest.mark.parametrize("predict_every", [1, 3])
+def test_revised_mu_kept_up_to_date_equals_revising_the_whole_map(bundle, tmp_path, predict_every):
+    """The online mapper revises μ only in the cells the latest steps changed (the registered
+    window, the frame's labelled cells): at every step it equals revising the whole map anew —
+    also when the ensemble predicts only every k-th step and the agent moves and turns."""
+    from mapping.evaluate import load_ensemble
+    from mapping.evidence import with_observed_labels
+
+    truth = HouseTruth.from_bundle(bundle)
+    ens = load_ensemble(_tiny_ensemble(tmp_path / "ens"))
+    K = np.array([[8.0, 0, 8], [0, 8.0, 8], [0, 0, 1]])
+    source = L2MMaps(ens, ProjectionConfig(), prediction_points=10.0, predict_every=predict_every)
+    source.open(2, K)
+    rng = np.random.default_rng(0)
+    x, y = truth.frame.world((20, 20))
+    poses = np.array([[x, y, 0.0], [x + 1.0, y + 0.5, 1.0]])
+    for i in range(2):
+        source.reset(i, truth)
+    changed = 0
+    for step in range(14):
+        obs = {
+            "depth": rng.uniform(0.8, 3.0, (2, 16, 16)).astype(np.float32),
+            "semantic": rng.choice([3, 7, 9], (2, 16, 16)).astype(np.uint8),
+        }
+        before = source.view(1, sigma=False).mu.copy()
+        source.step([0, 1], obs, poses)
+        for i in range(2):
+            full = with_observed_labels(
+                source.mapper.maps[i].semantic[0], source.mapper.counts[i], 10.0
+            )
+            np.testing.assert_array_equal(source.view(i, sigma=False).mu, full.numpy())
+        changed += not np.array_equal(before, source.view(1, sigma=False).mu)
+        poses[:, 0] += 0.25 * np.cos(poses[:, 2])
+        poses[:, 1] += 0.25 * np.sin(poses[:, 2])
+        poses[:, 2] += 0.35 * (step % 3 == 0)
+    assert changed >= 10  # the maps did change under it
+
+
 class _FakeEnv:
     """A vector env with no world: poses stay at the start (the engine only moves data)."""
 
