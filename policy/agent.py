@@ -76,13 +76,14 @@ class StopConfig:
     distance_m: float = 0.9  # a target this close counts (< the success distance)
     threshold: float = 0.75  # thesis: μ_c needed (L2M's value)
     # evidence: points of the class within reach, their share of the points seen there, and the
-    # best μ_c within reach. Calibrated by tools/calibrate_stop.py on 960 val windows (baseline
-    # ensemble, learned segmenter): precision 0.93, recall 0.04 per (window, class) — the
-    # share 0.2 that scores best there (precision 0.875) stops wrongly in most episodes, which
-    # check the rule at every step; μ adds nothing (the ensemble predicts its prior), so min_mu
-    # is 0 (docs/policy.md)
-    min_points: int = 400
-    min_share: float = 0.5
+    # best μ_c within reach. Calibrated by tools/calibrate_stop.py on val map windows for the
+    # shipped goal-path segmenter (weights/segmenter_paths.pt, baseline goal-path ensemble):
+    # 800 points / share 0.3 has precision 0.84, recall 0.10 per (window, class) — looser rules
+    # score better there but stop wrongly in most episodes, which check the rule at every step
+    # (for weights/segmenter.pt: 400 / 0.5, precision 0.93). μ adds nothing (the ensemble
+    # predicts its prior), so min_mu is 0 (docs/policy.md)
+    min_points: int = 800
+    min_share: float = 0.3
     min_mu: float = 0.0
 
     def validate(self) -> None:

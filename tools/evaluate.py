@@ -75,10 +75,12 @@ class EvaluateConfig:
     """Schema of ``conf/evaluate.yaml``."""
 
     method: str = "l2m"  # l2m: the ensemble's maps; frontier: projection only; oracle: true map
-    checkpoints: str = "weights/l2m_best"  # a folder of member*.pt (method=l2m)
+    # a folder of member*.pt (method=l2m): the baseline ensemble on L2M's data protocol, the
+    # best measured for navigation (weights/README.md; the thesis's best: weights/l2m_best_paths)
+    checkpoints: str = "weights/l2m_baseline_paths"
     model: dict = field(default_factory=dict)  # expected model config fields (e.g. lstm: true)
     segmentation: str = "learned"  # learned (the segmenter on RGB) or gt (simulator labels)
-    segmenter: str = "weights/segmenter.pt"
+    segmenter: str = "weights/segmenter_paths.pt"  # (agent.stop is calibrated for it)
     predict_every: int = 1  # the ensemble predicts every k steps (1: every step, the thesis)
     precision: str = "fp32"  # the networks' inference: fp32, or bf16 (≈ 2× faster with AMX)
     # l2m: where the agent observed labelled points, μ is revised by them, the prediction
