@@ -1,10 +1,17 @@
 # tools/evaluate.py: multi-object navigation evaluation (thesis 4.2.3, table 4.3).
-#   python tools/evaluate.py                               # shipped ensemble, 8 episodes × 2 stop modes
+#   python tools/evaluate.py                               # the main job: 20 episodes × 2 stop modes
 #   python tools/evaluate.py method=frontier output=outputs/eval/frontier
 #   python tools/evaluate.py method=oracle output=outputs/eval/oracle
 #   python tools/evaluate.py +experiment=full             # the thesis-sized protocol (680 episodes)
 #   python tools/evaluate.py -m shard=0,1 num_shards=2     # shards in parallel (joblib launcher)
 # Schema: tools/evaluate.py EvaluateConfig.
+# The main job (README): each target pair twice (20 episodes over the 10 houses), the ensemble
+# predicting once per 10-step window (predict_every=1 is the thesis's every step; on the same 200
+# episodes k = 10 and k = 1 are compared in docs/policy.md)
+per_combination: 2
+num_episodes: 0
+predict_every: 10
+
 defaults:
   - evaluate_schema
   - _self_

@@ -90,7 +90,7 @@ class EvaluateConfig:
     generate: EpisodesConfig = field(default_factory=lambda: EpisodesConfig(split="val"))
     scenes_dir: str = ""  # where the episodes' scenes are; empty: scenes/<split>
     per_combination: int = 1  # episodes per target combination (0: all)
-    num_episodes: int = 8  # at most this many (0: no limit); 8 keeps the main job under 10 min
+    num_episodes: int = 8  # at most this many (0: no limit; the main job, conf/evaluate.yaml)
     episode_ids: list[str] = field(default_factory=list)  # only these (e.g. to look at failures)
     oracle_stop: list[bool] = field(default_factory=lambda: [False, True])
     shard: int = 0
