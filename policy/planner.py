@@ -100,7 +100,13 @@ def plan_field(
     of gaps and doors instead of grazing their frames. ``cost`` ((H, W) ≥ 1): each cell's cost
     per metre on top (unobserved cells, predicted obstacles). ``goal``: a cell, or a mask of
     cells (the field then leads to the nearest); goal cells are always allowed."""
-    goal_mask = _goal_mask(goal, free.shape)
+    return _field(free, _goal_mask(goal, free.shape), cfg, cost)[0]
+
+
+def _field(
+    free: np.ndarray, goal_mask: np.ndarray, cfg: PlannerConfig, cost: np.ndarray | None
+) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`plan_field` and the passable cells it used (``free`` shrunk, the goal cells)."""
     passable_ = passable(free, cfg) | goal_mask
     speed = None
     if cfg.comfort_m > 0:
@@ -112,7 +118,7 @@ def plan_field(
         speed = np.where(passable_, 1.0 if speed is None else speed, cfg.margin_speed)
     if cost is not None:
         speed = (1.0 if speed is None else speed) / cost
-    return fmm_distance(domain, goal_mask, cfg.cell_m, speed=speed)
+    return fmm_distance(domain, goal_mask, cfg.cell_m, speed=speed), passable_
 
 
 def goal_region(
@@ -196,8 +202,8 @@ class LocalPlanner:
         self._refield()
 
     def _refield(self) -> None:
-        self.field = plan_field(self.free, self.goal, self.cfg, self.cost)
-        self.passable = passable(self.free, self.cfg) | self._goal_mask
+        # (the passable cells the field was computed on: the follower keeps to them)
+        self.field, self.passable = _field(self.free, self._goal_mask, self.cfg, self.cost)
 
     def _mark_blocked(self, cell: tuple[int, int], yaw: float) -> None:
         ahead = (self.cfg.agent_radius_m + self.cfg.cell_m) / self.cfg.cell_m

@@ -443,15 +443,16 @@ def test_a_predicted_wall_across_an_observed_free_door_does_not_block_the_plan()
 
 
 def _seen_target(distance_m: float):
-    """A map where the agent (at x = 1 m, y = 2 m) has seen 600 points of class 1 at
-    ``distance_m`` ahead, with μ agreeing."""
-    from policy.agent import AgentConfig, GridFrame, MapView, MultiObjectAgent
+    """A map where the agent (at x = 1 m, y = 2 m) has seen 1.5 × the default stop rule's
+    points of class 1 at ``distance_m`` ahead, with μ agreeing."""
+    from policy.agent import AgentConfig, GridFrame, MapView, MultiObjectAgent, StopConfig
 
     h, w = 40, 60
     frame = GridFrame(np.zeros(2), 0.1, (h, w))
     labels = np.zeros((3, h, w), np.int32)
     col = int((1.0 + distance_m) / 0.1)
-    labels[1, 19:21, col : col + 2] = 150  # 600 points on the object's surface
+    # on the object's surface (4 cells)
+    labels[1, 19:21, col : col + 2] = int(np.ceil(1.5 * StopConfig().min_points / 4))
     mu = np.full((3, h, w), 1 / 3)
     mu[1, 19:21, col : col + 2] = 0.4
     obstacles = labels.sum(0) > 0
