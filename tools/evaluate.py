@@ -308,6 +308,8 @@ def run(cfg: EvaluateConfig) -> Path:
                 for k in ("sim", "mapping", "planning")
             },
             "in_flight_mean": float(np.mean([t["in_flight_mean"] for t in timings])),
+            # each process's own wall time: a shorter one idled its core at the end
+            "workers_wall_s": [round(t["wall_s"], 1) for t in timings],
         }
     report(out, cfg.method, results, timing_json)
     return out
