@@ -51,8 +51,8 @@ class BenchPolicyConfig:
     predict_every: list[int] = field(default_factory=lambda: [1])
     precision: list[str] = field(default_factory=lambda: ["fp32"])  # of the batched engine
     hog: bool = True  # each setting again beside a process that keeps one core busy
-    checkpoints: str = "weights/l2m_best"
-    segmenter: str = "weights/segmenter.pt"
+    checkpoints: str = evaluate_tool.EvaluateConfig.checkpoints  # the main job's models
+    segmenter: str = evaluate_tool.EvaluateConfig.segmenter
     threads: int = 2  # the micro-benchmarks' torch threads
 
 
