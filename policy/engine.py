@@ -143,14 +143,6 @@ class _House:
         self.obs: dict | None = None
 
 
-def _by_scene(jobs: list[Job]) -> dict[str, deque[Job]]:
-    """Jobs grouped by house, in their order."""
-    by_scene: dict[str, deque[Job]] = {}
-    for job in jobs:
-        by_scene.setdefault(job.scene, deque()).append(job)
-    return by_scene
-
-
 class Engine:
     """Runs jobs to their ends (see the module docstring)."""
 
@@ -206,30 +198,12 @@ class Engine:
         self.timing.sim += time.perf_counter() - t0
         self._free_ids = sorted(self._free_ids + house.ids)
 
-    def _room(self, houses: list[_House]) -> bool:
-        """Whether a house could be opened now (per_house: none is open; mixed: a quarter of the
-        room is free — a house opened with a sliver of it would run its episodes one by one)."""
-        if self.cfg.schedule == "per_house":
-            return not houses
-        room = min(self.cfg.in_flight - self._running(houses), len(self._free_ids))
-        return room >= max(1, self.cfg.in_flight // 4)
-
     def _fill(self, houses: list[_House], pending: deque[tuple[str, deque[Job]]]) -> None:
-        """Open houses while there is room (mixed) or none is open (per_house); when every
-        house given is under way and there is room, ask ``more`` for the next jobs."""
+        """Open houses while there is room (mixed) or none is open (per_house)."""
         per_house = self.cfg.schedule == "per_house"
-        while True:
-            while pending and not pending[0][1]:  # houses whose episodes have all started
-                pending.popleft()
-            if not pending and self._more is not None and self._room(houses):
-                jobs = self._more()
-                if not jobs:
-                    self._more = None  # nothing left anywhere
-                else:
-                    self._jobs += jobs
-                    pending.extend(_by_scene(jobs).items())
-            if not pending:
-                return
+        while pending and not pending[0][1]:  # houses whose episodes have all started
+            pending.popleft()
+        while pending:
             scene, queue = pending[0]
             room = self.cfg.in_flight - self._running(houses)
             if per_house:
@@ -251,15 +225,12 @@ class Engine:
                 return
 
     # -- the loop ------------------------------------------------------------------------------
-    def run(
-        self, jobs: list[Job], more: Callable[[], list[Job] | None] | None = None
-    ) -> list[dict]:
-        """Run ``jobs`` to their ends; their results, in the order of ``jobs``. ``more``: where
-        jobs are shared out while running (processes taking houses from one queue), called for
-        further jobs whenever those given are under way and there is room; None or [] when
-        there are none left (their results follow, in the order they came)."""
-        self._jobs, self._more = list(jobs), more
-        pending = deque(_by_scene(jobs).items())
+    def run(self, jobs: list[Job]) -> list[dict]:
+        """Run ``jobs`` to their ends; their results, in the order of ``jobs``."""
+        by_scene: dict[str, deque[Job]] = {}
+        for job in jobs:
+            by_scene.setdefault(job.scene, deque()).append(job)
+        pending = deque(by_scene.items())
         results: dict[tuple[str, bool], dict] = {}
         houses: list[_House] = []
         self._fill(houses, pending)
@@ -269,7 +240,7 @@ class Engine:
                 self._close(house)
                 houses.remove(house)
             self._fill(houses, pending)
-        return [results[j.key] for j in self._jobs]
+        return [results[j.key] for j in jobs]
 
     def _step(self, houses: list[_House], results: dict) -> None:
         t = self.timing

@@ -3,9 +3,8 @@ already done, where results go, and the top-down videos.
 
 - :func:`select_episodes`: ``per_combination`` episodes per target combination, spread over the
   houses, extended (not reshuffled) when more are asked for.
-- :class:`HouseQueue`: the episodes of one run shared out between worker processes while they
-  run: each takes the next piece of a house (the largest houses first) when it has room, so one
-  whose episodes ran shorter does not idle its core at the end.
+- :func:`split_by_house`: the episodes of one run split between worker processes, whole houses
+  each (a house's scene is built once), balanced by episode count.
 - :class:`ResultsLog`: results.jsonl (one record per episode and stop mode) appended as episodes
   end, so a killed run loses at most the episodes in flight; records made on another version of
   an episode are dropped on resume; workers write ``results.part<k>.jsonl``, merged at the end.
@@ -58,33 +57,23 @@ def select_episodes(episodes: list, per_combination: int, limit: int) -> list:
     return episodes[:limit] if limit > 0 else episodes
 
 
-class HouseQueue:
-    """Houses for ``workers`` processes to take one piece at a time (a spawn-context queue: pass
-    it to the workers at their start). ``items`` are grouped by ``scene_of``, the houses with the
-    most items first, each cut into pieces of at most ``chunk`` items (0: whole houses) — so at
-    the end no worker is left with a whole house's episodes while another idles. A worker's
-    :meth:`take` gives the next piece, None when none is left."""
-
-    def __init__(
-        self, items: list, workers: int, scene_of: Callable = lambda e: e.scene_id, chunk: int = 0
-    ):
-        by_scene: dict[str, list] = defaultdict(list)
-        for it in items:
-            by_scene[scene_of(it)].append(it)
-        self._queue = mp.get_context("spawn").Queue()
-        self.pieces = 0
-        for scene in sorted(by_scene, key=lambda s: (-len(by_scene[s]), s)):
-            mine = by_scene[scene]
-            step = chunk if chunk > 0 else len(mine)
-            for lo in range(0, len(mine), step):
-                self._queue.put((scene, mine[lo : lo + step]))
-                self.pieces += 1
-        for _ in range(workers):  # one end mark per worker
-            self._queue.put(None)
-
-    def take(self) -> tuple[str, list] | None:
-        """(scene, items) of the next piece, or None: every piece is taken."""
-        return self._queue.get()
+def split_by_house(
+    items: list, parts: int, scene_of: Callable = lambda e: e.scene_id
+) -> list[list]:
+    """``items`` in ``parts`` lists of whole houses, the largest houses first onto the least
+    loaded part; each list keeps the items' order."""
+    by_scene: dict[str, list] = defaultdict(list)
+    for it in items:
+        by_scene[scene_of(it)].append(it)
+    load, owner = [0] * parts, {}
+    for scene in sorted(by_scene, key=lambda s: (-len(by_scene[s]), s)):
+        k = int(np.argmin(load))
+        owner[scene] = k
+        load[k] += len(by_scene[scene])
+    out: list[list] = [[] for _ in range(parts)]
+    for it in items:
+        out[owner[scene_of(it)]].append(it)
+    return out
 
 
 def read_records(path: Path) -> tuple[list[dict], bool]:

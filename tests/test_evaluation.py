@@ -33,7 +33,7 @@ from mjnav.task.tracker import EpisodeTracker, TaskConfig
 from policy.agent import AgentConfig, StopConfig
 from policy.engine import Engine, Job, LoopConfig, pose_from_gps
 from policy.maps import HouseTruth, L2MMaps, ProjectionMaps, TrueMaps
-from policy.protocol import HouseQueue, ResultsLog, select_episodes
+from policy.protocol import ResultsLog, select_episodes, split_by_house
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -47,15 +47,13 @@ def episodes_file(bundle, tmp_path_factory):
 
 
 def _evaluate(bundle, episodes_file, out, *overrides, check=True):
-    """tools/evaluate.py on the command line, as a user runs it (``bundle``: a loaded bundle,
-    or the folder of the episodes' scenes)."""
+    """tools/evaluate.py on the command line, as a user runs it."""
     path, _ = episodes_file
-    scenes_dir = bundle if isinstance(bundle, Path) else bundle.path.parent
     cmd = [
         sys.executable,
         str(ROOT / "tools" / "evaluate.py"),
         f"episodes={path}",
-        f"scenes_dir={scenes_dir}",
+        f"scenes_dir={bundle.path.parent}",
         "per_combination=0",
         f"output={out}",
         "progress=false",
@@ -145,43 +143,6 @@ def test_oracle_map_agent_succeeds_and_the_run_resumes(bundle, episodes_file, tm
     assert sorted(r["geodesic_distance_m"] for r in again) == sorted(
         r["geodesic_distance_m"] for r in results
     )
-
-
-def test_two_workers_share_the_houses_and_give_one_workers_results(bundle, episodes_file, tmp_path):
-    """``workers=2`` on two houses: the processes take the houses from one queue; every
-    episode runs once and gets the result one process gives it (discrete outcomes exactly, the
-    path to what agents sharing one MuJoCo world leave: see the batched-engine test)."""
-    _, eps = episodes_file
-    eps = eps[:2]
-    scenes = tmp_path / "scenes"
-    shutil.copytree(bundle.path, scenes / "house")
-    shutil.copytree(bundle.path, scenes / "house2")
-    both = eps + [replace(e, scene_id="house2", episode_id=f"house2:{e.episode_id}") for e in eps]
-    path = save_episodes(both, tmp_path / "episodes.json.gz")
-    runs = {}
-    for workers in (1, 2):
-        out = tmp_path / f"w{workers}"
-        _evaluate(
-            scenes,
-            (path, both),
-            out,
-            "method=oracle",
-            f"workers={workers}",
-            "videos=0",
-            "oracle_stop=[true]",
-        )
-        records = [json.loads(s) for s in (out / "results.jsonl").read_text().splitlines()]
-        assert len(records) == len(both)  # each episode once
-        runs[workers] = {r["episode_id"]: r for r in records}
-        timing = json.loads((out / "timing.json").read_text())
-        assert timing["workers"] == workers and len(timing["workers_wall_s"]) == workers
-    assert sorted(runs[2]) == sorted(runs[1]) == sorted(e.episode_id for e in both)
-    for key, a in runs[2].items():
-        b = runs[1][key]
-        assert {k: v for k, v in a.items() if not isinstance(v, float)} == {
-            k: v for k, v in b.items() if not isinstance(v, float)
-        }
-        assert a["path_length_m"] == pytest.approx(b["path_length_m"], abs=1e-4)
 
 
 def test_l2m_and_frontier_agents_run_with_real_maps(bundle, episodes_file, tmp_path):
@@ -409,21 +370,14 @@ def test_predict_every_predicts_on_the_accumulated_window_every_k_steps():
         OnlineMapper(1, K, proj, ens, predict_every=0)
 
 
-def test_the_house_queue_gives_pieces_of_houses_largest_first_then_an_end_per_worker():
+def test_workers_get_whole_houses_balanced():
     items = [("h1", k) for k in range(5)] + [("h2", k) for k in range(3)] + [("h3", 0), ("h3", 1)]
-    queue = HouseQueue(items, 2, scene_of=lambda it: it[0], chunk=2)
-    pieces = [queue.take() for _ in range(queue.pieces)]
-    assert [(s, [k for _, k in its]) for s, its in pieces] == [
-        ("h1", [0, 1]),
-        ("h1", [2, 3]),
-        ("h1", [4]),
-        ("h2", [0, 1]),
-        ("h2", [2]),
-        ("h3", [0, 1]),
-    ]
-    assert queue.take() is None and queue.take() is None  # one end mark per worker
-    whole = HouseQueue(items, 1, scene_of=lambda it: it[0])
-    assert [len(whole.take()[1]) for _ in range(whole.pieces)] == [5, 3, 2]
+    parts = split_by_house(items, 2, scene_of=lambda it: it[0])
+    assert sorted(len(p) for p in parts) == [5, 5]
+    for p in parts:
+        assert p == sorted(p, key=items.index)  # each keeps the order
+    houses = [{h for h, _ in p} for p in parts]
+    assert not houses[0] & houses[1]  # a house is built by one worker only
 
 
 def test_results_log_drops_torn_lines_and_stale_records(tmp_path):
@@ -622,40 +576,6 @@ def test_the_scheduler_keeps_the_room_full_and_runs_every_job_once():
     # room freed one agent at a time opened further envs of house B (its episodes were waiting)
     assert [s for s, _ in opened].count("B") >= 2
     assert sorted(engine._free_ids) == list(range(engine.capacity))  # every row given back
-
-
-def test_jobs_taken_while_running_run_once_each_with_the_room_kept_full():
-    """``Engine.run(more=…)``: jobs handed over piece by piece while the engine runs (as
-    workers take them from a shared queue) run once each, as many steps as alone, and a piece
-    is asked for only when the room has space for it."""
-    opened = []
-    truth = HouseTruth(GridFrame([0, 0], 0.1, (4, 4)), np.zeros((2, 4, 4)), None, None, None)
-    lengths = {"A": [5, 9, 3, 7, 2, 8], "B": [4, 4, 6, 3], "C": [3, 5]}
-    jobs = [
-        Job((f"{h}{k}", False), h, _CountingTracker((h, k), n), [1], {}, np.zeros(3), True, truth)
-        for h, ns in lengths.items()
-        for k, n in enumerate(ns)
-    ]
-    pieces = [jobs[0:3], jobs[3:6], jobs[6:10], jobs[10:12]]
-    asked = []
-
-    def more():
-        asked.append(sum(len(p) for p in pieces))
-        return pieces.pop(0) if pieces else None
-
-    engine = Engine(
-        lambda scenes: _FakeEnv(scenes, opened), _NoMaps(), AgentConfig(), LoopConfig(in_flight=4)
-    )
-    results = engine.run([], more=more)
-    assert sorted(tuple(r["key"]) for r in results) == sorted(
-        (h, k) for h, ns in lengths.items() for k in range(len(ns))
-    )
-    steps = {tuple(r["key"]): r["steps"] for r in results}
-    assert all(steps[(h, k)] == n for h, ns in lengths.items() for k, n in enumerate(ns))
-    assert engine.timing.env_steps == sum(map(sum, lengths.values()))
-    assert max(engine.timing.in_flight) == 4
-    assert asked[-1] == 0 and len(asked) == 5  # every piece, then the end, asked for once
-    assert sorted(engine._free_ids) == list(range(engine.capacity))
 
 
 def test_compare_runs_pairs_the_same_episodes(tmp_path):

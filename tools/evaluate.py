@@ -67,7 +67,7 @@ from policy.maps import (
     ProjectionMaps,
     TrueMaps,
 )
-from policy.protocol import HouseQueue, Recorder, ResultsLog, run_workers, select_episodes
+from policy.protocol import Recorder, ResultsLog, run_workers, select_episodes, split_by_house
 
 
 @dataclass
@@ -204,10 +204,8 @@ def run_part(
     part: int | None,
     parent: int | None = None,
     progress: bool = True,
-    houses: HouseQueue | None = None,
 ) -> dict:
-    """One process's share: the (episode, oracle_stop) pairs ``todo``, whole houses, and then
-    the houses it takes from ``houses`` (shared with the other workers) as it has room; results
+    """One process's share: the (episode, oracle_stop) pairs ``todo``, whole houses; results
     appended to ``out``'s results log (its part file for ``part``). Returns its timing."""
     if parent is not None:
         die_with_parent(parent)
@@ -217,15 +215,11 @@ def run_part(
         torch.set_num_threads(threads)
     sim = _sim(cfg)
     source = map_source(cfg, sim.agent.camera_height_m)
-
-    def jobs_of(items: list) -> list[Job]:
-        jobs = []
-        for scene in dict.fromkeys(e.scene_id for e, _ in items):
-            mine = [(e, s) for e, s in items if e.scene_id == scene]
-            jobs += house_jobs(scenes / scene, mine, cfg.task, record)
-        return jobs
-
-    jobs = jobs_of(todo)
+    jobs = []
+    for scene in dict.fromkeys(e.scene_id for e, _ in todo):
+        jobs += house_jobs(
+            scenes / scene, [(e, s) for e, s in todo if e.scene_id == scene], cfg.task, record
+        )
     log, recorder = ResultsLog(out, part), Recorder(out, category_palette())
     bar = tqdm(
         total=len(jobs),
@@ -234,15 +228,6 @@ def run_part(
         disable=not progress,
         position=part or 0,
     )
-
-    def more() -> list[Job] | None:
-        taken = houses.take() if houses is not None else None
-        if taken is None:
-            return None
-        new = jobs_of(taken[1])
-        bar.total += len(new)
-        bar.refresh()
-        return new
 
     def finished(job: Job, result: dict) -> None:
         recorder.finish(job)  # before the result: a recorded result always has its video
@@ -260,7 +245,7 @@ def run_part(
         timing=timing,
     )
     t0 = time.perf_counter()
-    engine.run(jobs, more=more if houses is not None else None)
+    engine.run(jobs)
     bar.close()
     result = timing.summary(time.perf_counter() - t0)
     if part is not None:
@@ -298,22 +283,13 @@ def run(cfg: EvaluateConfig) -> Path:
     if workers <= 1 or houses <= 1:
         timings = [run_part(cfg, out, scenes, todo, record, None, progress=cfg.progress)]
     else:
-        workers = min(workers, houses)
-        # the houses shared out in pieces of half a worker's room as the workers have room
-        # (largest houses first), not split up front: a worker whose episodes ran shorter takes
-        # the next piece instead of idling its core; each holds at most its fair share at once
-        fair = -(-len(todo) // workers)
-        part_cfg = replace(cfg, loop=replace(cfg.loop, in_flight=min(cfg.loop.in_flight, fair)))
-        queue = HouseQueue(
-            todo, workers, lambda it: it[0].scene_id, chunk=max(1, part_cfg.loop.in_flight // 2)
-        )
+        parts = [p for p in split_by_house(todo, workers, lambda it: it[0].scene_id) if p]
         args = [
-            (part_cfg, out, scenes, [], record, k, os.getpid(), cfg.progress, queue)
-            for k in range(workers)
+            (cfg, out, scenes, p, record, k, os.getpid(), cfg.progress) for k, p in enumerate(parts)
         ]
         run_workers(run_part, args)
         timings = []
-        for k in range(workers):
+        for k in range(len(parts)):
             f = out / f".timing.part{k}.json"
             timings.append(json.loads(f.read_text()))
             f.unlink()
