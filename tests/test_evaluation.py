@@ -47,13 +47,15 @@ def episodes_file(bundle, tmp_path_factory):
 
 
 def _evaluate(bundle, episodes_file, out, *overrides, check=True):
-    """tools/evaluate.py on the command line, as a user runs it."""
+    """tools/evaluate.py on the command line, as a user runs it (``bundle``: a loaded bundle,
+    or the folder of the episodes' scenes)."""
     path, _ = episodes_file
+    scenes_dir = bundle if isinstance(bundle, Path) else bundle.path.parent
     cmd = [
         sys.executable,
         str(ROOT / "tools" / "evaluate.py"),
         f"episodes={path}",
-        f"scenes_dir={bundle.path.parent}",
+        f"scenes_dir={scenes_dir}",
         "per_combination=0",
         f"output={out}",
         "progress=false",
@@ -143,6 +145,43 @@ def test_oracle_map_agent_succeeds_and_the_run_resumes(bundle, episodes_file, tm
     assert sorted(r["geodesic_distance_m"] for r in again) == sorted(
         r["geodesic_distance_m"] for r in results
     )
+
+
+def test_two_workers_split_the_houses_and_give_one_workers_results(bundle, episodes_file, tmp_path):
+    """``workers=2`` on two houses: each process runs one house; every episode runs once and
+    gets the result one process gives it (discrete outcomes exactly, the
+    path to what agents sharing one MuJoCo world leave: see the batched-engine test)."""
+    _, eps = episodes_file
+    eps = eps[:2]
+    scenes = tmp_path / "scenes"
+    shutil.copytree(bundle.path, scenes / "house")
+    shutil.copytree(bundle.path, scenes / "house2")
+    both = eps + [replace(e, scene_id="house2", episode_id=f"house2:{e.episode_id}") for e in eps]
+    path = save_episodes(both, tmp_path / "episodes.json.gz")
+    runs = {}
+    for workers in (1, 2):
+        out = tmp_path / f"w{workers}"
+        _evaluate(
+            scenes,
+            (path, both),
+            out,
+            "method=oracle",
+            f"workers={workers}",
+            "videos=0",
+            "oracle_stop=[true]",
+        )
+        records = [json.loads(s) for s in (out / "results.jsonl").read_text().splitlines()]
+        assert len(records) == len(both)  # each episode once
+        runs[workers] = {r["episode_id"]: r for r in records}
+        timing = json.loads((out / "timing.json").read_text())
+        assert timing["workers"] == workers and len(timing["workers_wall_s"]) == workers
+    assert sorted(runs[2]) == sorted(runs[1]) == sorted(e.episode_id for e in both)
+    for key, a in runs[2].items():
+        b = runs[1][key]
+        assert {k: v for k, v in a.items() if not isinstance(v, float)} == {
+            k: v for k, v in b.items() if not isinstance(v, float)
+        }
+        assert a["path_length_m"] == pytest.approx(b["path_length_m"], abs=1e-4)
 
 
 def test_l2m_and_frontier_agents_run_with_real_maps(bundle, episodes_file, tmp_path):
