@@ -5,11 +5,8 @@
 #   python tools/evaluate.py +experiment=full             # the thesis-sized protocol (680 episodes)
 #   python tools/evaluate.py -m shard=0,1 num_shards=2     # shards in parallel (joblib launcher)
 # Schema: tools/evaluate.py EvaluateConfig.
-# The main job (README): each target pair twice (20 episodes over the 10 houses), the ensemble
-# predicting once per 10-step window (predict_every=1 is the thesis's every step; on the same 200
-# episodes k = 10 and k = 1 are compared in docs/policy.md)
-per_combination: 2
-num_episodes: 0
+# The main job (README) lets the ensemble predict once per 10-step window (the schema's 1 is the
+# thesis's every step; on the same 200 episodes k = 10 and k = 1 are compared in docs/policy.md)
 predict_every: 10
 
 defaults:

@@ -70,9 +70,10 @@ class ObservationCounts:
         o = flat[above]
         self.obstacle.index_add_(0, o, one.expand(len(o)))
         box = None
-        if len(o):
-            r, c = row[above], col[above]
-            box = (int(r.min()), int(r.max()) + 1, int(c.min()), int(c.max()) + 1)
+        if len(o):  # rows from the flat cells' extremes, columns from theirs modulo the width
+            lo, hi = torch.aminmax(o)
+            c0, c1 = torch.aminmax(o % w)
+            box = (int(lo) // w, int(hi) // w + 1, int(c0), int(c1) + 1)
         if labels is not None:
             lab = labels[above].long().clamp(0, self.cfg.num_classes - 1)
             idx = lab * h * w + o
@@ -157,7 +158,6 @@ class RevisedMu:
     the cost of the changed window instead of the whole map on every step)."""
 
     def __init__(self, prediction_points: float):
-        check_prediction_points(prediction_points)
         self.prediction_points = prediction_points
         self.mu: torch.Tensor | None = None
         self._box: list[int] | None = None  # row0, row1, col0, col1 changed since the last get

@@ -89,8 +89,9 @@ class EvaluateConfig:
     episodes: str = ""  # an episodes file; empty: generate ``generate`` (cached)
     generate: EpisodesConfig = field(default_factory=lambda: EpisodesConfig(split="val"))
     scenes_dir: str = ""  # where the episodes' scenes are; empty: scenes/<split>
-    per_combination: int = 1  # episodes per target combination (0: all)
-    num_episodes: int = 8  # at most this many (0: no limit; the main job, conf/evaluate.yaml)
+    # episodes per target combination (0: all); 2 (the main job): 20 episodes over the 10 houses
+    per_combination: int = 2
+    num_episodes: int = 0  # at most this many (0: no limit)
     episode_ids: list[str] = field(default_factory=list)  # only these (e.g. to look at failures)
     oracle_stop: list[bool] = field(default_factory=lambda: [False, True])
     shard: int = 0
