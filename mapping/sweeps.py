@@ -26,20 +26,37 @@ def read_runs(sweep_dir: str | Path) -> list[dict]:
         metrics = cfg_path.parent / "metrics.jsonl"
         if metrics.exists() and metrics.read_text().strip():
             last = json.loads(metrics.read_text().strip().splitlines()[-1])
-            runs.append({"config": json.loads(cfg_path.read_text()), "last": last})
+            runs.append(
+                {
+                    "config": json.loads(cfg_path.read_text()),
+                    "last": last,
+                    "folder": cfg_path.parent,
+                }
+            )
     return runs
 
 
-def summarise(runs: list[dict], kind: str) -> dict[str, dict[str, float]]:
-    """Setting → mean and std over seeds of the spatial and object mean F1."""
-    label = SETTINGS[kind]
+DEFINITIONS = {"l2m": "_l2m", "mjnav": ""}  # the metrics record's key suffix
+
+
+def summarise(runs: list[dict], kind: str, definition: str = "l2m") -> dict[str, dict[str, float]]:
+    """Setting → mean and std over seeds of the spatial and object mean F1, under L2M's
+    definition (thesis table 4.2: L2M's 9 classes) or mjnav's (every class present)."""
+    if definition not in DEFINITIONS:
+        raise ValueError(f"definition={definition!r}: use one of {', '.join(DEFINITIONS)}")
+    label, suffix = SETTINGS[kind], DEFINITIONS[definition]
     groups: dict[str, list[dict]] = defaultdict(list)
     for r in runs:
+        if "occupancy" + suffix not in r["last"]:
+            raise ValueError(
+                f"{r['folder']}: its metrics.jsonl has no {definition} metrics (recorded by "
+                "train_mapper since 2026-12-19); use definition=mjnav or rerun it"
+            )
         groups[label(r["config"])].append(r["last"])
     out = {}
     for setting, lasts in groups.items():
-        occ = [x["occupancy"]["f1"] for x in lasts]
-        sem = [x["semantic"]["f1"] for x in lasts]
+        occ = [x["occupancy" + suffix]["f1"] for x in lasts]
+        sem = [x["semantic" + suffix]["f1"] for x in lasts]
         out[setting] = {
             "spatial_f1": float(np.mean(occ)),
             "spatial_f1_std": float(np.std(occ)),

@@ -21,7 +21,7 @@ from tqdm import tqdm
 from mapping.checkpoint import load_checkpoint, load_model
 from mapping.dataset import MapWindows, check_file, input_cache
 from mapping.losses import LossConfig, mapping_loss
-from mapping.metrics import class_metrics, confusion
+from mapping.metrics import class_metrics, confusion, l2m_metrics
 from mapping.models import HierarchicalMapper, UNetConfig
 
 
@@ -158,9 +158,17 @@ def evaluate(
             )
     return {
         "val_loss": float(np.mean(losses)),
-        "occupancy": class_metrics(cm_o)["mean"],
+        "occupancy": class_metrics(cm_o)["mean"],  # mjnav's means over the classes present
         "semantic": class_metrics(cm_s)["mean"],
+        # L2M's definition (thesis table 4.2; mapping.metrics)
+        "occupancy_l2m": _l2m_means(cm_o),
+        "semantic_l2m": _l2m_means(cm_s),
     }
+
+
+def _l2m_means(cm: np.ndarray) -> dict:
+    m = l2m_metrics(cm)
+    return {k: m[k] for k in ("accuracy", "iou", "f1", "per_class_f1") if k in m}
 
 
 def _schedule(opt: torch.optim.Optimizer, cfg: TrainConfig, steps_per_epoch: int):

@@ -68,6 +68,9 @@ class MapView:
     labels: np.ndarray | None = None
 
 
+THRESHOLDS = ("min_points", "min_share", "min_mu")  # the evidence rule's
+
+
 @dataclass
 class StopConfig:
     """Schema of ``agent.stop``: when the agent calls stop itself (see the module docstring)."""
@@ -76,15 +79,17 @@ class StopConfig:
     distance_m: float = 0.9  # a target this close counts (< the success distance)
     threshold: float = 0.75  # thesis: μ_c needed (L2M's value)
     # evidence: points of the class within reach, their share of the points seen there, and the
-    # best μ_c within reach. Calibrated by tools/calibrate_stop.py on val map windows for the
-    # shipped goal-path segmenter (weights/segmenter_paths.pt, baseline goal-path ensemble):
-    # 800 points / share 0.3 has precision 0.84, recall 0.10 per (window, class) — looser rules
-    # score better there but stop wrongly in most episodes, which check the rule at every step
-    # (for weights/segmenter.pt: 400 / 0.5, precision 0.93). μ adds nothing (the ensemble
-    # predicts its prior), so min_mu is 0 (docs/policy.md)
-    min_points: int = 800
-    min_share: float = 0.3
-    min_mu: float = 0.0
+    # best μ_c within reach. null (default): the calibration of the labels' source, stored beside
+    # the segmenter's weights as <segmenter>.stop.json by tools/calibrate_stop.py write=true
+    # (policy.stop_calibration.stop_for; weights/segmenter_paths.stop.json: 800 points / share
+    # 0.3, precision 0.84 per (window, class), docs/policy.md); a value set here wins
+    min_points: int | None = None
+    min_share: float | None = None
+    min_mu: float | None = None
+
+    def unset(self) -> list[str]:
+        """The evidence rule's thresholds left to the calibration (None)."""
+        return [k for k in THRESHOLDS if getattr(self, k) is None]
 
     def validate(self) -> None:
         if self.rule not in STOP_RULES:
@@ -94,6 +99,11 @@ class StopConfig:
 
     def passes(self, points: np.ndarray, share: np.ndarray, mu_max: np.ndarray) -> np.ndarray:
         """The evidence rule on per-class statistics (arrays of one shape)."""
+        if self.unset():
+            raise PolicyConfigError(
+                f"agent.stop.{', '.join(self.unset())} unset: take them from the segmenter's "
+                "calibration (policy.stop_calibration.stop_for) or set them"
+            )
         return (
             (np.asarray(points) >= self.min_points)
             & (np.asarray(share) >= self.min_share)

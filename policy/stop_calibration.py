@@ -10,6 +10,10 @@ positive when the ground truth has a cell of the class within the success distan
 Precision and recall of the evidence rule over a grid of thresholds, and of the thesis's rule (μ ≥
 its threshold within reach), say which thresholds to use.
 
+The chosen thresholds are stored beside the segmenter's weights (``<segmenter>.stop.json``;
+:data:`GT_CALIBRATION` for the simulator's labels) and read by :func:`stop_for`, so an agent
+takes the thresholds calibrated for the labels it sees unless it is given its own.
+
 Reach is a straight-line disc here (the agent measures it around obstacles), and a window holds
 10 steps of observations where an episode accumulates all of its steps: the counts an agent sees
 are at least these.
@@ -18,7 +22,9 @@ are at least these.
 from __future__ import annotations
 
 import itertools
-from dataclasses import dataclass, field
+import json
+from dataclasses import dataclass, field, replace
+from pathlib import Path
 
 import h5py
 import numpy as np
@@ -29,7 +35,10 @@ from mapping.online import OnlineMapper
 from mapping.projection import ProjectionConfig
 from mjnav.categories import CATEGORY_ID, TARGET_CATEGORIES
 from mjnav.geometry import SUCCESS_DISTANCE_M
-from policy.agent import StopConfig, stop_statistics
+from policy.agent import THRESHOLDS, PolicyConfigError, StopConfig, stop_statistics
+
+# the stop thresholds for the simulator's labels (segmentation=gt), which have no weights file
+GT_CALIBRATION = "weights/gt_labels.stop.json"
 
 
 @dataclass
@@ -48,7 +57,11 @@ class CalibrationConfig:
     min_points: list[int] = field(default_factory=lambda: [1, 10, 20, 50, 100, 200, 400, 800, 1600])
     min_share: list[float] = field(default_factory=lambda: [0.0, 0.05, 0.1, 0.2, 0.3, 0.5])
     min_mu: list[float] = field(default_factory=lambda: [0.0, 0.05, 0.1, 0.2, 0.3, 0.5])
-    beta: float = 0.5  # thresholds are chosen by F_beta (< 1: precision weighs more)
+    beta: float = 0.5  # thresholds are chosen by F_beta (< 1: precision weighs more) ...
+    # ... or, when > 0, the highest recall with at least this precision (an agent checks the rule
+    # at every step, so a looser rule than the windows' best F_beta stops wrongly in episodes)
+    min_precision: float = 0.0
+    write: bool = False  # store the chosen thresholds beside the segmenter (stop_for reads them)
     output: str = "outputs/stop_calibration"
     progress: bool = True
 
@@ -120,11 +133,26 @@ def calibrate(stats: np.ndarray, truth: np.ndarray, cfg: CalibrationConfig) -> d
             | pr(rule.passes(points, share, mu), truth, cfg.beta)
         )
     best = max(grid, key=lambda g: (g["f_beta"], g["precision"]))
+    chosen = best
+    if cfg.min_precision > 0:
+        precise = [g for g in grid if g["precision"] >= cfg.min_precision and g["tp"]]
+        if not precise:
+            raise PolicyConfigError(
+                f"no threshold of the grid reaches precision {cfg.min_precision} on these "
+                "windows: lower min_precision or widen the grid (min_points, min_share)"
+            )
+        chosen = max(precise, key=lambda g: (g["recall"], g["precision"]))
     thesis = pr(mu >= cfg.thesis_threshold, truth, cfg.beta)
     return {
         "pairs": len(truth),
         "positives": int(truth.sum()),
         "best": best,
+        "chosen": chosen,
+        "chosen_by": (
+            f"highest recall at precision >= {cfg.min_precision}"
+            if cfg.min_precision > 0
+            else f"best F{cfg.beta:g}"
+        ),
         "thesis_rule": {"threshold": cfg.thesis_threshold} | thesis,
         "grid": grid,
     }
@@ -167,3 +195,66 @@ def run(cfg: CalibrationConfig, ensemble, segmenter) -> dict:
     out["windows"] = n
     out["classes"] = list(TARGET_CATEGORIES)
     return out | {"_stats": stats, "_truth": truth}
+
+
+def calibration_path(segmentation: str, segmenter: str | Path) -> Path:
+    """Where the stop thresholds for a source of labels live: ``<segmenter>.stop.json`` beside a
+    segmenter's weights (``segmentation=learned``), :data:`GT_CALIBRATION` for the simulator's."""
+    if segmentation == "gt":
+        return Path(GT_CALIBRATION)
+    p = Path(segmenter)
+    return p.with_name(p.name.removesuffix(".pt") + ".stop.json")
+
+
+def write_calibration(path: str | Path, chosen: dict, provenance: dict) -> Path:
+    """The chosen thresholds (with their precision / recall and where they come from) into
+    ``path``, written whole or not at all."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    blob = {k: chosen[k] for k in THRESHOLDS}
+    blob |= {k: chosen[k] for k in ("precision", "recall", "tp", "fires") if k in chosen}
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(json.dumps(blob | {"provenance": provenance}, indent=1, default=str) + "\n")
+    tmp.replace(path)
+    return path
+
+
+def read_calibration(path: str | Path) -> dict:
+    """The thresholds of a calibration file; a clear error for a missing or broken one."""
+    path = Path(path)
+    try:
+        blob = json.loads(path.read_text())
+        values = {k: blob[k] for k in THRESHOLDS}
+    except FileNotFoundError:
+        raise
+    except (json.JSONDecodeError, KeyError, TypeError) as e:
+        raise PolicyConfigError(
+            f"{path}: not a stop calibration ({e!r}); it needs {', '.join(THRESHOLDS)} — "
+            "rewrite it with tools/calibrate_stop.py write=true"
+        ) from None
+    return {"min_points": int(values["min_points"])} | {
+        k: float(values[k]) for k in ("min_share", "min_mu")
+    }
+
+
+def stop_for(
+    stop: StopConfig, segmentation: str, segmenter: str | Path, path: str | Path = ""
+) -> tuple[StopConfig, Path | None]:
+    """``stop`` with the evidence thresholds it leaves unset taken from the calibration for the
+    agent's labels (``path``, or :func:`calibration_path`), and the file they came from (None
+    when nothing was unset). Thresholds the caller set are kept."""
+    unset = stop.unset()
+    if not unset:
+        return stop, None
+    path = Path(path) if path else calibration_path(segmentation, segmenter)
+    try:
+        values = read_calibration(path)
+    except FileNotFoundError:
+        source = "segmentation=gt" if segmentation == "gt" else f"segmenter={segmenter}"
+        raise PolicyConfigError(
+            f"agent.stop.{', '.join(unset)} are unset and the stop calibration {path} does not "
+            f"exist: calibrate the own stop for {source} with `python tools/calibrate_stop.py "
+            f"data=<val map windows{'' if segmentation == 'gt' else ', rgb=true'}> {source} "
+            "min_precision=0.8 write=true`, or set agent.stop.min_points / min_share / min_mu"
+        ) from None
+    return replace(stop, **{k: values[k] for k in unset}), path

@@ -123,6 +123,13 @@ def test_training_lowers_the_loss_checkpoints_and_resumes(map_data, tmp_path):
     assert [r["epoch"] for r in records] == [0, 1, 2]
     assert records[-1]["train_loss"] < records[0]["train_loss"]
     assert 0.0 <= first["occupancy"]["f1"] <= 1.0
+    # L2M's definition beside mjnav's: its 9 classes, their mean
+    from mapping.metrics import L2M_SEMANTIC_CLASSES
+
+    per = first["semantic_l2m"]["per_class_f1"]
+    assert list(per) == list(L2M_SEMANTIC_CLASSES)
+    assert first["semantic_l2m"]["f1"] == pytest.approx(np.mean(list(per.values())))
+    assert 0.0 <= first["occupancy_l2m"]["f1"] <= 1.0
     cfg.epochs = 4  # an interrupted run resumes at the next epoch
     run(cfg)
     records = [
@@ -273,14 +280,32 @@ def test_sweep_runs_are_grouped_by_setting_and_plotted(tmp_path):
         (job / "metrics.jsonl").write_text(
             json.dumps({"epoch": 0, "occupancy": {"f1": 0.0}, "semantic": {"f1": 0.0}})
             + "\n"
-            + json.dumps({"epoch": 1, "occupancy": {"f1": f1}, "semantic": {"f1": f1 / 2}})
+            + json.dumps(
+                {
+                    "epoch": 1,
+                    "occupancy": {"f1": f1},
+                    "semantic": {"f1": f1 / 2},
+                    "occupancy_l2m": {"f1": f1 + 0.1},
+                    "semantic_l2m": {"f1": f1 / 4},
+                }
+            )
             + "\n"
         )
-    summary = summarise(read_runs(tmp_path), "loss_weights")
+    summary = summarise(read_runs(tmp_path), "loss_weights")  # L2M's definition
     assert (
-        summary["λs/λo=1"]["spatial_f1"] == pytest.approx(0.3) and summary["λs/λo=1"]["seeds"] == 2
+        summary["λs/λo=1"]["spatial_f1"] == pytest.approx(0.4) and summary["λs/λo=1"]["seeds"] == 2
     )
-    assert summary["λs/λo=10"]["object_f1"] == pytest.approx(0.3)
+    assert summary["λs/λo=10"]["object_f1"] == pytest.approx(0.15)
+    mjnav = summarise(read_runs(tmp_path), "loss_weights", "mjnav")
+    assert mjnav["λs/λo=1"]["spatial_f1"] == pytest.approx(0.3)
+    assert mjnav["λs/λo=10"]["object_f1"] == pytest.approx(0.3)
+    # a run recorded before the L2M metrics existed is named, not averaged in as zero
+    (tmp_path / "0" / "metrics.jsonl").write_text(
+        json.dumps({"epoch": 1, "occupancy": {"f1": 0.2}, "semantic": {"f1": 0.1}}) + "\n"
+    )
+    with pytest.raises(ValueError, match="0: its metrics.jsonl has no l2m metrics"):
+        summarise(read_runs(tmp_path), "loss_weights")
+    summary = mjnav
     plot(summary, "test", tmp_path / "fig.png")
     assert (tmp_path / "fig.png").stat().st_size > 5000
 

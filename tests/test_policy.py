@@ -443,16 +443,19 @@ def test_a_predicted_wall_across_an_observed_free_door_does_not_block_the_plan()
 
 
 def _seen_target(distance_m: float):
-    """A map where the agent (at x = 1 m, y = 2 m) has seen 1.5 × the default stop rule's
-    points of class 1 at ``distance_m`` ahead, with μ agreeing."""
+    """A map where the agent (at x = 1 m, y = 2 m) has seen 1.5 × the shipped segmenter's stop
+    rule's points of class 1 at ``distance_m`` ahead, with μ agreeing."""
     from policy.agent import AgentConfig, GridFrame, MapView, MultiObjectAgent, StopConfig
+    from policy.stop_calibration import stop_for
+
+    stop, _ = stop_for(StopConfig(), "learned", "weights/segmenter_paths.pt")
 
     h, w = 40, 60
     frame = GridFrame(np.zeros(2), 0.1, (h, w))
     labels = np.zeros((3, h, w), np.int32)
     col = int((1.0 + distance_m) / 0.1)
     # on the object's surface (4 cells)
-    labels[1, 19:21, col : col + 2] = int(np.ceil(1.5 * StopConfig().min_points / 4))
+    labels[1, 19:21, col : col + 2] = int(np.ceil(1.5 * stop.min_points / 4))
     mu = np.full((3, h, w), 1 / 3)
     mu[1, 19:21, col : col + 2] = 0.4
     obstacles = labels.sum(0) > 0
@@ -464,7 +467,7 @@ def _seen_target(distance_m: float):
         unknown=np.zeros((h, w), bool),
         labels=labels,
     )
-    agent = MultiObjectAgent([1], frame, np.ones((h, w), bool), frame, AgentConfig())
+    agent = MultiObjectAgent([1], frame, np.ones((h, w), bool), frame, AgentConfig(stop=stop))
     return agent, view, np.array([1.0, 2.0, 0.0])
 
 
@@ -485,6 +488,42 @@ def test_the_stop_rule_fires_on_a_target_seen_within_a_metre_not_at_three():
     assert not agent.should_stop(pose, view)
     view.mu[1, 19:21, 16:18] = 0.8
     assert agent.should_stop(pose, view)
+
+
+def test_stop_thresholds_come_from_the_calibration_beside_the_segmenter(tmp_path):
+    from policy.agent import PolicyConfigError, StopConfig
+    from policy.stop_calibration import calibration_path, stop_for, write_calibration
+
+    seg = tmp_path / "seg.pt"
+    assert calibration_path("learned", seg) == tmp_path / "seg.stop.json"
+    assert calibration_path("gt", seg).name == "gt_labels.stop.json"
+    # no calibration: the error names the file and both ways out; nothing is guessed
+    with pytest.raises(PolicyConfigError, match=r"seg\.stop\.json does not exist.*write=true"):
+        stop_for(StopConfig(), "learned", seg)
+    # an unset rule cannot be applied either
+    with pytest.raises(PolicyConfigError, match="min_points, min_share, min_mu unset"):
+        StopConfig().passes(np.ones(1), np.ones(1), np.ones(1))
+    write_calibration(
+        calibration_path("learned", seg),
+        {"min_points": 123, "min_share": 0.25, "min_mu": 0.1, "precision": 0.9},
+        {"data": "x.h5"},
+    )
+    stop, source = stop_for(StopConfig(), "learned", seg)
+    assert (stop.min_points, stop.min_share, stop.min_mu) == (123, 0.25, 0.1)
+    assert source == tmp_path / "seg.stop.json" and stop.distance_m == StopConfig().distance_m
+    # a threshold the caller set wins; the rest come from the file
+    stop, _ = stop_for(StopConfig(min_share=0.5), "learned", seg)
+    assert (stop.min_points, stop.min_share) == (123, 0.5)
+    # all set: the file is not read
+    full = StopConfig(min_points=1, min_share=0.0, min_mu=0.0)
+    assert stop_for(full, "learned", tmp_path / "other.pt") == (full, None)
+    # a broken file says so
+    (tmp_path / "bad.stop.json").write_text('{"min_points": 5}')
+    with pytest.raises(PolicyConfigError, match="bad.stop.json: not a stop calibration"):
+        stop_for(StopConfig(), "learned", tmp_path / "bad.pt")
+    # the shipped segmenters carry theirs
+    for shipped in ("weights/segmenter_paths.pt", "weights/segmenter.pt"):
+        assert not stop_for(StopConfig(), "learned", shipped)[0].unset()
 
 
 def test_observation_counts_put_points_in_their_world_cells():
@@ -558,6 +597,37 @@ def test_stop_calibration_finds_the_thresholds_that_separate_the_classes():
     assert out["positives"] == int(truth.sum()) and out["pairs"] == 400
     # the thesis rule ignores the points: μ is noise here
     assert out["thesis_rule"]["f_beta"] < 0.6
+
+
+def test_stop_calibration_with_a_precision_floor_takes_the_highest_recall_above_it():
+    from policy.agent import PolicyConfigError
+    from policy.stop_calibration import CalibrationConfig, calibrate
+
+    rng = np.random.default_rng(1)
+    truth = rng.random(2000) < 0.2
+    # negatives overlap the positives: a third of them see 20–300 points of the class, much of
+    # what was seen there (a segmenter's mistakes)
+    over = rng.random(2000) < 0.3
+    points = np.where(
+        truth,
+        rng.integers(25, 2000, 2000),
+        np.where(over, rng.integers(20, 300, 2000), rng.integers(0, 16, 2000)),
+    )
+    share = np.where(truth | over, rng.uniform(0.2, 1.0, 2000), rng.uniform(0.0, 0.5, 2000))
+    stats = np.stack([points, share, np.zeros(2000)], 1).astype(float)
+    loose = calibrate(stats, truth, CalibrationConfig(beta=2.0))  # recall weighs more
+    cfg = CalibrationConfig(beta=2.0, min_precision=0.95)
+    out = calibrate(stats, truth, cfg)
+    c = out["chosen"]
+    assert loose["chosen"] == loose["best"] and loose["best"]["precision"] < 0.95
+    assert c["precision"] >= 0.95 and c["recall"] > 0.5
+    assert c["min_points"] > loose["best"]["min_points"]
+    assert all(g["recall"] <= c["recall"] for g in out["grid"] if g["precision"] >= 0.95)
+    assert "precision >= 0.95" in out["chosen_by"]
+    with pytest.raises(PolicyConfigError, match="no threshold of the grid reaches precision"):
+        calibrate(
+            stats, truth, CalibrationConfig(min_precision=0.95, min_points=[1], min_share=[0.0])
+        )
 
 
 def test_an_instance_reached_without_the_task_registering_it_is_left_out():

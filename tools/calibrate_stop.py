@@ -5,13 +5,18 @@ of the thesis's rule (μ ≥ 0.75 within reach); prints JSON, writes it with a p
     python tools/calibrate_stop.py data=outputs/map_data/val.h5 checkpoints=weights/l2m_baseline
     python tools/calibrate_stop.py segmentation=gt        # with the simulator's labels
 
-The windows need RGB for ``segmentation=learned`` (collect with ``rgb=true``). The chosen
-thresholds go to ``agent.stop.min_points`` / ``min_share`` / ``min_mu`` (see docs/policy.md).
+The windows need RGB for ``segmentation=learned`` (collect with ``rgb=true``). With
+``write=true`` the chosen thresholds (``min_precision=0.8``: the highest recall at that precision;
+else the best F_beta) are stored beside the segmenter (``<segmenter>.stop.json``; for
+``segmentation=gt`` ``weights/gt_labels.stop.json``), where the evaluation's agent takes them
+from unless ``agent.stop.min_points`` / ``min_share`` / ``min_mu`` are set (docs/policy.md).
 """
 
 from __future__ import annotations
 
 import json
+import sys
+import time
 from pathlib import Path
 
 import hydra
@@ -24,7 +29,7 @@ from omegaconf import DictConfig
 from mapping.evaluate import load_ensemble
 from mapping.train import segmenter_for
 from mjnav.cli import run_tool
-from policy.stop_calibration import CalibrationConfig
+from policy.stop_calibration import CalibrationConfig, calibration_path, write_calibration
 from policy.stop_calibration import run as calibrate
 
 matplotlib.use("Agg")
@@ -42,6 +47,24 @@ def run(cfg: CalibrationConfig) -> dict:
     folder = Path(cfg.output)
     folder.mkdir(parents=True, exist_ok=True)
     np.savez_compressed(folder / "statistics.npz", stats=stats, truth=truth)
+    if cfg.write:
+        out["written"] = str(
+            write_calibration(
+                calibration_path(cfg.segmentation, cfg.segmenter),
+                out["chosen"],
+                {
+                    "chosen_by": out["chosen_by"],
+                    "windows": out["windows"],
+                    "pairs": out["pairs"],
+                    "positives": out["positives"],
+                    "date": time.strftime("%Y-%m-%d"),
+                    "command": "python tools/calibrate_stop.py " + " ".join(sys.argv[1:]),
+                }
+                | {
+                    k: getattr(cfg, k) for k in ("data", "checkpoints", "segmentation", "segmenter")
+                },
+            )
+        )
     tmp = folder / "calibration.json.tmp"
     tmp.write_text(json.dumps(out | {"config": vars(cfg)}, indent=1))
     tmp.replace(folder / "calibration.json")
@@ -54,10 +77,8 @@ def run(cfg: CalibrationConfig) -> dict:
         alpha=0.5,
         label="evidence rule grid",
     )
-    b, t = out["best"], out["thesis_rule"]
-    ax.scatter(
-        [b["recall"]], [b["precision"]], c="r", label=f"chosen (F{cfg.beta:g} {b['f_beta']:.2f})"
-    )
+    b, t = out["chosen"], out["thesis_rule"]
+    ax.scatter([b["recall"]], [b["precision"]], c="r", label=f"chosen ({out['chosen_by']})")
     ax.scatter([t["recall"]], [t["precision"]], c="k", marker="x", label="thesis μ ≥ 0.75")
     ax.set(xlabel="recall", ylabel="precision", title=f"own stop on {out['windows']} val windows")
     ax.legend(fontsize=7)

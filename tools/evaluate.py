@@ -68,6 +68,7 @@ from policy.maps import (
     TrueMaps,
 )
 from policy.protocol import Recorder, ResultsLog, run_workers, select_episodes, split_by_house
+from policy.stop_calibration import stop_for
 
 
 @dataclass
@@ -80,7 +81,11 @@ class EvaluateConfig:
     checkpoints: str = "weights/l2m_baseline_paths"
     model: dict = field(default_factory=dict)  # expected model config fields (e.g. lstm: true)
     segmentation: str = "learned"  # learned (the segmenter on RGB) or gt (simulator labels)
-    segmenter: str = "weights/segmenter_paths.pt"  # (agent.stop is calibrated for it)
+    segmenter: str = "weights/segmenter_paths.pt"
+    # the own stop's thresholds that agent.stop leaves unset come from this calibration; empty:
+    # the one stored beside the segmenter (<segmenter>.stop.json; weights/gt_labels.stop.json for
+    # segmentation=gt), written by tools/calibrate_stop.py write=true
+    stop_calibration: str = ""
     predict_every: int = 1  # the ensemble predicts every k steps (1: every step, the thesis)
     precision: str = "fp32"  # the networks' inference: fp32, or bf16 (≈ 2× faster with AMX)
     # l2m: where the agent observed labelled points, μ is revised by them, the prediction
@@ -167,6 +172,12 @@ def map_source(cfg: EvaluateConfig, camera_height_m: float) -> MapSource:
         prediction_points=cfg.prediction_points,
         **kw,
     )
+
+
+def own_stop_thresholds_used(cfg: EvaluateConfig) -> bool:
+    """Whether the run's agents decide their own stops on observed evidence (the thresholds of
+    ``agent.stop`` matter): a learned or projected map, own-stop runs, the evidence rule."""
+    return cfg.method != "oracle" and False in cfg.oracle_stop and cfg.agent.stop.rule == "evidence"
 
 
 def _sim(cfg: EvaluateConfig) -> SimConfig:
@@ -276,6 +287,12 @@ def run(cfg: EvaluateConfig) -> Path:
     record = {(e.episode_id, s) for e in eps[: cfg.videos] for s in cfg.oracle_stop}
     if cfg.method == "l2m":  # a wrong checkpoint fails here, not in every worker
         load_ensemble(cfg.checkpoints, cfg.model)
+    if own_stop_thresholds_used(cfg):  # the thresholds for the agent's labels
+        stop, source = stop_for(
+            cfg.agent.stop, cfg.segmentation, cfg.segmenter, cfg.stop_calibration
+        )
+        cfg.agent = replace(cfg.agent, stop=stop)
+        cfg.stop_calibration = str(source or cfg.stop_calibration)
     (out / "config.json").write_text(json.dumps(asdict(cfg), indent=1, default=str))
     Recorder(out, category_palette()).sweep()
     houses = len({e.scene_id for e, _ in todo})

@@ -2,7 +2,8 @@
 
     python tools/plot_sweep.py sweep_dir=outputs/sweeps/<stamp> kind=loss_weights   (or losses, lstm)
 
-Writes <sweep_dir>/<kind>.png and <kind>.json.
+Writes <sweep_dir>/<kind>.png and <kind>.json; ``definition=l2m`` (default: L2M's 9 semantic classes,
+as thesis table 4.2) or ``mjnav`` (every class present).
 """
 
 from __future__ import annotations
@@ -29,6 +30,7 @@ TITLES = {
 class PlotSweepConfig:
     sweep_dir: str = "???"
     kind: str = "loss_weights"
+    definition: str = "l2m"  # l2m: L2M's 9 semantic classes (table 4.2); mjnav: every class present
 
 
 ConfigStore.instance().store(name="plot_sweep_schema", node=PlotSweepConfig)
@@ -42,9 +44,12 @@ def main(cfg: DictConfig) -> None:
     runs = read_runs(c.sweep_dir)
     if not runs:
         sys.exit(f"error: no finished runs (config.json + metrics.jsonl) below {c.sweep_dir}")
-    summary = summarise(runs, c.kind)
+    try:
+        summary = summarise(runs, c.kind, c.definition)
+    except ValueError as e:
+        sys.exit(f"error: {e}")
     out = Path(c.sweep_dir)
-    plot(summary, TITLES[c.kind], out / f"{c.kind}.png")
+    plot(summary, f"{TITLES[c.kind]}, {c.definition} F1", out / f"{c.kind}.png")
     (out / f"{c.kind}.json").write_text(json.dumps(summary, indent=1))
     for name, s in summary.items():
         print(
