@@ -30,10 +30,16 @@ from mjnav.task.episode import save_episodes
 from mjnav.task.generate import EpisodesConfig, scene_episodes
 from mjnav.task.goals import SceneGoals
 from mjnav.task.tracker import EpisodeTracker, TaskConfig
-from policy.agent import AgentConfig, StopConfig
+from policy.agent import THRESHOLDS, AgentConfig, StopConfig
 from policy.engine import Engine, Job, LoopConfig, pose_from_gps
 from policy.maps import HouseTruth, L2MMaps, ProjectionMaps, TrueMaps
 from policy.protocol import ResultsLog, select_episodes, split_by_house
+from policy.stop_calibration import (
+    GT_CALIBRATION,
+    read_calibration,
+    stop_for,
+    write_calibration,
+)
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -100,8 +106,11 @@ def _jobs(scene_dirs, episodes, task: TaskConfig, modes=(False, True)) -> list[J
 
 
 def _run(jobs, source, cfg: LoopConfig, agent=None, sim=None):
+    """The engine on ``jobs``; the own stop's thresholds those of the simulator's labels (what
+    the evaluation takes for ``segmentation=gt``)."""
     sim = sim or SimConfig(num_workers=0)
-    engine = Engine(functools.partial(MjNavVectorEnv, cfg=sim), source, agent or AgentConfig(), cfg)
+    agent = agent or AgentConfig(stop=stop_for(StopConfig(), "gt", "")[0])
+    engine = Engine(functools.partial(MjNavVectorEnv, cfg=sim), source, agent, cfg)
     return engine.run(jobs), engine
 
 
@@ -202,8 +211,33 @@ def test_l2m_and_frontier_agents_run_with_real_maps(bundle, episodes_file, tmp_p
         )
         (r,) = [json.loads(s) for s in (out / "results.jsonl").read_text().splitlines()]
         assert r["method"] == method and r["steps"] <= 30
+        # the own stop ran on the thresholds calibrated for the simulator's labels, recorded
+        run_cfg = json.loads((out / "config.json").read_text())
+        assert run_cfg["stop_calibration"] == GT_CALIBRATION
+        stop = run_cfg["agent"]["stop"]
+        assert {k: stop[k] for k in THRESHOLDS} == read_calibration(GT_CALIBRATION)
         timing = json.loads((out / "timing.json").read_text())
         assert timing["share"]["mapping"] > 0 and timing["env_steps"] == r["steps"]
+    # another calibration file, and a threshold given on the command line beside it
+    mine = tmp_path / "mine.stop.json"
+    write_calibration(mine, {"min_points": 7, "min_share": 0.125, "min_mu": 0.5}, {})
+    _evaluate(
+        bundle,
+        episodes_file,
+        tmp_path / "mine",
+        "method=frontier",
+        "segmentation=gt",
+        f"stop_calibration={mine}",
+        "agent.stop.min_share=0.25",
+        "num_episodes=1",
+        "oracle_stop=[false]",
+        "videos=0",
+        "task.max_steps_per_target=5",
+    )
+    run_cfg = json.loads((tmp_path / "mine" / "config.json").read_text())
+    stop = run_cfg["agent"]["stop"]
+    assert (stop["min_points"], stop["min_share"], stop["min_mu"]) == (7, 0.25, 0.5)
+    assert run_cfg["stop_calibration"] == str(mine)
 
 
 def test_batched_engine_gives_the_per_house_loops_results(bundle, episodes_file, tmp_path):
@@ -315,6 +349,11 @@ def test_bad_input_is_named(bundle, episodes_file, tmp_path):
         (["method=random"], "method"),
         (["loop.schedule=fast"], "loop.schedule"),
         (["checkpoints=" + str(tmp_path)], "member"),
+        # a segmenter without a stop calibration: refused with the command that makes one
+        (
+            ["method=frontier", f"segmenter={tmp_path / 'mine.pt'}"],
+            "mine.stop.json does not exist",
+        ),
     ]:
         proc = _evaluate(bundle, episodes_file, tmp_path / "out", *overrides, check=False)
         assert proc.returncode == 1, overrides

@@ -113,6 +113,41 @@ def test_accumulated_projection_registers_past_frames_in_the_current_frame():
         assert semantic[0, 1, 3].max() == pytest.approx(1.0)
 
 
+def test_accumulated_projection_equals_moving_every_pixel_of_every_past_frame():
+    """The window projection (visible points kept once, re-binned per step) against L2M's
+    formulation written out: at step t every pixel of frames 0..t moved into t's frame and
+    projected, invalid ones dropped there — on frames with holes (depth 0), points above the
+    agent, and turns."""
+    from mapping.projection import backproject, relative_pose, transform_points
+
+    g = torch.Generator().manual_seed(0)
+    b, t = 3, 5
+    K = _K()
+    depth = 0.3 + 6.0 * torch.rand(b, t, 128, 128, generator=g)
+    depth[torch.rand(b, t, 128, 128, generator=g) < 0.1] = 0.0  # holes
+    depth[:, :, :20] = 9.0  # the top rows: far and high, above the agent
+    labels = torch.randint(0, CFG.num_classes, (b, t, 128, 128), generator=g)
+    poses = torch.cumsum(0.3 * torch.randn(b, t, 3, generator=g), 1)
+    spatial, semantic = accumulated_projection(depth, K, labels, poses, CFG)
+    pts = backproject(depth.flatten(0, 1), K).view(b, t, -1, 3)
+    for now in range(t):
+        moved = torch.cat(
+            [
+                transform_points(pts[:, k], relative_pose(poses[:, k], poses[:, now]))
+                for k in range(now + 1)
+            ],
+            1,
+        )
+        counts, hist = project(None, None, labels[:, : now + 1].reshape(b, -1), CFG, moved)
+        occupied = counts[:, OCCUPIED] > 0
+        free = (counts[:, FREE] > 0) & ~occupied
+        want = torch.stack([~(occupied | free), occupied, free], 1).float()
+        assert torch.equal(spatial[:, now], want)
+        want_sem = hist / hist.sum(1, keepdim=True).clamp(min=1.0)
+        torch.testing.assert_close(semantic[:, now], want_sem, rtol=0, atol=1e-6)
+        assert occupied.any() and free.any()
+
+
 def test_ego_to_global_registration_and_back_is_the_identity():
     torch.manual_seed(0)
     yy, xx = torch.meshgrid(torch.arange(32.0), torch.arange(32.0), indexing="ij")
