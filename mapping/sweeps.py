@@ -67,6 +67,44 @@ def summarise(runs: list[dict], kind: str, definition: str = "l2m") -> dict[str,
     return dict(sorted(out.items()))
 
 
+def paired_by_seed(
+    runs: list[dict], kind: str, reference: str, definition: str = "l2m", level: float = 0.95
+) -> dict[str, dict[str, list[float]]]:
+    """Setting → its difference from ``reference`` in spatial and object F1, paired by seed (a
+    seed fixes the initial weights and the order of the windows, so runs of one seed differ only
+    in the setting): the mean over the shared seeds and its ``level`` t-interval, [mean, lo, hi]
+    (lo = hi = mean with one seed)."""
+    from scipy import stats
+
+    label, suffix = SETTINGS[kind], DEFINITIONS[definition]
+    by = defaultdict(dict)
+    for r in runs:
+        by[label(r["config"])][r["config"]["seed"]] = r["last"]
+    if reference not in by:
+        raise ValueError(f"no runs of the reference setting {reference!r}; have {sorted(by)}")
+    out = {}
+    for setting, seeds in sorted(by.items()):
+        if setting == reference:
+            continue
+        shared = sorted(set(seeds) & set(by[reference]))
+        row = {}
+        for key, name in (("occupancy", "spatial_f1"), ("semantic", "object_f1")):
+            d = np.array(
+                [
+                    seeds[k][key + suffix]["f1"] - by[reference][k][key + suffix]["f1"]
+                    for k in shared
+                ]
+            )
+            half = (
+                stats.t.ppf(0.5 + level / 2, len(d) - 1) * d.std(ddof=1) / np.sqrt(len(d))
+                if len(d) > 1
+                else 0.0
+            )
+            row[name] = [float(d.mean()), float(d.mean() - half), float(d.mean() + half)]
+        out[setting] = row | {"seeds": len(shared)}
+    return out
+
+
 def plot(summary: dict[str, dict[str, float]], title: str, path: str | Path) -> None:
     """Two panels, spatial and object mean F1 per setting (± std over seeds), each scaled to
     its own data: undertrained CPU runs have object F1 of a few percent."""

@@ -259,9 +259,11 @@ def test_auroc_by_hand_and_evaluation_reports_every_figure(map_data, tmp_path):
 
 
 def test_sweep_runs_are_grouped_by_setting_and_plotted(tmp_path):
-    from mapping.sweeps import plot, read_runs, summarise
+    from mapping.sweeps import paired_by_seed, plot, read_runs, summarise
 
-    for k, (lam, f1) in enumerate([(1.0, 0.2), (1.0, 0.4), (10.0, 0.6)]):
+    for k, (lam, f1, seed) in enumerate(
+        [(1.0, 0.2, 0), (1.0, 0.4, 1), (10.0, 0.6, 0), (10.0, 0.5, 1)]
+    ):
         job = tmp_path / str(k)
         job.mkdir()
         (job / "config.json").write_text(
@@ -274,6 +276,7 @@ def test_sweep_runs_are_grouped_by_setting_and_plotted(tmp_path):
                         "semantic": "ce",
                     },
                     "model": {"lstm": False},
+                    "seed": seed,
                 }
             )
         )
@@ -295,10 +298,16 @@ def test_sweep_runs_are_grouped_by_setting_and_plotted(tmp_path):
     assert (
         summary["λs/λo=1"]["spatial_f1"] == pytest.approx(0.4) and summary["λs/λo=1"]["seeds"] == 2
     )
-    assert summary["λs/λo=10"]["object_f1"] == pytest.approx(0.15)
+    assert summary["λs/λo=10"]["object_f1"] == pytest.approx(0.1375)
     mjnav = summarise(read_runs(tmp_path), "loss_weights", "mjnav")
     assert mjnav["λs/λo=1"]["spatial_f1"] == pytest.approx(0.3)
-    assert mjnav["λs/λo=10"]["object_f1"] == pytest.approx(0.3)
+    assert mjnav["λs/λo=10"]["object_f1"] == pytest.approx(0.275)
+    # λ10 − λ1 per seed: 0.4 and 0.1 → mean 0.25, t(1) interval ± 12.706 × 0.15
+    d = paired_by_seed(read_runs(tmp_path), "loss_weights", "λs/λo=1")["λs/λo=10"]
+    assert d["seeds"] == 2
+    assert d["spatial_f1"] == pytest.approx([0.25, 0.25 - 1.906, 0.25 + 1.906], abs=1e-3)
+    with pytest.raises(ValueError, match="reference setting"):
+        paired_by_seed(read_runs(tmp_path), "loss_weights", "λs/λo=3")
     # a run recorded before the L2M metrics existed is named, not averaged in as zero
     (tmp_path / "0" / "metrics.jsonl").write_text(
         json.dumps({"epoch": 1, "occupancy": {"f1": 0.2}, "semantic": {"f1": 0.1}}) + "\n"

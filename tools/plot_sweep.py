@@ -17,8 +17,10 @@ import hydra
 from hydra.core.config_store import ConfigStore
 from omegaconf import DictConfig, OmegaConf
 
-from mapping.sweeps import SETTINGS, plot, read_runs, summarise
+from mapping.sweeps import SETTINGS, paired_by_seed, plot, read_runs, summarise
 
+# the thesis's baseline setting of each sweep: the others are compared with it
+REFERENCES = {"loss_weights": "λs/λo=1", "losses": "ce/ce", "lstm": "no LSTM"}
 TITLES = {
     "loss_weights": "Figure 4.2: loss weights",
     "losses": "Figure 4.3: loss functions",
@@ -31,6 +33,7 @@ class PlotSweepConfig:
     sweep_dir: str = "???"
     kind: str = "loss_weights"
     definition: str = "l2m"  # l2m: L2M's 9 semantic classes (table 4.2); mjnav: every class present
+    reference: str = ""  # differences from this setting, paired by seed; empty: the kind's default
 
 
 ConfigStore.instance().store(name="plot_sweep_schema", node=PlotSweepConfig)
@@ -44,16 +47,25 @@ def main(cfg: DictConfig) -> None:
     runs = read_runs(c.sweep_dir)
     if not runs:
         sys.exit(f"error: no finished runs (config.json + metrics.jsonl) below {c.sweep_dir}")
+    reference = c.reference or REFERENCES[c.kind]
     try:
         summary = summarise(runs, c.kind, c.definition)
+        paired = paired_by_seed(runs, c.kind, reference, c.definition)
     except ValueError as e:
         sys.exit(f"error: {e}")
     out = Path(c.sweep_dir)
     plot(summary, f"{TITLES[c.kind]}, {c.definition} F1", out / f"{c.kind}.png")
-    (out / f"{c.kind}.json").write_text(json.dumps(summary, indent=1))
+    blob = {"definition": c.definition, "settings": summary, f"minus {reference}": paired}
+    (out / f"{c.kind}.json").write_text(json.dumps(blob, indent=1))
     for name, s in summary.items():
         print(
             f"{name}: spatial F1 {s['spatial_f1']:.3f} ± {s['spatial_f1_std']:.3f}, object F1 {s['object_f1']:.3f} ± {s['object_f1_std']:.3f} ({s['seeds']} seeds)"
+        )
+    for name, d in paired.items():
+        sp, ob = d["spatial_f1"], d["object_f1"]
+        print(
+            f"{name} − {reference}, paired by seed (95 % t-interval, {d['seeds']} seeds): "
+            f"spatial {sp[0]:+.3f} [{sp[1]:+.3f}, {sp[2]:+.3f}], object {ob[0]:+.3f} [{ob[1]:+.3f}, {ob[2]:+.3f}]"
         )
     print(f"written to {out / (c.kind + '.png')}")
 
