@@ -54,7 +54,8 @@ def main(cfg: DictConfig) -> None:
     except ValueError as e:
         sys.exit(f"error: {e}")
     out = Path(c.sweep_dir)
-    plot(summary, f"{TITLES[c.kind]}, {c.definition} F1", out / f"{c.kind}.png")
+    label = "L2M's" if c.definition == "l2m" else "mjnav's"
+    plot(summary, f"{TITLES[c.kind]}, {label} definition", out / f"{c.kind}.png")
     blob = {"definition": c.definition, "settings": summary, f"minus {reference}": paired}
     (out / f"{c.kind}.json").write_text(json.dumps(blob, indent=1))
     for name, s in summary.items():
