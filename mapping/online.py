@@ -18,6 +18,8 @@ registration into the global maps (:func:`~mapping.global_map.update_many`). Wit
 
 from __future__ import annotations
 
+import copy
+
 import torch
 
 from mapping.evidence import ObservationCounts, RevisedMu, check_prediction_points
@@ -103,6 +105,16 @@ def _zero_rows(tree, i: int) -> None:
         _zero_rows(t, i)
 
 
+def _copy_row(tree, src: int, dst: int) -> None:
+    if tree is None:
+        return
+    if isinstance(tree, torch.Tensor):
+        tree[dst] = tree[src]
+        return
+    for t in tree.values() if isinstance(tree, dict) else tree:
+        _copy_row(t, src, dst)
+
+
 class OnlineMapper:
     """Global maps of ``batch`` agents, updated from each step's depth, labels and pose."""
 
@@ -157,6 +169,17 @@ class OnlineMapper:
         if self.prediction_points is not None:
             self._revised[i] = RevisedMu(self.prediction_points)
         _zero_rows(self.states, i)
+
+    def copy_row(self, src: int, dst: int) -> None:
+        """Agent ``dst`` takes agent ``src``'s whole state (global maps, observation counts,
+        the window's frames, LSTM states, revised μ, step count): fed the same observations,
+        it goes on exactly as ``src`` would."""
+        self.maps[dst] = copy.deepcopy(self.maps[src])
+        self.counts[dst] = copy.deepcopy(self.counts[src])
+        self._frames[dst] = copy.deepcopy(self._frames[src])
+        self._steps[dst] = self._steps[src]
+        self._revised[dst] = copy.deepcopy(self._revised[src])
+        _copy_row(self.states, src, dst)
 
     def mu(self, i: int) -> torch.Tensor:
         """Agent ``i``'s class probabilities (C, H, W): the fused map, revised by the labels it

@@ -444,14 +444,26 @@ class MultiObjectAgent:
         cells never observed (the frontier strategy explores them; cells the agent passed within
         ``explore_m`` of count as explored even if the camera never saw them — the floor right
         beside furniture is below its field of view)."""
+        unknown = self.look(pose, view)
+        if own_stop and self.should_stop(pose, view):
+            return STOP
+        return self.move(pose, view, unknown, collided)
+
+    def look(self, pose: np.ndarray, view: MapView) -> np.ndarray | None:
+        """The first part of :meth:`act`: take in the step's maps; the cells still to explore
+        (or None). Then :meth:`should_stop` may be asked, then :meth:`move`."""
         self.observe(view)
         unknown = view.unknown
         if unknown is not None and unknown.shape != self.free.shape:
             unknown = None
         if unknown is not None:
             unknown = unknown & ~self._passed(pose, unknown.shape)
-        if own_stop and self.should_stop(pose, view):
-            return STOP
+        return unknown
+
+    def move(
+        self, pose: np.ndarray, view: MapView, unknown: np.ndarray | None, collided: bool
+    ) -> int:
+        """The rest of :meth:`act` when the agent does not stop: plan (when due) and step."""
         if self.will_plan:
             self._plan(pose, view, unknown)
         self.steps_since_plan += 1

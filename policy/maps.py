@@ -11,7 +11,7 @@ the true, finer navigation grid; projection-only maps explore frontiers.
     ProjectionMaps   the depth/label projection alone, no prediction — the frontier baseline
     TrueMaps         the ground-truth semantic map and navigation grid — the oracle baseline
 
-Adding a method = adding a class with these five methods (and a name in :data:`SOURCES`).
+Adding a method = adding a class with these six methods (and a name in :data:`SOURCES`).
 """
 
 from __future__ import annotations
@@ -124,6 +124,12 @@ class MapSource:
     def view(self, i: int, sigma: bool) -> MapView:
         raise NotImplementedError
 
+    def copy(self, src: int, dst: int) -> None:
+        """Row ``dst`` takes row ``src``'s maps: fed the same observations from here on, it
+        gives the same views (the engine runs an episode's two stop modes as one until they
+        part, then copies)."""
+        raise NotImplementedError
+
     def agent(self, targets: list[int], truth: HouseTruth, cfg: AgentConfig) -> MultiObjectAgent:
         """A new episode's agent: plans on its own free-space map (updated from the views),
         everything unknown is free at first."""
@@ -167,6 +173,9 @@ class _OnlineMaps(MapSource):
 
     def reset(self, i: int, truth: HouseTruth) -> None:
         self.mapper.reset(i, tuple(truth.frame.origin), truth.frame.shape)
+
+    def copy(self, src: int, dst: int) -> None:
+        self.mapper.copy_row(src, dst)
 
     def step(self, agents, obs, poses) -> None:
         labels = self.mapper.labels(obs.get("rgb"), obs["semantic"])
@@ -231,6 +240,9 @@ class TrueMaps(MapSource):
 
     def step(self, agents, obs, poses) -> None:
         pass
+
+    def copy(self, src: int, dst: int) -> None:
+        self.truths[dst] = self.truths[src]
 
     def view(self, i: int, sigma: bool) -> MapView:
         t = self.truths[i]

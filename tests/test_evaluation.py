@@ -276,6 +276,55 @@ def test_batched_engine_gives_the_per_house_loops_results(bundle, episodes_file,
             assert a["success"] == b["success"] and a["progress"] == b["progress"]
 
 
+def test_shared_prefixes_give_each_job_the_result_it_gets_alone(bundle, episodes_file, tmp_path):
+    """An episode's two stop modes run as one agent until the own stop fires or the oracle
+    stop registers a target, then part (env, maps and agent copied): every job's result is the
+    one it gets run apart, with fewer env-steps simulated — for each kind of map source (the
+    learned one with LSTM states, the projection, the true map)."""
+    _, eps = episodes_file
+    task = TaskConfig(max_steps_per_target=40)
+    ens = L2MMaps(
+        __import__("mapping.evaluate", fromlist=["load_ensemble"]).load_ensemble(
+            _tiny_ensemble(tmp_path / "ens")
+        ),
+        ProjectionConfig(),
+    )
+    parted = {"own_stop": 0, "oracle_stop": 0}
+    # an own stop that reaches farther than the success distance stops before the oracle
+    # stop registers anything: the other way of parting
+    gt = stop_for(StopConfig(), "gt", "")[0]
+    early = AgentConfig(stop=replace(gt, distance_m=2.5))
+    for source, agent in (
+        (TrueMaps(), None),
+        (TrueMaps(), early),
+        (ens, None),
+        (ProjectionMaps(ProjectionConfig()), early),
+    ):
+        apart, e0 = _run(
+            _jobs([bundle.path], eps, task),
+            source,
+            LoopConfig(in_flight=3, share_prefix=False),
+            agent=agent,
+        )
+        shared, e1 = _run(
+            _jobs([bundle.path], eps, task),
+            source,
+            LoopConfig(in_flight=3, share_prefix=True),
+            agent=agent,
+        )
+        for a, b in zip(shared, apart, strict=True):
+            assert {k: v for k, v in a.items() if not isinstance(v, float)} == {
+                k: v for k, v in b.items() if not isinstance(v, float)
+            }, source.name
+            assert a["path_length_m"] == pytest.approx(b["path_length_m"], abs=1e-4)
+        steps = sum(r["steps"] for r in apart)
+        assert e0.timing.job_steps == e0.timing.env_steps == steps
+        assert e1.timing.job_steps == steps and e1.timing.env_steps < steps, source.name
+        for k, n in e1.timing.parted.items():
+            parted[k] += n
+    assert parted["own_stop"] > 0 and parted["oracle_stop"] > 0  # both ways of parting ran
+
+
 def test_the_users_agent_settings_reach_the_agent(bundle, episodes_file):
     seen = []
 

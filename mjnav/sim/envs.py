@@ -8,6 +8,7 @@ renderer, agents invisible to each other). Observations go straight into the buf
 
 from __future__ import annotations
 
+import copy
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -176,6 +177,7 @@ class EnvGroup:
         ]
         self.start = np.zeros((self.n, 3))
         self.rngs = [np.random.default_rng(i) for i in range(self.n)]
+        self.idle = np.zeros(self.n, bool)  # envs not rendered (set_idle), until reset or copied
         self._starts = [self._start_cells(w) for w in self.worlds]
 
     def open_renderers(self) -> None:
@@ -212,8 +214,33 @@ class EnvGroup:
                 yaw = self.rngs[env].uniform(-np.pi, np.pi)
             self.worlds[w].set_pose(a, float(x), float(y), float(yaw))
             self.start[env] = (x, y, yaw)
+        self.idle[envs] = False
         self.buffers["collided"][envs] = False
         self.observe()
+
+    def copy_envs(self, src: list[int], dst: list[int]) -> None:
+        """Env ``dst[j]`` becomes a copy of env ``src[j]`` (the same house): the agent's physical
+        state, the episode's start (GPS and compass go on from it), the noise generator's state
+        and the current observations. From here on it evolves as ``src[j]`` would under the
+        same actions."""
+        for s_, d in zip(src, dst, strict=True):
+            (ws, a_s), (wd, a_d) = self.slots[s_], self.slots[d]
+            if ws != wd:
+                raise ConfigError(
+                    f"copy_envs: env {s_} and env {d} are in different houses; an env can only "
+                    "take the state of an env of its own house"
+                )
+            self.worlds[ws].copy_agent(a_s, a_d)
+            self.start[d] = self.start[s_]
+            self.rngs[d] = copy.deepcopy(self.rngs[s_])
+            self.idle[d] = False
+            for buf in self.buffers.values():
+                buf[d] = buf[s_]
+
+    def set_idle(self, envs: list[int], idle: bool = True) -> None:
+        """Envs whose observations nobody reads (``idle``): not rendered until they are reset,
+        copied into or set busy again; their buffers keep the last images."""
+        self.idle[envs] = idle
 
     def step(self, actions: np.ndarray) -> None:
         noise = self.cfg.noise.actuation_frac
@@ -253,7 +280,13 @@ class EnvGroup:
             idx = slice(envs[0], envs[-1] + 1) if contiguous else envs
             out = {k: b[k][idx] if contiguous else np.empty_like(b[k][idx]) for k in names}
             self.renderers[w].render(
-                world.data, poses, out["depth"], out["instance"], out["semantic"], out.get("rgb")
+                world.data,
+                poses,
+                out["depth"],
+                out["instance"],
+                out["semantic"],
+                out.get("rgb"),
+                skip=self.idle[envs] if self.idle[envs].any() else None,
             )
             self._finish_depth(envs, out["depth"])
             if not contiguous:  # scenes interleaved across envs: scatter

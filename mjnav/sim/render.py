@@ -231,7 +231,13 @@ class BatchRenderer:
         r0 = (self.rows - 1 - row) * self.height
         return slice(r0, r0 + self.height), slice(col * self.width, (col + 1) * self.width)
 
-    def _draw(self, data: mujoco.MjData, scenes: list[mujoco.MjvScene], segment: bool) -> None:
+    def _draw(
+        self,
+        data: mujoco.MjData,
+        scenes: list[mujoco.MjvScene],
+        segment: bool,
+        skip: np.ndarray | None = None,
+    ) -> None:
         if self.dynamic:
             mujoco.mjv_updateScene(
                 self.model,
@@ -244,6 +250,8 @@ class BatchRenderer:
             )
             self._global_segids(scenes[0])
         for k, (cam, scene) in enumerate(zip(self.cameras, scenes, strict=True)):
+            if skip is not None and skip[k]:
+                continue
             self.camera.fixedcamid = cam
             mujoco.mjv_updateCamera(self.model, data, self.camera, scene)
             scene.flags[mujoco.mjtRndFlag.mjRND_SEGMENT] = segment
@@ -262,29 +270,35 @@ class BatchRenderer:
         instance: np.ndarray,
         category: np.ndarray,
         rgb: np.ndarray | None = None,
+        skip: np.ndarray | None = None,
     ) -> None:
         """Render every camera into the (N, H, W[, 3]) output arrays (rows top-down).
 
         poses: (N, 3) camera x, y, yaw in the world (to pick the culled scene). depth: metres
-        along the optical axis, 0 where nothing lies within the far plane.
+        along the optical axis, 0 where nothing lies within the far plane. ``skip`` (N,) bool:
+        cameras not drawn (their output rows are left as they are; the others' images do not
+        depend on them).
         """
         # this renderer's GL context first: with several renderers in one thread (the engine
         # batches houses) the current context is whichever was made current last, and drawing
         # with another context's MjrContext reads its framebuffer — another house's images
         self.gl.make_current()
         scenes = self.scenes_for(poses)
-        self._draw(data, scenes, segment=True)
+        drawn = [k for k in range(len(scenes)) if skip is None or not skip[k]]
+        if not drawn:
+            return
+        self._draw(data, scenes, segment=True, skip=skip)
         mujoco.mjr_readPixels(self._rgb, self._depth, self.full_viewport, self.context)
-        for k in range(len(scenes)):  # straight from the framebuffer into the outputs
+        for k in drawn:  # straight from the framebuffer into the outputs
             rows, cols = self._tile(k)
             ids = self._segids[rows, cols][::-1]
             np.take(self.inst_lut, ids, out=instance[k])
             np.take(self.cat_lut, ids, out=category[k])
             self._linear_depth(self._depth[rows, cols][::-1], out=depth[k])
         if rgb is not None:
-            self._draw(data, scenes, segment=False)
+            self._draw(data, scenes, segment=False, skip=skip)
             mujoco.mjr_readPixels(self._rgb, None, self.full_viewport, self.context)
-            for k in range(len(scenes)):
+            for k in drawn:
                 rows, cols = self._tile(k)
                 rgb[k] = self._rgb[rows, cols][::-1]
 

@@ -275,6 +275,44 @@ class MjNavVectorEnv(gym.vector.VectorEnv):
         truncated = self.steps >= self.cfg.max_episode_steps
         return self._observations(), np.zeros(self.num_envs), terminated, truncated, self._info()
 
+    def copy_envs(self, src, dst) -> None:
+        """Env ``dst[j]`` becomes a copy of env ``src[j]`` of the same house (and render worker):
+        its agent's physical state, episode start, noise state, step count and current
+        observations; from here on it evolves as ``src[j]`` would under the same actions (the
+        evaluation runs an episode's two stop modes as one until they part)."""
+        src, dst = np.asarray(src, dtype=int), np.asarray(dst, dtype=int)
+        if src.shape != dst.shape or src.ndim != 1:
+            raise ConfigError(
+                f"copy_envs: src and dst must be equal-length lists, got {src}, {dst}"
+            )
+        both = np.concatenate([src, dst])
+        if both.size and (both.min() < 0 or both.max() >= self.num_envs):
+            raise ConfigError(f"env index out of range 0..{self.num_envs - 1}: {both.tolist()}")
+        if self.group is None:
+            for s_, d in zip(src, dst, strict=True):
+                if not any(lo <= s_ < hi and lo <= d < hi for _, _, lo, hi in self.workers):
+                    raise ConfigError(
+                        f"copy_envs: env {s_} and env {d} are rendered by different workers; "
+                        "use sim.num_workers=0 or copy within a worker's envs"
+                    )
+
+        def args(lo: int, hi: int):
+            mine = (src >= lo) & (src < hi)
+            return ((src[mine] - lo).tolist(), (dst[mine] - lo).tolist())
+
+        self._call("copy_envs", args)
+        self.steps[dst] = self.steps[src]
+
+    def set_idle(self, indices, idle: bool = True) -> None:
+        """Envs whose observations nobody reads: not rendered until reset, copied into, or set
+        busy again (``idle=False``); their observation rows keep the last images."""
+        indices = np.asarray(indices, dtype=int)
+
+        def args(lo: int, hi: int):
+            return ((indices[(indices >= lo) & (indices < hi)] - lo).tolist(), idle)
+
+        self._call("set_idle", args)
+
     def step_velocity(self, v, omega, duration_s: float):
         """Continuous control: forward speed ``v`` (N,) m/s, turn rate ``omega`` (N,) rad/s for
         ``duration_s`` seconds."""

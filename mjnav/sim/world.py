@@ -134,6 +134,45 @@ class World:
             self.data.ctrl[[a.left, a.right]] = 0.0
         mujoco.mj_forward(self.model, self.data)
 
+    def _agent_state_addresses(self, agent: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(qpos addresses, dof addresses, actuator ids) of one agent's joints and motors."""
+        m = self.model
+        if self.robot is None:
+            a = self.agents[agent]
+            return a.qpos, a.qvel, a.ctrl
+        a = self.agents[agent]
+        joints = np.unique(m.dof_jntid[a.dofs])
+        size = {
+            int(mujoco.mjtJoint.mjJNT_FREE): 7,
+            int(mujoco.mjtJoint.mjJNT_BALL): 4,
+        }
+        qpos = np.concatenate(
+            [
+                np.arange(m.jnt_qposadr[j], m.jnt_qposadr[j] + size.get(int(m.jnt_type[j]), 1))
+                for j in joints
+            ]
+        )
+        return qpos, np.asarray(a.dofs), np.array([a.left, a.right])
+
+    def copy_agent(self, src: int, dst: int) -> None:
+        """Agent ``dst`` takes agent ``src``'s physical state: joint positions (the yaw as it
+        is, not wrapped), speeds, the solver's warm start, commands. Agents do not touch each
+        other, so from here on ``dst`` moves as ``src`` would."""
+        (qs, vs, cs), (qd, vd, cd) = (
+            self._agent_state_addresses(src),
+            self._agent_state_addresses(dst),
+        )
+        d = self.data
+        d.qpos[qd] = d.qpos[qs]
+        d.qvel[vd] = d.qvel[vs]
+        d.qacc_warmstart[vd] = d.qacc_warmstart[vs]
+        d.ctrl[cd] = d.ctrl[cs]
+        if self.model.na:
+            src_act, dst_act = self.model.actuator_actadr[cs], self.model.actuator_actadr[cd]
+            keep = (src_act >= 0) & (dst_act >= 0)
+            d.act[dst_act[keep]] = d.act[src_act[keep]]
+        mujoco.mj_forward(self.model, self.data)
+
     def _contacts(self) -> np.ndarray:
         """(N,) bool: agents touching (within 3 mm of) something this sub-step."""
         hit = np.zeros(self.num_agents, dtype=bool)
