@@ -54,7 +54,9 @@ class LoopConfig:
     no_path_steps: int = 60  # this many steps without a path or goal in a row: failed, "no_path"
     stuck_window: int = 100  # moved less than ``stuck_distance_m`` over this many steps: "stuck"
     stuck_distance_m: float = 0.5
-    in_flight: int = 16  # episodes run at once (mixed schedule), or per chunk (per_house)
+    # episodes run at once (mixed schedule), or per chunk (per_house); a shared prefix counts
+    # as one until it parts (then the two go on beside the others: up to 2× this many)
+    in_flight: int = 16
     schedule: str = "mixed"  # mixed | per_house (see policy.engine)
     # an episode's two stop modes run as one agent until they part (see policy.engine); the
     # env must offer copy_envs (mjnav's does)

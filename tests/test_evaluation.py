@@ -137,7 +137,11 @@ def test_oracle_map_agent_succeeds_and_the_run_resumes(bundle, episodes_file, tm
     assert (out / "success_per_combination.png").stat().st_size > 0
     assert list(out.glob("video_*.mp4")) and list(out.glob("video_*.png"))
     timing = json.loads((out / "timing.json").read_text())
-    assert timing["env_steps"] == sum(r["steps"] for r in results)
+    # every step of every episode is counted once per stop mode; the shared prefixes of the
+    # two stop modes are simulated once
+    assert timing["job_steps"] == sum(r["steps"] for r in results)
+    assert timing["env_steps"] < timing["job_steps"]
+    assert timing["parted"]["oracle_stop"] + timing["parted"]["own_stop"] >= 1
     # resumed: nothing is run twice, and a video left half-written by a killed run is swept
     (out / ".video_val_00000:0001_ownstop.mp4.123.tmp.mp4").write_bytes(b"torn")
     _evaluate(bundle, episodes_file, out, "method=oracle", "videos=1")
@@ -257,9 +261,13 @@ def test_batched_engine_gives_the_per_house_loops_results(bundle, episodes_file,
     )
     for source in (TrueMaps(), ens):
         per_house, _ = _run(
-            _jobs(scenes, eps, task), source, LoopConfig(schedule="per_house", in_flight=2)
+            _jobs(scenes, eps, task),
+            source,
+            LoopConfig(schedule="per_house", in_flight=2, share_prefix=False),
         )
-        mixed, engine = _run(_jobs(scenes, eps, task), source, LoopConfig(in_flight=5))
+        mixed, engine = _run(
+            _jobs(scenes, eps, task), source, LoopConfig(in_flight=5, share_prefix=False)
+        )
         assert max(engine.timing.in_flight) == 5  # both houses at once, refilled
         assert len(mixed) == 12
         # the same episodes: every discrete outcome exactly (steps, targets reached, failure),
@@ -340,7 +348,7 @@ def test_the_users_agent_settings_reach_the_agent(bundle, episodes_file):
     )
     cfg.goals.switch_margin = 0.25
     jobs = _jobs([bundle.path], eps[:1], TaskConfig(max_steps_per_target=5))
-    _run(jobs, Recording(), LoopConfig(), agent=cfg)
+    _run(jobs, Recording(), LoopConfig(share_prefix=False), agent=cfg)  # an agent per job
     assert len(seen) == 2 and all(
         (c.approach_m, c.explore_m, c.stop.distance_m, c.stop.min_points, c.goals.switch_margin)
         == (0.33, 0.55, 0.8, 7, 0.25)

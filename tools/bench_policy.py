@@ -8,8 +8,12 @@ agent's env-steps/s in evaluation (ensemble + segmenter + planner + simulator) o
 default val episodes (each capped at ``max_steps`` steps: a throughput figure, not a result) for
 each engine setting of ``settings`` — ``per_house``: the earlier loop (one house at a time,
 chunks of 8 episodes, one process, torch's threads); ``batched``: ``in_flight`` episodes over
-several houses, refilled, one process per core with one torch thread each — with the share of
-the time in simulation, mapping and planning. With ``hog`` each setting runs again beside a
+several houses, refilled, one process per core with one torch thread each; ``shared``: the
+batched engine running each episode's two stop modes as one until they part (``share_prefix``)
+— with the share of the time in simulation, mapping and planning. Throughput is the episodes'
+steps per second (``job_steps_per_s``: a shared step counts for both of its stop modes; the same
+as env-steps/s without sharing); ``max_steps=0`` runs the episodes to their own step budgets, as
+the evaluation does (sharing saves less in capped episodes' place: capped, few pairs part). With ``hog`` each setting runs again beside a
 CPU-bound process that takes one core (the ratio says how the run degrades when the machine is
 shared).
 """
@@ -44,9 +48,9 @@ class BenchPolicyConfig:
     house: str = ""  # a bundle; empty: the first default val house
     repeats: int = 10
     eval_episodes: int = 16  # episodes (× 2 stop modes) of the whole-agent measurement; 0: skip
-    max_steps: int = 150  # per episode, in the whole-agent measurement
+    max_steps: int = 150  # per episode, in the whole-agent measurement; 0: the task's budget
     in_flight: int = 16  # episodes in flight per process (batched)
-    settings: list[str] = field(default_factory=lambda: ["per_house", "batched"])
+    settings: list[str] = field(default_factory=lambda: ["per_house", "batched", "shared"])
     methods: list[str] = field(default_factory=lambda: ["l2m"])
     predict_every: list[int] = field(default_factory=lambda: [1])
     precision: list[str] = field(default_factory=lambda: ["fp32"])  # of the batched engine
@@ -125,17 +129,24 @@ def _spin(stop) -> None:  # the CPU hog: one core busy until told to stop
 
 def _evaluation(cfg: BenchPolicyConfig) -> dict:
     """Whole-agent env-steps/s per method × setting × predict_every (× hog)."""
+    mixed = dict(schedule="mixed", in_flight=cfg.in_flight)
     engines = {
-        "per_house": dict(workers=1, threads=0, loop=dict(schedule="per_house", in_flight=8)),
-        "batched": dict(workers=0, threads=0, loop=dict(schedule="mixed", in_flight=cfg.in_flight)),
+        "per_house": dict(
+            workers=1, threads=0, loop=dict(schedule="per_house", in_flight=8, share_prefix=False)
+        ),
+        "batched": dict(workers=0, threads=0, loop=dict(mixed, share_prefix=False)),
+        "shared": dict(workers=0, threads=0, loop=dict(mixed, share_prefix=True)),
     }
+    unknown = set(cfg.settings) - set(engines)
+    if unknown:
+        raise ValueError(f"settings={sorted(unknown)}: use some of {', '.join(engines)}")
     res: dict = {}
     for method in cfg.methods:
         runs = [
             (k, p, setting)
             for k in (cfg.predict_every if method == "l2m" else [1])
             for setting in cfg.settings
-            for p in (cfg.precision if method != "oracle" and setting == "batched" else ["fp32"])
+            for p in (cfg.precision if method != "oracle" and setting != "per_house" else ["fp32"])
         ]
         for k, precision, name in runs:
             for hog in [False, True] if cfg.hog else [False]:
@@ -161,8 +172,8 @@ def _evaluation(cfg: BenchPolicyConfig) -> dict:
                             workers=e["workers"],
                             threads=e["threads"],
                         )
-                        ecfg.loop.schedule = e["loop"]["schedule"]
-                        ecfg.loop.in_flight = e["loop"]["in_flight"]
+                        for name_, value in e["loop"].items():
+                            setattr(ecfg.loop, name_, value)
                         ecfg.task.max_steps_total = cfg.max_steps
                         t = json.loads((evaluate_tool.run(ecfg) / "timing.json").read_text())
                 finally:
@@ -175,13 +186,13 @@ def _evaluation(cfg: BenchPolicyConfig) -> dict:
     for key in [k for k in res if not k.endswith("_hog")]:
         if key + "_hog" in res:
             res[key]["slowdown_with_hog"] = round(
-                res[key]["env_steps_per_s"] / res[key + "_hog"]["env_steps_per_s"], 2
+                res[key]["job_steps_per_s"] / res[key + "_hog"]["job_steps_per_s"], 2
             )
     base = res.get("l2m_per_house_k1")
     if base:
         for key, t in res.items():
             if key.startswith("l2m") and not key.endswith("_hog"):
-                t["speedup_vs_per_house"] = round(t["env_steps_per_s"] / base["env_steps_per_s"], 2)
+                t["speedup_vs_per_house"] = round(t["job_steps_per_s"] / base["job_steps_per_s"], 2)
     return res
 
 

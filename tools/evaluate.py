@@ -321,6 +321,13 @@ def run(cfg: EvaluateConfig) -> Path:
             "workers": len(timings),
             "env_steps": steps,
             "env_steps_per_s": steps / wall,
+            # the episodes' steps: with shared prefixes one env-step serves both stop modes
+            "job_steps": (jobs := sum(t.get("job_steps", t["env_steps"]) for t in timings)),
+            "job_steps_per_s": jobs / wall,
+            "parted": {
+                k: sum(t.get("parted", {}).get(k, 0) for t in timings)
+                for k in ("own_stop", "oracle_stop")
+            },
             "share": {
                 k: float(np.mean([t["share"].get(k, 0) for t in timings]))
                 for k in ("sim", "mapping", "planning")
