@@ -308,6 +308,43 @@ def test_partial_reset_moves_only_the_chosen_envs(bundle):
         env.close()
 
 
+@pytest.mark.parametrize("workers", [0, 2])
+def test_a_copied_env_goes_on_as_its_source_and_idle_envs_are_not_drawn(bundle, workers):
+    """copy_envs: the copy has the source's pose, start (GPS, compass) and images, and under
+    the same actions it moves and sees exactly as the source does; an idle env keeps its last
+    images while the others are drawn anew."""
+    env = MjNavVectorEnv([bundle.path] * 4, SimConfig(num_workers=workers))
+    try:
+        x, y = open_spot(bundle)
+        env.reset(options={"poses": [[x, y, 0.3], [x, y, -2.0], [x, y, 1.0], [x, y, 2.5]]})
+        for a in (MOVE_FORWARD, TURN_LEFT, MOVE_FORWARD):  # leave the start: GPS not zero
+            env.step(np.array([a, TURN_RIGHT, TURN_LEFT, a]))
+        src, dst = (2, 3) if workers else (0, 2)  # one render worker's envs (0, 1 | 2, 3)
+        env.copy_envs([src], [dst])
+        if workers:
+            with pytest.raises(ConfigError, match="different workers"):
+                env.copy_envs([0], [3])
+        for k in ("pose", "gps", "compass", "depth", "semantic"):
+            np.testing.assert_array_equal(env.buffers[k][dst], env.buffers[k][src])
+        env.set_idle([1])
+        idle_depth = env.buffers["depth"][1].copy()
+        for a in (TURN_LEFT, MOVE_FORWARD, MOVE_FORWARD, TURN_RIGHT):
+            obs, _, _, _, info = env.step(np.full(4, a))
+            for k in ("pose", "gps", "compass"):
+                np.testing.assert_array_equal(env.buffers[k][dst], env.buffers[k][src])
+            # the same camera pose drawn in another tile of the framebuffer: the rasteriser
+            # rounds a few depth values differently (≈ 3e-5 m), the labels agree
+            np.testing.assert_allclose(obs["depth"][dst], obs["depth"][src], atol=1e-4, rtol=0)
+            assert (obs["semantic"][dst] != obs["semantic"][src]).mean() < 1e-3
+        assert not np.array_equal(info["pose"][dst], info["pose"][1])
+        np.testing.assert_array_equal(obs["depth"][1], idle_depth)  # not drawn: as it was
+        env.set_idle([1], idle=False)
+        env.step(np.full(4, TURN_LEFT))
+        assert not np.array_equal(env.buffers["depth"][1], idle_depth)  # drawn again
+    finally:
+        env.close()
+
+
 @pytest.fixture(scope="module")
 def other_bundle(library, tmp_path_factory):
     from mjnav.scene.bundle import BundleConfig, write_bundle
