@@ -27,7 +27,9 @@ agent stops, or the oracle stop registers a target; until then they run as one a
 one map row, both trackers fed), with a second env and map row of the house held for it. Where
 they part, the held env takes the running env's state (``env.copy_envs``), the held row the map
 source's (``MapSource.copy``), and the own-stop agent goes on as a copy of the shared one:
-each job's result is the one it gets run alone.
+each job's result is the one it gets run alone — as far as any result of the batched engine is
+independent of what runs beside it (a job's env slot is its tile in the renderer's framebuffer,
+where a few depth values round differently; docs/policy.md).
 """
 
 from __future__ import annotations
@@ -149,10 +151,6 @@ class _Pair:
     oracle: Job  # runs; the own-stop job's tracker is fed alongside
     own: Job
 
-    @property
-    def jobs(self) -> list[Job]:
-        return [self.oracle, self.own]
-
 
 def _pairs(jobs: list[Job]) -> list[Job | _Pair]:
     """``jobs`` with each episode's own-stop and oracle-stop jobs of one house joined into a
@@ -207,9 +205,9 @@ class _Episode:
         try:
             other = copy.deepcopy(self)
         finally:
-            self.job = job
+            self.job, self.partner = job, partner
         other.job, other.held = partner, None
-        self.held = None
+        self.partner = self.held = None
         return other
 
 
