@@ -96,23 +96,11 @@ def fixed_batches(fn, rows: int, micro: int, *args):
 
 
 def _zero_rows(tree, i: int) -> None:
-    if tree is None:
-        return
-    if isinstance(tree, torch.Tensor):
-        tree[i] = 0
-        return
-    for t in tree:
-        _zero_rows(t, i)
+    _map_tree(lambda t: t.__setitem__(i, 0), tree)
 
 
 def _copy_row(tree, src: int, dst: int) -> None:
-    if tree is None:
-        return
-    if isinstance(tree, torch.Tensor):
-        tree[dst] = tree[src]
-        return
-    for t in tree.values() if isinstance(tree, dict) else tree:
-        _copy_row(t, src, dst)
+    _map_tree(lambda t: t.__setitem__(dst, t[src]), tree)
 
 
 class OnlineMapper:

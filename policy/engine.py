@@ -431,7 +431,7 @@ class Engine:
         t.sim += time.perf_counter() - t0
         t.steps += 1
         t.env_steps += len(rows) + len(parted)
-        t.job_steps += sum(len(ep.jobs()) for *_, ep in rows) + len(parted)
+        t.job_steps += len(rows) + len(parted) + sum(ep.partner is not None for *_, ep in rows)
         ended: dict[int, list[int]] = {}
         for h, local, ep in rows + [(h, held, ep) for h, held, ep, _ in parted]:
             action = int(actions[id(h)][local])

@@ -315,6 +315,7 @@ def run(cfg: EvaluateConfig) -> Path:
     results = log.merge_parts()
     timing_json = None
     steps = sum(t["env_steps"] for t in timings)
+    jobs = sum(t.get("job_steps", t["env_steps"]) for t in timings)
     if steps:
         timing_json = {
             "wall_s": wall,
@@ -322,7 +323,7 @@ def run(cfg: EvaluateConfig) -> Path:
             "env_steps": steps,
             "env_steps_per_s": steps / wall,
             # the episodes' steps: with shared prefixes one env-step serves both stop modes
-            "job_steps": (jobs := sum(t.get("job_steps", t["env_steps"]) for t in timings)),
+            "job_steps": jobs,
             "job_steps_per_s": jobs / wall,
             "parted": {
                 k: sum(t.get("parted", {}).get(k, 0) for t in timings)

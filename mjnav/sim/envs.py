@@ -286,7 +286,7 @@ class EnvGroup:
                 out["instance"],
                 out["semantic"],
                 out.get("rgb"),
-                skip=self.idle[envs] if self.idle[envs].any() else None,
+                skip=self.idle[envs],
             )
             self._finish_depth(envs, out["depth"])
             if not contiguous:  # scenes interleaved across envs: scatter

@@ -236,7 +236,7 @@ class BatchRenderer:
         data: mujoco.MjData,
         scenes: list[mujoco.MjvScene],
         segment: bool,
-        skip: np.ndarray | None = None,
+        drawn: list[int],
     ) -> None:
         if self.dynamic:
             mujoco.mjv_updateScene(
@@ -249,9 +249,8 @@ class BatchRenderer:
                 scenes[0],
             )
             self._global_segids(scenes[0])
-        for k, (cam, scene) in enumerate(zip(self.cameras, scenes, strict=True)):
-            if skip is not None and skip[k]:
-                continue
+        for k in drawn:
+            cam, scene = self.cameras[k], scenes[k]
             self.camera.fixedcamid = cam
             mujoco.mjv_updateCamera(self.model, data, self.camera, scene)
             scene.flags[mujoco.mjtRndFlag.mjRND_SEGMENT] = segment
@@ -287,7 +286,7 @@ class BatchRenderer:
         drawn = [k for k in range(len(scenes)) if skip is None or not skip[k]]
         if not drawn:
             return
-        self._draw(data, scenes, segment=True, skip=skip)
+        self._draw(data, scenes, True, drawn)
         mujoco.mjr_readPixels(self._rgb, self._depth, self.full_viewport, self.context)
         for k in drawn:  # straight from the framebuffer into the outputs
             rows, cols = self._tile(k)
@@ -296,7 +295,7 @@ class BatchRenderer:
             np.take(self.cat_lut, ids, out=category[k])
             self._linear_depth(self._depth[rows, cols][::-1], out=depth[k])
         if rgb is not None:
-            self._draw(data, scenes, segment=False, skip=skip)
+            self._draw(data, scenes, False, drawn)
             mujoco.mjr_readPixels(self._rgb, None, self.full_viewport, self.context)
             for k in drawn:
                 rows, cols = self._tile(k)

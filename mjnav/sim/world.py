@@ -136,11 +136,9 @@ class World:
 
     def _agent_state_addresses(self, agent: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(qpos addresses, dof addresses, actuator ids) of one agent's joints and motors."""
-        m = self.model
+        m, a = self.model, self.agents[agent]
         if self.robot is None:
-            a = self.agents[agent]
             return a.qpos, a.qvel, a.ctrl
-        a = self.agents[agent]
         joints = np.unique(m.dof_jntid[a.dofs])
         size = {
             int(mujoco.mjtJoint.mjJNT_FREE): 7,
