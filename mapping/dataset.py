@@ -112,20 +112,29 @@ def _segmenter_tag(segmenter: torch.nn.Module | None) -> str:
     return "learned-" + h.hexdigest()[:16]
 
 
+CHUNK_WINDOWS = 256  # windows per piece of an input cache's build
+
+
 def input_cache(
     path: str | Path,
     segmenter: torch.nn.Module | None = None,
     num_classes: int = 27,
     root: str | Path | None = None,
     progress: bool = True,
+    chunk_windows: int = CHUNK_WINDOWS,
 ) -> Path:
     """The model inputs of every window of ``path``, computed once and stored beside it, so that
     the ensemble's members and epochs read them instead of re-projecting: the spatial class
     index per cell (uint8, dense) and the class histograms ×255 (uint8), sparse — only their
     nonzero entries (a flat index within the window, uint32, and the value): 64 kB per window in
-    all on the val windows, 17× less than dense (most cells hold one class or none). Keyed by the data file (size, mtime), the labels'
-    source and the projection config; built in a temporary folder and renamed, so an
-    interrupted build leaves nothing half-written. Returns the cache folder."""
+    all on the val windows, 17× less than dense (most cells hold one class or none). Keyed by
+    the data file (size, mtime), the labels' source and the projection config. Returns the
+    cache folder.
+
+    Built in pieces of ``chunk_windows`` windows, each written whole and renamed into a build
+    folder, so an interrupted build goes on where it stopped; processes that ask for the same
+    cache at once (the members of an ensemble trained side by side) share the pieces (a lock
+    per piece) instead of each building it all. The last one merges them into the folder."""
     path = Path(path)
     attrs = check_file(path, num_classes)
     cfg = _projection_config(attrs, num_classes)
@@ -145,36 +154,112 @@ def input_cache(
     folder = root / hashlib.sha256(key.encode()).hexdigest()[:16]
     if (folder / "key.json").exists():
         return folder
+    build = root / f".{folder.name}.build"
+    build.mkdir(parents=True, exist_ok=True)
+    n = int(attrs["windows"])
+    starts = list(range(0, n, max(1, chunk_windows)))
+    piece = lambda a: build / f"chunk_{a:08d}"  # noqa: E731
+    from tqdm import tqdm
+
+    bar = tqdm(total=n, desc="input cache", unit="window", disable=not progress)
+    bar.update(sum(min(chunk_windows, n - a) for a in starts if piece(a).exists()))
+    with h5py.File(path, "r") as f:
+        build_piece = lambda a: _cache_piece(  # noqa: E731
+            f, a, min(a + chunk_windows, n), cfg, attrs, segmenter, path, piece(a), bar
+        )
+        # first the pieces no one is building, then wait for (or take over) the others
+        for wait in (False, True):
+            for a in starts:
+                if (folder / "key.json").exists():
+                    bar.close()
+                    return folder
+                if piece(a).exists():
+                    continue
+                with _locked(build / f"chunk_{a:08d}.lock", wait) as mine:
+                    if mine and not piece(a).exists() and not (folder / "key.json").exists():
+                        build_piece(a)
+    bar.close()
+    with _locked(build / "merge.lock", True):
+        if not (folder / "key.json").exists():
+            _merge_pieces([piece(a) for a in starts], root, folder, key)
+    shutil.rmtree(build, ignore_errors=True)
+    return folder
+
+
+class _locked:
+    """An exclusive ``flock`` on ``path`` (released when the holder exits or dies); ``wait``:
+    block until it is free, else give up at once. ``as`` gives whether it is held."""
+
+    def __init__(self, path: Path, wait: bool):
+        self.path, self.wait, self.fh = path, wait, None
+
+    def __enter__(self) -> bool:
+        import fcntl
+
+        self.fh = open(self.path, "a+")
+        try:
+            fcntl.flock(self.fh, fcntl.LOCK_EX | (0 if self.wait else fcntl.LOCK_NB))
+        except BlockingIOError:
+            self.fh.close()
+            self.fh = None
+        return self.fh is not None
+
+    def __exit__(self, *exc) -> None:
+        if self.fh is not None:
+            self.fh.close()  # (closing releases the lock)
+
+
+def _cache_piece(f, a, b, cfg, attrs, segmenter, path, out: Path, bar) -> None:
+    """Windows ``a:b``'s inputs into the piece folder ``out`` (written whole, then renamed)."""
+    K = torch.tensor(np.asarray(attrs["K"]), dtype=torch.float32)
+    t, s = int(attrs["window"]), cfg.size
+    spatial = np.zeros((b - a, t, s, s), np.uint8)
+    offsets, index, value = np.zeros(b - a + 1, np.int64), [], []
+    for c in range(a, b, 8):
+        sp, se = _window_inputs(f, slice(c, min(c + 8, b)), K, cfg, segmenter, path)
+        spatial[c - a : c - a + len(sp)] = sp.argmax(2).numpy().astype(np.uint8)
+        q = (se * 255).round().to(torch.uint8).reshape(len(se), -1).numpy()
+        for j, row in enumerate(q):
+            idx = np.flatnonzero(row).astype(np.uint32)
+            index.append(idx)
+            value.append(row[idx])
+            offsets[c - a + j + 1] = offsets[c - a + j] + len(idx)
+        bar.update(len(sp))
+    tmp = out.with_name(f".{out.name}.{os.getpid()}.tmp")
+    shutil.rmtree(tmp, ignore_errors=True)
+    tmp.mkdir()
+    np.save(tmp / "spatial.npy", spatial)
+    np.save(tmp / "offsets.npy", offsets)
+    np.save(tmp / "index.npy", np.concatenate(index) if index else np.zeros(0, np.uint32))
+    np.save(tmp / "value.npy", np.concatenate(value) if value else np.zeros(0, np.uint8))
+    os.replace(tmp, out)
+
+
+def _merge_pieces(pieces: list[Path], root: Path, folder: Path, key: str) -> None:
+    """The pieces, in order, as one cache folder (built in a temporary folder and renamed)."""
+    first = np.load(pieces[0] / "spatial.npy", mmap_mode="r")
+    n = sum(np.load(p / "spatial.npy", mmap_mode="r").shape[0] for p in pieces)
     tmp = root / f".{folder.name}.{os.getpid()}.tmp"
     shutil.rmtree(tmp, ignore_errors=True)
     tmp.mkdir(parents=True)
-    n, t, s = attrs["windows"], int(attrs["window"]), cfg.size
-    spatial = np.lib.format.open_memmap(tmp / "spatial.npy", "w+", np.uint8, (n, t, s, s))
-    offsets = np.zeros(n + 1, np.int64)
-    K = torch.tensor(np.asarray(attrs["K"]), dtype=torch.float32)
-    from tqdm import tqdm
-
-    with (
-        h5py.File(path, "r") as f,
-        open(tmp / "semantic_index.bin", "wb") as fi,
-        open(tmp / "semantic_value.bin", "wb") as fv,
-    ):
-        for a in tqdm(range(0, n, 8), desc="input cache", unit="x8 windows", disable=not progress):
-            sp, se = _window_inputs(f, slice(a, min(a + 8, n)), K, cfg, segmenter, path)
-            spatial[a : a + len(sp)] = sp.argmax(2).numpy().astype(np.uint8)
-            q = (se * 255).round().to(torch.uint8).reshape(len(se), -1).numpy()
-            for j, row in enumerate(q):
-                idx = np.flatnonzero(row).astype(np.uint32)
-                fi.write(idx.tobytes())
-                fv.write(row[idx].tobytes())
-                offsets[a + j + 1] = offsets[a + j] + len(idx)
+    spatial = np.lib.format.open_memmap(
+        tmp / "spatial.npy", "w+", np.uint8, (n, *first.shape[1:])
+    )
+    offsets, at = [np.zeros(1, np.int64)], 0
+    with open(tmp / "semantic_index.bin", "wb") as fi, open(tmp / "semantic_value.bin", "wb") as fv:
+        for p in pieces:
+            sp = np.load(p / "spatial.npy", mmap_mode="r")
+            spatial[at : at + len(sp)] = sp
+            offsets.append(np.load(p / "offsets.npy")[1:] + offsets[-1][-1])
+            fi.write(np.load(p / "index.npy").tobytes())
+            fv.write(np.load(p / "value.npy").tobytes())
+            at += len(sp)
     spatial.flush()
     del spatial
-    np.save(tmp / "semantic_offsets.npy", offsets)
+    np.save(tmp / "semantic_offsets.npy", np.concatenate(offsets))
     (tmp / "key.json").write_text(key)
     shutil.rmtree(folder, ignore_errors=True)
     os.replace(tmp, folder)
-    return folder
 
 
 class CachedInputs:

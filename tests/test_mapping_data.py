@@ -2,13 +2,17 @@
 
 import json
 import shutil
+import subprocess
+import sys
 import time
+from pathlib import Path
 
 import h5py
 import numpy as np
 import pytest
 import torch
 
+from mapping import dataset
 from mapping.dataset import DatasetError, MapWindows, check_file, input_cache
 from mapping.metrics import l2m_metrics
 from mapping.models import HierarchicalMapper, UNetConfig
@@ -84,6 +88,70 @@ def test_input_cache_matches_the_projection_and_follows_the_file(map_data, tmp_p
     assert input_cache(copy, root=tmp_path / "cache", progress=False) != folder
     with pytest.raises(DatasetError, match="no RGB"):
         input_cache(path, seg, root=tmp_path / "cache", progress=False)
+
+
+def _same_cache(a, b) -> bool:
+    names = sorted(p.name for p in a.iterdir())
+    return names == sorted(p.name for p in b.iterdir()) and all(
+        (a / n).read_bytes() == (b / n).read_bytes() for n in names
+    )
+
+
+def test_an_interrupted_cache_build_goes_on_where_it_stopped(map_data, tmp_path, monkeypatch):
+    path, _ = map_data
+    whole = input_cache(path, root=tmp_path / "whole", progress=False)
+    real, calls = dataset._window_inputs, []
+
+    def failing(f, k, *args):
+        if len(calls) == 2:
+            raise KeyboardInterrupt  # the third piece's windows: the build stops there
+        calls.append(k)
+        return real(f, k, *args)
+
+    monkeypatch.setattr(dataset, "_window_inputs", failing)
+    with pytest.raises(KeyboardInterrupt):
+        input_cache(path, root=tmp_path / "part", progress=False, chunk_windows=2)
+    assert not list((tmp_path / "part").glob("*/key.json"))  # no cache until it is whole
+    monkeypatch.setattr(dataset, "_window_inputs", lambda f, k, *a: calls.append(k) or real(f, k, *a))
+    calls.clear()
+    folder = input_cache(path, root=tmp_path / "part", progress=False, chunk_windows=2)
+    assert calls == [slice(4, 6)]  # only the piece that was not written
+    assert folder.name == whole.name and _same_cache(folder, whole)  # as if built at once
+    assert [p.name for p in (tmp_path / "part").iterdir()] == [folder.name]  # build folder gone
+
+
+# a process building a cache slowly (each window's inputs 0.3 s, the first only once both
+# processes are at it): prints the folder and the number of pieces it projected itself
+_SLOW_BUILD = """
+import os, pathlib, sys, time
+from mapping import dataset
+real, built = dataset._window_inputs, []
+def slow(f, k, *args):
+    if not built:
+        pathlib.Path(sys.argv[2], f"started.{os.getpid()}").touch()
+        t = time.monotonic()
+        while len(list(pathlib.Path(sys.argv[2]).glob("started.*"))) < 2 and time.monotonic() - t < 120:
+            time.sleep(0.05)
+    built.append(k)
+    time.sleep(0.3)
+    return real(f, k, *args)
+dataset._window_inputs = slow
+folder = dataset.input_cache(sys.argv[1], root=sys.argv[2], progress=False, chunk_windows=1)
+print(folder, len(built))
+"""
+
+
+def test_processes_asking_for_one_cache_share_its_build(map_data, tmp_path):
+    path, _ = map_data
+    cmd = [sys.executable, "-c", _SLOW_BUILD, str(path), str(tmp_path / "c")]
+    procs = [subprocess.Popen(cmd, stdout=subprocess.PIPE, text=True) for _ in range(2)]
+    got = [p.communicate(timeout=180)[0].split() for p in procs]
+    assert all(p.returncode == 0 for p in procs)
+    assert got[0][0] == got[1][0]
+    built = sorted(int(n) for _, n in got)
+    assert sum(built) == 6 and built[0] >= 1  # each window projected once, by one or the other
+    alone = input_cache(path, root=tmp_path / "alone", progress=False)
+    assert _same_cache(Path(got[0][0]), alone)
 
 
 def test_bad_files_are_named(tmp_path, map_data):
