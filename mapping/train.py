@@ -56,6 +56,9 @@ class TrainConfig:
     num_threads: int = 0  # torch threads; 0: leave torch's default
     loader_workers: int = 0
     cache: bool = True  # project each window once into <data>.cache/ (uint8) and train from it
+    # only build the input caches of data and val_data, then stop: several such processes at
+    # once share the work (tools/train_gpu.sh starts one per core before training)
+    cache_only: bool = False
     progress: bool = True
     device: str = "auto"
     output: str = "outputs/mapper"
@@ -294,6 +297,11 @@ def run(cfg: TrainConfig) -> dict:
     """Train the ensemble's members (or ``cfg.members``); returns their last records."""
     if cfg.num_threads:
         torch.set_num_threads(cfg.num_threads)
+    if cfg.cache_only:
+        if not cfg.cache:
+            raise TrainingError("cache_only=true builds the input caches: leave cache=true")
+        _split(cfg)
+        return {}
     out = Path(cfg.output)
     out.mkdir(parents=True, exist_ok=True)
     (out / "config.json").write_text(json.dumps(asdict(cfg), indent=1))

@@ -1,6 +1,7 @@
 """Map data from the real simulator in HDF5, and training on it."""
 
 import json
+from dataclasses import replace
 import shutil
 import subprocess
 import sys
@@ -152,6 +153,18 @@ def test_processes_asking_for_one_cache_share_its_build(map_data, tmp_path):
     assert sum(built) == 6 and built[0] >= 1  # each window projected once, by one or the other
     alone = input_cache(path, root=tmp_path / "alone", progress=False)
     assert _same_cache(Path(got[0][0]), alone)
+
+
+def test_cache_only_builds_the_caches_and_trains_nothing(map_data, tmp_path):
+    path, _ = map_data
+    beside = path.parent / f"{path.stem}.cache"
+    shutil.rmtree(beside, ignore_errors=True)  # (other tests' training may have built it)
+    cfg = TrainConfig(data=str(path), cache_only=True, output=str(tmp_path / "run"), progress=False)
+    assert run(cfg) == {}
+    assert not (tmp_path / "run").exists()  # no checkpoints, no run folder
+    assert list(beside.glob("*/key.json"))  # what training reads
+    with pytest.raises(TrainingError, match="leave cache=true"):
+        run(replace(cfg, cache=False))
 
 
 def test_bad_files_are_named(tmp_path, map_data):

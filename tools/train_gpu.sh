@@ -60,6 +60,15 @@ shards "$PY" tools/collect_map_data.py split=train num_houses=$HOUSES windows_pe
 shards "$PY" tools/collect_map_data.py split=val num_houses=$VAL_HOUSES windows_per_house=$VAL_WINDOWS seed=1 $COLLECT output="$OUT/data/val.h5"
 "$PY" tools/collect_map_data.py split=val num_houses=$VAL_HOUSES windows_per_house=$VAL_WINDOWS seed=1 $COLLECT output="$OUT/data/val.h5" progress=false
 
+log "input caches ($JOBS processes sharing the pieces)"
+CACHE="data=$OUT/data/train.h5 val_data=$OUT/data/val.h5 segmentation=$SEGMENTATION segmenter=$SEGMENTER num_threads=1 cache_only=true progress=false"
+pids=()
+for ((k = 0; k < JOBS; k++)); do
+  OMP_NUM_THREADS=1 "$PY" tools/train_mapper.py $CACHE >>"$OUT/log.txt" 2>&1 &
+  pids+=($!)
+done
+for p in "${pids[@]}"; do wait "$p"; done
+
 HALF=$("$PY" -c "print($MINUTES / 2)")
 COMMON="data=$OUT/data/train.h5 val_data=$OUT/data/val.h5 mapping=full_width model.width=$WIDTH recipe=$RECIPE epochs=$EPOCHS device=$DEVICE max_minutes=$HALF loader_workers=4 segmentation=$SEGMENTATION segmenter=$SEGMENTER progress=false"
 log "baseline ensemble ($HALF min)"

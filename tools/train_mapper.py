@@ -3,6 +3,8 @@
     python tools/train_mapper.py data=outputs/map_data/train.h5 [epochs=40] [output=outputs/mapper]
     python tools/train_mapper.py +experiment=best
     python tools/train_mapper.py -m +sweep=loss_weights   (also +sweep=losses, +sweep=lstm)
+    python tools/train_mapper.py data=... cache_only=true & python tools/train_mapper.py data=... cache_only=true
+                                        (build the input caches first, the processes sharing the work)
 
 Checkpoints (with their config) and metrics.jsonl go to ``output``; rerunning the same command
 resumes an interrupted run. CUDA is used when present. On SLURM use Hydra's submitit launcher:
@@ -27,11 +29,12 @@ ConfigStore.instance().store(name="train_mapper_schema", node=TrainConfig)
 
 @hydra.main(version_base="1.3", config_path="../conf", config_name="train_mapper")
 def main(cfg: DictConfig) -> None:
-    out = Path(cfg.output)
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "command.txt").write_text(
-        "python tools/train_mapper.py " + " ".join(sys.argv[1:]) + "\n"
-    )
+    if not cfg.cache_only:  # (building caches leaves the run's folder alone)
+        out = Path(cfg.output)
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "command.txt").write_text(
+            "python tools/train_mapper.py " + " ".join(sys.argv[1:]) + "\n"
+        )
     records = run_tool(run, cfg)
     print(json.dumps({str(k): v for k, v in records.items()}, indent=1))
 
