@@ -5,19 +5,23 @@ defaults:
   - override hydra/job_logging: none
   - override hydra/hydra_logging: none
 
-# eval.json of each shipped ensemble: tools/eval_mapper.py checkpoints=weights/<name>
-#   data=outputs/data2/val.h5 segmentation=learned segmenter=weights/segmenter.pt output=<path>
+# where the runs are: tools/reproduce.sh writes them below its OUT (runs=$OUT)
+runs: outputs/reproduce
+# eval.json of each shipped ensemble (tools/eval_mapper.py; reproduce.sh's maps stage)
 mappers:
-  L2M baseline: outputs/mapper_eval/l2m_baseline/eval.json
-  focal + λ + LSTM: outputs/mapper_eval/l2m_best/eval.json
-# the first row is the thesis's Multi-obj-L2M counterpart (L2M's model: the CE/CE baseline)
+  L2M baseline: ${runs}/mapper_eval/l2m_baseline/eval.json
+  focal + λ + LSTM: ${runs}/mapper_eval/l2m_best/eval.json
+# table 4.3's rows (reproduce.sh's nav stage); the first is the thesis's Multi-obj-L2M
+# counterpart (L2M's model: the CE/CE baseline)
 navigation:
-  L2M baseline, learned seg.: outputs/eval/l2m_baseline
-  focal + λ + LSTM, learned seg.: outputs/eval/l2m
-  frontier exploration (no prediction): outputs/eval/frontier
-  oracle map: outputs/eval/oracle
+  L2M baseline, learned seg.: ${runs}/eval/l2m_baseline
+  focal + λ + LSTM, learned seg.: ${runs}/eval/l2m_best
+  L2M baseline, simulator labels: ${runs}/eval/l2m_baseline_gt
+  L2M baseline, the thesis's policy (Euclidean legs, μ stop): ${runs}/eval/l2m_baseline_thesis_policy
+  frontier exploration (no prediction): ${runs}/eval/frontier
+  oracle map: ${runs}/eval/oracle
 main_navigation: L2M baseline, learned seg.
-command: "see docs/results.md § Provenance and weights/README.md for the commands"
+command: "tools/reproduce.sh (weights/README.md has the commands that made the shipped weights)"
 
 hydra:
   job:

@@ -46,6 +46,7 @@ THESIS_NAV = {
 class ReportConfig:
     """Schema of ``conf/make_report.yaml``."""
 
+    runs: str = "outputs/reproduce"  # the folder the rows' paths lie in (conf: ${runs}/…)
     mappers: dict = field(default_factory=dict)  # row name → eval.json
     navigation: dict = field(default_factory=dict)  # row name → tools/evaluate.py output folder
     baseline_mapper: str = "L2M baseline"

@@ -1,0 +1,86 @@
+"""tools/reproduce.sh: every command it would run composes under Hydra against the tools'
+schemas (a renamed field or a typo fails here, not hours into a run), and table 4.3's rows run
+on the same episodes."""
+
+import importlib
+import os
+import shlex
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from hydra import compose, initialize_config_dir
+from hydra.core.global_hydra import GlobalHydra
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "tools"))
+
+
+def _dry(**env) -> list[list[str]]:
+    proc = subprocess.run(
+        ["bash", "tools/reproduce.sh"],
+        cwd=ROOT,
+        env={**os.environ, "DRY": "1", **env},
+        capture_output=True,
+        text=True,
+    )
+    assert proc.returncode == 0, proc.stderr
+    return [shlex.split(line) for line in proc.stdout.splitlines() if line.strip()]
+
+
+def _compose(argv: list[str]):
+    tool = Path(argv[1]).stem
+    importlib.import_module(tool)  # registers <tool>_schema in Hydra's config store
+    overrides = [a for a in argv[2:] if a != "-m"]
+    GlobalHydra.instance().clear()
+    with initialize_config_dir(str(ROOT / "conf"), version_base="1.3"):
+        return compose(tool, overrides, return_hydra_config=True)
+
+
+@pytest.mark.parametrize(
+    "env",
+    [{}, {"TRAIN": "1", "SWEEPS": "1"}, {"EPISODES": "3", "NUM_SHARDS": "2", "SHARD": "1"}],
+    ids=["shipped", "train_sweeps", "sharded"],
+)
+def test_every_command_of_the_reproduction_script_composes(env):
+    commands = _dry(OUT="/tmp/repro", **env)
+    tools = [c[1] for c in commands if c[0] != "cp"]
+    assert all(t.startswith("tools/") and (ROOT / t).exists() for t in tools)
+    for argv in commands:
+        if argv[0] == "cp":
+            continue
+        cfg = _compose(argv)
+        if argv[1] == "tools/evaluate.py" and "report_only=true" not in argv:
+            assert cfg.output.startswith("/tmp/repro/eval/") and cfg.videos == 0
+    if env.get("TRAIN"):  # the retrained weights are what the later stages use
+        evals = [c for c in commands if c[1] == "tools/evaluate.py"]
+        assert all("checkpoints=weights/" not in " ".join(c) for c in evals)
+        assert sum(c[1] == "tools/train_mapper.py" and "-m" in c for c in commands) == 3
+
+
+def test_table_4_3_rows_run_on_the_same_episodes():
+    runs = [
+        c for c in _dry(EPISODES="3") if c[1] == "tools/evaluate.py" and "report_only=true" not in c
+    ]
+    assert len(runs) == 6  # L2M baseline, best, simulator labels, thesis policy, frontier, oracle
+    selection = lambda c: [a for a in c if a.split("=")[0] in ("per_combination", "num_episodes", "episodes", "generate.seed")]  # noqa: E731
+    assert all(selection(c) == ["per_combination=3", "num_episodes=0"] for c in runs)
+    assert len({c[-1] for c in runs}) == 6  # each row its own folder
+    report = _dry(STAGES="report", OUT="/tmp/r")[-1]
+    assert report[1] == "tools/make_report.py" and "runs=/tmp/r" in report
+
+
+@pytest.mark.parametrize(
+    "env, message",
+    [({"EPISODES": "many"}, "EPISODES=many"), ({"STAGES": "nav plot"}, "unknown stage 'plot'")],
+)
+def test_bad_settings_are_refused_with_the_fix(env, message):
+    proc = subprocess.run(
+        ["bash", "tools/reproduce.sh"],
+        cwd=ROOT,
+        env={**os.environ, "DRY": "1", **env},
+        capture_output=True,
+        text=True,
+    )
+    assert proc.returncode == 2 and message in proc.stderr

@@ -1,0 +1,166 @@
+#!/usr/bin/env bash
+# The thesis's tables 4.2 and 4.3 and figures 4.2-4.6 in one command, from a fresh clone
+# (issue 19). Every step resumes where it stopped: rerun the same command after an
+# interruption, and finished work is kept.
+#
+#   tools/reproduce.sh                        # the shipped weights: table 4.2 on 3,000 val windows,
+#                                             # table 4.3 with 6 rows x 680 episodes x 2 stop modes, report
+#   EPISODES=main tools/reproduce.sh          # 20 episodes per row (the main job's selection), for a try
+#   STAGES="maps report" tools/reproduce.sh   # only some stages (data train sweeps maps nav report)
+#   TRAIN=1 tools/reproduce.sh                # first re-collect the data and retrain the segmenter and
+#                                             # both ensembles (weights/README.md's commands; hours)
+#   SWEEPS=1 tools/reproduce.sh               # also the sweeps of figures 4.2-4.4 (3 seeds each)
+#   SHARD=0 NUM_SHARDS=4 STAGES=nav tools/reproduce.sh   # one machine's share of the navigation
+#                                             # runs; then STAGES=report on the merged folder
+#   DRY=1 tools/reproduce.sh                  # print the commands, run nothing
+#
+# Stages: data (val houses' map windows for table 4.2; with TRAIN=1 also the train houses and
+# windows), train (TRAIN=1: segmenter, L2M baseline and best ensembles into $OUT/weights),
+# sweeps (SWEEPS=1), maps (tools/eval_mapper.py per ensemble, L2M's definition beside mjnav's),
+# nav (tools/evaluate.py per row of table 4.3, the same episodes for every row), report
+# (shards merged, figures, tools/make_report.py -> $REPORT).
+#
+# Environment: PYTHON (python), OUT (outputs/reproduce), STAGES, TRAIN (0), SWEEPS (0), EPISODES
+# (full: all 680 | main: the main job's 20 | a number: that many per target combination),
+# MAP_SEGMENTATION (gt: the labels the shipped ensembles were trained on; learned: the
+# segmenter's), SHARD / NUM_SHARDS (0 / 1), REPORT (docs/results.md), DRY (0).
+# Wall time on this project's 2-core CPU: README "Reproducing the thesis".
+set -euo pipefail
+cd "$(dirname "$0")/.."
+PY=${PYTHON:-python}
+OUT=${OUT:-outputs/reproduce}
+TRAIN=${TRAIN:-0}
+SWEEPS=${SWEEPS:-0}
+EPISODES=${EPISODES:-full}
+MAP_SEGMENTATION=${MAP_SEGMENTATION:-gt}
+SHARD=${SHARD:-0}
+NUM_SHARDS=${NUM_SHARDS:-1}
+REPORT=${REPORT:-docs/results.md}
+DRY=${DRY:-0}
+DEFAULT_STAGES="data"
+[ "$TRAIN" = 1 ] && DEFAULT_STAGES="$DEFAULT_STAGES train"
+[ "$SWEEPS" = 1 ] && DEFAULT_STAGES="$DEFAULT_STAGES sweeps"
+STAGES=${STAGES:-"$DEFAULT_STAGES maps nav report"}
+export MUJOCO_GL=${MUJOCO_GL:-egl} PYTHONUNBUFFERED=1
+
+case "$EPISODES" in
+  full) SELECT="per_combination=0 num_episodes=0" ;;
+  main) SELECT="" ;;
+  *[!0-9]* | "") echo "EPISODES=$EPISODES: use full, main or a number of episodes per target combination" >&2; exit 2 ;;
+  *) SELECT="per_combination=$EPISODES num_episodes=0" ;;
+esac
+for s in $STAGES; do
+  case "$s" in data | train | sweeps | maps | nav | report) ;;
+    *) echo "STAGES: unknown stage '$s' (use data train sweeps maps nav report)" >&2; exit 2 ;;
+  esac
+done
+
+[ "$DRY" = 1 ] || mkdir -p "$OUT"
+log() { [ "$DRY" = 1 ] || echo "[reproduce $(date +%H:%M:%S)] $*" | tee -a "$OUT/log.txt"; }
+run() {  # run (or, DRY=1, print) one command line; its output goes to the log too
+  if [ "$DRY" = 1 ]; then
+    printf '%q ' "$@"
+    echo
+  else
+    log "$*"
+    "$@" 2>&1 | tee -a "$OUT/log.txt"
+  fi
+}
+has() { [[ " $STAGES " == *" $1 "* ]]; }
+
+DATA=$OUT/map_data
+VAL=$DATA/val_paths.h5
+if [ "$TRAIN" = 1 ]; then W=$OUT/weights; else W=weights; fi
+BASELINE=$W/l2m_baseline_paths
+BEST=$W/l2m_best_paths
+SEGMENTER=$W/segmenter_paths.pt
+
+if has data; then
+  run "$PY" tools/collect_map_data.py split=val num_houses=10 windows_per_house=300 rgb=true seed=1 progress=false output="$VAL"
+  if [ "$TRAIN" = 1 ]; then
+    run "$PY" tools/generate_houses.py split=train num_houses=300
+    run "$PY" tools/collect_map_data.py split=train num_houses=300 windows_per_house=100 rgb=true seed=0 progress=false output="$DATA/train_paths.h5"
+    run "$PY" tools/subset_map_data.py source="$DATA/train_paths.h5" windows=12000 seed=0 output="$DATA/train_paths_12k.h5"
+    run "$PY" tools/subset_map_data.py source="$DATA/val_paths.h5" windows=300 seed=0 output="$DATA/val_paths_300.h5"
+  fi
+fi
+
+if has train; then
+  [ "$TRAIN" = 1 ] || { echo "STAGES=train needs TRAIN=1 (it writes \$OUT/weights)" >&2; exit 2; }
+  run "$PY" tools/train_segmenter.py data="$DATA/train_paths.h5" val_data="$VAL" val_frames=3000 model.width=16 input_size=64 epochs=2 num_threads=1 progress=false output="$OUT/segmenter_paths"
+  run "$PY" tools/export_weights.py source="$OUT/segmenter_paths/segmenter.pt" output="$SEGMENTER"
+  C="data=$DATA/train_paths_12k.h5 val_data=$DATA/val_paths_300.h5 segmentation=gt recipe=cpu epochs=3 max_batches_per_epoch=290 num_threads=1 progress=false"
+  for name in baseline best; do
+    X=""
+    [ $name = best ] && X="+experiment=best"
+    run "$PY" tools/train_mapper.py $X $C cache_only=true
+    # two processes of two members each, one per core
+    if [ "$DRY" = 1 ]; then
+      run "$PY" tools/train_mapper.py $X $C members=[0,1] output="$OUT/mapper/$name"
+      run "$PY" tools/train_mapper.py $X $C members=[2,3] output="$OUT/mapper/$name"
+    else
+      run "$PY" tools/train_mapper.py $X $C members=[0,1] output="$OUT/mapper/$name" &
+      a=$!
+      run "$PY" tools/train_mapper.py $X $C members=[2,3] output="$OUT/mapper/$name"
+      wait $a
+    fi
+    run "$PY" tools/eval_mapper.py checkpoints="$OUT/mapper/$name" data="$VAL" segmentation=gt output="$OUT/mapper_eval/train_$name.json"
+    run "$PY" tools/export_weights.py source="$OUT/mapper/$name" output="$W/l2m_${name}_paths" eval="$OUT/mapper_eval/train_$name.json"
+  done
+fi
+
+if has sweeps; then
+  [ -e "$DATA/train_paths.h5" ] || [ "$DRY" = 1 ] || { echo "the sweeps need $DATA/train_paths.h5: run with TRAIN=1 first" >&2; exit 2; }
+  run "$PY" tools/subset_map_data.py source="$DATA/train_paths.h5" windows=3000 seed=1 output="$DATA/train_paths_3k.h5"
+  S="data=$DATA/train_paths_3k.h5 val_data=$DATA/val_paths_300.h5 segmentation=gt recipe=cpu warmup_steps=10 epochs=1 max_batches_per_epoch=80 progress=false"
+  for kind in loss_weights losses lstm; do
+    run "$PY" tools/train_mapper.py -m +sweep=$kind $S hydra.sweep.dir="$OUT/sweeps/$kind"
+  done
+fi
+
+if has maps; then
+  for name in baseline best; do
+    ck=$BASELINE
+    [ $name = best ] && ck=$BEST
+    run "$PY" tools/eval_mapper.py checkpoints="$ck" data="$VAL" segmentation=$MAP_SEGMENTATION segmenter="$SEGMENTER" output="$OUT/mapper_eval/l2m_$name/eval.json"
+  done
+fi
+
+# table 4.3's rows: folder under $OUT/eval, then the evaluation's settings (the same episodes)
+ROWS=(
+  "l2m_baseline|checkpoints=$BASELINE segmenter=$SEGMENTER"
+  "l2m_best|checkpoints=$BEST segmenter=$SEGMENTER"
+  "l2m_baseline_gt|checkpoints=$BASELINE segmentation=gt"
+  "l2m_baseline_thesis_policy|checkpoints=$BASELINE segmenter=$SEGMENTER agent.goals.legs=euclidean agent.stop.rule=thesis"
+  "frontier|method=frontier segmenter=$SEGMENTER"
+  "oracle|method=oracle"
+)
+SHARDING=""
+[ "$NUM_SHARDS" -gt 1 ] && SHARDING="shard=$SHARD num_shards=$NUM_SHARDS"
+if has nav; then
+  for row in "${ROWS[@]}"; do
+    name=${row%%|*}
+    # shellcheck disable=SC2086
+    run "$PY" tools/evaluate.py ${row#*|} $SELECT $SHARDING videos=0 progress=false output="$OUT/eval/$name"
+  done
+fi
+
+if has report; then
+  for row in "${ROWS[@]}"; do
+    name=${row%%|*}
+    if [ "$DRY" = 1 ] || ls -d "$OUT/eval/$name"/shard* >/dev/null 2>&1; then
+      # shellcheck disable=SC2086
+      run "$PY" tools/evaluate.py ${row#*|} $SELECT report_only=true output="$OUT/eval/$name"
+    fi
+  done
+  if [ "$SWEEPS" = 1 ]; then
+    for kind in loss_weights losses lstm; do
+      run "$PY" tools/plot_sweep.py sweep_dir="$OUT/sweeps/$kind" kind=$kind
+      for ext in png json; do  # (docs/figures/<kind>_paths.*: the goal-path data's figures)
+        run cp "$OUT/sweeps/$kind/$kind.$ext" "docs/figures/${kind}_paths.$ext"
+      done
+    done
+  fi
+  run "$PY" tools/make_report.py runs="$OUT" output="$REPORT"
+fi
+log "done"
