@@ -8,17 +8,23 @@ from pathlib import Path
 
 
 def read_metrics(path: str | Path) -> dict[int, list[dict]]:
-    """member → its epoch records in order (a resumed run's repeated epochs: the last wins)."""
+    """member → its epoch records in order (a resumed run's repeated epochs: the last wins). An
+    exported fine-tune's history (tools/export_weights.py) holds its ``init`` weights' rows
+    first, then its own marked with ``init``: those epochs follow the earlier ones."""
     path = Path(path)
     if path.is_dir():
         path = path / "metrics.jsonl"
     if not path.exists():
         raise FileNotFoundError(f"{path} does not exist: point at a training run's output folder")
-    members: dict[int, dict[int, dict]] = {}
+    members: dict[int, dict[tuple[int, int], dict]] = {}
+    stages: list[str | None] = [None]  # the runs in the order their rows first appear
     for line in path.read_text().splitlines():
         if line.strip():
             r = json.loads(line)
-            members.setdefault(int(r["member"]), {})[int(r["epoch"])] = r
+            if r.get("init") not in stages:
+                stages.append(r["init"])
+            key = (stages.index(r.get("init")), int(r["epoch"]))
+            members.setdefault(int(r["member"]), {})[key] = r
     return {m: [e[k] for k in sorted(e)] for m, e in sorted(members.items())}
 
 

@@ -621,6 +621,12 @@ def test_learning_curves_read_every_member_and_plot(tmp_path):
     assert out.stat().st_size > 5000
     with pytest.raises(FileNotFoundError, match="training run"):
         read_metrics(tmp_path / "missing")
+    # an exported fine-tune: its init's epochs 0-2, then its own 0-1 marked with ``init``
+    tuned = [{**r, "init": "weights/x", "semantic": {"f1": 0.5 + r["epoch"]}} for r in rows[:2]]
+    (run / "metrics.jsonl").write_text("\n".join(json.dumps(r) for r in rows[:3] + tuned) + "\n")
+    history = read_metrics(run)[0]
+    assert [r["epoch"] for r in history] == [0, 1, 2, 0, 1]  # continued, not overwritten
+    assert [r["semantic"]["f1"] for r in history[3:]] == [0.5, 1.5]
 
 
 def test_compare_maps_pairs_two_evaluations_of_the_same_windows(map_data, tmp_path):
