@@ -242,9 +242,7 @@ def _merge_pieces(pieces: list[Path], root: Path, folder: Path, key: str) -> Non
     tmp = root / f".{folder.name}.{os.getpid()}.tmp"
     shutil.rmtree(tmp, ignore_errors=True)
     tmp.mkdir(parents=True)
-    spatial = np.lib.format.open_memmap(
-        tmp / "spatial.npy", "w+", np.uint8, (n, *first.shape[1:])
-    )
+    spatial = np.lib.format.open_memmap(tmp / "spatial.npy", "w+", np.uint8, (n, *first.shape[1:]))
     offsets, at = [np.zeros(1, np.int64)], 0
     with open(tmp / "semantic_index.bin", "wb") as fi, open(tmp / "semantic_value.bin", "wb") as fv:
         for p in pieces:

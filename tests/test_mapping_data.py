@@ -1,11 +1,11 @@
 """Map data from the real simulator in HDF5, and training on it."""
 
 import json
-from dataclasses import replace
 import shutil
 import subprocess
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import h5py
@@ -113,7 +113,9 @@ def test_an_interrupted_cache_build_goes_on_where_it_stopped(map_data, tmp_path,
     with pytest.raises(KeyboardInterrupt):
         input_cache(path, root=tmp_path / "part", progress=False, chunk_windows=2)
     assert not list((tmp_path / "part").glob("*/key.json"))  # no cache until it is whole
-    monkeypatch.setattr(dataset, "_window_inputs", lambda f, k, *a: calls.append(k) or real(f, k, *a))
+    monkeypatch.setattr(
+        dataset, "_window_inputs", lambda f, k, *a: calls.append(k) or real(f, k, *a)
+    )
     calls.clear()
     folder = input_cache(path, root=tmp_path / "part", progress=False, chunk_windows=2)
     assert calls == [slice(4, 6)]  # only the piece that was not written

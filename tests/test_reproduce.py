@@ -64,7 +64,11 @@ def test_table_4_3_rows_run_on_the_same_episodes():
         c for c in _dry(EPISODES="3") if c[1] == "tools/evaluate.py" and "report_only=true" not in c
     ]
     assert len(runs) == 6  # L2M baseline, best, simulator labels, thesis policy, frontier, oracle
-    selection = lambda c: [a for a in c if a.split("=")[0] in ("per_combination", "num_episodes", "episodes", "generate.seed")]  # noqa: E731
+    selection = lambda c: [
+        a
+        for a in c
+        if a.split("=")[0] in ("per_combination", "num_episodes", "episodes", "generate.seed")
+    ]  # noqa: E731
     assert all(selection(c) == ["per_combination=3", "num_episodes=0"] for c in runs)
     assert len({c[-1] for c in runs}) == 6  # each row its own folder
     report = _dry(STAGES="report", OUT="/tmp/r")[-1]
