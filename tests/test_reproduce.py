@@ -17,14 +17,18 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "tools"))
 
 
-def _dry(**env) -> list[list[str]]:
-    proc = subprocess.run(
+def _script(**env) -> subprocess.CompletedProcess:
+    return subprocess.run(
         ["bash", "tools/reproduce.sh"],
         cwd=ROOT,
         env={**os.environ, "DRY": "1", **env},
         capture_output=True,
         text=True,
     )
+
+
+def _dry(**env) -> list[list[str]]:
+    proc = _script(**env)
     assert proc.returncode == 0, proc.stderr
     return [shlex.split(line) for line in proc.stdout.splitlines() if line.strip()]
 
@@ -64,12 +68,9 @@ def test_table_4_3_rows_run_on_the_same_episodes():
         c for c in _dry(EPISODES="3") if c[1] == "tools/evaluate.py" and "report_only=true" not in c
     ]
     assert len(runs) == 6  # L2M baseline, best, simulator labels, thesis policy, frontier, oracle
-    selection = lambda c: [
-        a
-        for a in c
-        if a.split("=")[0] in ("per_combination", "num_episodes", "episodes", "generate.seed")
-    ]  # noqa: E731
-    assert all(selection(c) == ["per_combination=3", "num_episodes=0"] for c in runs)
+    keys = ("per_combination", "num_episodes", "episodes", "generate.seed")
+    selection = [[a for a in c if a.split("=")[0] in keys] for c in runs]
+    assert all(sel == ["per_combination=3", "num_episodes=0"] for sel in selection)
     assert len({c[-1] for c in runs}) == 6  # each row its own folder
     report = _dry(STAGES="report", OUT="/tmp/r")[-1]
     assert report[1] == "tools/make_report.py" and "runs=/tmp/r" in report
@@ -80,11 +81,5 @@ def test_table_4_3_rows_run_on_the_same_episodes():
     [({"EPISODES": "many"}, "EPISODES=many"), ({"STAGES": "nav plot"}, "unknown stage 'plot'")],
 )
 def test_bad_settings_are_refused_with_the_fix(env, message):
-    proc = subprocess.run(
-        ["bash", "tools/reproduce.sh"],
-        cwd=ROOT,
-        env={**os.environ, "DRY": "1", **env},
-        capture_output=True,
-        text=True,
-    )
+    proc = _script(**env)
     assert proc.returncode == 2 and message in proc.stderr
