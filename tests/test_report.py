@@ -153,3 +153,46 @@ def test_table_prints_n_and_intervals():
     results = [_record("a", True, 1.0, 1.0), _record("b", True, 0.0, 0.5)]
     md = table({"mine": summary(results)})
     assert "| mine | true | 2 | 0.500 [0.095, 0.905] |" in md
+
+
+def test_the_pair_and_co_occurrence_findings_are_read_within_houses(tmp_path):
+    from mjnav.task.episode import Episode, save_episodes
+
+    rng = np.random.default_rng(4)
+    pairs = [("chair", "table"), ("cabinet", "table"), ("bed", "sofa"), ("bed", "chair")]
+    episodes, records = [], []
+    for h in range(10):
+        for k in range(24):
+            a, b = pairs[k % 4]
+            gap = float(rng.uniform(0.5, 12.0))  # how far apart the two targets' instances lie
+            eid = f"val_{h:05d}:{k:04d}"
+            goals = {a: [{"object_id": 1, "position": [0.0, 0.0, 0.5]}]}
+            goals[b] = [{"object_id": 2, "position": [gap, 0.0, 0.5]}]
+            episodes.append(
+                Episode(eid, f"val_{h:05d}", [1.0, 1.0, 0.0], [1, 0, 0, 0], [a, b], goals)
+            )
+            # success falls with the gap; the thesis's two pairs are no easier otherwise
+            p = 0.9 if gap < 6 else 0.3
+            for stop in (False, True):
+                r = _record(eid, stop, float(rng.random() < p), 0.5, combo=(a, b))
+                records.append(r | {"scene_id": f"val_{h:05d}"})
+    path = save_episodes(episodes, tmp_path / "episodes.json.gz")
+    folder = Path(_nav_run(tmp_path / "nav", records))
+    (folder / "config.json").write_text(json.dumps({"method": "l2m", "episodes": str(path)}))
+    text = make_report.run(
+        make_report.ReportConfig(
+            navigation={"baseline": str(folder)}, output=str(tmp_path / "r.md")
+        )
+    ).read_text()
+    lines = text.split("## Reading")[1].splitlines()
+    co = [x for x in lines if x.startswith("- Co-occurrence")]
+    assert len(co) == 2 and all(x.endswith("**holds**.") for x in co), co
+    assert all("n = 10 houses" in x and "120 episodes" in x for x in co)
+    easy = [x for x in lines if "easiest pairs" in x]
+    assert len(easy) == 2 and all(x.endswith("**not distinguishable**.") for x in easy), easy
+    # no episodes file: the co-occurrence finding is not decided, not invented
+    (folder / "config.json").write_text(json.dumps({"method": "l2m", "episodes": "/nowhere"}))
+    text = make_report.run(
+        make_report.ReportConfig(navigation={"b": str(folder)}, output=str(tmp_path / "r2.md"))
+    ).read_text()
+    assert "episodes file is not on disk: **not decided**" in text

@@ -17,7 +17,13 @@ from mjnav.task.generate import run
 from mjnav.task.goals import SceneGoals
 from mjnav.task.metrics import episode_metrics
 from mjnav.task.routes import RouteGraph
-from mjnav.task.stats import bootstrap_interval, interval, paired_difference, wilson_interval
+from mjnav.task.stats import (
+    bootstrap_interval,
+    cluster_group_difference,
+    interval,
+    paired_difference,
+    wilson_interval,
+)
 from mjnav.task.tracker import EpisodeTracker, TaskConfig
 
 # --- an independent reference: Dijkstra in plain Python on the same 16-neighbour moves ---------
@@ -312,6 +318,34 @@ def test_paired_difference_separates_only_what_the_sample_supports():
     assert paired_difference(a, a + 0.01)["verdict"] == "lower"
     with pytest.raises(ValueError, match="differ in size"):
         paired_difference(a, a[:5])
+
+
+def test_group_difference_resamples_houses_not_episodes():
+    rng = np.random.default_rng(3)
+    houses = np.repeat(np.arange(10), 20)
+    group = np.tile(np.arange(20) < 10, 10)  # half of each house's episodes
+    # a consistent effect in every house: found
+    success = (rng.random(200) < np.where(group, 0.8, 0.4)).astype(float)
+    d = cluster_group_difference(success, group, houses)
+    assert d["verdict"] == "higher" and d["n"] == 10
+    # equal group sizes in every house: the weighted mean of the per-house differences
+    per_house = [
+        success[(houses == h) & group].mean() - success[(houses == h) & ~group].mean()
+        for h in range(10)
+    ]
+    assert d["mean"] == pytest.approx(np.mean(per_house))
+    # the group's episodes lie mostly in the two easiest houses: that is the houses, not the
+    # group — a comparison across houses would call it a finding, the one within houses not
+    easy = houses < 2
+    success = (rng.random(200) < np.where(easy, 0.9, 0.3)).astype(float)
+    in_easy = (easy & (rng.random(200) < 0.8)) | (~easy & (rng.random(200) < 0.05))
+    d = cluster_group_difference(success, in_easy, houses)
+    assert d["verdict"] == "not distinguishable" and abs(d["mean"]) < 0.25, d
+    naive = bootstrap_interval(success[in_easy])[0] - bootstrap_interval(success[~in_easy])[1]
+    assert naive > 0  # the episode-level intervals do not even overlap
+    assert np.isnan(cluster_group_difference(success, np.ones(200, bool), houses)["mean"])
+    with pytest.raises(ValueError, match="differ in size"):
+        cluster_group_difference(success, group[:5], houses)
 
 
 # --- the episode format -----------------------------------------------------------------------

@@ -26,9 +26,11 @@ from mapping.metrics import grouped_metric
 from mjnav.cli import run_tool
 from mjnav.scene.bundle import content_hash
 from mjnav.scene.generate import split_dir
+from mjnav.task.episode import load_episodes
+from mjnav.task.generate import EpisodesConfig
 from mjnav.task.metrics import METRICS
 from mjnav.task.report import STOP_MODES, by_stop_mode, fmt, read_results
-from mjnav.task.stats import paired_difference, resampled_difference
+from mjnav.task.stats import cluster_group_difference, paired_difference, resampled_difference
 
 # thesis, table 4.2 (percent): occupancy and semantic prediction, mean over classes
 THESIS_MAPS = {
@@ -36,6 +38,9 @@ THESIS_MAPS = {
     "L2M+FocalLoss+LSTM": {"occupancy": (66.0, 46.5, 63.0), "semantic": (29.0, 21.1, 31.7)},
 }
 # thesis, table 4.3 (percent): Success, Progress, SPL, PPL over 680 MP3D val episodes
+# thesis 4.2.3 (figure 4.5): the pairs the agent completes most often
+THESIS_EASIEST_PAIRS = ("chair+table", "cabinet+table")
+MIN_GROUP_EPISODES = 5  # fewer episodes on a side of a group comparison: not decided
 THESIS_NAV = {
     "Multi-obj-L2M (oracle_stop=false)": (2.35, 11.98, 2.46, 9.27),
     "Multi-obj-L2M-OS (oracle_stop=true)": (17.60, 41.53, 15.98, 35.30),
@@ -287,9 +292,11 @@ def _reading(cfg: ReportConfig, maps: dict, runs: dict) -> list[str]:
     out += _map_findings(cfg, maps) + _nav_findings(cfg, runs)
     return out + [
         "",
-        "Differences of setting that limit the comparison: mjnav's procedural houses are smaller than MP3D's "
-        "(see docs/task.md for the route lengths), the mapper is a narrow CPU-sized ensemble trained on a small "
-        "dataset (see docs/mapping.md), and the local policy is an FMM planner on the predicted occupancy, not DD-PPO.",
+        "Differences of setting that limit the comparison: mjnav's houses are procedural ones at MP3D's scale, "
+        "not scans (docs/scenes.md; route lengths in docs/task.md); the mapper is a narrow ensemble (width 8 "
+        "against ResNet-18's 64) trained for ≈ 1–2 thousand optimiser steps per member on a 2-core CPU against "
+        "the thesis's 40 epochs (docs/mapping.md, weights/README.md); and the local policy is an FMM planner "
+        "on the predicted occupancy, not DD-PPO.",
         "",
     ]
 
@@ -410,6 +417,118 @@ def _nav_findings(cfg: ReportConfig, runs: dict) -> list[str]:
             out.append(
                 f"- {main} vs {other} ({mode}), success: {_diff_text(d, 'paired episodes')}: {verdict}."
             )
+    return out + _pair_findings(main, modes) + _cooccurrence_findings(main, runs[main][1], modes)
+
+
+def _combo(r: dict) -> str:
+    return "+".join(sorted(r["categories"]))
+
+
+def _group_word(verdicts: list[str]) -> str:
+    if "too few" in verdicts:
+        return "not decided"
+    if verdicts and all(v == "higher" for v in verdicts):
+        return "holds"
+    if "lower" in verdicts:
+        return _word("lower")
+    return "not distinguishable"
+
+
+def _pair_findings(main: str, modes: dict[str, list[dict]]) -> list[str]:
+    """The thesis's easiest pairs against the other episodes of the same run, per stop mode
+    (different episodes on the two sides: compared within each house, then over houses —
+    :func:`~mjnav.task.stats.cluster_group_difference`)."""
+    out = []
+    for mode, rs in modes.items():
+        if not rs:
+            continue
+        combos = sorted({_combo(r) for r in rs})
+        rate = {c: float(np.mean([r["success"] for r in rs if _combo(r) == c])) for c in combos}
+        top = sorted(combos, key=lambda c: -rate[c])[:2]
+        parts, verdicts = [], []
+        for pair in THESIS_EASIEST_PAIRS:
+            n = sum(_combo(r) == pair for r in rs)
+            if n < MIN_GROUP_EPISODES:
+                parts.append(f"{pair}: {n} episodes (too few to compare)")
+                verdicts.append("too few")
+                continue
+            d = cluster_group_difference(
+                [r["success"] for r in rs],
+                [_combo(r) == pair for r in rs],
+                [r["scene_id"] for r in rs],
+            )
+            verdicts.append(d["verdict"])
+            parts.append(
+                f"{pair} {_pct(rate[pair])} %, against the other pairs of the same houses: {_diff_text(d, 'houses')}"
+            )
+        out.append(
+            f"- Chair+table and cabinet+table are the easiest pairs (thesis figure 4.5; {main}, {mode}): "
+            f"{'; '.join(parts)}; the two most often completed here: "
+            f"{', '.join(f'{c} ({_pct(rate[c])} %)' for c in top)}: **{_group_word(verdicts)}**."
+        )
+    return out
+
+
+def _target_separation(folder: Path) -> dict[str, float] | None:
+    """episode_id → the distance (m, in the plane) between the nearest instances of its target
+    categories (the mean over category pairs for N > 2), from the run's episodes file; None
+    when that file is not on disk."""
+    conf_path = folder / "config.json"
+    if not conf_path.exists():
+        return None
+    conf = json.loads(conf_path.read_text())
+    if conf.get("episodes"):
+        path = Path(conf["episodes"])
+    else:
+        gen = EpisodesConfig(**{k: v for k, v in conf.get("generate", {}).items()})
+        path = gen.output_dir() / "episodes.json.gz"
+    if not path.exists():
+        return None
+    out = {}
+    for e in load_episodes(path):
+        cats = e.object_categories
+        seps = []
+        for i, a in enumerate(cats):
+            for b in cats[i + 1 :]:
+                pa = np.array([g["position"][:2] for g in e.goals[a]])
+                pb = np.array([g["position"][:2] for g in e.goals[b]])
+                seps.append(float(np.linalg.norm(pa[:, None] - pb[None], axis=-1).min()))
+        out[e.episode_id] = float(np.mean(seps)) if seps else 0.0
+    return out
+
+
+def _cooccurrence_findings(main: str, folder: Path, modes: dict[str, list[dict]]) -> list[str]:
+    """Co-occurrence: episodes whose target categories lie close together (nearest instances
+    at most the median distance apart) against the others, per stop mode."""
+    sep = _target_separation(folder)
+    if sep is None:
+        return [
+            f"- Co-occurrence of the targets matters (thesis 4.2.3; {main}): the run's episodes "
+            "file is not on disk: **not decided**."
+        ]
+    out = []
+    for mode, rs in modes.items():
+        rs = [r for r in rs if r["episode_id"] in sep]
+        if not rs:
+            continue
+        dist = np.array([sep[r["episode_id"]] for r in rs])
+        med = float(np.median(dist))
+        close = dist <= med
+        if min(close.sum(), (~close).sum()) < MIN_GROUP_EPISODES:
+            out.append(
+                f"- Co-occurrence ({main}, {mode}): {len(rs)} episodes, too few: **not decided**."
+            )
+            continue
+        d = cluster_group_difference([r["success"] for r in rs], close, [r["scene_id"] for r in rs])
+        sc = float(np.mean([r["success"] for r, c in zip(rs, close, strict=True) if c]))
+        sf = float(np.mean([r["success"] for r, c in zip(rs, close, strict=True) if not c]))
+        out.append(
+            f"- Co-occurrence of the targets matters (thesis 4.2.3: pairs found together succeed "
+            f"more; {main}, {mode}): episodes whose targets' nearest instances are ≤ {med:.1f} m apart "
+            f"(the median; {int(close.sum())} episodes) succeed in {_pct(sc)} %, the others "
+            f"({int((~close).sum())}) in {_pct(sf)} %; within the same houses {_diff_text(d, 'houses')}: "
+            f"**{_word(d['verdict'])}**."
+        )
     return out
 
 

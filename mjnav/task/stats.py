@@ -111,3 +111,41 @@ def verdict(lo: float, hi: float) -> str:
     if hi < 0:
         return "lower"
     return "not distinguishable"
+
+
+def cluster_group_difference(
+    values: Sequence[float],
+    in_a: Sequence[bool],
+    clusters: Sequence,
+    level: float = 0.95,
+    n_boot: int = N_BOOT,
+    seed: int = 0,
+) -> dict:
+    """How much higher ``values`` are in group a than in the rest of the same cluster (two
+    groups of different episodes, e.g. one target pair against the others, clusters =
+    houses): the mean over clusters of (mean of a − mean of the rest) in each cluster that
+    holds both groups, weighted by na·nb / (na + nb) (Mantel–Haenszel's weights), with a
+    cluster bootstrap interval (whole clusters resampled). Comparing within clusters keeps a
+    group that merely lies in easy houses from reading as an effect of the group. ``n`` in
+    the result is the number of clusters that hold both groups."""
+    v, a = np.asarray(values, dtype=float), np.asarray(in_a, dtype=bool)
+    if v.shape != a.shape or len(v) != len(clusters):
+        raise ValueError(
+            f"values, in_a and clusters differ in size: {len(v)}, {len(a)}, {len(clusters)}"
+        )
+    _, cid = np.unique(np.asarray(clusters, dtype=str), return_inverse=True)
+    k = int(cid.max()) + 1 if len(cid) else 0
+    na, nb = np.bincount(cid, a, k), np.bincount(cid, ~a, k)
+    both = (na > 0) & (nb > 0)
+    if not both.any():
+        return _difference(float("nan"), float("nan"), float("nan"), 0)
+    na, nb = na[both], nb[both]
+    diff = np.bincount(cid, v * a, k)[both] / na - np.bincount(cid, v * ~a, k)[both] / nb
+    weight = na * nb / (na + nb)
+    return resampled_difference(
+        lambda idx: (weight[idx] * diff[idx]).sum(-1) / weight[idx].sum(-1),
+        int(both.sum()),
+        level,
+        n_boot,
+        seed,
+    )
