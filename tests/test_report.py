@@ -196,3 +196,7 @@ def test_the_pair_and_co_occurrence_findings_are_read_within_houses(tmp_path):
         make_report.ReportConfig(navigation={"b": str(folder)}, output=str(tmp_path / "r2.md"))
     ).read_text()
     assert "episodes file is not on disk: **not decided**" in text
+    # figures 4.5 / 4.6 drawn beside the report and linked; absent sweep figures named
+    assert (tmp_path / "figures" / "navigation" / "success_per_combination.png").stat().st_size > 0
+    assert "![success_per_combination](figures/navigation/success_per_combination.png)" in text
+    assert "Figure 4.2 (loss weights λ): not made" in text

@@ -29,7 +29,7 @@ from mjnav.scene.generate import split_dir
 from mjnav.task.episode import load_episodes
 from mjnav.task.generate import EpisodesConfig
 from mjnav.task.metrics import METRICS
-from mjnav.task.report import STOP_MODES, by_stop_mode, fmt, read_results
+from mjnav.task.report import STOP_MODES, by_stop_mode, combination_plots, fmt, read_results
 from mjnav.task.stats import cluster_group_difference, paired_difference, resampled_difference
 
 # thesis, table 4.2 (percent): occupancy and semantic prediction, mean over classes
@@ -59,6 +59,17 @@ class ReportConfig:
     main_navigation: str = ""  # the row the reading compares with the thesis (empty: the first)
     command: str = ""  # how the inputs were made (a line of text for the report)
     output: str = "docs/results.md"
+    # figures 4.5 / 4.6 of the main navigation row are drawn into <figures>/navigation/; the
+    # sweeps' figures 4.2-4.4 (tools/plot_sweep.py) are linked from here when present; empty:
+    # the folder figures/ beside the report (docs/figures)
+    figures: str = ""
+    sweep_figures: dict = field(
+        default_factory=lambda: {
+            "4.2 (loss weights λ)": "loss_weights_paths",
+            "4.3 (CE / focal losses)": "losses_paths",
+            "4.4 (LSTM)": "lstm_paths",
+        }
+    )
 
 
 def _pct(x: float) -> str:
@@ -221,7 +232,7 @@ def _pairs_table(runs: dict) -> list[str]:
     if not combos:
         return []
     out = [
-        "**Per target pair** (success %, oracle_stop=false / true; figures 4.5, 4.6 are the PNGs in each run folder)",
+        "**Per target pair** (success %, oracle_stop=false / true; figures 4.5, 4.6: § Figures)",
         "",
         "| pair | " + " | ".join(runs) + " |",
         "|---|" + "---|" * len(runs),
@@ -556,6 +567,30 @@ def _mapper_provenance(maps: dict, cfg: ReportConfig) -> list[str]:
     return lines
 
 
+def _figures_section(cfg: ReportConfig, runs: dict, main: str) -> list[str]:
+    """Figures 4.2-4.6 as PNGs under ``cfg.figures``, linked relative to the report."""
+    report_dir = Path(cfg.output).resolve().parent
+    out_dir = Path(cfg.figures) if cfg.figures else report_dir / "figures"
+    rel = lambda p: os.path.relpath(Path(p).resolve(), report_dir)  # noqa: E731
+    lines = ["## Figures", ""]
+    for caption, stem in cfg.sweep_figures.items():
+        png, js = out_dir / f"{stem}.png", out_dir / f"{stem}.json"
+        if not png.exists():
+            lines.append(f"- Figure {caption}: not made (`tools/reproduce.sh` with SWEEPS=1)")
+            continue
+        budget = ""
+        if js.exists():
+            settings = json.loads(js.read_text()).get("settings", {})
+            seeds = sorted({v.get("seeds") for v in settings.values() if isinstance(v, dict)})
+            budget = f" ({len(settings)} settings, {'/'.join(map(str, seeds))} seeds each)"
+        lines.append(f"- Figure {caption}{budget}: [{png.name}]({rel(png)})")
+    if main in runs:
+        pngs = combination_plots(runs[main][2], out_dir / "navigation", title=main)
+        for fig_no, png in zip(("4.5", "4.6"), pngs, strict=True):
+            lines.append(f"- Figure {fig_no} ({main}): ![{png.stem}]({rel(png)})")
+    return [*lines, ""]
+
+
 def run(cfg: ReportConfig) -> Path:
     missing: list[str] = []
     maps, runs = _load_mappers(cfg, missing), _load_runs(cfg, missing)
@@ -570,6 +605,7 @@ def run(cfg: ReportConfig) -> Path:
     if cfg.command:
         lines += [f"Made with: {cfg.command}", ""]
     lines += _maps_section(maps) + _nav_section(runs, counterpart) + _reading(cfg, maps, runs)
+    lines += _figures_section(cfg, runs, counterpart)
     lines += ["## Provenance", "", *_provenance(runs), *_mapper_provenance(maps, cfg)]
     if missing:
         lines += ["", "## Missing inputs", ""] + [f"- {m}" for m in missing]
