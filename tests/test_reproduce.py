@@ -83,3 +83,31 @@ def test_table_4_3_rows_run_on_the_same_episodes():
 def test_bad_settings_are_refused_with_the_fix(env, message):
     proc = _script(**env)
     assert proc.returncode == 2 and message in proc.stderr
+
+
+def test_a_rerun_keeps_map_evaluations_newer_than_their_inputs(tmp_path):
+    out = tmp_path / "out"
+    for f in ("weights/l2m_baseline_paths/member0.pt", "weights/l2m_best_paths/member0.pt"):
+        (out / f).parent.mkdir(parents=True, exist_ok=True)
+        (out / f).write_bytes(b"")
+    (out / "map_data").mkdir()
+    (out / "map_data/val_paths.h5").write_bytes(b"")
+    stub = tmp_path / "python"  # records its call and writes the output= file
+    stub.write_text(
+        '#!/bin/bash\necho "$*" >> "$CALLS"\n'
+        'for a; do case $a in output=*) f=${a#output=}; mkdir -p "$(dirname "$f")"; '
+        'echo "{}" > "$f";; esac; done\n'
+    )
+    stub.chmod(0o755)
+    env = {"DRY": "0", "OUT": str(out), "TRAIN": "1", "STAGES": "maps"}
+    env |= {"PYTHON": str(stub), "CALLS": str(tmp_path / "calls")}
+    calls = lambda: (tmp_path / "calls").read_text().splitlines()  # noqa: E731
+    for _ in range(2):  # the second run keeps both evaluations
+        proc = _script(**env)
+        assert proc.returncode == 0, proc.stderr
+    assert len(calls()) == 2 and all("eval_mapper.py" in c for c in calls())
+    assert (out / "times.tsv").read_text().count("\t") == 2  # each command's wall time
+    # a retrained member is newer than its evaluation: that one runs again
+    os.utime(out / "weights/l2m_best_paths/member0.pt", (2e9, 2e9))
+    assert _script(**env).returncode == 0
+    assert len(calls()) == 3 and "l2m_best_paths" in calls()[-1]

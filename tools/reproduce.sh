@@ -63,10 +63,19 @@ run() {  # run (or, DRY=1, print) one command line; its output goes to the log t
     echo
   else
     log "$*"
+    local t0=$SECONDS
     "$@" 2>&1 | tee -a "$OUT/log.txt"
+    # each command's wall time (seconds, tab, command): README's wall times come from here
+    printf '%s\t%s\n' "$((SECONDS - t0))" "$*" >>"$OUT/times.tsv"
   fi
 }
 has() { [[ " $STAGES " == *" $1 "* ]]; }
+fresh() {  # fresh OUT INPUT...: OUT exists and is newer than every INPUT (a rerun keeps it)
+  local out=$1
+  shift
+  [ "$DRY" != 1 ] && [ -e "$out" ] || return 1
+  for f in "$@"; do [ "$out" -nt "$f" ] || return 1; done
+}
 
 DATA=$OUT/map_data
 VAL=$DATA/val_paths.h5
@@ -122,7 +131,12 @@ if has maps; then
   for name in baseline best; do
     ck=$BASELINE
     [ $name = best ] && ck=$BEST
-    run "$PY" tools/eval_mapper.py checkpoints="$ck" data="$VAL" segmentation=$MAP_SEGMENTATION segmenter="$SEGMENTER" output="$OUT/mapper_eval/l2m_$name/eval.json"
+    ev=$OUT/mapper_eval/l2m_$name/eval.json
+    if fresh "$ev" "$ck"/member*.pt "$VAL"; then
+      log "kept $ev (newer than its checkpoints and data)"
+      continue
+    fi
+    run "$PY" tools/eval_mapper.py checkpoints="$ck" data="$VAL" segmentation=$MAP_SEGMENTATION segmenter="$SEGMENTER" output="$ev"
   done
 fi
 
