@@ -11,6 +11,7 @@ runs: outputs/reproduce
 mappers:
   L2M baseline: ${runs}/mapper_eval/l2m_baseline/eval.json
   focal + λ + LSTM: ${runs}/mapper_eval/l2m_best/eval.json
+  L2M baseline, 30k windows: ${runs}/mapper_eval/l2m_baseline_30k/eval.json
 # table 4.3's rows (reproduce.sh's nav stage); the first is the thesis's Multi-obj-L2M
 # counterpart (L2M's model: the CE/CE baseline)
 navigation:
@@ -20,6 +21,7 @@ navigation:
   L2M baseline, the thesis's policy (Euclidean legs, μ stop): ${runs}/eval/l2m_baseline_thesis_policy
   frontier exploration (no prediction): ${runs}/eval/frontier
   oracle map: ${runs}/eval/oracle
+  L2M baseline continued on 30k windows, learned seg.: ${runs}/eval/l2m_baseline_30k
 main_navigation: L2M baseline, learned seg.
 command: "tools/reproduce.sh (weights/README.md has the commands that made the shipped weights)"
 

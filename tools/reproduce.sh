@@ -4,7 +4,7 @@
 # interruption, and finished work is kept.
 #
 #   tools/reproduce.sh                        # the shipped weights: table 4.2 on 3,000 val windows,
-#                                             # table 4.3 with 6 rows x 680 episodes x 2 stop modes, report
+#                                             # table 4.3 with 7 rows x 680 episodes x 2 stop modes, report
 #   EPISODES=main tools/reproduce.sh          # 20 episodes per row (the main job's selection), for a try
 #   STAGES="maps report" tools/reproduce.sh   # only some stages (data train sweeps maps nav report)
 #   TRAIN=1 tools/reproduce.sh                # first re-collect the data and retrain the segmenter and
@@ -82,6 +82,7 @@ VAL=$DATA/val_paths.h5
 if [ "$TRAIN" = 1 ]; then W=$OUT/weights; else W=weights; fi
 BASELINE=$W/l2m_baseline_paths
 BEST=$W/l2m_best_paths
+B30K=$W/l2m_baseline_30k  # the baseline continued on all 30,000 training windows
 SEGMENTER=$W/segmenter_paths.pt
 
 if has data; then
@@ -116,6 +117,21 @@ if has train; then
     run "$PY" tools/eval_mapper.py checkpoints="$OUT/mapper/$name" data="$VAL" segmentation=gt output="$OUT/mapper_eval/train_$name.json"
     run "$PY" tools/export_weights.py source="$OUT/mapper/$name" output="$W/l2m_${name}_paths" eval="$OUT/mapper_eval/train_$name.json"
   done
+  # the baseline continued on all 30k windows (weights/README.md; the shipped run was cut by
+  # a time limit at 713-929 steps per member, this one runs its 1,400 in full)
+  C="data=$DATA/train_paths.h5 val_data=$DATA/val_paths_300.h5 segmentation=gt recipe=cpu init=$BASELINE epochs=2 max_batches_per_epoch=700 num_threads=1 progress=false"
+  run "$PY" tools/train_mapper.py $C cache_only=true
+  if [ "$DRY" = 1 ]; then
+    run "$PY" tools/train_mapper.py $C members=[0,1] output="$OUT/mapper/baseline_30k"
+    run "$PY" tools/train_mapper.py $C members=[2,3] output="$OUT/mapper/baseline_30k"
+  else
+    run "$PY" tools/train_mapper.py $C members=[0,1] output="$OUT/mapper/baseline_30k" &
+    a=$!
+    run "$PY" tools/train_mapper.py $C members=[2,3] output="$OUT/mapper/baseline_30k"
+    wait $a
+  fi
+  run "$PY" tools/eval_mapper.py checkpoints="$OUT/mapper/baseline_30k" data="$VAL" segmentation=gt output="$OUT/mapper_eval/train_baseline_30k.json"
+  run "$PY" tools/export_weights.py source="$OUT/mapper/baseline_30k" output="$B30K" eval="$OUT/mapper_eval/train_baseline_30k.json"
 fi
 
 if has sweeps; then
@@ -128,9 +144,10 @@ if has sweeps; then
 fi
 
 if has maps; then
-  for name in baseline best; do
+  for name in baseline best baseline_30k; do
     ck=$BASELINE
     [ $name = best ] && ck=$BEST
+    [ $name = baseline_30k ] && ck=$B30K
     ev=$OUT/mapper_eval/l2m_$name/eval.json
     if fresh "$ev" "$ck"/member*.pt "$VAL"; then
       log "kept $ev (newer than its checkpoints and data)"
@@ -148,6 +165,7 @@ ROWS=(
   "l2m_baseline_thesis_policy|checkpoints=$BASELINE segmenter=$SEGMENTER agent.goals.legs=euclidean agent.stop.rule=thesis"
   "frontier|method=frontier segmenter=$SEGMENTER"
   "oracle|method=oracle"
+  "l2m_baseline_30k|checkpoints=$B30K segmenter=$SEGMENTER"
 )
 SHARDING=""
 [ "$NUM_SHARDS" -gt 1 ] && SHARDING="shard=$SHARD num_shards=$NUM_SHARDS"
