@@ -89,6 +89,7 @@ def test_report_puts_runs_beside_the_thesis_and_reads_them_from_paired_intervals
     mappers = {
         "L2M baseline": _mapper(tmp_path, "base", weak, 0.55),
         "focal + λ + LSTM": _mapper(tmp_path, "best", strong, 0.65),
+        "more data": _mapper(tmp_path, "more", strong, 0.6),
     }
     # 40 episodes: the oracle stop succeeds far more often (a finding); a second method that
     # differs from the first on 1 of 4 episodes (not one)
@@ -116,6 +117,8 @@ def test_report_puts_runs_beside_the_thesis_and_reads_them_from_paired_intervals
     reading = text.split("## Reading")[1]
     semantic_line = next(line for line in reading.splitlines() if "improve the semantic F1" in line)
     assert "n = 10 houses" in semantic_line and semantic_line.endswith("**holds**.")
+    extra = next(line for line in reading.splitlines() if line.startswith("- more data against"))
+    assert "semantic F1 difference +" in extra and "occupancy F1 difference" in extra
     assert (
         "The stop decision is the bottleneck" in reading
         and "success difference +40.0 points" in reading

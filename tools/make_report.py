@@ -149,7 +149,7 @@ def _maps_section(rows: dict) -> list[str]:
 
 
 def _windows(ev: dict) -> str:
-    return f"{ev['windows']}" + (f" ({ev['houses']})" if "houses" in ev else "")
+    return f"{ev['windows']:,}" + (f" ({ev['houses']})" if "houses" in ev else "")
 
 
 def _beyond_view_table(rows: dict) -> list[str]:
@@ -343,9 +343,19 @@ def _paired_maps(a: dict, b: dict, key: str, metric: str = "f1") -> dict | None:
 
 def _map_findings(cfg: ReportConfig, maps: dict) -> list[str]:
     b, s = maps.get(cfg.baseline_mapper), maps.get(cfg.best_mapper)
-    if not (b and s):
-        return []
     out = []
+    for name, ev in maps.items():  # the extra ensembles against the baseline, same windows
+        if b is None or name in (cfg.baseline_mapper, cfg.best_mapper):
+            continue
+        parts = []
+        for part in ("semantic", "occupancy"):
+            d = _paired_maps(ev, b, part)
+            parts.append(f"{part} F1 " + (_diff_text(d, "houses") if d else "not paired"))
+        out.append(
+            f"- {name} against {cfg.baseline_mapper} (L2M's definition): {'; '.join(parts)}."
+        )
+    if not (b and s):
+        return out
     for part in ("occupancy", "semantic"):
         fb, fs = (m[part].get("l2m", m[part]["mean"])["f1"] for m in (b, s))
         d = _paired_maps(s, b, part)
