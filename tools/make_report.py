@@ -40,6 +40,7 @@ THESIS_MAPS = {
 # thesis, table 4.3 (percent): Success, Progress, SPL, PPL over 680 MP3D val episodes
 # thesis 4.2.3 (figure 4.5): the pairs the agent completes most often
 THESIS_EASIEST_PAIRS = ("chair+table", "cabinet+table")
+AUROC_TARGET = 0.65  # σ "predicts its errors" from here (issue 17's bar)
 MIN_GROUP_EPISODES = 5  # fewer episodes on a side of a group comparison: not decided
 THESIS_NAV = {
     "Multi-obj-L2M (oracle_stop=false)": (2.35, 11.98, 2.46, 9.27),
@@ -360,7 +361,7 @@ def _map_findings(cfg: ReportConfig, maps: dict) -> list[str]:
         fb, fs = (m[part].get("l2m", m[part]["mean"])["f1"] for m in (b, s))
         d = _paired_maps(s, b, part)
         tail = (
-            f"{_diff_text(d, 'houses')} ({s['windows']} windows): **{_word(d['verdict'])}**"
+            f"{_diff_text(d, 'houses')} ({s['windows']:,} windows): **{_word(d['verdict'])}**"
             if d
             else "no per-window confusions saved (re-run tools/eval_mapper.py): **not decided**"
         )
@@ -369,7 +370,7 @@ def _map_findings(cfg: ReportConfig, maps: dict) -> list[str]:
             f"(thesis {THESIS_MAPS['L2M'][part][2]} → {THESIS_MAPS['L2M+FocalLoss+LSTM'][part][2]} %): here "
             f"{_pct(fb)} → {_pct(fs)} %, {tail}."
         )
-    for name, ev in ((cfg.baseline_mapper, b), (cfg.best_mapper, s)):
+    for name, ev in maps.items():
         u = ev["unobserved_semantic_f1"]
         conf = ev.get("confusion", {})
         if "semantic_unobserved" in conf and "copy_unobserved" in conf:
@@ -382,9 +383,9 @@ def _map_findings(cfg: ReportConfig, maps: dict) -> list[str]:
         out.append(
             f"- {name}: prediction beyond the field of view against copying the projection on unobserved "
             f"cells (mjnav's class mean F1 {_pct(u['ensemble'])} vs {_pct(u['copy_projection'])} %), {tail}; "
-            f"the ensemble's σ {'predicts' if ev['uncertainty_auroc'] > 0.6 else 'does not reliably predict'} "
+            f"the ensemble's σ {'predicts' if ev['uncertainty_auroc'] >= AUROC_TARGET else 'does not reliably predict'} "
             f"its errors (AUROC {ev['uncertainty_auroc']:.2f} for the predicted class's σ, {_auroc_all(ev)} "
-            "for the spread over all classes; target > 0.6; point estimates over every cell)."
+            f"for the spread over all classes; target ≥ {AUROC_TARGET} (issue 17); point estimates over every cell)."
         )
     return out
 
