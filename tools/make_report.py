@@ -37,11 +37,11 @@ THESIS_MAPS = {
     "L2M": {"occupancy": (65.2, 45.5, 61.9), "semantic": (31.2, 20.1, 30.5)},
     "L2M+FocalLoss+LSTM": {"occupancy": (66.0, 46.5, 63.0), "semantic": (29.0, 21.1, 31.7)},
 }
-# thesis, table 4.3 (percent): Success, Progress, SPL, PPL over 680 MP3D val episodes
 # thesis 4.2.3 (figure 4.5): the pairs the agent completes most often
 THESIS_EASIEST_PAIRS = ("chair+table", "cabinet+table")
 AUROC_TARGET = 0.65  # σ "predicts its errors" from here (issue 17's bar)
 MIN_GROUP_EPISODES = 5  # fewer episodes on a side of a group comparison: not decided
+# thesis, table 4.3 (percent): Success, Progress, SPL, PPL over 680 MP3D val episodes
 THESIS_NAV = {
     "Multi-obj-L2M (oracle_stop=false)": (2.35, 11.98, 2.46, 9.27),
     "Multi-obj-L2M-OS (oracle_stop=true)": (17.60, 41.53, 15.98, 35.30),
