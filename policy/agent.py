@@ -423,7 +423,9 @@ class MultiObjectAgent:
         # the thesis's rule; and for a map without observations (the oracle's), whose μ is the
         # evidence itself
         if st.rule == "thesis" or view.labels is None:
-            sl, near = self._reach(pose)
+            # candidates within the straight-line window: a target's cells are mostly on
+            # obstacles (furniture), which the free-space reach below enters only as ``hit``
+            sl, near = self._window(pose)
             confident = [c for c in self.remaining if (mu[c][sl][near] >= st.threshold).any()]
             for cat in confident:  # the target's own cells are entered
                 hit = mu[cat][sl] >= st.threshold

@@ -490,6 +490,33 @@ def test_the_stop_rule_fires_on_a_target_seen_within_a_metre_not_at_three():
     assert agent.should_stop(pose, view)
 
 
+def test_on_the_true_map_the_own_stop_fires_beside_the_target_not_through_a_wall():
+    """The oracle's map: μ is 1 only on the object's own cells, which are obstacles of the
+    free-space map; the agent beside it stops (before, only cells reachable through free
+    space were looked at, so no target ever counted and every own-stop run ran out of steps)."""
+    from policy.agent import AgentConfig, GridFrame, MapView, MultiObjectAgent
+
+    h, w = 40, 60
+    frame = GridFrame(np.zeros(2), 0.1, (h, w))
+    mu = np.zeros((3, h, w))
+    mu[0] = 1.0
+    mu[:, 18:22, 15:19] = 0.0
+    mu[1, 18:22, 15:19] = 1.0  # the object, 0.5 m ahead of the agent at x = 1 m
+    free = mu[1] == 0
+    agent = MultiObjectAgent([1], frame, free, frame, AgentConfig())
+    agent.map_free = free
+    pose = np.array([1.0, 2.0, 0.0])
+    assert agent.should_stop(pose, MapView(mu, None))
+    wall = free.copy()
+    wall[:, 12] = False  # a wall between: 0.5 m in a straight line, far around it
+    agent = MultiObjectAgent([1], frame, wall, frame, AgentConfig())
+    agent.map_free = wall
+    assert not agent.should_stop(pose, MapView(mu, None))
+    agent.map_free = free
+    agent.remaining = [2]  # not what it looks for
+    assert not agent.should_stop(pose, MapView(mu, None))
+
+
 def test_stop_thresholds_come_from_the_calibration_beside_the_segmenter(tmp_path):
     from policy.agent import PolicyConfigError, StopConfig
     from policy.stop_calibration import calibration_path, stop_for, write_calibration
