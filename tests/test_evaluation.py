@@ -122,6 +122,9 @@ def test_oracle_map_agent_succeeds_and_the_run_resumes(bundle, episodes_file, tm
     assert len(results) == 6  # 3 episodes × 2 stop modes
     assert {r["oracle_stop"] for r in results} == {False, True}
     assert sum(r["success"] for r in results if r["oracle_stop"]) >= 2
+    # the true map's own stop fires on the target's cells (it never did while only cells
+    # reachable through free space were looked at: every own-stop run ran out of steps)
+    assert sum(r["success"] for r in results if not r["oracle_stop"]) >= 2
     for r in results:
         assert r["path_length_m"] > 0  # the path is measured (env buffers are copied)
         assert r["failure"] is None or r["failure"] in {
@@ -155,6 +158,10 @@ def test_oracle_map_agent_succeeds_and_the_run_resumes(bundle, episodes_file, tm
     _evaluate(bundle, episodes_file, out, "method=oracle", "videos=0")
     again = [json.loads(s) for s in (out / "results.jsonl").read_text().splitlines()]
     assert len(again) == 6 and stale not in again
+    # the resumed run's timing keeps the earlier finished run's: the total wall time is theirs
+    t2 = json.loads((out / "timing.json").read_text())
+    assert [t["env_steps"] for t in t2["earlier_runs"]] == [timing["env_steps"]]
+    assert t2["total_wall_s"] == pytest.approx(t2["wall_s"] + timing["wall_s"])
     assert sorted(r["geodesic_distance_m"] for r in again) == sorted(
         r["geodesic_distance_m"] for r in results
     )

@@ -337,8 +337,25 @@ def run(cfg: EvaluateConfig) -> Path:
             # each process's own wall time: a shorter one idled its core at the end
             "workers_wall_s": [round(t["wall_s"], 1) for t in timings],
         }
+        timing_json |= _earlier_timing(out, resumed=bool(done), wall_s=wall)
     report(out, cfg.method, results, timing_json)
     return out
+
+
+def _earlier_timing(out: Path, resumed: bool, wall_s: float) -> dict:
+    """A resumed run's timing keeps the finished earlier runs' (``earlier_runs``) and the wall
+    time of all of them (``total_wall_s``; runs stopped before their end wrote none, so it is a
+    lower bound then)."""
+    path = out / "timing.json"
+    earlier = []
+    if resumed and path.exists():
+        prev = json.loads(path.read_text())
+        earlier = [*prev.pop("earlier_runs", []), prev]
+        earlier[-1].pop("total_wall_s", None)
+    return {
+        "earlier_runs": earlier,
+        "total_wall_s": wall_s + sum(t["wall_s"] for t in earlier),
+    }
 
 
 @hydra.main(version_base="1.3", config_path="../conf", config_name="evaluate")

@@ -277,6 +277,11 @@ def _provenance(runs: dict) -> list[str]:
         if (folder / "timing.json").exists():
             t = json.loads((folder / "timing.json").read_text())
             wall = f"; loop {t['wall_s']:.0f} s ({t['env_steps_per_s']:.1f} env-steps/s)"
+            if t.get("earlier_runs"):
+                wall += (
+                    f", {t['total_wall_s']:.0f} s over {len(t['earlier_runs']) + 1} runs "
+                    "(resumed; the last run's rate)"
+                )
         weights = (
             f", checkpoints `{conf.get('checkpoints')}`" if conf.get("method") == "l2m" else ""
         )
