@@ -163,7 +163,7 @@ def _beyond_view_table(rows: dict) -> list[str]:
     for name, ev in rows.items():
         u = ev["unobserved_semantic_f1"]
         out.append(
-            f"| {name} | {ev['windows']} | {_pct(u['ensemble'])} | {_pct(u['copy_projection'])} | {ev['uncertainty_auroc']:.3f} | {_auroc_all(ev)} |"
+            f"| {name} | {ev['windows']:,} | {_pct(u['ensemble'])} | {_pct(u['copy_projection'])} | {ev['uncertainty_auroc']:.3f} | {_auroc_all(ev)} |"
         )
     return [*out, ""]
 
@@ -570,7 +570,7 @@ def _mapper_provenance(maps: dict, cfg: ReportConfig) -> list[str]:
         c = json.loads(ck.read_text()) if ck else {}
         lines.append(
             f"- mapper **{name}**: checkpoints `{folder}`, evaluated on `{ev.get('data', '?')}` "
-            f"({ev['windows']} windows of {ev.get('houses', '?')} houses, segmentation "
+            f"({ev['windows']:,} windows of {ev.get('houses', '?')} houses, segmentation "
             f"{ev.get('segmentation', '?')}); trained on "
             f"`{c.get('data')}`, model {c.get('model')}, loss {c.get('loss')}, epochs {c.get('epochs')}"
             + (
