@@ -97,8 +97,8 @@ def test_a_rerun_keeps_map_evaluations_newer_than_their_inputs(tmp_path):
     stub = tmp_path / "python"  # records its call and writes the output= file
     stub.write_text(
         '#!/bin/bash\necho "$*" >> "$CALLS"\n'
-        'for a; do case $a in output=*) f=${a#output=}; mkdir -p "$(dirname "$f")"; '
-        'echo "{}" > "$f";; esac; done\n'
+        'for a; do case $a in segmentation=*) s=${a#*=};; output=*) f=${a#output=};; esac; done\n'
+        'mkdir -p "$(dirname "$f")"; echo "{\\"segmentation\\": \\"$s\\"}" > "$f"\n'
     )
     stub.chmod(0o755)
     env = {"DRY": "0", "OUT": str(out), "TRAIN": "1", "STAGES": "maps"}
@@ -113,3 +113,6 @@ def test_a_rerun_keeps_map_evaluations_newer_than_their_inputs(tmp_path):
     os.utime(out / "weights/l2m_best_paths/member0.pt", (2e9, 2e9))
     assert _script(**env).returncode == 0
     assert len(calls()) == 4 and "l2m_best_paths" in calls()[-1]
+    # the segmenter's labels instead of the simulator's: every evaluation is made again
+    assert _script(**env, MAP_SEGMENTATION="learned").returncode == 0
+    assert len(calls()) == 7 and all("segmentation=learned" in c for c in calls()[4:])

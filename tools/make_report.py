@@ -14,7 +14,7 @@ from __future__ import annotations
 import json
 import os
 import subprocess
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 
 import hydra
@@ -350,10 +350,9 @@ def _paired_maps(a: dict, b: dict, key: str, metric: str = "f1") -> dict | None:
 def _map_findings(cfg: ReportConfig, maps: dict) -> list[str]:
     b, s = maps.get(cfg.baseline_mapper), maps.get(cfg.best_mapper)
     out = []
-    for name, ev in maps.items():  # the extra ensembles against the baseline, same windows
-        if b is None or name in (cfg.baseline_mapper, cfg.best_mapper):
-            continue
-        parts = []
+    extras = [n for n in maps if n not in (cfg.baseline_mapper, cfg.best_mapper)] if b else []
+    for name in extras:  # the extra ensembles against the baseline, on the same windows
+        ev, parts = maps[name], []
         for part in ("semantic", "occupancy"):
             d = _paired_maps(ev, b, part)
             parts.append(f"{part} F1 " + (_diff_text(d, "houses") if d else "not paired"))
@@ -506,9 +505,10 @@ def _target_separation(folder: Path) -> dict[str, float] | None:
     conf = json.loads(conf_path.read_text())
     if conf.get("episodes"):
         path = Path(conf["episodes"])
-    else:
-        gen = EpisodesConfig(**{k: v for k, v in conf.get("generate", {}).items()})
-        path = gen.output_dir() / "episodes.json.gz"
+    else:  # the generated file of the run's settings (fields of older configs dropped)
+        known = {f.name for f in fields(EpisodesConfig)}
+        gen = {k: v for k, v in conf.get("generate", {}).items() if k in known}
+        path = EpisodesConfig(**gen).merged_path()
     if not path.exists():
         return None
     out = {}
@@ -546,9 +546,9 @@ def _cooccurrence_findings(main: str, folder: Path, modes: dict[str, list[dict]]
                 f"- Co-occurrence ({main}, {mode}): {len(rs)} episodes, too few: **not decided**."
             )
             continue
-        d = cluster_group_difference([r["success"] for r in rs], close, [r["scene_id"] for r in rs])
-        sc = float(np.mean([r["success"] for r, c in zip(rs, close, strict=True) if c]))
-        sf = float(np.mean([r["success"] for r, c in zip(rs, close, strict=True) if not c]))
+        success = np.array([r["success"] for r in rs])
+        d = cluster_group_difference(success, close, [r["scene_id"] for r in rs])
+        sc, sf = float(success[close].mean()), float(success[~close].mean())
         out.append(
             f"- Co-occurrence of the targets matters (thesis 4.2.3: pairs found together succeed "
             f"more; {main}, {mode}): episodes whose targets' nearest instances are ≤ {med:.1f} m apart "

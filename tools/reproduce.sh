@@ -83,6 +83,7 @@ if [ "$TRAIN" = 1 ]; then W=$OUT/weights; else W=weights; fi
 BASELINE=$W/l2m_baseline_paths
 BEST=$W/l2m_best_paths
 B30K=$W/l2m_baseline_30k  # the baseline continued on all 30,000 training windows
+declare -A ENSEMBLES=([baseline]=$BASELINE [best]=$BEST [baseline_30k]=$B30K)
 SEGMENTER=$W/segmenter_paths.pt
 
 if has data; then
@@ -99,39 +100,33 @@ if has train; then
   [ "$TRAIN" = 1 ] || { echo "STAGES=train needs TRAIN=1 (it writes \$OUT/weights)" >&2; exit 2; }
   run "$PY" tools/train_segmenter.py data="$DATA/train_paths.h5" val_data="$VAL" val_frames=3000 model.width=16 input_size=64 epochs=2 num_threads=1 progress=false output="$OUT/segmenter_paths"
   run "$PY" tools/export_weights.py source="$OUT/segmenter_paths/segmenter.pt" output="$SEGMENTER"
-  C="data=$DATA/train_paths_12k.h5 val_data=$DATA/val_paths_300.h5 segmentation=gt recipe=cpu epochs=3 max_batches_per_epoch=290 num_threads=1 progress=false"
-  for name in baseline best; do
-    X=""
-    [ $name = best ] && X="+experiment=best"
-    run "$PY" tools/train_mapper.py $X $C cache_only=true
-    # two processes of two members each, one per core
+  # train_ensemble NAME WEIGHTS ARGS...: the input cache, then two processes of two members
+  # each (one per core), the evaluation on the val windows, the export to WEIGHTS
+  train_ensemble() {
+    local name=$1 dest=$2
+    shift 2
+    run "$PY" tools/train_mapper.py "$@" cache_only=true
     if [ "$DRY" = 1 ]; then
-      run "$PY" tools/train_mapper.py $X $C members=[0,1] output="$OUT/mapper/$name"
-      run "$PY" tools/train_mapper.py $X $C members=[2,3] output="$OUT/mapper/$name"
+      run "$PY" tools/train_mapper.py "$@" members=[0,1] output="$OUT/mapper/$name"
+      run "$PY" tools/train_mapper.py "$@" members=[2,3] output="$OUT/mapper/$name"
     else
-      run "$PY" tools/train_mapper.py $X $C members=[0,1] output="$OUT/mapper/$name" &
-      a=$!
-      run "$PY" tools/train_mapper.py $X $C members=[2,3] output="$OUT/mapper/$name"
-      wait $a
+      run "$PY" tools/train_mapper.py "$@" members=[0,1] output="$OUT/mapper/$name" &
+      local a=$!
+      run "$PY" tools/train_mapper.py "$@" members=[2,3] output="$OUT/mapper/$name"
+      wait "$a"
     fi
     run "$PY" tools/eval_mapper.py checkpoints="$OUT/mapper/$name" data="$VAL" segmentation=gt output="$OUT/mapper_eval/train_$name.json"
-    run "$PY" tools/export_weights.py source="$OUT/mapper/$name" output="$W/l2m_${name}_paths" eval="$OUT/mapper_eval/train_$name.json"
-  done
+    run "$PY" tools/export_weights.py source="$OUT/mapper/$name" output="$dest" eval="$OUT/mapper_eval/train_$name.json"
+  }
+  C="data=$DATA/train_paths_12k.h5 val_data=$DATA/val_paths_300.h5 segmentation=gt recipe=cpu epochs=3 max_batches_per_epoch=290 num_threads=1 progress=false"
+  # shellcheck disable=SC2086
+  train_ensemble baseline "$BASELINE" $C
+  # shellcheck disable=SC2086
+  train_ensemble best "$BEST" +experiment=best $C
   # the baseline continued on all 30k windows (weights/README.md; the shipped run was cut by
   # a time limit at 713-929 steps per member, this one runs its 1,400 in full)
-  C="data=$DATA/train_paths.h5 val_data=$DATA/val_paths_300.h5 segmentation=gt recipe=cpu init=$BASELINE epochs=2 max_batches_per_epoch=700 num_threads=1 progress=false"
-  run "$PY" tools/train_mapper.py $C cache_only=true
-  if [ "$DRY" = 1 ]; then
-    run "$PY" tools/train_mapper.py $C members=[0,1] output="$OUT/mapper/baseline_30k"
-    run "$PY" tools/train_mapper.py $C members=[2,3] output="$OUT/mapper/baseline_30k"
-  else
-    run "$PY" tools/train_mapper.py $C members=[0,1] output="$OUT/mapper/baseline_30k" &
-    a=$!
-    run "$PY" tools/train_mapper.py $C members=[2,3] output="$OUT/mapper/baseline_30k"
-    wait $a
-  fi
-  run "$PY" tools/eval_mapper.py checkpoints="$OUT/mapper/baseline_30k" data="$VAL" segmentation=gt output="$OUT/mapper_eval/train_baseline_30k.json"
-  run "$PY" tools/export_weights.py source="$OUT/mapper/baseline_30k" output="$B30K" eval="$OUT/mapper_eval/train_baseline_30k.json"
+  # shellcheck disable=SC2086
+  train_ensemble baseline_30k "$B30K" data="$DATA/train_paths.h5" val_data="$DATA/val_paths_300.h5" segmentation=gt recipe=cpu init="$BASELINE" epochs=2 max_batches_per_epoch=700 num_threads=1 progress=false
 fi
 
 if has sweeps; then
@@ -144,13 +139,14 @@ if has sweeps; then
 fi
 
 if has maps; then
+  LABELS=()  # what the inputs' labels come from: the segmenter's weights, when they are its
+  [ "$MAP_SEGMENTATION" = learned ] && LABELS=("$SEGMENTER")
   for name in baseline best baseline_30k; do
-    ck=$BASELINE
-    [ $name = best ] && ck=$BEST
-    [ $name = baseline_30k ] && ck=$B30K
+    ck=${ENSEMBLES[$name]}
     ev=$OUT/mapper_eval/l2m_$name/eval.json
-    if fresh "$ev" "$ck"/member*.pt "$VAL"; then
-      log "kept $ev (newer than its checkpoints and data)"
+    if fresh "$ev" "$ck"/member*.pt "$VAL" "${LABELS[@]}" \
+      && grep -q "\"segmentation\": \"$MAP_SEGMENTATION\"" "$ev"; then
+      log "kept $ev (made with segmentation=$MAP_SEGMENTATION, newer than its inputs)"
       continue
     fi
     run "$PY" tools/eval_mapper.py checkpoints="$ck" data="$VAL" segmentation=$MAP_SEGMENTATION segmenter="$SEGMENTER" output="$ev"

@@ -81,6 +81,10 @@ class EpisodesConfig:
         digest = hashlib.sha256(json.dumps(self.settings(), sort_keys=True).encode()).hexdigest()
         return EPISODES_DIR / f"{self.split}_n{self.num_targets}_{digest[:10]}"
 
+    def merged_path(self) -> Path:
+        """The merged episodes file of these settings (what :func:`run` returns)."""
+        return self.output_dir() / "episodes.json.gz"
+
 
 def scene_episodes(
     goals: SceneGoals, cfg: EpisodesConfig, rng: np.random.Generator
@@ -239,10 +243,7 @@ def merge(cfg: EpisodesConfig, names: list[str]) -> Path:
         raise ConfigError(
             f"no scene of split {cfg.split} has a reachable {', '.join(absent)}; drop it from categories"
         )
-    merged, header = (
-        out / "episodes.json.gz",
-        {"config": cfg.settings(), "scenes": sorted(summaries)},
-    )
+    merged, header = cfg.merged_path(), {"config": cfg.settings(), "scenes": sorted(summaries)}
     if _merged_header(merged) == header:
         return merged  # the same episodes: not rewritten (an evaluation only reads it)
     return save_episodes(episodes, merged, header)
