@@ -24,6 +24,12 @@ class UNetConfig:
     width: int = 8  # 4 members ≈ 1.7 M parameters; 64 is L2M's full width (GPU)
     lstm: bool = False
     squeeze_semantic: int = 8  # 1×1 conv channels for the 27-class projection (0: none)
+    # an ablation beside the faithful model (not L2M's): each output class's logit gets a
+    # learned gain times the observed projection of that class (occupancy: unknown / occupied /
+    # free; semantics: the cell's label shares), so what the camera saw reaches the output
+    # without passing the UNet; the gains start at 0 (the model is then the faithful one, and
+    # ``init=`` from faithful weights starts where they were)
+    observed_skip: bool = False
 
 
 class BasicBlock(nn.Module):
@@ -145,11 +151,16 @@ class HierarchicalMapper(nn.Module):
         sq = cfg.squeeze_semantic
         self.squeeze = nn.Conv2d(num_classes, sq, 1) if sq else None
         self.semantic = UNet(3 + (sq or num_classes), num_classes, cfg)
+        if cfg.observed_skip:
+            self.occupancy_gain = nn.Parameter(torch.zeros(3))
+            self.semantic_gain = nn.Parameter(torch.zeros(num_classes))
 
     def forward(self, spatial: torch.Tensor, semantic: torch.Tensor, states=(None, None)):
         """spatial (B, T, 3, S, S), semantic (B, T, C, S, S) → (occupancy logits, semantic
         logits, states); ``states`` carry the LSTMs across calls (a sliding window)."""
         occ, s_o = self.occupancy(spatial, states[0], return_state=True)
+        if self.cfg.observed_skip:
+            occ = occ + _skip(self.occupancy_gain, spatial)
         sem_in = semantic
         if self.squeeze is not None:
             sem_in = self.squeeze(semantic.flatten(0, 1)).view(
@@ -157,7 +168,20 @@ class HierarchicalMapper(nn.Module):
             )
         x = torch.cat([occ.softmax(2), sem_in], 2)
         sem, s_s = self.semantic(x, states[1], return_state=True)
+        if self.cfg.observed_skip:
+            sem = sem + _skip(self.semantic_gain, semantic)
         return occ, sem, (s_o, s_s)
+
+
+# The skip's gains are stored divided by this: Adam moves a parameter by ≈ lr per step whatever
+# its scale, so at lr 1e-3 a plain gain would need thousands of steps — a CPU run's whole budget
+# — to reach the logits' scale (a few units); scaled, a few hundred.
+SKIP_SCALE = 10.0
+
+
+def _skip(gain: torch.Tensor, projection: torch.Tensor) -> torch.Tensor:
+    """(B, T, K, S, S) logits to add: per class k, ``SKIP_SCALE · gain_k · projection_k``."""
+    return (SKIP_SCALE * gain).to(projection.dtype).view(1, 1, -1, 1, 1) * projection
 
 
 class Ensemble(nn.Module):

@@ -122,12 +122,20 @@ def _initial_weights(member: int, cfg: TrainConfig) -> dict:
     if not path.exists():
         raise TrainingError(f"init={cfg.init}: no {path.name} there for member {member}")
     model = load_member(path)  # built from the config stored with it
-    if asdict(model.cfg) != asdict(cfg.model):
+    theirs, ours = asdict(model.cfg), asdict(cfg.model)
+    # faithful weights may start an observed-skip model (its gains at 0: the same outputs)
+    skip_added = not theirs["observed_skip"] and ours["observed_skip"]
+    if skip_added:
+        theirs["observed_skip"] = True
+    if theirs != ours:
         raise TrainingError(
-            f"{path} has model config {asdict(model.cfg)}, this run {asdict(cfg.model)}; "
+            f"{path} has model config {asdict(model.cfg)}, this run {ours}; "
             "set model.* to match (e.g. +experiment=best) or drop init"
         )
-    return model.state_dict()
+    state = model.state_dict()
+    if skip_added:
+        state |= {"occupancy_gain": torch.zeros(3), "semantic_gain": torch.zeros(model.num_classes)}
+    return state
 
 
 def _save(path: Path, blob: dict) -> None:

@@ -296,6 +296,47 @@ def test_default_ensemble_is_small_and_a_tiny_training_run_lowers_the_loss():
     assert losses[-1] < 0.5 * losses[0]
 
 
+def test_observed_skip_starts_as_the_faithful_model_and_learns_to_copy_the_projection():
+    torch.manual_seed(0)
+    faithful = HierarchicalMapper(cfg=UNetConfig(width=4)).eval()
+    skip = HierarchicalMapper(cfg=UNetConfig(width=4, observed_skip=True)).eval()
+    missing = skip.load_state_dict(faithful.state_dict(), strict=False).missing_keys
+    assert sorted(missing) == ["occupancy_gain", "semantic_gain"]
+    spatial = torch.rand(2, 1, 3, 32, 32)
+    semantic = torch.zeros(2, 1, 27, 32, 32)
+    semantic[:, :, 5, 8:16] = 1.0
+    with torch.no_grad():
+        a, b = faithful(spatial, semantic), skip(spatial, semantic)
+    assert torch.equal(a[0], b[0]) and torch.equal(a[1], b[1])  # gains 0: the same outputs
+    with torch.no_grad():
+        skip.semantic_gain[5] = 0.3
+        skip.occupancy_gain[1] = -0.2
+        o, s, _ = skip(spatial, semantic)
+    # the gain × the class's projection, added to that class's logit alone (after F^o: F^s
+    # sees the skipped occupancy, so the semantic logits of other classes move too)
+    assert torch.allclose(
+        o - a[0],
+        torch.stack([0 * spatial[:, :, 0], -2.0 * spatial[:, :, 1], 0 * spatial[:, :, 2]], 2),
+        atol=1e-5,
+    )
+    with torch.no_grad():
+        skip.occupancy_gain.zero_()
+        _, s, _ = skip(spatial, semantic)
+    assert torch.allclose(s[:, :, 5] - a[1][:, :, 5], 3.0 * semantic[:, :, 5], atol=1e-5)
+    assert torch.allclose(s[:, :, 6], a[1][:, :, 6], atol=1e-6)
+    # trained on "the label is what the camera saw", the gain of that class grows
+    skip.train()
+    opt = torch.optim.Adam([skip.semantic_gain], lr=1e-2)
+    target = torch.where(semantic[:, :, 5] > 0, 5, 17).long()
+    for _ in range(20):
+        o, s, _ = skip(spatial, semantic)
+        loss = F.cross_entropy(s.flatten(0, 1), target.flatten(0, 1))
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+    assert float(skip.semantic_gain[5].detach()) > 0.1
+
+
 def test_checkpoint_round_trip(tmp_path):
     model = HierarchicalMapper(cfg=UNetConfig(width=8, lstm=True)).eval()
     torch.save(

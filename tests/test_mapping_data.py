@@ -289,6 +289,19 @@ def test_training_can_start_from_an_ensemble_and_checks_its_config(map_data, tmp
     assert torch.equal(after[conv], start[conv])
     fresh = HierarchicalMapper(cfg=UNetConfig(width=4)).state_dict()[conv]
     assert not torch.equal(fresh, start[conv])
+    # the observed-skip ablation may start from faithful weights: its gains at 0
+    run(
+        TrainConfig(
+            **base,
+            lr=0.0,
+            model=UNetConfig(width=4, observed_skip=True),
+            init=str(tmp_path / "a"),
+            output=str(tmp_path / "s"),
+        )
+    )
+    skipped = load_member(tmp_path / "s" / "member0.pt").state_dict()
+    assert torch.equal(skipped[conv], start[conv])
+    assert not skipped["semantic_gain"].any() and skipped["occupancy_gain"].shape == (3,)
     with pytest.raises(TrainingError, match="member0.pt has model config"):
         run(
             TrainConfig(
