@@ -63,6 +63,10 @@ class TrainConfig:
     device: str = "auto"
     output: str = "outputs/mapper"
     init: str = ""  # a folder of member*.pt (e.g. weights/l2m_best): start from those weights
+    # train only the parameters whose names start with one of these (e.g. [occupancy_gain,
+    # semantic_gain]: the observed skip on top of frozen ``init`` weights); the rest of the
+    # network then runs as at inference (batch-norm statistics fixed). Empty: all.
+    trainable: list[str] = field(default_factory=list)
 
 
 def _device(name: str) -> torch.device:
@@ -105,15 +109,37 @@ def _split(cfg: TrainConfig) -> tuple[MapWindows, MapWindows]:
 
 def _identity(cfg: TrainConfig) -> dict:
     """What a checkpoint must agree on to be resumed."""
-    return {
-        "model": asdict(cfg.model),
-        "loss": asdict(cfg.loss),
-        "lr": cfg.lr,
-        "batch_size": cfg.batch_size,
-        "betas": list(cfg.betas),
-        "schedule": cfg.schedule,
-        "data": str(cfg.data),
-    } | ({"init": str(cfg.init)} if cfg.init else {})
+    return (
+        {
+            "model": asdict(cfg.model),
+            "loss": asdict(cfg.loss),
+            "lr": cfg.lr,
+            "batch_size": cfg.batch_size,
+            "betas": list(cfg.betas),
+            "schedule": cfg.schedule,
+            "data": str(cfg.data),
+        }
+        | ({"init": str(cfg.init)} if cfg.init else {})
+        | ({"trainable": list(cfg.trainable)} if cfg.trainable else {})
+    )
+
+
+def _trainable(model: HierarchicalMapper, cfg: TrainConfig) -> list[torch.nn.Parameter]:
+    """The parameters ``cfg.trainable`` names (all when empty); the others frozen."""
+    if not cfg.trainable:
+        return list(model.parameters())
+    named = dict(model.named_parameters())
+    chosen = {n for n in named if any(n.startswith(p) for p in cfg.trainable)}
+    unmatched = [p for p in cfg.trainable if not any(n.startswith(p) for n in named)]
+    if unmatched:
+        hint = " (model.observed_skip=true has occupancy_gain / semantic_gain)"
+        raise TrainingError(
+            f"trainable={list(cfg.trainable)}: no parameter of this model starts with "
+            f"{', '.join(unmatched)}{hint if any('gain' in p for p in unmatched) else ''}"
+        )
+    for n, p in named.items():
+        p.requires_grad_(n in chosen)
+    return [named[n] for n in named if n in chosen]
 
 
 def _initial_weights(member: int, cfg: TrainConfig) -> dict:
@@ -219,7 +245,7 @@ def train_member(
     # not channels-last: 17 % faster here at width 8, but this CPU build of torch segfaults in
     # its backward at width 4 (inference uses it: Ensemble.for_inference)
     model = HierarchicalMapper(train.cfg.num_classes, cfg.model).to(device)
-    opt = torch.optim.Adam(model.parameters(), lr=cfg.lr, betas=tuple(cfg.betas))
+    opt = torch.optim.Adam(_trainable(model, cfg), lr=cfg.lr, betas=tuple(cfg.betas))
     g = torch.Generator().manual_seed(cfg.seed * 1000 + member)
     loader = DataLoader(
         train, batch_size=cfg.batch_size, shuffle=True, generator=g, num_workers=cfg.loader_workers
@@ -246,7 +272,7 @@ def train_member(
     for epoch in range(start, cfg.epochs):
         if epoch > start and time.monotonic() >= deadline:
             break  # (every member trains at least one batch of one epoch per run)
-        model.train()
+        model.train(not cfg.trainable)  # frozen parts as at inference
         t0, seen, total, batches = time.perf_counter(), 0, 0.0, 0
         bar = tqdm(
             loader,

@@ -302,6 +302,30 @@ def test_training_can_start_from_an_ensemble_and_checks_its_config(map_data, tmp
     skipped = load_member(tmp_path / "s" / "member0.pt").state_dict()
     assert torch.equal(skipped[conv], start[conv])
     assert not skipped["semantic_gain"].any() and skipped["occupancy_gain"].shape == (3,)
+    # … and train the gains alone on top of the frozen weights (batch norm as at inference)
+    gains = dict(model=UNetConfig(width=4, observed_skip=True), init=str(tmp_path / "a"))
+    run(
+        TrainConfig(
+            **base,
+            **gains,
+            lr=0.05,
+            trainable=["occupancy_gain", "semantic_gain"],
+            output=str(tmp_path / "g"),
+        )
+    )
+    tuned = load_member(tmp_path / "g" / "member0.pt").state_dict()
+    frozen = [k for k in start if not k.endswith("num_batches_tracked")]
+    assert all(torch.equal(tuned[k], start[k]) for k in frozen)  # weights and BN statistics
+    assert tuned["semantic_gain"].abs().sum() > 0 and tuned["occupancy_gain"].abs().sum() > 0
+    with pytest.raises(TrainingError, match="no parameter of this model starts with semantic_gain"):
+        run(
+            TrainConfig(
+                **base,
+                model=UNetConfig(width=4),
+                trainable=["semantic_gain"],
+                output=str(tmp_path / "x"),
+            )
+        )
     with pytest.raises(TrainingError, match="member0.pt has model config"):
         run(
             TrainConfig(
