@@ -96,15 +96,19 @@ def test_report_puts_runs_beside_the_thesis_and_reads_them_from_paired_intervals
     own = [_record(f"e{k}", False, float(k % 10 == 0), 0.1) for k in range(40)]
     orc = [_record(f"e{k}", True, float(k % 2 == 0), 0.6) for k in range(40)]
     few = [_record(f"e{k}", s, float(k == 0), 0.5) for k in range(4) for s in (False, True)]
+    # the same ensemble under the thesis's policy: nothing reached on the same 40 episodes
+    thesis = [_record(f"e{k}", s, 0.0, 0.0) for k in range(40) for s in (False, True)]
     out = make_report.run(
         make_report.ReportConfig(
             mappers=mappers,
             navigation={
                 "baseline": _nav_run(tmp_path / "nav", own + orc),
                 "other": _nav_run(tmp_path / "nav2", few),
+                "thesis policy": _nav_run(tmp_path / "nav3", thesis),
                 "absent": str(tmp_path / "none"),
             },
             main_navigation="baseline",
+            thesis_policy_navigation="thesis policy",
             output=str(tmp_path / "results.md"),
         )
     )
@@ -125,6 +129,14 @@ def test_report_puts_runs_beside_the_thesis_and_reads_them_from_paired_intervals
     )
     stop_line = next(line for line in reading.splitlines() if "bottleneck" in line)
     assert stop_line.endswith("**holds**.")
+    # the policy row: all four metrics per stop mode, in one line each (no success-only line)
+    policy = [line for line in reading.splitlines() if "improve on the thesis's policy" in line]
+    assert len(policy) == 2 and "vs thesis policy" not in reading
+    oracle_line = next(line for line in policy if "oracle_stop=true" in line)
+    assert (
+        "success difference +50.0 points" in oracle_line and "ppl difference +30.0" in oracle_line
+    )
+    assert oracle_line.endswith("**holds**.")
     # the 4 shared episodes decide nothing
     assert "baseline vs other (oracle_stop=false), success" in reading
     assert all(

@@ -58,6 +58,8 @@ class ReportConfig:
     baseline_mapper: str = "L2M baseline"
     best_mapper: str = "focal + λ + LSTM"
     main_navigation: str = ""  # the row the reading compares with the thesis (empty: the first)
+    # the main row's ensemble under the thesis's own policy: all four metrics against the main row
+    thesis_policy_navigation: str = ""
     command: str = ""  # how the inputs were made (a line of text for the report)
     output: str = "docs/results.md"
     # figures 4.5 / 4.6 of the main navigation row are drawn into <figures>/navigation/; the
@@ -412,25 +414,25 @@ def _nav_findings(cfg: ReportConfig, runs: dict) -> list[str]:
     out, modes = [], _by_mode(runs[main][2])
     own, orc = modes.get("oracle_stop=false"), modes.get("oracle_stop=true")
     if own and orc:
-        diffs = {m: _paired_episodes(orc, own, m) for m in METRICS}
-        verdicts = {m: d["verdict"] for m, d in diffs.items()}
-        if set(verdicts.values()) == {"higher"}:
-            word = "holds"
-        elif "lower" in verdicts.values():
-            word = _word("lower")
-        elif "higher" in verdicts.values():
-            word = "holds for " + ", ".join(m for m, v in verdicts.items() if v == "higher")
-            word += "; not distinguishable for the rest"
-        else:
-            word = "not distinguishable"
-        detail = "; ".join(f"{m} {_diff_text(d, 'paired episodes')}" for m, d in diffs.items())
+        word, detail = _all_metrics(orc, own)
         out.append(
             "- The stop decision is the bottleneck (thesis, oracle stop: success 2.4 → 17.6 %, progress "
             f"12.0 → 41.5 %, SPL 2.5 → 16.0 %, PPL 9.3 → 35.3 %): in mjnav ({main}), oracle minus own stop, "
             f"{detail}: **{word}**."
         )
+    policy = cfg.thesis_policy_navigation
+    if policy in runs and policy != main:
+        theirs = _by_mode(runs[policy][2])
+        for mode, mine in modes.items():
+            if mode in theirs:
+                word, detail = _all_metrics(mine, theirs[mode])
+                out.append(
+                    f"- mjnav's policy changes (geodesic legs, the evidence stop, frontiers when no "
+                    f"candidate is worth it; docs/policy.md) improve on the thesis's policy with the same "
+                    f"ensemble ({mode}): {main} minus {policy}, {detail}: **{word}**."
+                )
     for other, (_, _, records) in runs.items():
-        if other == main:
+        if other in (main, policy):
             continue
         theirs = _by_mode(records)
         for mode, mine in modes.items():
@@ -444,6 +446,22 @@ def _nav_findings(cfg: ReportConfig, runs: dict) -> list[str]:
                 f"- {main} vs {other} ({mode}), success: {_diff_text(d, 'paired episodes')}: {verdict}."
             )
     return out + _pair_findings(main, modes) + _cooccurrence_findings(main, runs[main][1], modes)
+
+
+def _all_metrics(a: list[dict], b: list[dict]) -> tuple[str, str]:
+    """The verdict on "a beats b" over the four metrics (paired by episode) and its detail."""
+    diffs = {m: _paired_episodes(a, b, m) for m in METRICS}
+    verdicts = {m: d["verdict"] for m, d in diffs.items()}
+    if set(verdicts.values()) == {"higher"}:
+        word = "holds"
+    elif "lower" in verdicts.values():
+        word = _word("lower")
+    elif "higher" in verdicts.values():
+        word = "holds for " + ", ".join(m for m, v in verdicts.items() if v == "higher")
+        word += "; not distinguishable for the rest"
+    else:
+        word = "not distinguishable"
+    return word, "; ".join(f"{m} {_diff_text(d, 'paired episodes')}" for m, d in diffs.items())
 
 
 def _combo(r: dict) -> str:
