@@ -12,6 +12,7 @@ mappers:
   L2M baseline: ${runs}/mapper_eval/l2m_baseline/eval.json
   focal + λ + LSTM: ${runs}/mapper_eval/l2m_best/eval.json
   L2M baseline, 30k windows: ${runs}/mapper_eval/l2m_baseline_30k/eval.json
+  L2M baseline, 30k windows + observed skip (ablation): ${runs}/mapper_eval/l2m_baseline_30k_skip/eval.json
 # table 4.3's rows (reproduce.sh's nav stage); the first is the thesis's Multi-obj-L2M
 # counterpart (L2M's model: the CE/CE baseline)
 navigation:
@@ -22,6 +23,7 @@ navigation:
   frontier exploration (no prediction): ${runs}/eval/frontier
   oracle map: ${runs}/eval/oracle
   L2M baseline continued on 30k windows, learned seg.: ${runs}/eval/l2m_baseline_30k
+  L2M baseline on 30k windows + observed skip (ablation), learned seg.: ${runs}/eval/l2m_baseline_30k_skip
 main_navigation: L2M baseline, learned seg.
 thesis_policy_navigation: L2M baseline, the thesis's policy (Euclidean legs, μ stop)
 command: "tools/reproduce.sh (weights/README.md has the commands that made the shipped weights)"

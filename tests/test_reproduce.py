@@ -67,12 +67,13 @@ def test_table_4_3_rows_run_on_the_same_episodes():
     runs = [
         c for c in _dry(EPISODES="3") if c[1] == "tools/evaluate.py" and "report_only=true" not in c
     ]
-    # L2M baseline, best, simulator labels, thesis policy, frontier, oracle, baseline on 30k
-    assert len(runs) == 7
+    # L2M baseline, best, simulator labels, thesis policy, frontier, oracle, baseline on 30k,
+    # its observed-skip ablation
+    assert len(runs) == 8
     keys = ("per_combination", "num_episodes", "episodes", "generate.seed")
     selection = [[a for a in c if a.split("=")[0] in keys] for c in runs]
     assert all(sel == ["per_combination=3", "num_episodes=0"] for sel in selection)
-    assert len({c[-1] for c in runs}) == 7  # each row its own folder
+    assert len({c[-1] for c in runs}) == 8  # each row its own folder
     report = _dry(STAGES="report", OUT="/tmp/r")[-1]
     assert report[1] == "tools/make_report.py" and "runs=/tmp/r" in report
 
@@ -88,7 +89,7 @@ def test_bad_settings_are_refused_with_the_fix(env, message):
 
 def test_a_rerun_keeps_map_evaluations_newer_than_their_inputs(tmp_path):
     out = tmp_path / "out"
-    for name in ("baseline_paths", "best_paths", "baseline_30k"):
+    for name in ("baseline_paths", "best_paths", "baseline_30k", "baseline_30k_skip"):
         f = f"weights/l2m_{name}/member0.pt"
         (out / f).parent.mkdir(parents=True, exist_ok=True)
         (out / f).write_bytes(b"")
@@ -107,12 +108,12 @@ def test_a_rerun_keeps_map_evaluations_newer_than_their_inputs(tmp_path):
     for _ in range(2):  # the second run keeps both evaluations
         proc = _script(**env)
         assert proc.returncode == 0, proc.stderr
-    assert len(calls()) == 3 and all("eval_mapper.py" in c for c in calls())
-    assert (out / "times.tsv").read_text().count("\t") == 3  # each command's wall time
+    assert len(calls()) == 4 and all("eval_mapper.py" in c for c in calls())
+    assert (out / "times.tsv").read_text().count("\t") == 4  # each command's wall time
     # a retrained member is newer than its evaluation: that one runs again
     os.utime(out / "weights/l2m_best_paths/member0.pt", (2e9, 2e9))
     assert _script(**env).returncode == 0
-    assert len(calls()) == 4 and "l2m_best_paths" in calls()[-1]
+    assert len(calls()) == 5 and "l2m_best_paths" in calls()[-1]
     # the segmenter's labels instead of the simulator's: every evaluation is made again
     assert _script(**env, MAP_SEGMENTATION="learned").returncode == 0
-    assert len(calls()) == 7 and all("segmentation=learned" in c for c in calls()[4:])
+    assert len(calls()) == 9 and all("segmentation=learned" in c for c in calls()[5:])

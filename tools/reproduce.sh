@@ -4,7 +4,7 @@
 # interruption, and finished work is kept.
 #
 #   tools/reproduce.sh                        # the shipped weights: table 4.2 on 3,000 val windows,
-#                                             # table 4.3 with 7 rows x 680 episodes x 2 stop modes, report
+#                                             # table 4.3 with 8 rows x 680 episodes x 2 stop modes, report
 #   EPISODES=main tools/reproduce.sh          # 20 episodes per row (the main job's selection), for a try
 #   STAGES="maps report" tools/reproduce.sh   # only some stages (data train sweeps maps nav report)
 #   TRAIN=1 tools/reproduce.sh                # first re-collect the data and retrain the segmenter and
@@ -83,7 +83,8 @@ if [ "$TRAIN" = 1 ]; then W=$OUT/weights; else W=weights; fi
 BASELINE=$W/l2m_baseline_paths
 BEST=$W/l2m_best_paths
 B30K=$W/l2m_baseline_30k  # the baseline continued on all 30,000 training windows
-declare -A ENSEMBLES=([baseline]=$BASELINE [best]=$BEST [baseline_30k]=$B30K)
+B30KS=$W/l2m_baseline_30k_skip  # … with the observed skip's gains trained on top (an ablation)
+declare -A ENSEMBLES=([baseline]=$BASELINE [best]=$BEST [baseline_30k]=$B30K [baseline_30k_skip]=$B30KS)
 SEGMENTER=$W/segmenter_paths.pt
 
 if has data; then
@@ -127,6 +128,8 @@ if has train; then
   # a time limit at 713-929 steps per member, this one runs its 1,400 in full)
   # shellcheck disable=SC2086
   train_ensemble baseline_30k "$B30K" data="$DATA/train_paths.h5" val_data="$DATA/val_paths_300.h5" segmentation=gt recipe=cpu init="$BASELINE" epochs=2 max_batches_per_epoch=700 num_threads=1 progress=false
+  # the observed skip's 30 gains per member on top of the frozen 30k baseline (docs/mapping.md)
+  train_ensemble baseline_30k_skip "$B30KS" data="$DATA/train_paths.h5" val_data="$DATA/val_paths_300.h5" segmentation=gt recipe=cpu init="$B30K" model.observed_skip=true 'trainable=[occupancy_gain,semantic_gain]' lr=5e-3 warmup_steps=20 epochs=1 max_batches_per_epoch=300 num_threads=1 progress=false
 fi
 
 if has sweeps; then
@@ -141,7 +144,7 @@ fi
 if has maps; then
   LABELS=()  # what the inputs' labels come from: the segmenter's weights, when they are its
   [ "$MAP_SEGMENTATION" = learned ] && LABELS=("$SEGMENTER")
-  for name in baseline best baseline_30k; do
+  for name in baseline best baseline_30k baseline_30k_skip; do
     ck=${ENSEMBLES[$name]}
     ev=$OUT/mapper_eval/l2m_$name/eval.json
     if fresh "$ev" "$ck"/member*.pt "$VAL" "${LABELS[@]}" \
@@ -162,6 +165,7 @@ ROWS=(
   "frontier|method=frontier segmenter=$SEGMENTER"
   "oracle|method=oracle"
   "l2m_baseline_30k|checkpoints=$B30K segmenter=$SEGMENTER"
+  "l2m_baseline_30k_skip|checkpoints=$B30KS segmenter=$SEGMENTER"
 )
 SHARDING=""
 [ "$NUM_SHARDS" -gt 1 ] && SHARDING="shard=$SHARD num_shards=$NUM_SHARDS"
