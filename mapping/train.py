@@ -129,17 +129,18 @@ def _trainable(model: HierarchicalMapper, cfg: TrainConfig) -> list[torch.nn.Par
     if not cfg.trainable:
         return list(model.parameters())
     named = dict(model.named_parameters())
-    chosen = {n for n in named if any(n.startswith(p) for p in cfg.trainable)}
     unmatched = [p for p in cfg.trainable if not any(n.startswith(p) for n in named)]
     if unmatched:
-        hint = " (model.observed_skip=true has occupancy_gain / semantic_gain)"
         raise TrainingError(
             f"trainable={list(cfg.trainable)}: no parameter of this model starts with "
-            f"{', '.join(unmatched)}{hint if any('gain' in p for p in unmatched) else ''}"
+            f"{', '.join(unmatched)} (the observed skip's gains need model.observed_skip=true)"
         )
+    chosen = []
     for n, p in named.items():
-        p.requires_grad_(n in chosen)
-    return [named[n] for n in named if n in chosen]
+        p.requires_grad_(any(n.startswith(prefix) for prefix in cfg.trainable))
+        if p.requires_grad:
+            chosen.append(p)
+    return chosen
 
 
 def _initial_weights(member: int, cfg: TrainConfig) -> dict:
@@ -150,18 +151,17 @@ def _initial_weights(member: int, cfg: TrainConfig) -> dict:
     model = load_member(path)  # built from the config stored with it
     theirs, ours = asdict(model.cfg), asdict(cfg.model)
     # faithful weights may start an observed-skip model (its gains at 0: the same outputs)
-    skip_added = not theirs["observed_skip"] and ours["observed_skip"]
-    if skip_added:
-        theirs["observed_skip"] = True
-    if theirs != ours:
+    skip_added = ours["observed_skip"] and not theirs["observed_skip"]
+    if (theirs | {"observed_skip": True} if skip_added else theirs) != ours:
         raise TrainingError(
-            f"{path} has model config {asdict(model.cfg)}, this run {ours}; "
+            f"{path} has model config {theirs}, this run {ours}; "
             "set model.* to match (e.g. +experiment=best) or drop init"
         )
-    state = model.state_dict()
-    if skip_added:
-        state |= {"occupancy_gain": torch.zeros(3), "semantic_gain": torch.zeros(model.num_classes)}
-    return state
+    if not skip_added:
+        return model.state_dict()
+    target = HierarchicalMapper(model.num_classes, cfg.model)  # its gains start at 0
+    target.load_state_dict(model.state_dict(), strict=False)  # (only the gains are new)
+    return target.state_dict()
 
 
 def _save(path: Path, blob: dict) -> None:

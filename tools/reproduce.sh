@@ -126,10 +126,12 @@ if has train; then
   train_ensemble best "$BEST" +experiment=best $C
   # the baseline continued on all 30k windows (weights/README.md; the shipped run was cut by
   # a time limit at 713-929 steps per member, this one runs its 1,400 in full)
+  C30K="data=$DATA/train_paths.h5 val_data=$DATA/val_paths_300.h5 segmentation=gt recipe=cpu num_threads=1 progress=false"
   # shellcheck disable=SC2086
-  train_ensemble baseline_30k "$B30K" data="$DATA/train_paths.h5" val_data="$DATA/val_paths_300.h5" segmentation=gt recipe=cpu init="$BASELINE" epochs=2 max_batches_per_epoch=700 num_threads=1 progress=false
+  train_ensemble baseline_30k "$B30K" $C30K init="$BASELINE" epochs=2 max_batches_per_epoch=700
   # the observed skip's 30 gains per member on top of the frozen 30k baseline (docs/mapping.md)
-  train_ensemble baseline_30k_skip "$B30KS" data="$DATA/train_paths.h5" val_data="$DATA/val_paths_300.h5" segmentation=gt recipe=cpu init="$B30K" model.observed_skip=true 'trainable=[occupancy_gain,semantic_gain]' lr=5e-3 warmup_steps=20 epochs=1 max_batches_per_epoch=300 num_threads=1 progress=false
+  # shellcheck disable=SC2086
+  train_ensemble baseline_30k_skip "$B30KS" $C30K init="$B30K" model.observed_skip=true 'trainable=[occupancy_gain,semantic_gain]' lr=5e-3 warmup_steps=20 epochs=1 max_batches_per_epoch=300
 fi
 
 if has sweeps; then
