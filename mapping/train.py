@@ -50,6 +50,10 @@ class TrainConfig:
     schedule: str = "exponential"  # exponential | cosine (per step, after warmup_steps)
     warmup_steps: int = 0
     max_minutes: float = 0.0  # time limit for the whole run (split over the members left); 0: none
+    # stop each member after this many optimiser steps in all (counted across resumed runs,
+    # from its ``init=`` weights on); the schedule still spans epochs × batches, so a capped
+    # run takes the learning rates an uncapped one takes at those steps. 0: no limit
+    max_steps: int = 0
     amp: bool = True  # bfloat16 autocast on CUDA (ignored on CPU)
     seed: int = 0
     max_batches_per_epoch: int = 0  # 0: the whole dataset
@@ -269,8 +273,9 @@ def train_member(
         model.load_state_dict(_initial_weights(member, cfg))
     val_loader = DataLoader(val, batch_size=cfg.batch_size, num_workers=cfg.loader_workers)
     amp = cfg.amp and device.type == "cuda"
+    capped = lambda: cfg.max_steps and sched.last_epoch >= cfg.max_steps  # noqa: E731
     for epoch in range(start, cfg.epochs):
-        if epoch > start and time.monotonic() >= deadline:
+        if (epoch > start and time.monotonic() >= deadline) or capped():
             break  # (every member trains at least one batch of one epoch per run)
         model.train(not cfg.trainable)  # frozen parts as at inference
         t0, seen, total, batches = time.perf_counter(), 0, 0.0, 0
@@ -282,7 +287,7 @@ def train_member(
             total=per_epoch,
         )
         for k, batch in enumerate(bar):
-            if k >= per_epoch or (k > 0 and time.monotonic() >= deadline):
+            if k >= per_epoch or (k > 0 and time.monotonic() >= deadline) or capped():
                 break
             b = {key: v.to(device, non_blocking=True) for key, v in batch.items()}
             with torch.autocast(device.type, dtype=torch.bfloat16, enabled=amp):
@@ -336,6 +341,8 @@ def run(cfg: TrainConfig) -> dict:
             raise TrainingError("cache_only=true builds the input caches: leave cache=true")
         _split(cfg)
         return {}
+    if cfg.max_steps < 0:
+        raise TrainingError(f"max_steps={cfg.max_steps}: use a number of steps >= 1, or 0 for no cap")
     out = Path(cfg.output)
     out.mkdir(parents=True, exist_ok=True)
     (out / "config.json").write_text(json.dumps(asdict(cfg), indent=1))

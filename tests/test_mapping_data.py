@@ -269,6 +269,46 @@ def test_the_recipe_reaches_the_optimiser_and_a_time_limit_stops_a_resumable_run
     assert again == done[0] + [done[0][-1] + 1]
 
 
+def test_a_step_cap_stops_each_member_at_that_step_on_the_uncapped_schedule(map_data, tmp_path):
+    path, _ = map_data
+    base = dict(
+        data=str(path),
+        ensemble=2,
+        epochs=3,
+        batch_size=1,  # 4 training windows: 4 steps per epoch, 12 on the schedule
+        lr=1e-3,
+        schedule="cosine",
+        warmup_steps=1,
+        val_fraction=0.34,
+        model=UNetConfig(width=4),
+        progress=False,
+    )
+    capped = TrainConfig(**base, max_steps=6, output=str(tmp_path / "capped"))
+    run(capped)
+    full = TrainConfig(**base, output=str(tmp_path / "full"))
+    run(full)
+    for m in (0, 1):
+        blob = torch.load(tmp_path / "capped" / f"member{m}.pt", weights_only=True)
+        assert blob["scheduler"]["last_epoch"] == 6  # stopped in the second epoch, at step 6
+        lr = blob["optimizer"]["param_groups"][0]["lr"]
+        assert lr == pytest.approx(1e-3 * 0.5 * (1 + np.cos(np.pi * 5 / 11)), rel=1e-6)
+        assert lr > 0  # (the uncapped schedule's value at step 6, not its end)
+        ful = torch.load(tmp_path / "full" / f"member{m}.pt", weights_only=True)
+        assert ful["scheduler"]["last_epoch"] == 12
+    lines = (tmp_path / "capped" / "metrics.jsonl").read_text().splitlines()
+    assert [(json.loads(x)["epoch"], json.loads(x)["batches"]) for x in lines][:2] == [(0, 4), (1, 2)]
+    run(capped)  # resuming a capped run trains no further
+    assert (tmp_path / "capped" / "metrics.jsonl").read_text().splitlines() == lines
+    blob = torch.load(tmp_path / "capped" / "member0.pt", weights_only=True)
+    assert blob["scheduler"]["last_epoch"] == 6
+    capped.max_steps = 9  # a higher cap goes on from the checkpoint, in the next epoch
+    run(capped)
+    blob = torch.load(tmp_path / "capped" / "member0.pt", weights_only=True)
+    assert blob["scheduler"]["last_epoch"] == 9 and blob["epoch"] == 2
+    with pytest.raises(TrainingError, match="max_steps"):
+        run(TrainConfig(**base, max_steps=-1, output=str(tmp_path / "bad")))
+
+
 def test_training_can_start_from_an_ensemble_and_checks_its_config(map_data, tmp_path):
     path, _ = map_data
     base = dict(data=str(path), ensemble=1, epochs=1, batch_size=2, val_fraction=0.34)
