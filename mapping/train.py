@@ -342,7 +342,9 @@ def run(cfg: TrainConfig) -> dict:
         _split(cfg)
         return {}
     if cfg.max_steps < 0:
-        raise TrainingError(f"max_steps={cfg.max_steps}: use a number of steps >= 1, or 0 for no cap")
+        raise TrainingError(
+            f"max_steps={cfg.max_steps}: use a number of steps >= 1, or 0 for no cap"
+        )
     out = Path(cfg.output)
     out.mkdir(parents=True, exist_ok=True)
     (out / "config.json").write_text(json.dumps(asdict(cfg), indent=1))

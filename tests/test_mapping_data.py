@@ -296,7 +296,10 @@ def test_a_step_cap_stops_each_member_at_that_step_on_the_uncapped_schedule(map_
         ful = torch.load(tmp_path / "full" / f"member{m}.pt", weights_only=True)
         assert ful["scheduler"]["last_epoch"] == 12
     lines = (tmp_path / "capped" / "metrics.jsonl").read_text().splitlines()
-    assert [(json.loads(x)["epoch"], json.loads(x)["batches"]) for x in lines][:2] == [(0, 4), (1, 2)]
+    assert [(json.loads(x)["epoch"], json.loads(x)["batches"]) for x in lines][:2] == [
+        (0, 4),
+        (1, 2),
+    ]
     run(capped)  # resuming a capped run trains no further
     assert (tmp_path / "capped" / "metrics.jsonl").read_text().splitlines() == lines
     blob = torch.load(tmp_path / "capped" / "member0.pt", weights_only=True)
