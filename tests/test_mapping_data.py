@@ -312,6 +312,32 @@ def test_a_step_cap_stops_each_member_at_that_step_on_the_uncapped_schedule(map_
         run(TrainConfig(**base, max_steps=-1, output=str(tmp_path / "bad")))
 
 
+def test_the_command_log_keeps_every_command_that_trained_into_a_folder(map_data, tmp_path):
+    """Members trained by several processes (or a run resumed with other settings): command.txt
+    lists each command once, in order, so export_weights ships all of them."""
+    path, _ = map_data
+    out = tmp_path / "run"
+    common = [
+        sys.executable,
+        "tools/train_mapper.py",
+        f"data={path}",
+        "ensemble=2",
+        "epochs=1",
+        "batch_size=2",
+        "val_fraction=0.34",
+        "model.width=4",
+        "progress=false",
+        f"output={out}",
+    ]
+    root = Path(__file__).resolve().parents[1]
+    for members in ("[0]", "[1]", "[0]"):  # the last: a rerun of the first
+        subprocess.run([*common, f"members={members}"], cwd=root, check=True, capture_output=True)
+    lines = (out / "command.txt").read_text().splitlines()
+    assert [line.split()[-1] for line in lines] == ["members=[0]", "members=[1]"]
+    assert all(line.startswith("python tools/train_mapper.py data=") for line in lines)
+    assert sorted(p.name for p in out.glob("member*.pt")) == ["member0.pt", "member1.pt"]
+
+
 def test_training_can_start_from_an_ensemble_and_checks_its_config(map_data, tmp_path):
     path, _ = map_data
     base = dict(data=str(path), ensemble=1, epochs=1, batch_size=2, val_fraction=0.34)

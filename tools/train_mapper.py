@@ -32,9 +32,13 @@ def main(cfg: DictConfig) -> None:
     if not cfg.cache_only:  # (building caches leaves the run's folder alone)
         out = Path(cfg.output)
         out.mkdir(parents=True, exist_ok=True)
-        (out / "command.txt").write_text(
-            "python tools/train_mapper.py " + " ".join(sys.argv[1:]) + "\n"
-        )
+        # every command that trained into this folder, once each (members trained by several
+        # processes, runs resumed with other settings)
+        line = "python tools/train_mapper.py " + " ".join(sys.argv[1:])
+        path = out / "command.txt"
+        seen = path.read_text().splitlines() if path.exists() else []
+        if line not in seen:
+            path.write_text("".join(f"{x}\n" for x in [*seen, line]))
     records = run_tool(run, cfg)
     print(json.dumps({str(k): v for k, v in records.items()}, indent=1))
 
