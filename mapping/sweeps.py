@@ -5,6 +5,7 @@ object) averaged over seeds — the data of the thesis's figures 4.2–4.4."""
 from __future__ import annotations
 
 import json
+import re
 from collections import defaultdict
 from pathlib import Path
 
@@ -16,7 +17,15 @@ SETTINGS = {
     ),
     "losses": lambda c: f"{c['loss']['occupancy']}/{c['loss']['semantic']}",
     "lstm": lambda c: "LSTM" if c["model"]["lstm"] else "no LSTM",
+    "width": lambda c: f"width {c['model']['width']}",
 }
+
+
+def _natural(name: str) -> list:
+    """Sort key: numbers in a setting's name compare as numbers (width 4 < 8 < 16)."""
+    return [
+        float(t) if t.replace(".", "", 1).isdigit() else t for t in re.split(r"(\d+\.?\d*)", name)
+    ]
 
 
 def read_runs(sweep_dir: str | Path) -> list[dict]:
@@ -64,7 +73,7 @@ def summarise(runs: list[dict], kind: str, definition: str = "l2m") -> dict[str,
             "object_f1_std": float(np.std(sem)),
             "seeds": len(lasts),
         }
-    return dict(sorted(out.items()))
+    return dict(sorted(out.items(), key=lambda kv: _natural(kv[0])))
 
 
 def paired_by_seed(

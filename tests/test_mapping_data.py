@@ -508,6 +508,25 @@ def test_sweep_runs_are_grouped_by_setting_and_plotted(tmp_path):
     assert (tmp_path / "fig.png").stat().st_size > 5000
 
 
+def test_a_width_sweep_orders_its_settings_by_width_and_pairs_them_with_width_8(tmp_path):
+    from mapping.sweeps import paired_by_seed, read_runs, summarise
+
+    for k, (width, seed, f1) in enumerate(
+        [(16, 0, 0.5), (4, 0, 0.2), (8, 0, 0.3), (16, 1, 0.6), (4, 1, 0.1), (8, 1, 0.4)]
+    ):
+        job = tmp_path / str(k)
+        job.mkdir()
+        (job / "config.json").write_text(json.dumps({"model": {"width": width}, "seed": seed}))
+        record = {"occupancy_l2m": {"f1": f1}, "semantic_l2m": {"f1": f1 / 2}}
+        (job / "metrics.jsonl").write_text(json.dumps(record) + "\n")
+    summary = summarise(read_runs(tmp_path), "width")
+    assert list(summary) == ["width 4", "width 8", "width 16"]  # by number, not as text
+    assert summary["width 16"]["spatial_f1"] == pytest.approx(0.55)
+    d = paired_by_seed(read_runs(tmp_path), "width", "width 8")
+    assert d["width 16"]["spatial_f1"][0] == pytest.approx(0.2)  # 0.5 − 0.3, 0.6 − 0.4
+    assert d["width 4"]["object_f1"][0] == pytest.approx(-0.1)
+
+
 def test_learned_segmenter_trains_and_feeds_the_projection(bundle, tmp_path):
     from mapping.segmenter import SegmenterConfig, load_segmenter
     from mapping.segmenter import run as train_segmenter

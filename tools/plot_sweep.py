@@ -1,6 +1,6 @@
 """Draw the thesis's figures 4.2–4.4 (mean F1, spatial and object, per setting) from sweep runs.
 
-    python tools/plot_sweep.py sweep_dir=outputs/sweeps/<stamp> kind=loss_weights   (or losses, lstm)
+    python tools/plot_sweep.py sweep_dir=outputs/sweeps/<stamp> kind=loss_weights   (or losses, lstm, width)
 
 Writes <sweep_dir>/<kind>.png and <kind>.json; ``definition=l2m`` (default: L2M's 9 semantic classes,
 as thesis table 4.2) or ``mjnav`` (every class present).
@@ -20,11 +20,12 @@ from omegaconf import DictConfig, OmegaConf
 from mapping.sweeps import SETTINGS, paired_by_seed, plot, read_runs, summarise
 
 # the thesis's baseline setting of each sweep: the others are compared with it
-REFERENCES = {"loss_weights": "λs/λo=1", "losses": "ce/ce", "lstm": "no LSTM"}
+REFERENCES = {"loss_weights": "λs/λo=1", "losses": "ce/ce", "lstm": "no LSTM", "width": "width 8"}
 TITLES = {
     "loss_weights": "Figure 4.2: loss weights",
     "losses": "Figure 4.3: loss functions",
     "lstm": "Figure 4.4: LSTM",
+    "width": "Capacity: the UNets' base width",
 }
 
 
