@@ -164,6 +164,35 @@ def test_a_small_difference_is_not_read_as_a_finding(tmp_path):
     assert line.endswith("**not distinguishable**."), line
 
 
+def test_a_second_pair_is_read_against_its_own_baseline(tmp_path):
+    rng = np.random.default_rng(3)
+    weak, mid, strong = (_confusions(rng, a) for a in (0.3, 0.45, 0.7))
+    mappers = {
+        "L2M baseline": _mapper(tmp_path, "base", mid, 0.55),
+        "focal + λ + LSTM": _mapper(tmp_path, "best", mid, 0.55),
+        "L2M baseline, more data": _mapper(tmp_path, "base2", strong, 0.6),
+        "focal + λ + LSTM, more data": _mapper(tmp_path, "best2", weak, 0.6),
+    }
+    text = make_report.run(
+        make_report.ReportConfig(
+            mappers=mappers,
+            mapper_pairs={"focal + λ + LSTM, more data": "L2M baseline, more data"},
+            output=str(tmp_path / "r.md"),
+        )
+    ).read_text()
+    reading = text.split("## Reading")[1].splitlines()
+    second = [
+        x for x in reading if "(focal + λ + LSTM, more data against L2M baseline, more data)" in x
+    ]
+    assert len(second) == 2  # occupancy and semantics, against its own baseline: weaker there
+    assert all(x.endswith("**does not hold (the opposite is measured)**.") for x in second)
+    first = next(x for x in reading if "improve the semantic F1" in x and "more data" not in x)
+    assert first.endswith("**not distinguishable**.")  # the same confusions on both sides
+    # the pair's best is not also read as an extra against the first baseline; its baseline is
+    extras = [x for x in reading if " against L2M baseline (L2M's definition)" in x]
+    assert [x.split(" against ")[0] for x in extras] == ["- L2M baseline, more data"]
+
+
 def test_table_prints_n_and_intervals():
     results = [_record("a", True, 1.0, 1.0), _record("b", True, 0.0, 0.5)]
     md = table({"mine": summary(results)})

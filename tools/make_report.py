@@ -57,6 +57,9 @@ class ReportConfig:
     navigation: dict = field(default_factory=dict)  # row name → tools/evaluate.py output folder
     baseline_mapper: str = "L2M baseline"
     best_mapper: str = "focal + λ + LSTM"
+    # more (best configuration → its baseline) pairs trained on the same data for the same steps:
+    # the thesis's focal + λ + LSTM finding is read for each, against its own baseline
+    mapper_pairs: dict = field(default_factory=dict)
     main_navigation: str = ""  # the row the reading compares with the thesis (empty: the first)
     # the main row's ensemble under the thesis's own policy: all four metrics against the main row
     thesis_policy_navigation: str = ""
@@ -350,9 +353,11 @@ def _paired_maps(a: dict, b: dict, key: str, metric: str = "f1") -> dict | None:
 
 
 def _map_findings(cfg: ReportConfig, maps: dict) -> list[str]:
-    b, s = maps.get(cfg.baseline_mapper), maps.get(cfg.best_mapper)
+    b = maps.get(cfg.baseline_mapper)
+    pairs = {cfg.best_mapper: cfg.baseline_mapper} | dict(cfg.mapper_pairs)
     out = []
-    extras = [n for n in maps if n not in (cfg.baseline_mapper, cfg.best_mapper)] if b else []
+    paired = {cfg.baseline_mapper, *pairs}  # (an extra pair's baseline is compared as an extra)
+    extras = [n for n in maps if n not in paired] if b else []
     for name in extras:  # the extra ensembles against the baseline, on the same windows
         ev, parts = maps[name], []
         for part in ("semantic", "occupancy"):
@@ -361,21 +366,24 @@ def _map_findings(cfg: ReportConfig, maps: dict) -> list[str]:
         out.append(
             f"- {name} against {cfg.baseline_mapper} (L2M's definition): {'; '.join(parts)}."
         )
-    if not (b and s):
-        return out
-    for part in ("occupancy", "semantic"):
-        fb, fs = (m[part].get("l2m", m[part]["mean"])["f1"] for m in (b, s))
-        d = _paired_maps(s, b, part)
-        tail = (
-            f"{_diff_text(d, 'houses')} ({s['windows']:,} windows): **{_word(d['verdict'])}**"
-            if d
-            else "no per-window confusions saved (re-run tools/eval_mapper.py): **not decided**"
-        )
-        out.append(
-            f"- Focal loss + loss weights + LSTM improve the {part} F1 (L2M's definition) over the L2M baseline "
-            f"(thesis {THESIS_MAPS['L2M'][part][2]} → {THESIS_MAPS['L2M+FocalLoss+LSTM'][part][2]} %): here "
-            f"{_pct(fb)} → {_pct(fs)} %, {tail}."
-        )
+    for best_name, base_name in pairs.items():
+        bb, s = maps.get(base_name), maps.get(best_name)
+        if not (bb and s):
+            continue
+        which = "" if best_name == cfg.best_mapper else f" ({best_name} against {base_name})"
+        for part in ("occupancy", "semantic"):
+            fb, fs = (m[part].get("l2m", m[part]["mean"])["f1"] for m in (bb, s))
+            d = _paired_maps(s, bb, part)
+            tail = (
+                f"{_diff_text(d, 'houses')} ({s['windows']:,} windows): **{_word(d['verdict'])}**"
+                if d
+                else "no per-window confusions saved (re-run tools/eval_mapper.py): **not decided**"
+            )
+            out.append(
+                f"- Focal loss + loss weights + LSTM improve the {part} F1 (L2M's definition) over the L2M baseline{which} "
+                f"(thesis {THESIS_MAPS['L2M'][part][2]} → {THESIS_MAPS['L2M+FocalLoss+LSTM'][part][2]} %): here "
+                f"{_pct(fb)} → {_pct(fs)} %, {tail}."
+            )
     for name, ev in maps.items():
         u = ev["unobserved_semantic_f1"]
         conf = ev.get("confusion", {})
