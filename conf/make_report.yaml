@@ -13,6 +13,10 @@ mappers:
   focal + λ + LSTM: ${runs}/mapper_eval/l2m_best/eval.json
   L2M baseline, 30k windows: ${runs}/mapper_eval/l2m_baseline_30k/eval.json
   L2M baseline, 30k windows + observed skip (ablation): ${runs}/mapper_eval/l2m_baseline_30k_skip/eval.json
+  focal + λ + LSTM, 30k windows: ${runs}/mapper_eval/l2m_best_30k/eval.json
+# more (best configuration → its baseline) pairs on the same data and steps
+mapper_pairs:
+  focal + λ + LSTM, 30k windows: L2M baseline, 30k windows
 # table 4.3's rows (reproduce.sh's nav stage); the first is the thesis's Multi-obj-L2M
 # counterpart (L2M's model: the CE/CE baseline)
 navigation:

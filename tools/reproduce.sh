@@ -84,7 +84,8 @@ BASELINE=$W/l2m_baseline_paths
 BEST=$W/l2m_best_paths
 B30K=$W/l2m_baseline_30k  # the baseline continued on all 30,000 training windows
 B30KS=$W/l2m_baseline_30k_skip  # … with the observed skip's gains trained on top (an ablation)
-declare -A ENSEMBLES=([baseline]=$BASELINE [best]=$BEST [baseline_30k]=$B30K [baseline_30k_skip]=$B30KS)
+BEST30K=$W/l2m_best_30k  # the best configuration continued on the same 30,000 windows
+declare -A ENSEMBLES=([baseline]=$BASELINE [best]=$BEST [baseline_30k]=$B30K [baseline_30k_skip]=$B30KS [best_30k]=$BEST30K)
 SEGMENTER=$W/segmenter_paths.pt
 
 if has data; then
@@ -132,6 +133,10 @@ if has train; then
   # the observed skip's 30 gains per member on top of the frozen 30k baseline (docs/mapping.md)
   # shellcheck disable=SC2086
   train_ensemble baseline_30k_skip "$B30KS" $C30K init="$B30K" model.observed_skip=true 'trainable=[occupancy_gain,semantic_gain]' lr=5e-3 warmup_steps=20 epochs=1 max_batches_per_epoch=300
+  # the best configuration on the same windows and schedule, from the best 12k ensemble (the
+  # shipped one: each member capped at the 30k baseline's total steps, weights/README.md)
+  # shellcheck disable=SC2086
+  train_ensemble best_30k "$BEST30K" $C30K +experiment=best init="$BEST" epochs=2 max_batches_per_epoch=700
 fi
 
 if has sweeps; then
@@ -146,7 +151,7 @@ fi
 if has maps; then
   LABELS=()  # what the inputs' labels come from: the segmenter's weights, when they are its
   [ "$MAP_SEGMENTATION" = learned ] && LABELS=("$SEGMENTER")
-  for name in baseline best baseline_30k baseline_30k_skip; do
+  for name in baseline best baseline_30k baseline_30k_skip best_30k; do
     ck=${ENSEMBLES[$name]}
     ev=$OUT/mapper_eval/l2m_$name/eval.json
     if fresh "$ev" "$ck"/member*.pt "$VAL" "${LABELS[@]}" \
