@@ -60,7 +60,10 @@ def test_every_command_of_the_reproduction_script_composes(env):
     if env.get("TRAIN"):  # the retrained weights are what the later stages use
         evals = [c for c in commands if c[1] == "tools/evaluate.py"]
         assert all("checkpoints=weights/" not in " ".join(c) for c in evals)
-        assert sum(c[1] == "tools/train_mapper.py" and "-m" in c for c in commands) == 3
+        sweeps = [c for c in commands if c[1] == "tools/train_mapper.py" and "-m" in c]
+        assert len(sweeps) == 4  # figures 4.2-4.4 and the width comparison
+        width = next(c for c in sweeps if "+sweep=width" in c)
+        assert "epochs=2" in width and "max_batches_per_epoch=100" in width
 
 
 def test_table_4_3_rows_run_on_the_same_episodes():

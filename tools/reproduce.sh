@@ -146,6 +146,9 @@ if has sweeps; then
   for kind in loss_weights losses lstm; do
     run "$PY" tools/train_mapper.py -m +sweep=$kind $S hydra.sweep.dir="$OUT/sweeps/$kind"
   done
+  # capacity (issue 17): width 4 / 8 / 16 at 200 steps each (80 say little about capacity)
+  # shellcheck disable=SC2086
+  run "$PY" tools/train_mapper.py -m +sweep=width ${S/epochs=1 max_batches_per_epoch=80/epochs=2 max_batches_per_epoch=100} hydra.sweep.dir="$OUT/sweeps/width"
 fi
 
 if has maps; then
@@ -193,7 +196,7 @@ if has report; then
     fi
   done
   if [ "$SWEEPS" = 1 ]; then
-    for kind in loss_weights losses lstm; do
+    for kind in loss_weights losses lstm width; do
       run "$PY" tools/plot_sweep.py sweep_dir="$OUT/sweeps/$kind" kind=$kind
       for ext in png json; do  # (docs/figures/<kind>_paths.*: the goal-path data's figures)
         run cp "$OUT/sweeps/$kind/$kind.$ext" "docs/figures/${kind}_paths.$ext"
