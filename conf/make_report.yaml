@@ -28,6 +28,7 @@ navigation:
   oracle map: ${runs}/eval/oracle
   L2M baseline continued on 30k windows, learned seg.: ${runs}/eval/l2m_baseline_30k
   L2M baseline on 30k windows + observed skip (ablation), learned seg.: ${runs}/eval/l2m_baseline_30k_skip
+  focal + λ + LSTM on 30k windows, learned seg.: ${runs}/eval/l2m_best_30k
 main_navigation: L2M baseline, learned seg.
 thesis_policy_navigation: L2M baseline, the thesis's policy (Euclidean legs, μ stop)
 command: "tools/reproduce.sh (weights/README.md has the commands that made the shipped weights)"

@@ -71,12 +71,12 @@ def test_table_4_3_rows_run_on_the_same_episodes():
         c for c in _dry(EPISODES="3") if c[1] == "tools/evaluate.py" and "report_only=true" not in c
     ]
     # L2M baseline, best, simulator labels, thesis policy, frontier, oracle, baseline on 30k,
-    # its observed-skip ablation
-    assert len(runs) == 8
+    # its observed-skip ablation, best on 30k
+    assert len(runs) == 9
     keys = ("per_combination", "num_episodes", "episodes", "generate.seed")
     selection = [[a for a in c if a.split("=")[0] in keys] for c in runs]
     assert all(sel == ["per_combination=3", "num_episodes=0"] for sel in selection)
-    assert len({c[-1] for c in runs}) == 8  # each row its own folder
+    assert len({c[-1] for c in runs}) == 9  # each row its own folder
     report = _dry(STAGES="report", OUT="/tmp/r")[-1]
     assert report[1] == "tools/make_report.py" and "runs=/tmp/r" in report
 

@@ -4,7 +4,7 @@
 # interruption, and finished work is kept.
 #
 #   tools/reproduce.sh                        # the shipped weights: table 4.2 on 3,000 val windows,
-#                                             # table 4.3 with 8 rows x 680 episodes x 2 stop modes, report
+#                                             # table 4.3 with 9 rows x 680 episodes x 2 stop modes, report
 #   EPISODES=main tools/reproduce.sh          # 20 episodes per row (the main job's selection), for a try
 #   STAGES="maps report" tools/reproduce.sh   # only some stages (data train sweeps maps nav report)
 #   TRAIN=1 tools/reproduce.sh                # first re-collect the data and retrain the segmenter and
@@ -176,6 +176,7 @@ ROWS=(
   "oracle|method=oracle"
   "l2m_baseline_30k|checkpoints=$B30K segmenter=$SEGMENTER"
   "l2m_baseline_30k_skip|checkpoints=$B30KS segmenter=$SEGMENTER"
+  "l2m_best_30k|checkpoints=$BEST30K segmenter=$SEGMENTER"
 )
 SHARDING=""
 [ "$NUM_SHARDS" -gt 1 ] && SHARDING="shard=$SHARD num_shards=$NUM_SHARDS"
