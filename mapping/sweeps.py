@@ -23,9 +23,8 @@ SETTINGS = {
 
 def _natural(name: str) -> list:
     """Sort key: numbers in a setting's name compare as numbers (width 4 < 8 < 16)."""
-    return [
-        float(t) if t.replace(".", "", 1).isdigit() else t for t in re.split(r"(\d+\.?\d*)", name)
-    ]
+    parts = re.split(r"(\d+(?:\.\d+)?)", name)  # text, number, text, …
+    return [float(p) if i % 2 else p for i, p in enumerate(parts)]
 
 
 def read_runs(sweep_dir: str | Path) -> list[dict]:

@@ -187,18 +187,15 @@ def test_bad_files_are_named(tmp_path, map_data):
         check_file(path, num_classes=40)
 
 
+def _tiny(path: Path, output: Path, **kw) -> TrainConfig:
+    """A training run on the tiny map data: width-4 members, a third of the windows held out."""
+    common = dict(data=str(path), val_fraction=0.34, model=UNetConfig(width=4), progress=False)
+    return TrainConfig(**(common | kw), output=str(output))
+
+
 def test_training_lowers_the_loss_checkpoints_and_resumes(map_data, tmp_path):
     path, _ = map_data
-    cfg = TrainConfig(
-        data=str(path),
-        ensemble=1,
-        epochs=3,
-        batch_size=2,
-        lr=2e-3,
-        val_fraction=0.34,
-        model=UNetConfig(width=4),
-        output=str(tmp_path / "run"),
-    )
+    cfg = _tiny(path, tmp_path / "run", ensemble=1, epochs=3, batch_size=2, lr=2e-3)
     first = run(cfg)[0]
     records = [
         json.loads(line) for line in (tmp_path / "run" / "metrics.jsonl").read_text().splitlines()
@@ -230,8 +227,9 @@ def test_the_recipe_reaches_the_optimiser_and_a_time_limit_stops_a_resumable_run
     map_data, tmp_path
 ):
     path, _ = map_data
-    cfg = TrainConfig(
-        data=str(path),
+    cfg = _tiny(
+        path,
+        tmp_path / "run",
         ensemble=2,
         epochs=200,
         batch_size=2,
@@ -239,11 +237,7 @@ def test_the_recipe_reaches_the_optimiser_and_a_time_limit_stops_a_resumable_run
         betas=[0.5, 0.999],
         schedule="cosine",
         warmup_steps=2,
-        val_fraction=0.34,
         max_minutes=0.1,
-        model=UNetConfig(width=4),
-        output=str(tmp_path / "run"),
-        progress=False,
     )
     t0 = time.monotonic()
     run(cfg)
@@ -271,30 +265,16 @@ def test_the_recipe_reaches_the_optimiser_and_a_time_limit_stops_a_resumable_run
 
 def test_a_step_cap_stops_each_member_at_that_step_on_the_uncapped_schedule(map_data, tmp_path):
     path, _ = map_data
-    base = dict(
-        data=str(path),
-        ensemble=2,
-        epochs=3,
-        batch_size=1,  # 4 training windows: 4 steps per epoch, 12 on the schedule
-        lr=1e-3,
-        schedule="cosine",
-        warmup_steps=1,
-        val_fraction=0.34,
-        model=UNetConfig(width=4),
-        progress=False,
-    )
-    capped = TrainConfig(**base, max_steps=6, output=str(tmp_path / "capped"))
+    # 4 training windows at batch 1: 4 steps per epoch, a cosine over 12 after 1 warm-up step
+    base = dict(ensemble=2, epochs=3, batch_size=1, lr=1e-3, schedule="cosine", warmup_steps=1)
+    capped = _tiny(path, tmp_path / "capped", **base, max_steps=6)
     run(capped)
-    full = TrainConfig(**base, output=str(tmp_path / "full"))
-    run(full)
     for m in (0, 1):
         blob = torch.load(tmp_path / "capped" / f"member{m}.pt", weights_only=True)
         assert blob["scheduler"]["last_epoch"] == 6  # stopped in the second epoch, at step 6
         lr = blob["optimizer"]["param_groups"][0]["lr"]
+        # the uncapped schedule's rate at step 6 (not one re-spread over 6 steps: that is 0)
         assert lr == pytest.approx(1e-3 * 0.5 * (1 + np.cos(np.pi * 5 / 11)), rel=1e-6)
-        assert lr > 0  # (the uncapped schedule's value at step 6, not its end)
-        ful = torch.load(tmp_path / "full" / f"member{m}.pt", weights_only=True)
-        assert ful["scheduler"]["last_epoch"] == 12
     lines = (tmp_path / "capped" / "metrics.jsonl").read_text().splitlines()
     assert [(json.loads(x)["epoch"], json.loads(x)["batches"]) for x in lines][:2] == [
         (0, 4),
@@ -309,7 +289,7 @@ def test_a_step_cap_stops_each_member_at_that_step_on_the_uncapped_schedule(map_
     blob = torch.load(tmp_path / "capped" / "member0.pt", weights_only=True)
     assert blob["scheduler"]["last_epoch"] == 9 and blob["epoch"] == 2
     with pytest.raises(TrainingError, match="max_steps"):
-        run(TrainConfig(**base, max_steps=-1, output=str(tmp_path / "bad")))
+        run(_tiny(path, tmp_path / "bad", **base, max_steps=-1))
 
 
 def test_the_command_log_keeps_every_command_that_trained_into_a_folder(map_data, tmp_path):

@@ -142,13 +142,14 @@ fi
 if has sweeps; then
   [ -e "$DATA/train_paths.h5" ] || [ "$DRY" = 1 ] || { echo "the sweeps need $DATA/train_paths.h5: run with TRAIN=1 first" >&2; exit 2; }
   run "$PY" tools/subset_map_data.py source="$DATA/train_paths.h5" windows=3000 seed=1 output="$DATA/train_paths_3k.h5"
-  S="data=$DATA/train_paths_3k.h5 val_data=$DATA/val_paths_300.h5 segmentation=gt recipe=cpu warmup_steps=10 epochs=1 max_batches_per_epoch=80 progress=false"
+  S="data=$DATA/train_paths_3k.h5 val_data=$DATA/val_paths_300.h5 segmentation=gt recipe=cpu warmup_steps=10 progress=false"
   for kind in loss_weights losses lstm; do
-    run "$PY" tools/train_mapper.py -m +sweep=$kind $S hydra.sweep.dir="$OUT/sweeps/$kind"
+    # shellcheck disable=SC2086
+    run "$PY" tools/train_mapper.py -m +sweep=$kind $S epochs=1 max_batches_per_epoch=80 hydra.sweep.dir="$OUT/sweeps/$kind"
   done
   # capacity (issue 17): width 4 / 8 / 16 at 200 steps each (80 say little about capacity)
   # shellcheck disable=SC2086
-  run "$PY" tools/train_mapper.py -m +sweep=width ${S/epochs=1 max_batches_per_epoch=80/epochs=2 max_batches_per_epoch=100} hydra.sweep.dir="$OUT/sweeps/width"
+  run "$PY" tools/train_mapper.py -m +sweep=width $S epochs=2 max_batches_per_epoch=100 hydra.sweep.dir="$OUT/sweeps/width"
 fi
 
 if has maps; then

@@ -33,12 +33,13 @@ def main(cfg: DictConfig) -> None:
         out = Path(cfg.output)
         out.mkdir(parents=True, exist_ok=True)
         # every command that trained into this folder, once each (members trained by several
-        # processes, runs resumed with other settings)
+        # processes, runs resumed with other settings); appended, so two processes starting
+        # at once both keep their line
         line = "python tools/train_mapper.py " + " ".join(sys.argv[1:])
         path = out / "command.txt"
-        seen = path.read_text().splitlines() if path.exists() else []
-        if line not in seen:
-            path.write_text("".join(f"{x}\n" for x in [*seen, line]))
+        if not path.exists() or line not in path.read_text().splitlines():
+            with open(path, "a") as f:
+                f.write(line + "\n")
     records = run_tool(run, cfg)
     print(json.dumps({str(k): v for k, v in records.items()}, indent=1))
 
