@@ -101,7 +101,7 @@ def test_a_rerun_keeps_map_evaluations_newer_than_their_inputs(tmp_path):
     stub = tmp_path / "python"  # records its call and writes the output= file
     stub.write_text(
         '#!/bin/bash\necho "$*" >> "$CALLS"\n'
-        'for a; do case $a in segmentation=*) s=${a#*=};; output=*) f=${a#output=};; esac; done\n'
+        "for a; do case $a in segmentation=*) s=${a#*=};; output=*) f=${a#output=};; esac; done\n"
         'mkdir -p "$(dirname "$f")"; echo "{\\"segmentation\\": \\"$s\\"}" > "$f"\n'
     )
     stub.chmod(0o755)
@@ -120,3 +120,28 @@ def test_a_rerun_keeps_map_evaluations_newer_than_their_inputs(tmp_path):
     # the segmenter's labels instead of the simulator's: every evaluation is made again
     assert _script(**env, MAP_SEGMENTATION="learned").returncode == 0
     assert len(calls()) == 11 and all("segmentation=learned" in c for c in calls()[6:])
+
+
+def test_a_long_runs_records_are_committed_and_its_bulk_is_not():
+    """runs/ travels with the repository so that a 680-episode row resumes on another clone:
+    the records and reports are tracked, the files a rerun regenerates are ignored."""
+    kept = [
+        "runs/full/eval/l2m_baseline/results.jsonl",
+        "runs/full/eval/oracle/results.part1.jsonl",
+        "runs/full/eval/oracle/timing.json",
+        "runs/full/times.tsv",
+        "runs/full/log.txt",
+    ]
+    dropped = [
+        "runs/full/eval/l2m_baseline/video_val_00000:0001_ownstop.mp4",
+        "runs/full/map_data/val_paths.h5",
+        "runs/full/mapper/baseline/member0.pt",
+        "runs/full/eval/oracle/.timing.part0.json",
+    ]
+    proc = subprocess.run(
+        ["git", "check-ignore", "--no-index", *kept, *dropped],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+    )
+    assert set(proc.stdout.split()) == set(dropped), proc.stdout
