@@ -77,13 +77,19 @@ def test_table_4_3_rows_run_on_the_same_episodes():
     selection = [[a for a in c if a.split("=")[0] in keys] for c in runs]
     assert all(sel == ["per_combination=3", "num_episodes=0"] for sel in selection)
     assert len({c[-1] for c in runs}) == 9  # each row its own folder
+    only = _dry(EPISODES="3", STAGES="nav", ROWS="oracle l2m_baseline", OUT="/tmp/r")
+    assert [c[-1] for c in only] == ["output=/tmp/r/eval/l2m_baseline", "output=/tmp/r/eval/oracle"]
     report = _dry(STAGES="report", OUT="/tmp/r")[-1]
     assert report[1] == "tools/make_report.py" and "runs=/tmp/r" in report
 
 
 @pytest.mark.parametrize(
     "env, message",
-    [({"EPISODES": "many"}, "EPISODES=many"), ({"STAGES": "nav plot"}, "unknown stage 'plot'")],
+    [
+        ({"EPISODES": "many"}, "EPISODES=many"),
+        ({"STAGES": "nav plot"}, "unknown stage 'plot'"),
+        ({"ROWS": "oracle orcl"}, "unknown row 'orcl'"),
+    ],
 )
 def test_bad_settings_are_refused_with_the_fix(env, message):
     proc = _script(**env)

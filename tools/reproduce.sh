@@ -12,6 +12,7 @@
 #   SWEEPS=1 tools/reproduce.sh               # also the sweeps of figures 4.2-4.4 (3 seeds each)
 #   SHARD=0 NUM_SHARDS=4 STAGES=nav tools/reproduce.sh   # one machine's share of the navigation
 #                                             # runs; then STAGES=report on the merged folder
+#   ROWS="oracle frontier" STAGES=nav tools/reproduce.sh   # only these rows of table 4.3
 #   DRY=1 tools/reproduce.sh                  # print the commands, run nothing
 #
 # Stages: data (val houses' map windows for table 4.2; with TRAIN=1 also the train houses and
@@ -23,7 +24,8 @@
 # Environment: PYTHON (python), OUT (outputs/reproduce), STAGES, TRAIN (0), SWEEPS (0), EPISODES
 # (full: all 680 | main: the main job's 20 | a number: that many per target combination),
 # MAP_SEGMENTATION (gt: the labels the shipped ensembles were trained on; learned: the
-# segmenter's), SHARD / NUM_SHARDS (0 / 1), REPORT (docs/results.md), DRY (0).
+# segmenter's), SHARD / NUM_SHARDS (0 / 1), ROWS (all: names of table 4.3's rows to run),
+# REPORT (docs/results.md), DRY (0).
 # Wall time on this project's 2-core CPU: README "Reproducing the thesis".
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -37,6 +39,7 @@ SHARD=${SHARD:-0}
 NUM_SHARDS=${NUM_SHARDS:-1}
 REPORT=${REPORT:-docs/results.md}
 DRY=${DRY:-0}
+ONLY_ROWS=${ROWS:-}
 DEFAULT_STAGES="data"
 [ "$TRAIN" = 1 ] && DEFAULT_STAGES="$DEFAULT_STAGES train"
 [ "$SWEEPS" = 1 ] && DEFAULT_STAGES="$DEFAULT_STAGES sweeps"
@@ -179,11 +182,16 @@ ROWS=(
   "l2m_baseline_30k_skip|checkpoints=$B30KS segmenter=$SEGMENTER"
   "l2m_best_30k|checkpoints=$BEST30K segmenter=$SEGMENTER"
 )
+NAMES=" ${ROWS[*]%%|*} "
+for name in $ONLY_ROWS; do  # ROWS="oracle frontier": only those rows' navigation
+  [[ "$NAMES" == *" $name "* ]] || { echo "ROWS: unknown row '$name' (use:$NAMES)" >&2; exit 2; }
+done
 SHARDING=""
 [ "$NUM_SHARDS" -gt 1 ] && SHARDING="shard=$SHARD num_shards=$NUM_SHARDS"
 if has nav; then
   for row in "${ROWS[@]}"; do
     name=${row%%|*}
+    [ -z "$ONLY_ROWS" ] || [[ " $ONLY_ROWS " == *" $name "* ]] || continue
     # shellcheck disable=SC2086
     run "$PY" tools/evaluate.py ${row#*|} $SELECT $SHARDING videos=0 progress=false output="$OUT/eval/$name"
   done
