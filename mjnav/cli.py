@@ -6,6 +6,7 @@ from __future__ import annotations
 import os
 import platform
 import sys
+import time
 from collections.abc import Callable
 from typing import Any
 
@@ -38,3 +39,30 @@ def machine_info() -> dict:
         "mujoco": mujoco.__version__,
         "MUJOCO_GL": os.environ.get("MUJOCO_GL"),
     }
+
+
+class LogProgress:
+    """Progress for logs, where a tqdm bar is off (``progress=false``): one line per
+    ``every`` of ``total`` (and the last), with the elapsed time and an estimate of the rest
+    from the mean rate so far — a multi-hour run in a log says how far it is and when it ends."""
+
+    def __init__(self, total: int, desc: str, every: float = 0.05, file=None, clock=None):
+        self.total, self.desc, self.file = total, desc, file
+        self.clock = clock or time.perf_counter
+        self.step = max(1, round(total * every))
+        self.done, self.t0 = 0, self.clock()
+
+    def update(self, n: int = 1) -> None:
+        before, self.done = self.done, self.done + n
+        if self.total <= 0 or (
+            self.done // self.step == before // self.step and self.done < self.total
+        ):
+            return
+        elapsed = self.clock() - self.t0
+        left = elapsed / self.done * (self.total - self.done)
+        print(
+            f"{self.desc}: {self.done}/{self.total} ({100 * self.done / self.total:.0f} %), "
+            f"{elapsed / 60:.1f} min, ≈ {left / 60:.0f} min left",
+            file=self.file or sys.stdout,
+            flush=True,
+        )

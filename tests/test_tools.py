@@ -195,3 +195,25 @@ def test_bench_scenes_kit_reports_time_and_fidelity_per_mesh(tmp_path):
     assert stand["pieces"]["components"] == 2 and stand["pieces"]["hulls"] == 2
     assert stand["footprint"]["iou"] == 1.0 and stand["symmetric_difference"] < 0.05
     assert report["summary"]["components"]["meshes"] == 2
+
+
+def test_log_progress_prints_a_line_per_step_with_the_time_left():
+    import io
+
+    from mjnav.cli import LogProgress
+
+    now = [0.0]
+    out = io.StringIO()
+    p = LogProgress(40, "evaluate l2m [0]", every=0.25, file=out, clock=lambda: now[0])
+    for _ in range(40):
+        now[0] += 6.0  # 6 s per episode
+        p.update()
+    lines = out.getvalue().splitlines()
+    assert len(lines) == 4  # at 10, 20, 30 and 40 of 40
+    assert lines[0] == "evaluate l2m [0]: 10/40 (25 %), 1.0 min, ≈ 3 min left"
+    assert lines[-1].startswith("evaluate l2m [0]: 40/40 (100 %), 4.0 min, ≈ 0 min left")
+    odd = io.StringIO()
+    q = LogProgress(3, "x", every=0.5, file=odd, clock=lambda: now[0])
+    for _ in range(3):
+        q.update()
+    assert [ln.split(":")[1].split()[0] for ln in odd.getvalue().splitlines()] == ["2/3", "3/3"]

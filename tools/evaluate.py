@@ -43,7 +43,7 @@ from mapping.models import inference_precision
 from mapping.projection import ProjectionConfig
 from mapping.train import segmenter_for
 from mjnav.children import die_with_parent
-from mjnav.cli import run_tool
+from mjnav.cli import LogProgress, run_tool
 from mjnav.errors import ConfigError
 from mjnav.scene.generate import split_dir
 from mjnav.scene.loader import load_bundle
@@ -241,10 +241,14 @@ def run_part(
         position=part or 0,
     )
 
+    lines = None if progress else LogProgress(len(jobs), bar.desc)  # for logs, without a bar
+
     def finished(job: Job, result: dict) -> None:
         recorder.finish(job)  # before the result: a recorded result always has its video
         log.append({**result, "method": cfg.method})
         bar.update()
+        if lines:
+            lines.update()
 
     timing = Timing()
     engine = Engine(
