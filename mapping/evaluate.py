@@ -18,7 +18,12 @@ from torch.utils.data import DataLoader
 
 from mapping.checkpoint import CheckpointError
 from mapping.dataset import MapWindows, input_cache
-from mapping.metrics import class_metrics, confusion_per_window, l2m_metrics
+from mapping.metrics import (
+    class_metrics,
+    confusion_per_window,
+    l2m_metrics,
+    sigma_histograms,
+)
 from mapping.models import Ensemble, inference_precision
 from mapping.projection import UNKNOWN
 from mapping.train import load_member, segmenter_for
@@ -92,6 +97,7 @@ def run(cfg: EvalConfig) -> dict:
     windows_o, windows_s = [], []  # per window (W, C, C)
     windows_unobs, windows_copy = [], []  # the same, on the cells not observed yet
     sigma, sigma_all, confidence, wrong, unobs = [], [], [], [], []
+    hists = []  # per window: σ's histogram on right / wrong cells (paired AUROC intervals)
     for batch in DataLoader(data, batch_size=cfg.batch_size):
         with inference_precision(cfg.precision):
             out = ens.predict(batch["spatial"], batch["semantic"])
@@ -107,6 +113,7 @@ def run(cfg: EvalConfig) -> dict:
         windows_copy.append(confusion_per_window(copied, hidden, n_cls + 1)[:, :n_cls, :n_cls])
         var = out["semantic_var"].gather(2, torch.from_numpy(sem_p).unsqueeze(2)).squeeze(2).numpy()
         sigma.append(np.sqrt(var).ravel())
+        hists.append(sigma_histograms(np.sqrt(var), sem_p != sem_t))
         sigma_all.append(out["semantic_var"].sum(2).sqrt().numpy().ravel())
         confidence.append(out["semantic"].amax(2).numpy().ravel())
         wrong.append((sem_p != sem_t).ravel())
@@ -150,6 +157,7 @@ def run(cfg: EvalConfig) -> dict:
         semantic=windows_s,
         semantic_unobserved=windows_unobs,
         copy_unobserved=windows_copy,
+        sigma_hist=np.concatenate(hists),
         house=houses,
         window=np.asarray(data.indices),
     )

@@ -140,6 +140,49 @@ def grouped_metric(
     return statistic
 
 
+SIGMA_BINS = np.linspace(0.0, 0.5, 513)  # σ of a probability is at most 0.5
+
+
+def sigma_histograms(sigma: np.ndarray, wrong: np.ndarray) -> np.ndarray:
+    """Per window, the counts of its cells' σ in ``SIGMA_BINS``, for the correctly (row 0) and
+    wrongly (row 1) classified cells: (W, 2, bins) from ``sigma`` / ``wrong`` (W, …). Summed
+    over any set of windows they give that set's AUROC (:func:`binned_auroc`), which a cluster
+    bootstrap over houses needs (the AUROC of pooled cells is not a sum of per-window ones)."""
+    w = len(sigma)
+    b = np.clip(
+        np.searchsorted(SIGMA_BINS, sigma.reshape(w, -1), side="right") - 1, 0, len(SIGMA_BINS) - 2
+    )
+    key = (np.arange(w)[:, None] * 2 + wrong.reshape(w, -1)) * (len(SIGMA_BINS) - 1) + b
+    counts = np.bincount(key.ravel(), minlength=w * 2 * (len(SIGMA_BINS) - 1))
+    return counts.reshape(w, 2, -1).astype(np.uint32)
+
+
+def binned_auroc(hist: np.ndarray) -> np.ndarray:
+    """AUROC of σ for errors from (…, 2, bins) histograms (right, wrong): the probability that a
+    wrong cell's σ exceeds a right one's, cells in one bin counting half (ties)."""
+    right, wrong = hist[..., 0, :].astype(np.float64), hist[..., 1, :].astype(np.float64)
+    below = np.cumsum(right, -1) - right  # right cells in lower bins
+    n_r, n_w = right.sum(-1), wrong.sum(-1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return ((wrong * (below + 0.5 * right)).sum(-1)) / (n_r * n_w)
+
+
+def grouped_auroc(hists: np.ndarray, groups: np.ndarray):
+    """As :func:`grouped_metric`, for σ's binned AUROC from per-window ``sigma_histograms``."""
+    _, g = np.unique(groups, return_inverse=True)
+    per_group = np.zeros((g.max() + 1, *hists.shape[1:]), dtype=np.float64)
+    np.add.at(per_group, g, hists)
+
+    def statistic(idx: np.ndarray) -> np.ndarray:
+        rows = np.atleast_2d(idx)
+        weights = np.stack([np.bincount(r, minlength=len(per_group)) for r in rows])
+        pooled = np.tensordot(weights, per_group, axes=1)  # (B, 2, bins)
+        return binned_auroc(pooled)
+
+    statistic.num_units = len(per_group)
+    return statistic
+
+
 def _batched_metric(cm: np.ndarray, metric: str, definition: str) -> np.ndarray:
     """``metric`` of each of (B, C, C) confusion matrices, as ``l2m_metrics`` / ``class_metrics``."""
     tp = np.diagonal(cm, axis1=1, axis2=2)

@@ -736,6 +736,26 @@ def test_learning_curves_read_every_member_and_plot(tmp_path):
     assert [r["semantic"]["f1"] for r in history[3:]] == [0.5, 1.5]
 
 
+def test_binned_auroc_matches_the_exact_one_and_pools_windows():
+    from mapping.evaluate import auroc
+    from mapping.metrics import binned_auroc, grouped_auroc, sigma_histograms
+
+    rng = np.random.default_rng(0)
+    wrong = rng.random((6, 8, 8)) < 0.3
+    sigma = np.clip(rng.normal(0.1 + 0.08 * wrong, 0.05), 0, 0.5)  # errors: larger σ
+    hist = sigma_histograms(sigma, wrong)
+    assert hist.shape == (6, 2, 512) and hist.sum() == sigma.size
+    exact = auroc(sigma.ravel(), wrong.ravel())
+    assert 0.75 < exact and binned_auroc(hist.sum(0)) == pytest.approx(exact, abs=0.005)
+    # a unit's AUROC is its own cells', not an average of windows' AUROCs
+    f = grouped_auroc(hist, np.array([0, 0, 0, 1, 1, 1]))
+    assert f(np.array([[1, 1]]))[0] == pytest.approx(
+        auroc(sigma[3:].ravel(), wrong[3:].ravel()), abs=0.005
+    )
+    assert binned_auroc(np.array([[5, 0], [0, 5]]))[()] == 1.0  # wrong cells above all right ones
+    assert binned_auroc(np.array([[5, 0], [5, 0]]))[()] == 0.5  # one bin: ties
+
+
 def test_compare_maps_pairs_two_evaluations_of_the_same_windows(map_data, tmp_path):
     import sys
     from pathlib import Path
@@ -767,6 +787,9 @@ def test_compare_maps_pairs_two_evaluations_of_the_same_windows(map_data, tmp_pa
     stored = json.loads(Path(outs["fp32"]).read_text())
     assert f1["a"] == pytest.approx(stored["semantic"]["l2m"]["f1"])
     assert same["occupancy_f1_mjnav"]["a"] == pytest.approx(stored["occupancy"]["mean"]["f1"])
+    binned = same["auroc"]["uncertainty_auroc_binned"]  # σ's AUROC, paired over houses
+    assert binned["a"] == pytest.approx(stored["uncertainty_auroc"], abs=0.01, nan_ok=True)
+    assert np.isnan(binned["a"]) or binned["a_minus_b"]["mean"] == 0
     fast = compare(CompareMapsConfig(a=outs["bf16"], b=outs["fp32"]))
     assert abs(fast["semantic_f1_l2m"]["a_minus_b"]["mean"]) < 0.02  # bf16: nearly the same maps
     with pytest.raises(ConfigError, match="different windows"):

@@ -137,6 +137,7 @@ def test_a_long_runs_records_are_committed_and_its_bulk_is_not():
         "runs/full/eval/oracle/timing.json",
         "runs/full/times.tsv",
         "runs/full/log.txt",
+        "runs/full/mapper_eval/l2m_baseline/eval_confusion.npz",
     ]
     dropped = [
         "runs/full/eval/l2m_baseline/video_val_00000:0001_ownstop.mp4",

@@ -21,7 +21,7 @@ import numpy as np
 from hydra.core.config_store import ConfigStore
 from omegaconf import DictConfig
 
-from mapping.metrics import grouped_metric, l2m_metrics
+from mapping.metrics import grouped_auroc, grouped_metric, l2m_metrics
 from mjnav.cli import run_tool
 from mjnav.errors import ConfigError
 from mjnav.task.stats import resampled_difference
@@ -81,6 +81,17 @@ def run(cfg: CompareMapsConfig) -> dict:
         "b": l2m_metrics(cb["semantic"].sum(0))["per_class_f1"],
     }
     out["auroc"] = {k: {"a": ja.get(k), "b": jb.get(k)} for k in AUROCS}
+    if "sigma_hist" in ca and "sigma_hist" in cb:  # σ's AUROC (binned), paired over houses
+        fa, fb = (
+            grouped_auroc(ca["sigma_hist"], ca["house"]),
+            grouped_auroc(cb["sigma_hist"], cb["house"]),
+        )
+        whole = np.arange(fa.num_units)[None]
+        out["auroc"]["uncertainty_auroc_binned"] = {
+            "a": float(fa(whole)[0]),
+            "b": float(fb(whole)[0]),
+            "a_minus_b": resampled_difference(lambda idx: fa(idx) - fb(idx), fa.num_units),
+        }
     return out
 
 

@@ -233,15 +233,16 @@ def run_part(
             scenes / scene, [(e, s) for e, s in todo if e.scene_id == scene], cfg.task, record
         )
     log, recorder = ResultsLog(out, part), Recorder(out, category_palette())
+    desc = f"evaluate {cfg.method}" + ("" if part is None else f" [{part}]")
     bar = tqdm(
         total=len(jobs),
-        desc=f"evaluate {cfg.method}" + ("" if part is None else f" [{part}]"),
+        desc=desc,
         unit="episode",
         disable=not progress,
         position=part or 0,
     )
 
-    lines = None if progress else LogProgress(len(jobs), bar.desc)  # for logs, without a bar
+    lines = None if progress else LogProgress(len(jobs), desc)  # for logs, without a bar
 
     def finished(job: Job, result: dict) -> None:
         recorder.finish(job)  # before the result: a recorded result always has its video
