@@ -97,7 +97,7 @@ def run(cfg: EvalConfig) -> dict:
     windows_o, windows_s = [], []  # per window (W, C, C)
     windows_unobs, windows_copy = [], []  # the same, on the cells not observed yet
     sigma, sigma_all, confidence, wrong, unobs = [], [], [], [], []
-    hists = []  # per window: σ's histogram on right / wrong cells (paired AUROC intervals)
+    hists = []  # σ's histograms on right / wrong cells, per window (paired AUROC intervals)
     for batch in DataLoader(data, batch_size=cfg.batch_size):
         with inference_precision(cfg.precision):
             out = ens.predict(batch["spatial"], batch["semantic"])
@@ -157,7 +157,9 @@ def run(cfg: EvalConfig) -> dict:
         semantic=windows_s,
         semantic_unobserved=windows_unobs,
         copy_unobserved=windows_copy,
-        sigma_hist=np.concatenate(hists),
+        # σ's histograms summed per house (what the paired bootstrap over houses resamples)
+        sigma_hist=_sum_by(np.concatenate(hists), houses),
+        sigma_hist_house=np.unique(houses),
         house=houses,
         window=np.asarray(data.indices),
     )
@@ -165,6 +167,14 @@ def run(cfg: EvalConfig) -> dict:
     tmp.write_text(json.dumps(result, indent=1))
     tmp.replace(out_path)
     return result
+
+
+def _sum_by(rows: np.ndarray, groups: np.ndarray) -> np.ndarray:
+    """``rows`` summed per value of ``groups`` (in ``np.unique`` order)."""
+    _, g = np.unique(groups, return_inverse=True)
+    out = np.zeros((g.max() + 1, *rows.shape[1:]), dtype=np.uint64)
+    np.add.at(out, g, rows)
+    return out
 
 
 def window_houses(data: str | Path, indices: np.ndarray) -> np.ndarray:

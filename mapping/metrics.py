@@ -146,8 +146,8 @@ SIGMA_BINS = np.linspace(0.0, 0.5, 513)  # σ of a probability is at most 0.5
 def sigma_histograms(sigma: np.ndarray, wrong: np.ndarray) -> np.ndarray:
     """Per window, the counts of its cells' σ in ``SIGMA_BINS``, for the correctly (row 0) and
     wrongly (row 1) classified cells: (W, 2, bins) from ``sigma`` / ``wrong`` (W, …). Summed
-    over any set of windows they give that set's AUROC (:func:`binned_auroc`), which a cluster
-    bootstrap over houses needs (the AUROC of pooled cells is not a sum of per-window ones)."""
+    over any set of windows (a house) they give that set's AUROC (:func:`binned_auroc`), which
+    a cluster bootstrap over houses needs (a pooled AUROC is not a sum of per-window ones)."""
     w = len(sigma)
     b = np.clip(
         np.searchsorted(SIGMA_BINS, sigma.reshape(w, -1), side="right") - 1, 0, len(SIGMA_BINS) - 2

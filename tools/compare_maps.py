@@ -7,7 +7,8 @@ it: each window's confusion matrices and house). For occupancy and semantics, Ac
 under L2M's definition (table 4.2) and mjnav's: each side's value and the paired difference
 a − b with a 95 % cluster-bootstrap interval over houses (windows of one house are resampled
 together: they are not independent) and its verdict (``higher`` / ``lower`` when the interval
-excludes 0, else ``not distinguishable``); per-class F1 and the uncertainty AUROCs of both.
+excludes 0, else ``not distinguishable``); per-class F1 and the uncertainty AUROCs of both, and
+σ's AUROC for errors (binned, from the σ histograms per house) with its paired difference.
 """
 
 from __future__ import annotations
@@ -83,8 +84,8 @@ def run(cfg: CompareMapsConfig) -> dict:
     out["auroc"] = {k: {"a": ja.get(k), "b": jb.get(k)} for k in AUROCS}
     if "sigma_hist" in ca and "sigma_hist" in cb:  # σ's AUROC (binned), paired over houses
         fa, fb = (
-            grouped_auroc(ca["sigma_hist"], ca["house"]),
-            grouped_auroc(cb["sigma_hist"], cb["house"]),
+            grouped_auroc(ca["sigma_hist"], ca["sigma_hist_house"]),
+            grouped_auroc(cb["sigma_hist"], cb["sigma_hist_house"]),
         )
         whole = np.arange(fa.num_units)[None]
         out["auroc"]["uncertainty_auroc_binned"] = {
