@@ -23,6 +23,7 @@ from mapping.metrics import (
     confusion_per_window,
     l2m_metrics,
     sigma_histograms,
+    sum_by_group,
 )
 from mapping.models import Ensemble, inference_precision
 from mapping.projection import UNKNOWN
@@ -112,8 +113,9 @@ def run(cfg: EvalConfig) -> dict:
         windows_unobs.append(confusion_per_window(sem_p, hidden, n_cls + 1)[:, :n_cls, :n_cls])
         windows_copy.append(confusion_per_window(copied, hidden, n_cls + 1)[:, :n_cls, :n_cls])
         var = out["semantic_var"].gather(2, torch.from_numpy(sem_p).unsqueeze(2)).squeeze(2).numpy()
-        sigma.append(np.sqrt(var).ravel())
-        hists.append(sigma_histograms(np.sqrt(var), sem_p != sem_t))
+        sd = np.sqrt(var)
+        sigma.append(sd.ravel())
+        hists.append(sigma_histograms(sd, sem_p != sem_t))
         sigma_all.append(out["semantic_var"].sum(2).sqrt().numpy().ravel())
         confidence.append(out["semantic"].amax(2).numpy().ravel())
         wrong.append((sem_p != sem_t).ravel())
@@ -158,7 +160,7 @@ def run(cfg: EvalConfig) -> dict:
         semantic_unobserved=windows_unobs,
         copy_unobserved=windows_copy,
         # σ's histograms summed per house (what the paired bootstrap over houses resamples)
-        sigma_hist=_sum_by(np.concatenate(hists), houses),
+        sigma_hist=sum_by_group(np.concatenate(hists), houses).astype(np.uint64),
         sigma_hist_house=np.unique(houses),
         house=houses,
         window=np.asarray(data.indices),
@@ -167,14 +169,6 @@ def run(cfg: EvalConfig) -> dict:
     tmp.write_text(json.dumps(result, indent=1))
     tmp.replace(out_path)
     return result
-
-
-def _sum_by(rows: np.ndarray, groups: np.ndarray) -> np.ndarray:
-    """``rows`` summed per value of ``groups`` (in ``np.unique`` order)."""
-    _, g = np.unique(groups, return_inverse=True)
-    out = np.zeros((g.max() + 1, *rows.shape[1:]), dtype=np.uint64)
-    np.add.at(out, g, rows)
-    return out
 
 
 def window_houses(data: str | Path, indices: np.ndarray) -> np.ndarray:

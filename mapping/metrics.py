@@ -118,6 +118,21 @@ def l2m_metrics(cm: np.ndarray) -> dict:
     }
 
 
+def sum_by_group(rows: np.ndarray, groups: np.ndarray) -> np.ndarray:
+    """``rows`` (W, …) summed per value of ``groups`` (W,), in ``np.unique`` order (float64)."""
+    _, g = np.unique(groups, return_inverse=True)
+    out = np.zeros((g.max() + 1, *rows.shape[1:]), dtype=np.float64)
+    np.add.at(out, g, rows)
+    return out
+
+
+def _resampled_sums(per_group: np.ndarray, idx: np.ndarray) -> np.ndarray:
+    """Per row of resampled unit indices (…, G), the sum of those units' ``per_group`` entries."""
+    rows = np.atleast_2d(idx)
+    weights = np.stack([np.bincount(r, minlength=len(per_group)) for r in rows])
+    return np.tensordot(weights, per_group, axes=1)
+
+
 def grouped_metric(
     cms: np.ndarray, groups: np.ndarray, metric: str = "f1", definition: str = "l2m"
 ):
@@ -125,16 +140,10 @@ def grouped_metric(
     unit each window belongs to (its house). Returns ``f(idx)`` that maps rows of resampled unit
     indices (…, G) to ``metric`` ("accuracy", "iou" or "f1") of the pooled confusion matrix per
     row, under L2M's definition or mjnav's (``definition="mjnav"``)."""
-    _, g = np.unique(groups, return_inverse=True)
-    c = cms.shape[1]
-    per_group = np.zeros((g.max() + 1, c * c), dtype=np.float64)
-    np.add.at(per_group, g, cms.reshape(len(cms), -1))
+    per_group = sum_by_group(cms, groups)
 
     def statistic(idx: np.ndarray) -> np.ndarray:
-        rows = np.atleast_2d(idx)
-        weights = np.stack([np.bincount(r, minlength=len(per_group)) for r in rows])
-        pooled = (weights @ per_group).reshape(len(rows), c, c)  # (B, C, C)
-        return _batched_metric(pooled, metric, definition)
+        return _batched_metric(_resampled_sums(per_group, idx), metric, definition)
 
     statistic.num_units = len(per_group)
     return statistic
@@ -168,16 +177,12 @@ def binned_auroc(hist: np.ndarray) -> np.ndarray:
 
 
 def grouped_auroc(hists: np.ndarray, groups: np.ndarray):
-    """As :func:`grouped_metric`, for σ's binned AUROC from per-window ``sigma_histograms``."""
-    _, g = np.unique(groups, return_inverse=True)
-    per_group = np.zeros((g.max() + 1, *hists.shape[1:]), dtype=np.float64)
-    np.add.at(per_group, g, hists)
+    """As :func:`grouped_metric`, for σ's binned AUROC from ``sigma_histograms`` (per window or
+    already per unit; ``groups`` names each row's unit)."""
+    per_group = sum_by_group(hists, groups)
 
     def statistic(idx: np.ndarray) -> np.ndarray:
-        rows = np.atleast_2d(idx)
-        weights = np.stack([np.bincount(r, minlength=len(per_group)) for r in rows])
-        pooled = np.tensordot(weights, per_group, axes=1)  # (B, 2, bins)
-        return binned_auroc(pooled)
+        return binned_auroc(_resampled_sums(per_group, idx))
 
     statistic.num_units = len(per_group)
     return statistic

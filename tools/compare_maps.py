@@ -82,7 +82,9 @@ def run(cfg: CompareMapsConfig) -> dict:
         "b": l2m_metrics(cb["semantic"].sum(0))["per_class_f1"],
     }
     out["auroc"] = {k: {"a": ja.get(k), "b": jb.get(k)} for k in AUROCS}
-    if "sigma_hist" in ca and "sigma_hist" in cb:  # σ's AUROC (binned), paired over houses
+    if (
+        "sigma_hist_house" in ca and "sigma_hist_house" in cb
+    ):  # σ's AUROC (binned), paired over houses
         fa, fb = (
             grouped_auroc(ca["sigma_hist"], ca["sigma_hist_house"]),
             grouped_auroc(cb["sigma_hist"], cb["sigma_hist_house"]),

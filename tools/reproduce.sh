@@ -39,7 +39,7 @@ SHARD=${SHARD:-0}
 NUM_SHARDS=${NUM_SHARDS:-1}
 REPORT=${REPORT:-docs/results.md}
 DRY=${DRY:-0}
-ONLY_ROWS=${ROWS:-}
+ONLY_ROWS=${ROWS:-}  # (the environment's ROWS: names; TABLE_ROWS below holds the rows)
 DEFAULT_STAGES="data"
 [ "$TRAIN" = 1 ] && DEFAULT_STAGES="$DEFAULT_STAGES train"
 [ "$SWEEPS" = 1 ] && DEFAULT_STAGES="$DEFAULT_STAGES sweeps"
@@ -171,7 +171,7 @@ if has maps; then
 fi
 
 # table 4.3's rows: folder under $OUT/eval, then the evaluation's settings (the same episodes)
-ROWS=(
+TABLE_ROWS=(
   "l2m_baseline|checkpoints=$BASELINE segmenter=$SEGMENTER"
   "l2m_best|checkpoints=$BEST segmenter=$SEGMENTER"
   "l2m_baseline_gt|checkpoints=$BASELINE segmentation=gt"
@@ -182,14 +182,14 @@ ROWS=(
   "l2m_baseline_30k_skip|checkpoints=$B30KS segmenter=$SEGMENTER"
   "l2m_best_30k|checkpoints=$BEST30K segmenter=$SEGMENTER"
 )
-NAMES=" ${ROWS[*]%%|*} "
+NAMES=" ${TABLE_ROWS[*]%%|*} "
 for name in $ONLY_ROWS; do  # ROWS="oracle frontier": only those rows' navigation
   [[ "$NAMES" == *" $name "* ]] || { echo "ROWS: unknown row '$name' (use:$NAMES)" >&2; exit 2; }
 done
 SHARDING=""
 [ "$NUM_SHARDS" -gt 1 ] && SHARDING="shard=$SHARD num_shards=$NUM_SHARDS"
 if has nav; then
-  for row in "${ROWS[@]}"; do
+  for row in "${TABLE_ROWS[@]}"; do
     name=${row%%|*}
     [ -z "$ONLY_ROWS" ] || [[ " $ONLY_ROWS " == *" $name "* ]] || continue
     # shellcheck disable=SC2086
@@ -198,7 +198,7 @@ if has nav; then
 fi
 
 if has report; then
-  for row in "${ROWS[@]}"; do
+  for row in "${TABLE_ROWS[@]}"; do
     name=${row%%|*}
     if [ "$DRY" = 1 ] || ls -d "$OUT/eval/$name"/shard* >/dev/null 2>&1; then
       # shellcheck disable=SC2086
