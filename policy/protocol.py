@@ -8,6 +8,9 @@ already done, where results go, and the top-down videos.
 - :class:`ResultsLog`: results.jsonl (one record per episode and stop mode) appended as episodes
   end, so a killed run loses at most the episodes in flight; records made on another version of
   an episode are dropped on resume; workers write ``results.part<k>.jsonl``, merged at the end.
+- :class:`SittingLog`: sittings.jsonl, each worker's elapsed time and work so far, appended
+  every minute, so the wall time of a run that spans several sittings — some stopped before
+  their end — is known (:func:`sitting_times`).
 - :func:`run_workers`: the parts in spawned processes (one per core by default; each runs torch
   on one thread, so a busy machine slows the run in proportion to the cores taken).
 - :class:`Recorder`: a video per recorded episode — predicted semantics with the path and goals
@@ -22,6 +25,7 @@ from __future__ import annotations
 import json
 import multiprocessing as mp
 import os
+import time
 import traceback
 from collections import defaultdict
 from collections.abc import Callable, Iterable
@@ -147,6 +151,89 @@ class ResultsLog:
         for f in self.folder.glob("results.part*.jsonl"):
             f.unlink()
         return records
+
+
+class SittingLog:
+    """``folder``/sittings.jsonl: one line per worker every ``every_s`` seconds (and its last,
+    ``done``) with the seconds since the worker started in this sitting and the records,
+    env-steps and episode steps it finished — a run stopped by a session's end, a kill or a
+    crash still says how long it ran (to within ``every_s``), and a resumed run adds a sitting.
+    Workers of one sitting share its id (``sitting``: when the run started); lines are short
+    single appends, so workers may write the one file at once."""
+
+    name = "sittings.jsonl"
+
+    def __init__(
+        self, folder: Path, sitting: str, part: int | None, every_s: float = 60.0, clock=None
+    ):
+        self.path = Path(folder) / self.name
+        self.sitting, self.part, self.every_s = sitting, part, every_s
+        self.clock = clock or time.perf_counter
+        self.t0 = self.clock()
+        self.last = self.t0
+        # a line torn by a kill ends the file without its newline: end it, or this sitting's
+        # first line would be glued to it (workers doing this at once leave an empty line)
+        if self.path.exists() and self.path.stat().st_size:
+            with open(self.path, "rb") as f:
+                f.seek(-1, os.SEEK_END)
+                torn = f.read(1) != b"\n"
+            if torn:
+                with open(self.path, "a") as f:
+                    f.write("\n")
+
+    def update(self, records: int, env_steps: int, job_steps: int, done: bool = False) -> None:
+        now = self.clock()
+        if not done and now - self.last < self.every_s:
+            return
+        self.last = now
+        line = {
+            "sitting": self.sitting,
+            "part": self.part,
+            "elapsed_s": round(now - self.t0, 1),
+            "records": records,
+            "env_steps": env_steps,
+            "job_steps": job_steps,
+            "done": done,
+        }
+        with open(self.path, "a") as f:
+            f.write(json.dumps(line) + "\n")
+
+
+def new_sitting() -> str:
+    """A sitting's id: the UTC time it started (to the second) and the starting process's id."""
+    return time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()) + f"+{os.getpid()}"
+
+
+def sitting_times(folder: Path) -> list[dict]:
+    """Each sitting of ``folder``'s run, in order: its wall time (its slowest worker's last
+    line), the records, env-steps and episode steps its workers finished, and whether all of
+    them reached their end (``done``; False: stopped before, its wall time is up to its last
+    line). Empty without a sittings.jsonl; torn lines are skipped."""
+    path = Path(folder) / SittingLog.name
+    if not path.exists():
+        return []
+    last: dict[str, dict] = {}  # sitting -> part -> its latest line
+    for line in path.read_text().splitlines():
+        try:
+            r = json.loads(line)
+        except json.JSONDecodeError:  # torn by a kill (or empty)
+            continue
+        part = last.setdefault(r["sitting"], {})
+        if r["part"] not in part or r["elapsed_s"] >= part[r["part"]]["elapsed_s"]:
+            part[r["part"]] = r
+    out = []
+    for sitting, parts in last.items():
+        rows = list(parts.values())
+        out.append(
+            {
+                "sitting": sitting,
+                "workers": len(rows),
+                "wall_s": max(r["elapsed_s"] for r in rows),
+                **{k: sum(r[k] for r in rows) for k in ("records", "env_steps", "job_steps")},
+                "done": all(r["done"] for r in rows),
+            }
+        )
+    return out
 
 
 class WorkerFailed(RuntimeError):

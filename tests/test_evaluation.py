@@ -33,7 +33,13 @@ from mjnav.task.tracker import EpisodeTracker, TaskConfig
 from policy.agent import THRESHOLDS, AgentConfig, StopConfig
 from policy.engine import Engine, Job, LoopConfig, pose_from_gps
 from policy.maps import HouseTruth, L2MMaps, ProjectionMaps, TrueMaps
-from policy.protocol import ResultsLog, select_episodes, split_by_house
+from policy.protocol import (
+    ResultsLog,
+    SittingLog,
+    select_episodes,
+    sitting_times,
+    split_by_house,
+)
 from policy.stop_calibration import (
     GT_CALIBRATION,
     read_calibration,
@@ -145,6 +151,11 @@ def test_oracle_map_agent_succeeds_and_the_run_resumes(bundle, episodes_file, tm
     assert timing["job_steps"] == sum(r["steps"] for r in results)
     assert timing["env_steps"] < timing["job_steps"]
     assert timing["parted"]["oracle_stop"] + timing["parted"]["own_stop"] >= 1
+    # the sittings log: one sitting, at its end, with the run's work and up to its wall time
+    (first,) = timing["sittings"]
+    assert first["done"] and first["records"] == len(results) == 6
+    assert first["job_steps"] == timing["job_steps"] and first["env_steps"] == timing["env_steps"]
+    assert 0 < first["wall_s"] <= timing["wall_s"] + 0.1
     # resumed: nothing is run twice, and a video left half-written by a killed run is swept
     (out / ".video_val_00000:0001_ownstop.mp4.123.tmp.mp4").write_bytes(b"torn")
     _evaluate(bundle, episodes_file, out, "method=oracle", "videos=1")
@@ -162,6 +173,9 @@ def test_oracle_map_agent_succeeds_and_the_run_resumes(bundle, episodes_file, tm
     t2 = json.loads((out / "timing.json").read_text())
     assert [t["env_steps"] for t in t2["earlier_runs"]] == [timing["env_steps"]]
     assert t2["total_wall_s"] == pytest.approx(t2["wall_s"] + timing["wall_s"])
+    # the rerun with nothing to do added no sitting; the one that reran two records did
+    assert [x["records"] for x in t2["sittings"]] == [6, 2]
+    assert t2["sittings_wall_s"] == pytest.approx(sum(x["wall_s"] for x in t2["sittings"]))
     assert sorted(r["geodesic_distance_m"] for r in again) == sorted(
         r["geodesic_distance_m"] for r in results
     )
@@ -195,6 +209,9 @@ def test_two_workers_split_the_houses_and_give_one_workers_results(bundle, episo
         runs[workers] = {r["episode_id"]: r for r in records}
         timing = json.loads((out / "timing.json").read_text())
         assert timing["workers"] == workers and len(timing["workers_wall_s"]) == workers
+        (sitting,) = timing["sittings"]  # each worker logged its part of the one sitting
+        assert sitting["workers"] == workers and sitting["records"] == len(both)
+        assert sitting["wall_s"] == pytest.approx(max(timing["workers_wall_s"]), abs=2.0)
     assert sorted(runs[2]) == sorted(runs[1]) == sorted(e.episode_id for e in both)
     for key, a in runs[2].items():
         b = runs[1][key]
@@ -536,6 +553,37 @@ def test_results_log_drops_torn_lines_and_stale_records(tmp_path):
     part.append({"episode_id": "s:1", "oracle_stop": True, "geodesic_distance_m": 3.0})
     assert len(log.merge_parts()) == 2 and not list(tmp_path.glob("results.part*"))
     assert log.resume([ep]) == {("s:1", False), ("s:1", True)}
+
+
+def test_sittings_log_gives_the_wall_time_of_runs_stopped_before_their_end(tmp_path):
+    now = [0.0]
+    clock = lambda: now[0]  # noqa: E731
+    # sitting 1: two workers, killed at 150 s (no last lines): up to each one's last line
+    a, b = (SittingLog(tmp_path, "s1", k, every_s=60, clock=clock) for k in (0, 1))
+    for t, n in ((30, 1), (61, 2), (100, 3), (125, 4), (150, 5)):
+        now[0] = t
+        a.update(n, 10 * n, 20 * n)
+        b.update(n, 5 * n, 5 * n)
+    with open(tmp_path / SittingLog.name, "a") as f:
+        f.write('{"sitting": "s1", "part": 0, "elap')  # torn by the kill
+    # sitting 2: one worker to its end
+    now[0] = 1000.0
+    c = SittingLog(tmp_path, "s2", None, every_s=60, clock=clock)
+    now[0] = 1040.0
+    c.update(7, 70, 140, done=True)
+    s1, s2 = sitting_times(tmp_path)
+    # lines at 61 and 125 s (a minute apart), not at 30, 100 or 150
+    assert s1 == {
+        "sitting": "s1",
+        "workers": 2,
+        "wall_s": 125.0,
+        "records": 8,
+        "env_steps": 60,
+        "job_steps": 100,
+        "done": False,
+    }
+    assert s2["wall_s"] == 40.0 and s2["records"] == 7 and s2["done"] and s2["workers"] == 1
+    assert sitting_times(tmp_path / "none") == []
 
 
 def test_a_bundle_made_for_another_body_is_refused(bundle):

@@ -244,3 +244,20 @@ def test_the_pair_and_co_occurrence_findings_are_read_within_houses(tmp_path):
     assert (tmp_path / "figures" / "navigation" / "success_per_combination.png").stat().st_size > 0
     assert "![success_per_combination](figures/navigation/success_per_combination.png)" in text
     assert "Figure 4.2 (loss weights λ): not made" in text
+
+
+def test_a_row_run_over_several_sittings_reports_their_sum():
+    t = {"wall_s": 1270.0, "env_steps_per_s": 57.1}
+    assert make_report.wall_text(t) == "loop 1270 s (57.1 env-steps/s)"
+    t |= {
+        "sittings": [
+            {"wall_s": 2556.0, "job_steps": 220_000, "done": False},
+            {"wall_s": 4724.0, "job_steps": 314_320, "done": False},
+            {"wall_s": 1270.0, "job_steps": 83_902, "done": True},
+        ],
+        "sittings_wall_s": 8550.0,
+    }
+    assert make_report.wall_text(t) == (
+        "loop 1270 s (57.1 env-steps/s), 8550 s over 3 sittings (2 stopped before their end; "
+        "72.3 episode steps/s over all)"
+    )

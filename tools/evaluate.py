@@ -67,7 +67,16 @@ from policy.maps import (
     ProjectionMaps,
     TrueMaps,
 )
-from policy.protocol import Recorder, ResultsLog, run_workers, select_episodes, split_by_house
+from policy.protocol import (
+    Recorder,
+    ResultsLog,
+    SittingLog,
+    new_sitting,
+    run_workers,
+    select_episodes,
+    sitting_times,
+    split_by_house,
+)
 from policy.stop_calibration import stop_for
 
 
@@ -216,9 +225,12 @@ def run_part(
     part: int | None,
     parent: int | None = None,
     progress: bool = True,
+    sitting: str = "",
 ) -> dict:
     """One process's share: the (episode, oracle_stop) pairs ``todo``, whole houses; results
-    appended to ``out``'s results log (its part file for ``part``). Returns its timing."""
+    appended to ``out``'s results log (its part file for ``part``), its progress to the
+    sittings log (``sitting``: this run's id). Returns its timing."""
+    sittings = SittingLog(out, sitting or new_sitting(), part)
     if parent is not None:
         die_with_parent(parent)
         os.environ["LP_NUM_THREADS"] = "0"  # llvmpipe rasterises in this process's thread
@@ -243,15 +255,18 @@ def run_part(
     )
 
     lines = None if progress else LogProgress(len(jobs), desc)  # for logs, without a bar
+    timing, finished_n = Timing(), 0
 
     def finished(job: Job, result: dict) -> None:
+        nonlocal finished_n
         recorder.finish(job)  # before the result: a recorded result always has its video
         log.append({**result, "method": cfg.method})
+        finished_n += 1
+        sittings.update(finished_n, timing.env_steps, timing.job_steps)
         bar.update()
         if lines:
             lines.update()
 
-    timing = Timing()
     engine = Engine(
         functools.partial(MjNavVectorEnv, cfg=sim),
         source,
@@ -264,6 +279,8 @@ def run_part(
     t0 = time.perf_counter()
     engine.run(jobs)
     bar.close()
+    if jobs:  # (a rerun of a finished run has none: no sitting to log)
+        sittings.update(finished_n, timing.env_steps, timing.job_steps, done=True)
     result = timing.summary(time.perf_counter() - t0)
     if part is not None:
         (out / f".timing.part{part}.json").write_text(json.dumps(result))
@@ -302,13 +319,14 @@ def run(cfg: EvaluateConfig) -> Path:
     Recorder(out, category_palette()).sweep()
     houses = len({e.scene_id for e, _ in todo})
     workers = cfg.workers or min(len(os.sched_getaffinity(0)), max(houses, 1))
-    t_start = time.perf_counter()
+    t_start, sitting = time.perf_counter(), new_sitting()
     if workers <= 1 or houses <= 1:
-        timings = [run_part(cfg, out, scenes, todo, record, None, progress=cfg.progress)]
+        timings = [run_part(cfg, out, scenes, todo, record, None, None, cfg.progress, sitting)]
     else:
         parts = [p for p in split_by_house(todo, workers, lambda it: it[0].scene_id) if p]
         args = [
-            (cfg, out, scenes, p, record, k, os.getpid(), cfg.progress) for k, p in enumerate(parts)
+            (cfg, out, scenes, p, record, k, os.getpid(), cfg.progress, sitting)
+            for k, p in enumerate(parts)
         ]
         run_workers(run_part, args)
         timings = []
@@ -343,6 +361,9 @@ def run(cfg: EvaluateConfig) -> Path:
             "workers_wall_s": [round(t["wall_s"], 1) for t in timings],
         }
         timing_json |= _earlier_timing(out, resumed=bool(done), wall_s=wall)
+        # every sitting, also those stopped before their end (which wrote no timing.json)
+        timing_json["sittings"] = sitting_times(out)
+        timing_json["sittings_wall_s"] = sum(t["wall_s"] for t in timing_json["sittings"])
     report(out, cfg.method, results, timing_json)
     return out
 

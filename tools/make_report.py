@@ -255,6 +255,28 @@ def _pairs_table(runs: dict) -> list[str]:
     return [*out, ""]
 
 
+def wall_text(t: dict) -> str:
+    """A row's wall time from its timing.json: the last run's loop, and for a row run over
+    several sittings (some stopped before their end, see policy.protocol.SittingLog) their sum
+    and the rate over all of them."""
+    text = f"loop {t['wall_s']:.0f} s ({t['env_steps_per_s']:.1f} env-steps/s)"
+    sittings = t.get("sittings") or []
+    if len(sittings) > 1:
+        steps = sum(x["job_steps"] for x in sittings)
+        cut = sum(not x["done"] for x in sittings)
+        text += (
+            f", {t['sittings_wall_s']:.0f} s over {len(sittings)} sittings "
+            f"({cut} stopped before their end; {steps / t['sittings_wall_s']:.1f} "
+            "episode steps/s over all)"
+        )
+    elif t.get("earlier_runs"):
+        text += (
+            f", {t['total_wall_s']:.0f} s over {len(t['earlier_runs']) + 1} runs "
+            "(resumed; the last run's rate)"
+        )
+    return text
+
+
 def _provenance(runs: dict) -> list[str]:
     lines = []
     for name, (_, folder, records) in runs.items():
@@ -280,13 +302,7 @@ def _provenance(runs: dict) -> list[str]:
                 hashes.append(f"{s} (not on disk)")
         wall = ""
         if (folder / "timing.json").exists():
-            t = json.loads((folder / "timing.json").read_text())
-            wall = f"; loop {t['wall_s']:.0f} s ({t['env_steps_per_s']:.1f} env-steps/s)"
-            if t.get("earlier_runs"):
-                wall += (
-                    f", {t['total_wall_s']:.0f} s over {len(t['earlier_runs']) + 1} runs "
-                    "(resumed; the last run's rate)"
-                )
+            wall = "; " + wall_text(json.loads((folder / "timing.json").read_text()))
         weights = (
             f", checkpoints `{conf.get('checkpoints')}`" if conf.get("method") == "l2m" else ""
         )
