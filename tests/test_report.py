@@ -249,15 +249,24 @@ def test_the_pair_and_co_occurrence_findings_are_read_within_houses(tmp_path):
 def test_a_row_run_over_several_sittings_reports_their_sum():
     t = {"wall_s": 1270.0, "env_steps_per_s": 57.1}
     assert make_report.wall_text(t) == "loop 1270 s (57.1 env-steps/s)"
+    # a row whose earlier sittings predate the log: its time is its last sitting's only
+    last = {"wall_s": 1270.0, "job_steps": 83_902, "done": True, "records": 235}
+    assert make_report.wall_text(t | {"sittings": [last]}, records=1360).endswith(
+        "for 235 of its 1360 records (the sittings that made the others are not logged; "
+        "their time is not in this)"
+    )
+    assert make_report.wall_text(t | {"sittings": [last]}, records=235) == (
+        "loop 1270 s (57.1 env-steps/s)"
+    )
     t |= {
         "sittings": [
-            {"wall_s": 2556.0, "job_steps": 220_000, "done": False},
-            {"wall_s": 4724.0, "job_steps": 314_320, "done": False},
-            {"wall_s": 1270.0, "job_steps": 83_902, "done": True},
+            {"wall_s": 2556.0, "job_steps": 220_000, "done": False, "records": 463},
+            {"wall_s": 4724.0, "job_steps": 314_320, "done": False, "records": 662},
+            {"wall_s": 1270.0, "job_steps": 83_902, "done": True, "records": 235},
         ],
         "sittings_wall_s": 8550.0,
     }
-    assert make_report.wall_text(t) == (
+    assert make_report.wall_text(t, records=1360) == (
         "loop 1270 s (57.1 env-steps/s), 8550 s over 3 sittings (2 stopped before their end; "
         "72.3 episode steps/s over all)"
     )

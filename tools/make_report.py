@@ -255,12 +255,22 @@ def _pairs_table(runs: dict) -> list[str]:
     return [*out, ""]
 
 
-def wall_text(t: dict) -> str:
+def wall_text(t: dict, records: int | None = None) -> str:
     """A row's wall time from its timing.json: the last run's loop, and for a row run over
     several sittings (some stopped before their end, see policy.protocol.SittingLog) their sum
-    and the rate over all of them."""
+    and the rate over all of them. With ``records`` (the row's), a row whose logged sittings
+    made fewer (its earlier sittings predate the log, or were lost) says so: its time is
+    then a part's only."""
     text = f"loop {t['wall_s']:.0f} s ({t['env_steps_per_s']:.1f} env-steps/s)"
     sittings = t.get("sittings") or []
+    logged = sum(x["records"] for x in sittings)
+    if records is not None and logged < records and not t.get("earlier_runs"):
+        text += (
+            f" for {logged} of its {records} records (the sittings that made the others are "
+            "not logged; their time is not in this)"
+            if sittings
+            else " (an unknown share of its records: no sittings log)"
+        )
     if len(sittings) > 1:
         steps = sum(x["job_steps"] for x in sittings)
         cut = sum(not x["done"] for x in sittings)
@@ -302,7 +312,7 @@ def _provenance(runs: dict) -> list[str]:
                 hashes.append(f"{s} (not on disk)")
         wall = ""
         if (folder / "timing.json").exists():
-            wall = "; " + wall_text(json.loads((folder / "timing.json").read_text()))
+            wall = "; " + wall_text(json.loads((folder / "timing.json").read_text()), len(records))
         weights = (
             f", checkpoints `{conf.get('checkpoints')}`" if conf.get("method") == "l2m" else ""
         )
@@ -310,7 +320,13 @@ def _provenance(runs: dict) -> list[str]:
         weights += f", {conf.get('generate', {}).get('house_size', 'small')} houses"
         lines.append(
             f"- **{name}**: `{folder}`; method {conf.get('method')}{weights}, "
-            f"segmentation {conf.get('segmentation')}, per_combination {conf.get('per_combination')}, "
+            # (the oracle's maps are the truth: no labels of either kind)
+            + (
+                f"segmentation {conf.get('segmentation')}, "
+                if conf.get("method") != "oracle"
+                else ""
+            )
+            + f"per_combination {conf.get('per_combination')}, "
             f"episode seed {conf.get('generate', {}).get('seed')}, step budget {conf.get('task', {}).get('max_steps_per_target')} per target{wall}; "
             f"scenes: {', '.join(hashes)}"
         )
