@@ -175,7 +175,7 @@ def test_oracle_map_agent_succeeds_and_the_run_resumes(bundle, episodes_file, tm
     assert t2["total_wall_s"] == pytest.approx(t2["wall_s"] + timing["wall_s"])
     # the rerun with nothing to do added no sitting; the one that reran two records did
     assert [x["records"] for x in t2["sittings"]] == [6, 2]
-    assert t2["sittings_wall_s"] == pytest.approx(sum(x["wall_s"] for x in t2["sittings"]))
+    assert all(x["done"] and x["wall_s"] > 0 for x in t2["sittings"])
     assert sorted(r["geodesic_distance_m"] for r in again) == sorted(
         r["geodesic_distance_m"] for r in results
     )

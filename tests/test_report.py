@@ -264,7 +264,6 @@ def test_a_row_run_over_several_sittings_reports_their_sum():
             {"wall_s": 4724.0, "job_steps": 314_320, "done": False, "records": 662},
             {"wall_s": 1270.0, "job_steps": 83_902, "done": True, "records": 235},
         ],
-        "sittings_wall_s": 8550.0,
     }
     assert make_report.wall_text(t, records=1360) == (
         "loop 1270 s (57.1 env-steps/s), 8550 s over 3 sittings (2 stopped before their end; "

@@ -363,7 +363,6 @@ def run(cfg: EvaluateConfig) -> Path:
         timing_json |= _earlier_timing(out, resumed=bool(done), wall_s=wall)
         # every sitting, also those stopped before their end (which wrote no timing.json)
         timing_json["sittings"] = sitting_times(out)
-        timing_json["sittings_wall_s"] = sum(t["wall_s"] for t in timing_json["sittings"])
     report(out, cfg.method, results, timing_json)
     return out
 

@@ -272,12 +272,12 @@ def wall_text(t: dict, records: int | None = None) -> str:
             else " (an unknown share of its records: no sittings log)"
         )
     if len(sittings) > 1:
+        wall = sum(x["wall_s"] for x in sittings)
         steps = sum(x["job_steps"] for x in sittings)
         cut = sum(not x["done"] for x in sittings)
         text += (
-            f", {t['sittings_wall_s']:.0f} s over {len(sittings)} sittings "
-            f"({cut} stopped before their end; {steps / t['sittings_wall_s']:.1f} "
-            "episode steps/s over all)"
+            f", {wall:.0f} s over {len(sittings)} sittings ({cut} stopped before their end; "
+            f"{steps / wall:.1f} episode steps/s over all)"
         )
     elif t.get("earlier_runs"):
         text += (
@@ -318,15 +318,13 @@ def _provenance(runs: dict) -> list[str]:
         )
         # the house size preset (runs made before there were sizes used the small houses)
         weights += f", {conf.get('generate', {}).get('house_size', 'small')} houses"
+        # (the oracle's maps are the truth: no labels of either kind)
+        labels = (
+            "" if conf.get("method") == "oracle" else f"segmentation {conf.get('segmentation')}, "
+        )
         lines.append(
-            f"- **{name}**: `{folder}`; method {conf.get('method')}{weights}, "
-            # (the oracle's maps are the truth: no labels of either kind)
-            + (
-                f"segmentation {conf.get('segmentation')}, "
-                if conf.get("method") != "oracle"
-                else ""
-            )
-            + f"per_combination {conf.get('per_combination')}, "
+            f"- **{name}**: `{folder}`; method {conf.get('method')}{weights}, {labels}"
+            f"per_combination {conf.get('per_combination')}, "
             f"episode seed {conf.get('generate', {}).get('seed')}, step budget {conf.get('task', {}).get('max_steps_per_target')} per target{wall}; "
             f"scenes: {', '.join(hashes)}"
         )
