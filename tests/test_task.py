@@ -199,6 +199,30 @@ def test_stop_rules_oracle_and_own_stop():
     assert wrong.result()["success"] == 0.0
 
 
+def test_a_wrong_stop_records_the_nearest_remaining_target():
+    goals = _two_chairs_and_a_table()
+    ep = _episode(goals, (50, 50), ["chair", "table"], 134 * CELL)
+    early = EpisodeTracker(ep, goals, TaskConfig(oracle_stop=False))
+    _walk(early, goals, [(50, 51), (50, 52)], stop_at_end=True)
+    # chair 1's view points begin at column 67: 15 cells east of the stop
+    cat, d, unit = early.result()["failure_detail"].split()
+    assert (cat, unit) == ("chair", "m") and float(d) == pytest.approx(15 * CELL, abs=0.01)
+    # once the chairs are done the table is what was missed, even where chair 2 is nearer
+    late = EpisodeTracker(ep, goals, TaskConfig(oracle_stop=False))
+    _walk(late, goals, [(50, c) for c in range(51, 68)], stop_at_end=True)
+    assert late.reached == ["chair"]
+    _walk(late, goals, [(50, 150)], stop_at_end=True)
+    cat, d, _ = late.result()["failure_detail"].split()
+    assert cat == "table" and float(d) == pytest.approx(37 * CELL, abs=0.01)
+    # a stop on a cell the body does not fit: measured from the nearest navigable cell, one row
+    # off (16 columns and a row from chair 1's view points)
+    goals.main_component[50, 30:53] = False
+    off = EpisodeTracker(ep, goals, TaskConfig(oracle_stop=False))
+    _walk(off, goals, [(50, 51)], stop_at_end=True)
+    cat, d, _ = off.result()["failure_detail"].split()
+    assert cat == "chair" and float(d) == pytest.approx(np.hypot(16, 1) * CELL, abs=0.01)
+
+
 def test_step_budget_per_target_and_in_all():
     goals = _two_chairs_and_a_table()
     ep = _episode(goals, (50, 50), ["chair", "table"], 134 * CELL)

@@ -218,11 +218,35 @@ def _nav_section(runs: dict, counterpart: str) -> list[str]:
                 + " |"
             )
     out += ["", "**Outcomes** (episodes per way they ended)", ""]
-    for name, (summ, _, _) in runs.items():
+    for name, (summ, _, records) in runs.items():
+        modes = _by_mode(records)
         for mode, agg in summ.items():
             outcomes = ", ".join(f"{k} {v}" for k, v in agg["outcomes"].items())
-            out.append(f"- {name}, {mode}: {outcomes}")
+            out.append(f"- {name}, {mode}: {outcomes}{wrong_stop_text(modes.get(mode, []))}")
     return out + ["", *_pairs_table(runs)]
+
+
+def wrong_stop_text(records: list[dict]) -> str:
+    """Where the wrong stops were (the tracker's ``failure_detail``: the nearest remaining
+    target and its geodesic distance), as a clause for the outcomes line; empty when the
+    records predate the detail."""
+    wrong = [r for r in records if r.get("failure") == "wrong_stop"]
+    d = []
+    for r in wrong:
+        parts = (r.get("failure_detail") or "").split()
+        if len(parts) == 3 and parts[2] == "m":
+            d.append(float(parts[1]))
+        elif parts == ["unreachable"]:
+            d.append(float("inf"))
+    if not d:
+        return ""
+    d = np.array(d)
+    part = "" if len(d) == len(wrong) else f" ({len(d)} of {len(wrong)} with it recorded)"
+    return (
+        f"; wrong stops{part}: median {np.median(d):.1f} m (geodesic) from the nearest remaining "
+        f"target's view points, {int((d <= 0.5).sum())} within 0.5 m, "
+        f"{int((d > 2.0).sum())} beyond 2 m"
+    )
 
 
 def _interval_cell(value: list) -> str:

@@ -17,6 +17,7 @@ import numpy as np
 from mjnav.errors import ConfigError
 from mjnav.geometry import STOP
 from mjnav.task.episode import Episode
+from mjnav.task.geodesic import geodesic_field
 from mjnav.task.goals import SceneGoals
 from mjnav.task.metrics import episode_metrics
 
@@ -95,10 +96,28 @@ class EpisodeTracker:
         if self.cfg.oracle_stop:
             self._register(cell, all_there=True)
         elif action == STOP and not self._register(cell, all_there=True):
-            self.failure = "wrong_stop"
+            self.failure, self.failure_detail = "wrong_stop", self._nearest_remaining(cell)
         if self.remaining and self.failure is None and self.steps >= self.budget:
             self.failure = "step_budget"
         return self.done
+
+    def _nearest_remaining(self, cell: int) -> str:
+        """Where a wrong stop was: the remaining target category nearest to the flat navigation
+        cell ``cell`` and its geodesic distance, "chair 1.35 m" (a near miss or a false
+        detection far from any target), from the main navigable region's cell nearest to it
+        (a stop beside furniture can be on a cell the body does not fit); "unreachable" when no
+        remaining target can be reached from there."""
+        nav = self.goals.main_component
+        if not nav.flat[cell]:
+            cells = np.flatnonzero(nav)
+            rc = np.stack(np.unravel_index(cells, nav.shape), 1)
+            here = np.array(np.unravel_index(cell, nav.shape))
+            cell = int(cells[np.argmin(((rc - here) ** 2).sum(1))])
+        # one field from the stop (not the targets' cached fields: one per instance, kept)
+        field = geodesic_field(nav, np.array([cell]), self.goals.bundle.nav_spec.cell_m).ravel()
+        d = {c: float(field[self.goals.view_points(c)].min()) for c in self.remaining}
+        best = min(self.remaining, key=lambda c: d[c])  # ties: the episode's order
+        return f"{best} {d[best]:.2f} m" if np.isfinite(d[best]) else "unreachable"
 
     def fail(self, reason: str, detail: str | None = None) -> None:
         """End the episode for a reason the agent knows (stuck, no_path); ``detail``: which
