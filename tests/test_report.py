@@ -278,8 +278,10 @@ def test_the_outcomes_say_where_the_wrong_stops_were():
     records = [wrong("chair 0.30 m"), wrong("table 1.20 m"), wrong("bed 3.50 m")]
     text = make_report.wrong_stop_text(records + [{"failure": None}, wrong("unreachable")])
     # median of 0.3, 1.2, 3.5, inf; one near miss, two beyond 2 m (the unreachable one counts)
-    assert "median 2.4 m" in text and "1 within 0.5 m" in text and "2 beyond 2 m" in text
-    assert "of" not in text.split(":")[0]  # every wrong stop has its distance
+    assert text == (
+        "; wrong stops: median 2.4 m (geodesic) from the nearest remaining target's view points, "
+        "1 within 0.5 m, 2 beyond 2 m"
+    )
     older = make_report.wrong_stop_text(records[:1] + [wrong(None)])
     assert "(1 of 2 with it recorded)" in older and "median 0.3 m" in older
     assert make_report.wrong_stop_text([wrong(None), {"failure": "stuck"}]) == ""

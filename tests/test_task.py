@@ -15,7 +15,7 @@ from mjnav.task.generate import EpisodesConfig, run
 from mjnav.task.geodesic import geodesic_field
 from mjnav.task.goals import SceneGoals
 from mjnav.task.metrics import aggregate, episode_metrics
-from mjnav.task.tracker import EpisodeTracker, TaskConfig
+from mjnav.task.tracker import EpisodeTracker, TaskConfig, wrong_stop_distance
 
 CELL = 0.05
 
@@ -221,6 +221,10 @@ def test_a_wrong_stop_records_the_nearest_remaining_target():
     _walk(off, goals, [(50, 51)], stop_at_end=True)
     cat, d, _ = off.result()["failure_detail"].split()
     assert cat == "chair" and float(d) == pytest.approx(np.hypot(16, 1) * CELL, abs=0.01)
+    # the report reads the distance back from the detail
+    assert wrong_stop_distance(off.result()) == float(d)
+    assert wrong_stop_distance({"failure": "wrong_stop", "failure_detail": None}) is None
+    assert wrong_stop_distance({"failure": "stuck", "failure_detail": "collisions"}) is None
 
 
 def test_step_budget_per_target_and_in_all():

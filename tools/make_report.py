@@ -31,6 +31,7 @@ from mjnav.task.generate import EpisodesConfig
 from mjnav.task.metrics import METRICS
 from mjnav.task.report import STOP_MODES, by_stop_mode, combination_plots, fmt, read_results
 from mjnav.task.stats import cluster_group_difference, paired_difference, resampled_difference
+from mjnav.task.tracker import wrong_stop_distance
 
 # thesis, table 4.2 (percent): occupancy and semantic prediction, mean over classes
 THESIS_MAPS = {
@@ -227,17 +228,10 @@ def _nav_section(runs: dict, counterpart: str) -> list[str]:
 
 
 def wrong_stop_text(records: list[dict]) -> str:
-    """Where the wrong stops were (the tracker's ``failure_detail``: the nearest remaining
-    target and its geodesic distance), as a clause for the outcomes line; empty when the
-    records predate the detail."""
+    """Where the wrong stops were (:func:`mjnav.task.tracker.wrong_stop_distance`), as a clause
+    for the outcomes line; empty when the records predate the detail."""
     wrong = [r for r in records if r.get("failure") == "wrong_stop"]
-    d = []
-    for r in wrong:
-        parts = (r.get("failure_detail") or "").split()
-        if len(parts) == 3 and parts[2] == "m":
-            d.append(float(parts[1]))
-        elif parts == ["unreachable"]:
-            d.append(float("inf"))
+    d = [x for x in map(wrong_stop_distance, wrong) if x is not None]
     if not d:
         return ""
     d = np.array(d)

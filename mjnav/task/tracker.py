@@ -38,6 +38,22 @@ class TaskConfig:
         )
 
 
+UNREACHABLE = "unreachable"  # a wrong stop's detail when no remaining target can be reached
+
+
+def wrong_stop_distance(record: dict) -> float | None:
+    """A ``wrong_stop`` record's geodesic distance (m) to the nearest remaining target, read back
+    from its ``failure_detail`` (:meth:`EpisodeTracker._nearest_remaining`; inf: unreachable);
+    None for other records and for records made before the detail existed."""
+    if record.get("failure") != "wrong_stop":
+        return None
+    detail = record.get("failure_detail") or ""
+    if detail == UNREACHABLE:
+        return float("inf")
+    parts = detail.split()
+    return float(parts[1]) if len(parts) == 3 and parts[2] == "m" else None
+
+
 class EpisodeTracker:
     """Feed it every step's action and the pose after it; read ``done`` and ``result()``."""
 
@@ -117,7 +133,7 @@ class EpisodeTracker:
         field = geodesic_field(nav, np.array([cell]), self.goals.bundle.nav_spec.cell_m).ravel()
         d = {c: float(field[self.goals.view_points(c)].min()) for c in self.remaining}
         best = min(self.remaining, key=lambda c: d[c])  # ties: the episode's order
-        return f"{best} {d[best]:.2f} m" if np.isfinite(d[best]) else "unreachable"
+        return f"{best} {d[best]:.2f} m" if np.isfinite(d[best]) else UNREACHABLE
 
     def fail(self, reason: str, detail: str | None = None) -> None:
         """End the episode for a reason the agent knows (stuck, no_path); ``detail``: which
