@@ -31,6 +31,8 @@ navigation:
   focal + λ + LSTM on 30k windows, learned seg.: ${runs}/eval/l2m_best_30k
 main_navigation: L2M baseline, learned seg.
 thesis_policy_navigation: L2M baseline, the thesis's policy (Euclidean legs, μ stop)
+# the stop finding read for these rows too: with exact labels, is the own stop still the bottleneck?
+stop_navigation: [L2M baseline, simulator labels]
 command: "tools/reproduce.sh (weights/README.md has the commands that made the shipped weights)"
 
 hydra:

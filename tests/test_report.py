@@ -98,6 +98,8 @@ def test_report_puts_runs_beside_the_thesis_and_reads_them_from_paired_intervals
     few = [_record(f"e{k}", s, float(k == 0), 0.5) for k in range(4) for s in (False, True)]
     # the same ensemble under the thesis's policy: nothing reached on the same 40 episodes
     thesis = [_record(f"e{k}", s, 0.0, 0.0) for k in range(40) for s in (False, True)]
+    # with exact labels the own stop does as well as the oracle stop: no bottleneck there
+    exact = [_record(f"e{k}", s, float(k % 2 == 0), 0.6) for k in range(40) for s in (False, True)]
     out = make_report.run(
         make_report.ReportConfig(
             mappers=mappers,
@@ -105,10 +107,12 @@ def test_report_puts_runs_beside_the_thesis_and_reads_them_from_paired_intervals
                 "baseline": _nav_run(tmp_path / "nav", own + orc),
                 "other": _nav_run(tmp_path / "nav2", few),
                 "thesis policy": _nav_run(tmp_path / "nav3", thesis),
+                "exact labels": _nav_run(tmp_path / "nav4", exact),
                 "absent": str(tmp_path / "none"),
             },
             main_navigation="baseline",
             thesis_policy_navigation="thesis policy",
+            stop_navigation=["exact labels", "absent"],
             output=str(tmp_path / "results.md"),
         )
     )
@@ -127,8 +131,11 @@ def test_report_puts_runs_beside_the_thesis_and_reads_them_from_paired_intervals
         "The stop decision is the bottleneck" in reading
         and "success difference +40.0 points" in reading
     )
-    stop_line = next(line for line in reading.splitlines() if "bottleneck" in line)
-    assert stop_line.endswith("**holds**.")
+    stop_lines = [line for line in reading.splitlines() if "bottleneck" in line]
+    assert len(stop_lines) == 2  # the main row and the exact-labels row ("absent" has no runs)
+    assert "(baseline)" in stop_lines[0] and stop_lines[0].endswith("**holds**.")
+    assert "(exact labels)" in stop_lines[1] and "success identical on all n = 40" in stop_lines[1]
+    assert stop_lines[1].endswith("**not distinguishable**.")
     # the policy row: all four metrics per stop mode, in one line each (no success-only line)
     policy = [line for line in reading.splitlines() if "improve on the thesis's policy" in line]
     assert len(policy) == 2 and "vs thesis policy" not in reading

@@ -64,6 +64,9 @@ class ReportConfig:
     main_navigation: str = ""  # the row the reading compares with the thesis (empty: the first)
     # the main row's ensemble under the thesis's own policy: all four metrics against the main row
     thesis_policy_navigation: str = ""
+    # more rows whose own stop is read against their oracle stop like the main row's (e.g. the
+    # main ensemble with the simulator's labels: is the stop still the bottleneck then?)
+    stop_navigation: list = field(default_factory=list)
     command: str = ""  # how the inputs were made (a line of text for the report)
     output: str = "docs/results.md"
     # figures 4.5 / 4.6 of the main navigation row are drawn into <figures>/navigation/; the
@@ -468,14 +471,16 @@ def _nav_findings(cfg: ReportConfig, runs: dict) -> list[str]:
     if main not in runs:
         return []
     out, modes = [], _by_mode(runs[main][2])
-    own, orc = modes.get("oracle_stop=false"), modes.get("oracle_stop=true")
-    if own and orc:
-        word, detail = _all_metrics(orc, own)
-        out.append(
-            "- The stop decision is the bottleneck (thesis, oracle stop: success 2.4 → 17.6 %, progress "
-            f"12.0 → 41.5 %, SPL 2.5 → 16.0 %, PPL 9.3 → 35.3 %): in mjnav ({main}), oracle minus own stop, "
-            f"{detail}: **{word}**."
-        )
+    for row in [main, *(r for r in cfg.stop_navigation if r in runs and r != main)]:
+        row_modes = modes if row == main else _by_mode(runs[row][2])
+        own, orc = row_modes.get("oracle_stop=false"), row_modes.get("oracle_stop=true")
+        if own and orc:
+            word, detail = _all_metrics(orc, own)
+            out.append(
+                "- The stop decision is the bottleneck (thesis, oracle stop: success 2.4 → 17.6 %, "
+                "progress 12.0 → 41.5 %, SPL 2.5 → 16.0 %, PPL 9.3 → 35.3 %): in mjnav "
+                f"({row}), oracle minus own stop, {detail}: **{word}**."
+            )
     policy = cfg.thesis_policy_navigation
     if policy in runs and policy != main:
         theirs = _by_mode(runs[policy][2])
