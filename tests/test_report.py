@@ -109,7 +109,10 @@ def test_report_puts_runs_beside_the_thesis_and_reads_them_from_paired_intervals
                 "thesis policy": _nav_run(tmp_path / "nav3", thesis),
                 "exact labels": _nav_run(tmp_path / "nav4", exact),
                 "absent": str(tmp_path / "none"),
+                "extra": str(tmp_path / "none2"),
             },
+            optional_navigation=["extra"],
+            optional_note="EXTRAS=1 runs it.",
             main_navigation="baseline",
             thesis_policy_navigation="thesis policy",
             stop_navigation=["exact labels", "absent"],
@@ -152,7 +155,9 @@ def test_report_puts_runs_beside_the_thesis_and_reads_them_from_paired_intervals
     # Wilson: 0 of 4 successes is not "0.0 ± 0.0"
     assert "| mjnav: other | false | 4 | 25.0 [4.6, 69.9] |" in text
     assert "**baseline**" in text  # the thesis row's counterpart is named
-    assert "absent" in text.split("## Missing inputs")[1]  # listed, not invented
+    missing, optional = text.split("## Missing inputs")[1].split("## Optional rows not run")
+    assert "absent" in missing and "extra" not in missing  # listed, not invented
+    assert "EXTRAS=1 runs it." in optional and "`extra`" in optional
 
 
 def test_a_small_difference_is_not_read_as_a_finding(tmp_path):

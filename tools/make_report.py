@@ -67,6 +67,9 @@ class ReportConfig:
     # more rows whose own stop is read against their oracle stop like the main row's (e.g. the
     # main ensemble with the simulator's labels: is the stop still the bottleneck then?)
     stop_navigation: list = field(default_factory=list)
+    # rows the default run leaves out (extras): when absent, listed as not run, not as missing
+    optional_navigation: list = field(default_factory=list)
+    optional_note: str = ""  # how to run them (a line of text under that list)
     command: str = ""  # how the inputs were made (a line of text for the report)
     output: str = "docs/results.md"
     # figures 4.5 / 4.6 of the main navigation row are drawn into <figures>/navigation/; the
@@ -182,13 +185,15 @@ def _auroc_all(ev: dict) -> str:
     return "—" if x is None else f"{x:.3f}"
 
 
-def _load_runs(cfg: ReportConfig, missing: list[str]) -> dict:
-    """name → (summary.json, folder, per-episode records)."""
+def _load_runs(cfg: ReportConfig, missing: list[str], not_run: list[str]) -> dict:
+    """name → (summary.json, folder, per-episode records); an absent optional row goes to
+    ``not_run``, any other absent row to ``missing``."""
     runs = {}
     for name, folder in cfg.navigation.items():
         f = Path(folder)
         if not (f / "summary.json").exists():
-            missing.append(f"navigation `{name}`: {folder}/summary.json")
+            to = not_run if name in cfg.optional_navigation else missing
+            to.append(f"navigation `{name}`: {folder}/summary.json")
             continue
         runs[name] = (
             json.loads((f / "summary.json").read_text()),
@@ -688,7 +693,8 @@ def _figures_section(cfg: ReportConfig, runs: dict, main: str) -> list[str]:
 
 def run(cfg: ReportConfig) -> Path:
     missing: list[str] = []
-    maps, runs = _load_mappers(cfg, missing), _load_runs(cfg, missing)
+    not_run: list[str] = []
+    maps, runs = _load_mappers(cfg, missing), _load_runs(cfg, missing, not_run)
     counterpart = cfg.main_navigation or next(iter(runs), "")
     lines = [
         "# mjnav results beside the thesis",
@@ -704,6 +710,10 @@ def run(cfg: ReportConfig) -> Path:
     lines += ["## Provenance", "", *_provenance(runs), *_mapper_provenance(maps, cfg)]
     if missing:
         lines += ["", "## Missing inputs", ""] + [f"- {m}" for m in missing]
+    if not_run:
+        lines += ["", "## Optional rows not run", ""]
+        lines += [cfg.optional_note, ""] if cfg.optional_note else []
+        lines += [f"- {m}" for m in not_run]
     out = Path(cfg.output)
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = out.with_name(f".{out.name}.{os.getpid()}.tmp")

@@ -4,7 +4,8 @@
 # interruption, and finished work is kept.
 #
 #   tools/reproduce.sh                        # the shipped weights: table 4.2 on 3,000 val windows,
-#                                             # table 4.3 with 9 rows x 680 episodes x 2 stop modes, report
+#                                             # table 4.3 with 6 rows x 680 episodes x 2 stop modes, report
+#   EXTRAS=1 tools/reproduce.sh               # also the 3 extra rows of the 30k-window ensembles
 #   EPISODES=main tools/reproduce.sh          # 20 episodes per row (the main job's selection), for a try
 #   STAGES="maps report" tools/reproduce.sh   # only some stages (data train sweeps maps nav report)
 #   TRAIN=1 tools/reproduce.sh                # first re-collect the data and retrain the segmenter and
@@ -24,7 +25,8 @@
 # Environment: PYTHON (python), OUT (outputs/reproduce), STAGES, TRAIN (0), SWEEPS (0), EPISODES
 # (full: all 680 | main: the main job's 20 | a number: that many per target combination),
 # MAP_SEGMENTATION (gt: the labels the shipped ensembles were trained on; learned: the
-# segmenter's), SHARD / NUM_SHARDS (0 / 1), ROWS (all: names of table 4.3's rows to run),
+# segmenter's), SHARD / NUM_SHARDS (0 / 1), ROWS (names of table 4.3's rows to run; empty: the
+# six of issue 19, and with EXTRAS=1 the three 30k-window rows too), EXTRAS (0),
 # REPORT (docs/results.md), DRY (0).
 # Wall time on this project's 2-core CPU: README "Reproducing the thesis".
 set -euo pipefail
@@ -39,6 +41,7 @@ SHARD=${SHARD:-0}
 NUM_SHARDS=${NUM_SHARDS:-1}
 REPORT=${REPORT:-docs/results.md}
 DRY=${DRY:-0}
+EXTRAS=${EXTRAS:-0}
 ONLY_ROWS=${ROWS:-}  # (the environment's ROWS: names; TABLE_ROWS below holds the rows)
 DEFAULT_STAGES="data"
 [ "$TRAIN" = 1 ] && DEFAULT_STAGES="$DEFAULT_STAGES train"
@@ -178,11 +181,13 @@ TABLE_ROWS=(
   "l2m_baseline_thesis_policy|checkpoints=$BASELINE segmenter=$SEGMENTER agent.goals.legs=euclidean agent.stop.rule=thesis"
   "frontier|method=frontier segmenter=$SEGMENTER"
   "oracle|method=oracle"
+  # extras (EXTRAS=1, or named in ROWS): the ensembles continued on the 30k windows
   "l2m_baseline_30k|checkpoints=$B30K segmenter=$SEGMENTER"
   "l2m_baseline_30k_skip|checkpoints=$B30KS segmenter=$SEGMENTER"
   "l2m_best_30k|checkpoints=$BEST30K segmenter=$SEGMENTER"
 )
 NAMES=" ${TABLE_ROWS[*]%%|*} "
+EXTRA_NAMES=" l2m_baseline_30k l2m_baseline_30k_skip l2m_best_30k "
 for name in $ONLY_ROWS; do  # ROWS="oracle frontier": only those rows' navigation
   [[ "$NAMES" == *" $name "* ]] || { echo "ROWS: unknown row '$name' (use:$NAMES)" >&2; exit 2; }
 done
@@ -191,7 +196,11 @@ SHARDING=""
 if has nav; then
   for row in "${TABLE_ROWS[@]}"; do
     name=${row%%|*}
-    [ -z "$ONLY_ROWS" ] || [[ " $ONLY_ROWS " == *" $name "* ]] || continue
+    if [ -z "$ONLY_ROWS" ]; then
+      [ "$EXTRAS" = 1 ] || [[ "$EXTRA_NAMES" != *" $name "* ]] || continue
+    else
+      [[ " $ONLY_ROWS " == *" $name "* ]] || continue
+    fi
     # shellcheck disable=SC2086
     run "$PY" tools/evaluate.py ${row#*|} $SELECT $SHARDING videos=0 progress=false output="$OUT/eval/$name"
   done
