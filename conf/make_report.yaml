@@ -32,7 +32,8 @@ navigation:
 main_navigation: L2M baseline, learned seg.
 thesis_policy_navigation: L2M baseline, the thesis's policy (Euclidean legs, μ stop)
 # the stop finding read for these rows too: with exact labels, is the own stop still the bottleneck?
-stop_navigation: [L2M baseline, simulator labels]
+stop_navigation:
+  - L2M baseline, simulator labels
 # the extra rows (tools/reproduce.sh runs them with EXTRAS=1)
 optional_navigation:
   - L2M baseline continued on 30k windows, learned seg.

@@ -6,6 +6,7 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from mapping.metrics import l2m_metrics
 from mjnav.task.report import summary, table
@@ -297,3 +298,31 @@ def test_the_outcomes_say_where_the_wrong_stops_were():
     older = make_report.wrong_stop_text(records[:1] + [wrong(None)])
     assert "(1 of 2 with it recorded)" in older and "median 0.3 m" in older
     assert make_report.wrong_stop_text([wrong(None), {"failure": "stuck"}]) == ""
+
+
+def test_a_setting_that_names_no_row_is_refused_with_the_fix(tmp_path):
+    cfg = make_report.ReportConfig(
+        navigation={"L2M baseline, simulator labels": str(tmp_path / "gt")},
+        # what a YAML flow list makes of a name with a comma: two names, neither a row
+        stop_navigation=["L2M baseline", "simulator labels"],
+        output=str(tmp_path / "results.md"),
+    )
+    with pytest.raises(ValueError, match="stop_navigation names .*'L2M baseline'.*quote a name"):
+        make_report.run(cfg)
+    assert not (tmp_path / "results.md").exists()
+
+
+def test_the_shipped_report_config_names_only_its_rows():
+    from hydra import compose, initialize_config_dir
+    from hydra.core.global_hydra import GlobalHydra
+    from omegaconf import OmegaConf
+
+    GlobalHydra.instance().clear()
+    with initialize_config_dir(
+        str(Path(__file__).resolve().parents[1] / "conf"), version_base="1.3"
+    ):
+        conf = compose("make_report")
+    cfg = make_report.ReportConfig(**OmegaConf.to_container(conf, resolve=True))
+    make_report.check_row_names(cfg)
+    assert cfg.stop_navigation == ["L2M baseline, simulator labels"]
+    assert len(cfg.optional_navigation) == 3

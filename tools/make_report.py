@@ -691,7 +691,29 @@ def _figures_section(cfg: ReportConfig, runs: dict, main: str) -> list[str]:
     return [*lines, ""]
 
 
+def check_row_names(cfg: ReportConfig) -> None:
+    """Every row a setting names must be one of ``navigation``'s (a typo, or a YAML flow list
+    that split a name at its comma, would otherwise drop a finding without a word)."""
+    named = {
+        "main_navigation": [cfg.main_navigation] if cfg.main_navigation else [],
+        "thesis_policy_navigation": [cfg.thesis_policy_navigation]
+        if cfg.thesis_policy_navigation
+        else [],
+        "stop_navigation": list(cfg.stop_navigation),
+        "optional_navigation": list(cfg.optional_navigation),
+    }
+    for key, names in named.items():
+        unknown = [n for n in names if n not in cfg.navigation]
+        if unknown:
+            raise ValueError(
+                f"make_report: {key} names {unknown}, which are not rows of `navigation` "
+                f"({', '.join(cfg.navigation)}); use the rows' names exactly (in YAML, quote a name "
+                "with a comma or write the list one '- name' per line)"
+            )
+
+
 def run(cfg: ReportConfig) -> Path:
+    check_row_names(cfg)
     missing: list[str] = []
     not_run: list[str] = []
     maps, runs = _load_mappers(cfg, missing), _load_runs(cfg, missing, not_run)
