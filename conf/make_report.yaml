@@ -26,20 +26,17 @@ navigation:
   L2M baseline, the thesis's policy (Euclidean legs, μ stop): ${runs}/eval/l2m_baseline_thesis_policy
   frontier exploration (no prediction): ${runs}/eval/frontier
   oracle map: ${runs}/eval/oracle
-  L2M baseline continued on 30k windows, learned seg.: ${runs}/eval/l2m_baseline_30k
-  L2M baseline on 30k windows + observed skip (ablation), learned seg.: ${runs}/eval/l2m_baseline_30k_skip
-  focal + λ + LSTM on 30k windows, learned seg.: ${runs}/eval/l2m_best_30k
 main_navigation: L2M baseline, learned seg.
 thesis_policy_navigation: L2M baseline, the thesis's policy (Euclidean legs, μ stop)
 # the stop finding read for these rows too: with exact labels, is the own stop still the bottleneck?
 stop_navigation:
   - L2M baseline, simulator labels
-# the extra rows (tools/reproduce.sh runs them with EXTRAS=1)
-optional_navigation:
-  - L2M baseline continued on 30k windows, learned seg.
-  - L2M baseline on 30k windows + observed skip (ablation), learned seg.
-  - focal + λ + LSTM on 30k windows, learned seg.
-optional_note: "Extra rows, not in the default run: `EXTRAS=1 tools/reproduce.sh` (or ROWS=…) makes them."
+# the extra rows (tools/reproduce.sh runs them with EXTRAS=1): absent, they are listed as not run
+extra_navigation:
+  L2M baseline continued on 30k windows, learned seg.: ${runs}/eval/l2m_baseline_30k
+  L2M baseline on 30k windows + observed skip (ablation), learned seg.: ${runs}/eval/l2m_baseline_30k_skip
+  focal + λ + LSTM on 30k windows, learned seg.: ${runs}/eval/l2m_best_30k
+extra_note: "Extra rows, not in the default run: `EXTRAS=1 tools/reproduce.sh` (or ROWS=…) makes them."
 command: "tools/reproduce.sh (weights/README.md has the commands that made the shipped weights)"
 
 hydra:

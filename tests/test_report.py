@@ -110,10 +110,9 @@ def test_report_puts_runs_beside_the_thesis_and_reads_them_from_paired_intervals
                 "thesis policy": _nav_run(tmp_path / "nav3", thesis),
                 "exact labels": _nav_run(tmp_path / "nav4", exact),
                 "absent": str(tmp_path / "none"),
-                "extra": str(tmp_path / "none2"),
             },
-            optional_navigation=["extra"],
-            optional_note="EXTRAS=1 runs it.",
+            extra_navigation={"extra": str(tmp_path / "none2")},
+            extra_note="EXTRAS=1 runs it.",
             main_navigation="baseline",
             thesis_policy_navigation="thesis policy",
             stop_navigation=["exact labels", "absent"],
@@ -325,4 +324,4 @@ def test_the_shipped_report_config_names_only_its_rows():
     cfg = make_report.ReportConfig(**OmegaConf.to_container(conf, resolve=True))
     make_report.check_row_names(cfg)
     assert cfg.stop_navigation == ["L2M baseline, simulator labels"]
-    assert len(cfg.optional_navigation) == 3
+    assert len(cfg.extra_navigation) == 3

@@ -67,9 +67,10 @@ class ReportConfig:
     # more rows whose own stop is read against their oracle stop like the main row's (e.g. the
     # main ensemble with the simulator's labels: is the stop still the bottleneck then?)
     stop_navigation: list = field(default_factory=list)
-    # rows the default run leaves out (extras): when absent, listed as not run, not as missing
-    optional_navigation: list = field(default_factory=list)
-    optional_note: str = ""  # how to run them (a line of text under that list)
+    # rows the default run leaves out (row name → folder, after ``navigation``'s in the tables):
+    # when absent, listed as not run, not as missing
+    extra_navigation: dict = field(default_factory=dict)
+    extra_note: str = ""  # how to run them (a line of text under that list)
     command: str = ""  # how the inputs were made (a line of text for the report)
     output: str = "docs/results.md"
     # figures 4.5 / 4.6 of the main navigation row are drawn into <figures>/navigation/; the
@@ -189,10 +190,10 @@ def _load_runs(cfg: ReportConfig, missing: list[str], not_run: list[str]) -> dic
     """name → (summary.json, folder, per-episode records); an absent optional row goes to
     ``not_run``, any other absent row to ``missing``."""
     runs = {}
-    for name, folder in cfg.navigation.items():
+    for name, folder in {**cfg.navigation, **cfg.extra_navigation}.items():
         f = Path(folder)
         if not (f / "summary.json").exists():
-            to = not_run if name in cfg.optional_navigation else missing
+            to = not_run if name in cfg.extra_navigation else missing
             to.append(f"navigation `{name}`: {folder}/summary.json")
             continue
         runs[name] = (
@@ -477,7 +478,7 @@ def _nav_findings(cfg: ReportConfig, runs: dict) -> list[str]:
         return []
     out, modes = [], _by_mode(runs[main][2])
     for row in [main, *(r for r in cfg.stop_navigation if r in runs and r != main)]:
-        row_modes = modes if row == main else _by_mode(runs[row][2])
+        row_modes = _by_mode(runs[row][2])
         own, orc = row_modes.get("oracle_stop=false"), row_modes.get("oracle_stop=true")
         if own and orc:
             word, detail = _all_metrics(orc, own)
@@ -692,22 +693,21 @@ def _figures_section(cfg: ReportConfig, runs: dict, main: str) -> list[str]:
 
 
 def check_row_names(cfg: ReportConfig) -> None:
-    """Every row a setting names must be one of ``navigation``'s (a typo, or a YAML flow list
-    that split a name at its comma, would otherwise drop a finding without a word)."""
+    """Every row a setting names must be a row of ``navigation`` or ``extra_navigation`` (a
+    typo, or a YAML flow list that split a name at its comma, would otherwise drop a finding
+    without a word)."""
+    rows = {**cfg.navigation, **cfg.extra_navigation}
     named = {
-        "main_navigation": [cfg.main_navigation] if cfg.main_navigation else [],
-        "thesis_policy_navigation": [cfg.thesis_policy_navigation]
-        if cfg.thesis_policy_navigation
-        else [],
-        "stop_navigation": list(cfg.stop_navigation),
-        "optional_navigation": list(cfg.optional_navigation),
+        "main_navigation": [cfg.main_navigation],
+        "thesis_policy_navigation": [cfg.thesis_policy_navigation],
+        "stop_navigation": cfg.stop_navigation,
     }
     for key, names in named.items():
-        unknown = [n for n in names if n not in cfg.navigation]
+        unknown = [n for n in names if n and n not in rows]
         if unknown:
             raise ValueError(
                 f"make_report: {key} names {unknown}, which are not rows of `navigation` "
-                f"({', '.join(cfg.navigation)}); use the rows' names exactly (in YAML, quote a name "
+                f"({', '.join(rows)}); use the rows' names exactly (in YAML, quote a name "
                 "with a comma or write the list one '- name' per line)"
             )
 
@@ -734,7 +734,7 @@ def run(cfg: ReportConfig) -> Path:
         lines += ["", "## Missing inputs", ""] + [f"- {m}" for m in missing]
     if not_run:
         lines += ["", "## Optional rows not run", ""]
-        lines += [cfg.optional_note, ""] if cfg.optional_note else []
+        lines += [cfg.extra_note, ""] if cfg.extra_note else []
         lines += [f"- {m}" for m in not_run]
     out = Path(cfg.output)
     out.parent.mkdir(parents=True, exist_ok=True)

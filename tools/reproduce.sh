@@ -174,33 +174,38 @@ if has maps; then
 fi
 
 # table 4.3's rows: folder under $OUT/eval, then the evaluation's settings (the same episodes)
-TABLE_ROWS=(
+DEFAULT_ROWS=(
   "l2m_baseline|checkpoints=$BASELINE segmenter=$SEGMENTER"
   "l2m_best|checkpoints=$BEST segmenter=$SEGMENTER"
   "l2m_baseline_gt|checkpoints=$BASELINE segmentation=gt"
   "l2m_baseline_thesis_policy|checkpoints=$BASELINE segmenter=$SEGMENTER agent.goals.legs=euclidean agent.stop.rule=thesis"
   "frontier|method=frontier segmenter=$SEGMENTER"
   "oracle|method=oracle"
-  # extras (EXTRAS=1, or named in ROWS): the ensembles continued on the 30k windows
+)
+EXTRA_ROWS=(  # EXTRAS=1, or named in ROWS: the ensembles continued on the 30k windows
   "l2m_baseline_30k|checkpoints=$B30K segmenter=$SEGMENTER"
   "l2m_baseline_30k_skip|checkpoints=$B30KS segmenter=$SEGMENTER"
   "l2m_best_30k|checkpoints=$BEST30K segmenter=$SEGMENTER"
 )
+TABLE_ROWS=("${DEFAULT_ROWS[@]}" "${EXTRA_ROWS[@]}")
 NAMES=" ${TABLE_ROWS[*]%%|*} "
-EXTRA_NAMES=" l2m_baseline_30k l2m_baseline_30k_skip l2m_best_30k "
 for name in $ONLY_ROWS; do  # ROWS="oracle frontier": only those rows' navigation
   [[ "$NAMES" == *" $name "* ]] || { echo "ROWS: unknown row '$name' (use:$NAMES)" >&2; exit 2; }
 done
+# the rows the nav stage runs: those named in ROWS, else the default ones (and the extras)
+if [ -n "$ONLY_ROWS" ]; then
+  RUN_NAMES=" $ONLY_ROWS "
+elif [ "$EXTRAS" = 1 ]; then
+  RUN_NAMES=$NAMES
+else
+  RUN_NAMES=" ${DEFAULT_ROWS[*]%%|*} "
+fi
 SHARDING=""
 [ "$NUM_SHARDS" -gt 1 ] && SHARDING="shard=$SHARD num_shards=$NUM_SHARDS"
 if has nav; then
   for row in "${TABLE_ROWS[@]}"; do
     name=${row%%|*}
-    if [ -z "$ONLY_ROWS" ]; then
-      [ "$EXTRAS" = 1 ] || [[ "$EXTRA_NAMES" != *" $name "* ]] || continue
-    else
-      [[ " $ONLY_ROWS " == *" $name "* ]] || continue
-    fi
+    [[ "$RUN_NAMES" == *" $name "* ]] || continue
     # shellcheck disable=SC2086
     run "$PY" tools/evaluate.py ${row#*|} $SELECT $SHARDING videos=0 progress=false output="$OUT/eval/$name"
   done
