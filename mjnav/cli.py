@@ -44,7 +44,9 @@ def machine_info() -> dict:
 class LogProgress:
     """Progress for logs, where a tqdm bar is off (``progress=false``): one line per
     ``every`` of ``total`` (and the last), with the elapsed time and an estimate of the rest
-    from the mean rate so far — a multi-hour run in a log says how far it is and when it ends."""
+    from the mean rate so far — a multi-hour run in a log says how far it is and when it ends.
+    To stderr by default, as tqdm's bars: a tool's stdout stays its result (the benchmarks'
+    JSON)."""
 
     def __init__(self, total: int, desc: str, every: float = 0.05, file=None, clock=None):
         self.total, self.desc, self.file = total, desc, file
@@ -63,6 +65,6 @@ class LogProgress:
         print(
             f"{self.desc}: {self.done}/{self.total} ({100 * self.done / self.total:.0f} %), "
             f"{elapsed / 60:.1f} min, ≈ {left / 60:.0f} min left",
-            file=self.file or sys.stdout,
+            file=self.file or sys.stderr,
             flush=True,
         )

@@ -217,3 +217,13 @@ def test_log_progress_prints_a_line_per_step_with_the_time_left():
     for _ in range(3):
         q.update()
     assert [ln.split(":")[1].split()[0] for ln in odd.getvalue().splitlines()] == ["2/3", "3/3"]
+
+
+def test_log_progress_goes_to_stderr_so_a_tools_stdout_stays_its_json(capsys):
+    from mjnav.cli import LogProgress
+
+    p = LogProgress(2, "evaluate l2m", every=0.5)
+    p.update(2)
+    out, err = capsys.readouterr()
+    assert out == ""
+    assert err.startswith("evaluate l2m: 2/2 (100 %)")
