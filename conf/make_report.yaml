@@ -14,6 +14,7 @@ mappers:
   L2M baseline, 30k windows: ${runs}/mapper_eval/l2m_baseline_30k/eval.json
   L2M baseline, 30k windows + observed skip (ablation): ${runs}/mapper_eval/l2m_baseline_30k_skip/eval.json
   focal + λ + LSTM, 30k windows: ${runs}/mapper_eval/l2m_best_30k/eval.json
+  L2M baseline, 30k windows + 650 steps (lr annealed): ${runs}/mapper_eval/l2m_baseline_30k_more/eval.json
 # more (best configuration → its baseline) pairs on the same data and steps
 mapper_pairs:
   focal + λ + LSTM, 30k windows: L2M baseline, 30k windows

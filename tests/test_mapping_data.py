@@ -736,6 +736,25 @@ def test_learning_curves_read_every_member_and_plot(tmp_path):
     assert [r["semantic"]["f1"] for r in history[3:]] == [0.5, 1.5]
 
 
+def test_learning_curves_follow_the_steps_and_either_f1_definition(tmp_path):
+    from mapping.curves import curve, plot_curves
+
+    old = [{"member": 0, "epoch": e, "batches": 290, "semantic": {"f1": 0.1}} for e in (0, 1)]
+    new = [
+        {**r, "batches": 700, "init": "w", "semantic_l2m": {"f1": 0.3 + 0.01 * r["epoch"]}}
+        for r in old
+    ]
+    x, y = curve(old + new, "semantic", "l2m")
+    assert x.tolist() == [290, 580, 1280, 1980]  # steps accumulate across the stages
+    assert np.isnan(y[:2]).all() and y[2:].tolist() == [0.3, 0.31]  # older rows: a gap
+    assert curve(old, "semantic")[1].tolist() == [0.1, 0.1]
+    assert curve([{"semantic": {"f1": 0.2}}], "semantic")[0] is None  # no batches: by epoch
+    with pytest.raises(ValueError, match="definition='habitat'"):
+        curve(old, "semantic", "habitat")
+    (tmp_path / "metrics.jsonl").write_text("\n".join(json.dumps(r) for r in old + new))
+    assert plot_curves({"r": tmp_path}, tmp_path / "c.png", "l2m").stat().st_size > 5000
+
+
 def test_binned_auroc_matches_the_exact_one_and_pools_windows():
     from mapping.evaluate import auroc
     from mapping.metrics import binned_auroc, grouped_auroc, sigma_histograms

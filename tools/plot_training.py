@@ -2,7 +2,7 @@
 training runs (their metrics.jsonl), against optimiser steps.
 
     python tools/plot_training.py '+runs={baseline: outputs/mapper/baseline, best: outputs/mapper/best}' \\
-        output=docs/figures/learning_curves.png
+        output=docs/figures/learning_curves.png [definition=l2m]
 """
 
 from __future__ import annotations
@@ -21,6 +21,7 @@ from mjnav.cli import run_tool
 class PlotTrainingConfig:
     runs: dict[str, str] = field(default_factory=dict)  # label → run folder
     output: str = "outputs/learning_curves.png"
+    definition: str = "mjnav"  # whose F1: mjnav (class mean over the classes present) or l2m
 
 
 ConfigStore.instance().store(name="plot_training_schema", node=PlotTrainingConfig)
@@ -29,7 +30,7 @@ ConfigStore.instance().store(name="plot_training_schema", node=PlotTrainingConfi
 def run(cfg: PlotTrainingConfig):
     if not cfg.runs:
         raise ValueError("runs is empty: pass '+runs={label: <run folder>}'")
-    return plot_curves(dict(cfg.runs), cfg.output)
+    return plot_curves(dict(cfg.runs), cfg.output, cfg.definition)
 
 
 @hydra.main(version_base="1.3", config_path="../conf", config_name="plot_training")

@@ -91,7 +91,8 @@ BEST=$W/l2m_best_paths
 B30K=$W/l2m_baseline_30k  # the baseline continued on all 30,000 training windows
 B30KS=$W/l2m_baseline_30k_skip  # … with the observed skip's gains trained on top (an ablation)
 BEST30K=$W/l2m_best_30k  # the best configuration continued on the same 30,000 windows
-declare -A ENSEMBLES=([baseline]=$BASELINE [best]=$BEST [baseline_30k]=$B30K [baseline_30k_skip]=$B30KS [best_30k]=$BEST30K)
+B30KM=$W/l2m_baseline_30k_more  # the 30k baseline, 650 more steps per member, lr annealed to 0
+declare -A ENSEMBLES=([baseline]=$BASELINE [best]=$BEST [baseline_30k]=$B30K [baseline_30k_skip]=$B30KS [best_30k]=$BEST30K [baseline_30k_more]=$B30KM)
 SEGMENTER=$W/segmenter_paths.pt
 
 if has data; then
@@ -143,6 +144,10 @@ if has train; then
   # shipped one: each member capped at the 30k baseline's total steps, weights/README.md)
   # shellcheck disable=SC2086
   train_ensemble best_30k "$BEST30K" $C30K +experiment=best init="$BEST" epochs=2 max_batches_per_epoch=700
+  # the 30k baseline's run ended with its lr still at 3-5e-4 (the time limit): 650 more steps per
+  # member on the same windows, a cosine from 5e-4 to 0 (weights/README.md)
+  # shellcheck disable=SC2086
+  train_ensemble baseline_30k_more "$B30KM" $C30K init="$B30K" epochs=1 max_batches_per_epoch=650 lr=5e-4 warmup_steps=15
 fi
 
 if has sweeps; then
@@ -161,7 +166,7 @@ fi
 if has maps; then
   LABELS=()  # what the inputs' labels come from: the segmenter's weights, when they are its
   [ "$MAP_SEGMENTATION" = learned ] && LABELS=("$SEGMENTER")
-  for name in baseline best baseline_30k baseline_30k_skip best_30k; do
+  for name in baseline best baseline_30k baseline_30k_skip best_30k baseline_30k_more; do
     ck=${ENSEMBLES[$name]}
     ev=$OUT/mapper_eval/l2m_$name/eval.json
     if fresh "$ev" "$ck"/member*.pt "$VAL" "${LABELS[@]}" \
