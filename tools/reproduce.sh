@@ -144,8 +144,9 @@ if has train; then
   # shipped one: each member capped at the 30k baseline's total steps, weights/README.md)
   # shellcheck disable=SC2086
   train_ensemble best_30k "$BEST30K" $C30K +experiment=best init="$BEST" epochs=2 max_batches_per_epoch=700
-  # the 30k baseline's run ended with its lr still at 3-5e-4 (the time limit): 650 more steps per
-  # member on the same windows, a cosine from 5e-4 to 0 (weights/README.md)
+  # the shipped 30k baseline's run ended with its lr still at 3-5e-4 (the time limit): 650 more
+  # steps per member on the same windows, a cosine from 5e-4 to 0 (weights/README.md); after a
+  # retrained 30k run, which ends its schedule, this is a warm restart instead
   # shellcheck disable=SC2086
   train_ensemble baseline_30k_more "$B30KM" $C30K init="$B30K" epochs=1 max_batches_per_epoch=650 lr=5e-4 warmup_steps=15
 fi
