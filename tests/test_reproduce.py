@@ -113,8 +113,8 @@ def test_bad_settings_are_refused_with_the_fix(env, message):
 
 def test_a_rerun_keeps_map_evaluations_newer_than_their_inputs(tmp_path):
     out = tmp_path / "out"
-    names = ("baseline_paths", "best_paths", "baseline_30k", "baseline_30k_skip", "best_30k")
-    for name in (*names, "baseline_30k_more"):
+    shipped = ("baseline_paths", "best_paths", "baseline_30k", "baseline_30k_skip", "best_30k")
+    for name in (*shipped, "baseline_30k_more"):
         f = f"weights/l2m_{name}/member0.pt"
         (out / f).parent.mkdir(parents=True, exist_ok=True)
         (out / f).write_bytes(b"")

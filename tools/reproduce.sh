@@ -92,7 +92,8 @@ B30K=$W/l2m_baseline_30k  # the baseline continued on all 30,000 training window
 B30KS=$W/l2m_baseline_30k_skip  # … with the observed skip's gains trained on top (an ablation)
 BEST30K=$W/l2m_best_30k  # the best configuration continued on the same 30,000 windows
 B30KM=$W/l2m_baseline_30k_more  # the 30k baseline, 650 more steps per member, lr annealed to 0
-declare -A ENSEMBLES=([baseline]=$BASELINE [best]=$BEST [baseline_30k]=$B30K [baseline_30k_skip]=$B30KS [best_30k]=$BEST30K [baseline_30k_more]=$B30KM)
+# the shipped ensembles the maps stage evaluates (table 4.2), in the report's order: name|weights
+ENSEMBLES=("baseline|$BASELINE" "best|$BEST" "baseline_30k|$B30K" "baseline_30k_skip|$B30KS" "best_30k|$BEST30K" "baseline_30k_more|$B30KM")
 SEGMENTER=$W/segmenter_paths.pt
 
 if has data; then
@@ -167,8 +168,8 @@ fi
 if has maps; then
   LABELS=()  # what the inputs' labels come from: the segmenter's weights, when they are its
   [ "$MAP_SEGMENTATION" = learned ] && LABELS=("$SEGMENTER")
-  for name in baseline best baseline_30k baseline_30k_skip best_30k baseline_30k_more; do
-    ck=${ENSEMBLES[$name]}
+  for ensemble in "${ENSEMBLES[@]}"; do
+    name=${ensemble%%|*} ck=${ensemble#*|}
     ev=$OUT/mapper_eval/l2m_$name/eval.json
     if fresh "$ev" "$ck"/member*.pt "$VAL" "${LABELS[@]}" \
       && grep -q "\"segmentation\": \"$MAP_SEGMENTATION\"" "$ev"; then
