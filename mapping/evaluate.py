@@ -15,6 +15,7 @@ import h5py
 import numpy as np
 import torch
 from torch.utils.data import DataLoader
+from tqdm import tqdm
 
 from mapping.checkpoint import CheckpointError
 from mapping.dataset import MapWindows, input_cache
@@ -43,6 +44,7 @@ class EvalConfig:
     cache: bool = True  # reuse (or build) the projected inputs beside the data file
     output: str = ""  # empty: <checkpoints>/eval.json
     precision: str = "fp32"  # fp32 or bf16 inference (mapping.models.inference_precision)
+    progress: bool = True  # a tqdm bar over the batches (on stderr)
 
 
 def load_ensemble(folder: str | Path, expect_model: dict | None = None) -> Ensemble:
@@ -97,9 +99,12 @@ def run(cfg: EvalConfig) -> dict:
     n_cls = ens.members[0].num_classes
     windows_o, windows_s = [], []  # per window (W, C, C)
     windows_unobs, windows_copy = [], []  # the same, on the cells not observed yet
+    # occupancy: copying the projection (all cells), and the ensemble on unobserved cells
+    windows_o_copy, windows_o_unobs = [], []
     sigma, sigma_all, confidence, wrong, unobs = [], [], [], [], []
     hists = []  # σ's histograms on right / wrong cells, per window (paired AUROC intervals)
-    for batch in DataLoader(data, batch_size=cfg.batch_size):
+    loader = DataLoader(data, batch_size=cfg.batch_size)
+    for batch in tqdm(loader, desc="evaluating", unit="batch", disable=not cfg.progress):
         with inference_precision(cfg.precision):
             out = ens.predict(batch["spatial"], batch["semantic"])
         occ_p, sem_p = out["occupancy"].argmax(2).numpy(), out["semantic"].argmax(2).numpy()
@@ -107,6 +112,9 @@ def run(cfg: EvalConfig) -> dict:
         windows_o.append(confusion_per_window(occ_p, occ_t, 3))
         windows_s.append(confusion_per_window(sem_p, sem_t, n_cls))
         unobserved = (batch["spatial"][:, :, UNKNOWN] > 0.5).numpy()
+        windows_o_copy.append(confusion_per_window(batch["spatial"].argmax(2).numpy(), occ_t, 3))
+        hidden_o = np.where(unobserved, occ_t, 3)
+        windows_o_unobs.append(confusion_per_window(occ_p, hidden_o, 4)[:, :3, :3])
         copied = batch["semantic"].argmax(2).numpy()  # copying the projection: its top class
         # unobserved cells only: observed ones go to an extra class that is dropped after
         hidden = np.where(unobserved, sem_t, n_cls)
@@ -122,6 +130,10 @@ def run(cfg: EvalConfig) -> dict:
         unobs.append(unobserved.ravel())
     windows_o, windows_s = np.concatenate(windows_o), np.concatenate(windows_s)
     windows_unobs, windows_copy = np.concatenate(windows_unobs), np.concatenate(windows_copy)
+    windows_o_copy, windows_o_unobs = (
+        np.concatenate(windows_o_copy),
+        np.concatenate(windows_o_unobs),
+    )
     cm_o, cm_s = windows_o.sum(0), windows_s.sum(0)
     houses = window_houses(cfg.data, data.indices)
     result = {
@@ -132,6 +144,11 @@ def run(cfg: EvalConfig) -> dict:
         "houses": int(len(np.unique(houses))),
         "occupancy": class_metrics(cm_o) | {"l2m": l2m_metrics(cm_o)},
         "semantic": class_metrics(cm_s) | {"l2m": l2m_metrics(cm_s)},
+        # what the projection alone gives (an observed cell keeps its class, the rest stay
+        # unknown), and the ensemble's occupancy on the cells the window has not observed
+        "occupancy_copy_projection": class_metrics(windows_o_copy.sum(0))
+        | {"l2m": l2m_metrics(windows_o_copy.sum(0))},
+        "occupancy_unobserved": class_metrics(windows_o_unobs.sum(0)),
         "unobserved_semantic_f1": {
             "ensemble": class_metrics(windows_unobs.sum(0))["mean"]["f1"],
             "copy_projection": class_metrics(windows_copy.sum(0))["mean"]["f1"],
@@ -156,6 +173,8 @@ def run(cfg: EvalConfig) -> dict:
     np.savez_compressed(
         out_path.with_name(out_path.stem + "_confusion.npz"),
         occupancy=windows_o,
+        occupancy_copy=windows_o_copy,
+        occupancy_unobserved=windows_o_unobs,
         semantic=windows_s,
         semantic_unobserved=windows_unobs,
         copy_unobserved=windows_copy,

@@ -425,6 +425,16 @@ def test_auroc_by_hand_and_evaluation_reports_every_figure(map_data, tmp_path):
     assert saved["semantic"].shape == (6, 27, 27) and list(saved["house"]) == [0] * 6
     pooled = l2m_metrics(saved["semantic"].sum(0))
     assert pooled["f1"] == pytest.approx(result["semantic"]["l2m"]["f1"])
+    # copying the projection leaves exactly the unobserved cells unknown: as many cells as the
+    # ensemble's unobserved-cell confusion holds, and fewer than all of them
+    copy, hidden, total = saved["occupancy_copy"], saved["occupancy_unobserved"], saved["occupancy"]
+    assert copy.sum() == total.sum() and 0 < hidden.sum() < total.sum()
+    assert copy[:, :, 0].sum() == hidden.sum()
+    assert (hidden <= total).all()  # a part of each window's cells, per class pair
+    assert result["occupancy_copy_projection"]["l2m"]["f1"] == pytest.approx(
+        l2m_metrics(copy.sum(0))["f1"]
+    )
+    assert len(result["occupancy_unobserved"]["per_class"]["accuracy"]) == 3
 
 
 def test_sweep_runs_are_grouped_by_setting_and_plotted(tmp_path):

@@ -12,6 +12,7 @@ from hydra.core.config_store import ConfigStore
 from omegaconf import DictConfig
 
 from mapping.evaluate import EvalConfig, run
+from mapping.metrics import OCCUPANCY_CLASSES
 from mjnav.categories import CATEGORIES
 from mjnav.cli import run_tool
 
@@ -37,6 +38,18 @@ def main(cfg: DictConfig) -> None:
     print(
         "per class F1: "
         + ", ".join(f"{CATEGORIES[i]} {v:.2f}" for i, v in enumerate(f1) if v is not None)
+    )
+    c, un = (
+        r["occupancy_copy_projection"]["l2m"],
+        r["occupancy_unobserved"]["per_class"]["accuracy"],
+    )
+    print(
+        f"occupancy F1 (L2M's) of copying the projection {c['f1']:.3f}; the ensemble's recall on "
+        "unobserved cells: "
+        + ", ".join(
+            f"{n} {'-' if v is None else f'{v:.2f}'}"
+            for n, v in zip(OCCUPANCY_CLASSES, un, strict=True)
+        )
     )
     u = r["unobserved_semantic_f1"]
     print(
