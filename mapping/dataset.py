@@ -1,6 +1,7 @@
 """The map-prediction dataset: windows of steps read from HDF5 (written by ``mjnav.datagen``),
-with the model's inputs — projections accumulated over the window so far — computed here, not
-stored (L2M's ``get_acc_proj_grid``)."""
+with the model's inputs — projections accumulated over the window so far, and over the path's
+steps before it when the file stores them (``history=true``) — computed here, not stored (L2M's
+``get_acc_proj_grid``)."""
 
 from __future__ import annotations
 
@@ -16,7 +17,7 @@ import numpy as np
 import torch
 from torch.utils.data import Dataset
 
-from mapping.projection import ProjectionConfig, accumulated_projection
+from mapping.projection import ProjectionConfig, accumulated_projection, visible_points
 from mjnav.geometry import CAMERA_HEIGHT_M
 
 CACHE_FORMAT = 2  # 2: class histograms stored sparse (the nonzero uint8 entries)
@@ -98,7 +99,37 @@ def _window_inputs(
     poses = torch.from_numpy(f["pose"][k])
     if one:
         depth, labels, poses = depth[None], labels[None], poses[None]
-    return accumulated_projection(depth, K, labels, poses, cfg)
+    history = _history_frames(f, k, K, cfg, segmenter) if "history_len" in f else None
+    return accumulated_projection(depth, K, labels, poses, cfg, history)
+
+
+def _history_frames(
+    f: h5py.File, k: int | slice, K: torch.Tensor, cfg: ProjectionConfig, segmenter
+) -> list[list[tuple]]:
+    """Per window of ``k``: the frames stored before it (``history=true`` files), as
+    :func:`accumulated_projection`'s ``history``."""
+    rows = [k] if isinstance(k, int) else range(*k.indices(f["history_len"].shape[0]))
+    out = []
+    for r in rows:
+        n = int(f["history_len"][r])
+        if n == 0:
+            out.append([])
+            continue
+        depth = torch.from_numpy(f["history_depth"][r, :n].astype(np.float32))
+        if segmenter is not None:
+            if "history_rgb" not in f:
+                raise DatasetError(
+                    f"{f.filename} has no history RGB for the learned segmenter; collect with rgb=true"
+                )
+            with torch.no_grad():
+                labels = segmenter.labels(torch.from_numpy(f["history_rgb"][r, :n]))
+            labels = labels.view(depth.shape)
+        else:
+            labels = torch.from_numpy(f["history_semantic"][r, :n].astype(np.int64))
+        poses = torch.from_numpy(f["history_pose"][r, :n])
+        frames = visible_points(depth, K, labels, cfg)
+        out.append([(*frames[j], poses[j]) for j in range(n)])
+    return out
 
 
 def _segmenter_tag(segmenter: torch.nn.Module | None) -> str:

@@ -136,9 +136,13 @@ def accumulated_projection(
     labels: torch.Tensor | None,
     poses: torch.Tensor,
     cfg: ProjectionConfig,
+    history: list[list[tuple]] | None = None,
 ) -> tuple[torch.Tensor, torch.Tensor]:
     """L2M's ``get_acc_proj_grid``: for a window (B, T, H, W) of frames and poses (B, T, 3), the
     projection at each step t accumulated over steps 0..t, in the egocentric frame of step t.
+    ``history``: per window, frames seen before it (:func:`visible_points`' (points, labels)
+    and the pose, in order), which every step accumulates too — L2M's inputs count every view
+    since the path's start.
 
     Returns spatial (B, T, 3, S, S) as one-hot-ish class maps (occupied wins over free, unknown
     where nothing was seen) and semantic (B, T, C, S, S) normalised class histograms.
@@ -155,7 +159,12 @@ def accumulated_projection(
     ]
     steps = [
         projection_of_windows(
-            [[(*frames[k][a], poses[a, k]) for k in range(now + 1)] for a in range(b)], cfg
+            [
+                (history[a] if history else [])
+                + [(*frames[k][a], poses[a, k]) for k in range(now + 1)]
+                for a in range(b)
+            ],
+            cfg,
         )
         for now in range(t)
     ]

@@ -7,6 +7,10 @@ agent's own moves (``sim.agent.forward_m``, ``sim.agent.turn_deg``: 30° is L2M'
 turns at ``explore_prob``; one random window of ``window`` steps is cut from each path of
 ``min_path_steps``–``max_path_steps`` steps, and the window is driven in the simulator
 (``envs_per_house`` agents at once in one world) from the window's first pose.
+With ``history=true`` the steps of the path before the window are driven and stored too (from
+the path's start, in a reset of their own, so the window's own steps are those of the same
+seed without it): L2M's inputs accumulate every view since the path's start
+(``get_acc_proj_grid`` over the truncated episode), not only the window's.
 ``sampling=walk`` is mjnav's earlier protocol (one agent per house, consecutive windows of one
 long walk to random goals), kept to reproduce the weights trained on it.
 
@@ -18,6 +22,9 @@ File layout (the seam to ``mapping.dataset``; plain arrays, no learning here)::
     /pose       (N, T, 3) float32      x, y, yaw in the house
     /gt_semantic  (N, T, S, S) uint8   ground-truth egocentric crop (0.1 m cells, agent at the
     /gt_occupancy (N, T, S, S) uint8   centre facing up): categories; unknown/occupied/free
+    /history_depth, /history_semantic, /history_rgb, /history_pose (N, L, …) with
+    /history_len (N,) int16 — only with ``history=true``: the first history_len of the L =
+    max_path_steps + 1 - window slots are the path's steps before the window (zero padding after)
     attrs: K (3, 3), crop_size, crop_cell_m, num_classes, window, scenes, config (json), versions
 
 Writing is resumable and atomic: the file records which houses are done, and it is only ever
@@ -77,6 +84,9 @@ class CollectConfig:
     max_path_steps: int = 50
     explore_paths: float = 0.2  # goal_paths: share of paths to a random free cell, not an object
     envs_per_house: int = 8  # goal_paths: agents driven at once in one world
+    history: bool = (
+        False  # goal_paths: also store the path's steps before the window (L2M's inputs)
+    )
     shard: int = 0  # this job collects the houses i with i % num_shards == shard
     num_shards: int = 1
     rgb: bool = False
@@ -233,6 +243,14 @@ class GoalPaths:
 
     def window(self, tries: int = 50) -> tuple[np.ndarray, np.ndarray]:
         """(first pose (3,), the window's ``window - 1`` actions) of a random window of a path."""
+        return self.window_with_history(tries)[:2]
+
+    def window_with_history(
+        self, tries: int = 50
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`window` and what comes before it on its path: (first pose, window actions,
+        the path's first pose, the actions from there to the window's first pose). The same
+        draws as :meth:`window`."""
         for _ in range(tries):
             drawn = self.path()
             if drawn is None:
@@ -242,7 +260,8 @@ class GoalPaths:
             r, c = self.spec.to_cell(poses[start, :2])
             if not self.nav[r, c]:  # (the follower's last resort can cut a corner)
                 continue
-            return poses[start], actions[start : start + self.cfg.window - 1]
+            window = actions[start : start + self.cfg.window - 1]
+            return poses[start], window, poses[0], actions[:start]
         raise ConfigError(
             f"{self.bundle.path}: no path of {self.cfg.min_path_steps}-{self.cfg.max_path_steps} "
             f"steps in {tries} draws; lower min_path_steps or check the house's navigation grid"
@@ -260,6 +279,16 @@ def _datasets(f: h5py.File, cfg: CollectConfig, h: int, w: int) -> None:
     }
     if cfg.rgb:
         specs["rgb"] = ((t, h, w, 3), np.uint8)
+    if cfg.history:
+        n = history_slots(cfg)
+        specs |= {
+            "history_depth": ((n, h, w), np.float16),
+            "history_semantic": ((n, h, w), np.uint8),
+            "history_pose": ((n, 3), np.float32),
+            "history_len": ((), np.int16),
+        }
+        if cfg.rgb:
+            specs["history_rgb"] = ((n, h, w, 3), np.uint8)
     for name, (shape, dtype) in specs.items():
         if name not in f:
             f.create_dataset(
@@ -287,18 +316,32 @@ def _sim_config(cfg: CollectConfig) -> SimConfig:
     )
 
 
-def _record(window: dict, bundle: SceneBundle, obs: dict, pose: np.ndarray, j: int, cfg) -> None:
-    sem = semantic_crop(bundle, pose, cfg.crop_size, cfg.crop_cell_m)
+def _record(
+    window: dict, bundle: SceneBundle, obs: dict, pose: np.ndarray, j: int, cfg, gt: bool = True
+) -> None:
+    """Env ``j``'s step into ``window``'s lists; ``gt=False``: no ground-truth crops (a
+    history step, which only feeds the inputs)."""
     window["depth"].append(obs["depth"][j].astype(np.float16))
     window["semantic"].append(obs["semantic"][j].copy())
     window["pose"].append(pose.astype(np.float32))
-    window["gt_semantic"].append(sem)
-    window["gt_occupancy"].append(occupancy_crop(sem))
+    if gt:
+        sem = semantic_crop(bundle, pose, cfg.crop_size, cfg.crop_cell_m)
+        window["gt_semantic"].append(sem)
+        window["gt_occupancy"].append(occupancy_crop(sem))
     if cfg.rgb:
         window["rgb"].append(obs["rgb"][j].copy())
 
 
 FIELDS = ("depth", "semantic", "pose", "gt_semantic", "gt_occupancy", "rgb")
+HISTORY = ("history_depth", "history_semantic", "history_pose", "history_len", "history_rgb")
+# the per-window fields of a file, in order (merging and subsets copy each)
+ALL_FIELDS = FIELDS + HISTORY
+
+
+def history_slots(cfg: CollectConfig) -> int:
+    """Steps a window's history can hold: a path of ``max_path_steps`` actions has that many
+    + 1 poses, of which ``window`` are the window's."""
+    return max(1, cfg.max_path_steps + 1 - cfg.window)
 
 
 def _stack_into(out: dict[str, list], window: dict[str, list]) -> None:
@@ -341,17 +384,19 @@ def _collect_goal_paths(
     """Windows cut from shortest paths to goals, ``envs_per_house`` driven at once."""
     bundle = load_bundle(bundle_path)
     paths = GoalPaths(bundle, cfg, rng)
-    plans = [paths.window() for _ in range(cfg.windows_per_house)]
+    plans = [paths.window_with_history() for _ in range(cfg.windows_per_house)]
     n_env = max(1, min(cfg.envs_per_house, len(plans)))
     env = MjNavVectorEnv([bundle_path] * n_env, _sim_config(cfg))
-    out: dict[str, list] = {k: [] for k in FIELDS}
+    out: dict[str, list] = {k: [] for k in ALL_FIELDS}
     try:
         for a in range(0, len(plans), n_env):
             chunk = plans[a : a + n_env]
             idx = list(range(len(chunk)))
+            seeds = [int(rng.integers(1 << 31)) for _ in idx]
+            if cfg.history:
+                _drive_histories(env, bundle, chunk, seeds, n_env, cfg, out)
             obs, info = env.reset(
-                seed=[int(rng.integers(1 << 31)) for _ in idx],
-                options={"indices": idx, "poses": np.stack([p for p, _ in chunk])},
+                seed=seeds, options={"indices": idx, "poses": np.stack([p[0] for p in chunk])}
             )
             windows = [{k: [] for k in FIELDS} for _ in chunk]
             for t in range(cfg.window):
@@ -359,13 +404,50 @@ def _collect_goal_paths(
                     _record(w, bundle, obs, info["pose"][j].copy(), j, cfg)
                 if t + 1 < cfg.window:
                     actions = np.zeros(n_env, dtype=np.int64)  # idle envs stop (no move)
-                    actions[: len(chunk)] = [acts[t] for _, acts in chunk]
+                    actions[: len(chunk)] = [p[1][t] for p in chunk]
                     obs, _, _, _, info = env.step(actions)
             for w in windows:
                 _stack_into(out, w)
     finally:
         env.close()
     return {k: np.stack(v) for k, v in out.items() if v}
+
+
+def _drive_histories(env, bundle, chunk, seeds, n_env, cfg, out: dict[str, list]) -> None:
+    """The steps before each window of ``chunk`` on its path, driven from the path's first pose
+    (the same seeds as the windows' own reset), appended to ``out``'s history fields padded to
+    :func:`history_slots` steps."""
+    idx = list(range(len(chunk)))
+    lengths = [len(p[3]) for p in chunk]  # a window at step s of its path has s steps before it
+    records = [{k: [] for k in FIELDS} for _ in chunk]
+    if max(lengths):
+        obs, info = env.reset(
+            seed=seeds, options={"indices": idx, "poses": np.stack([p[2] for p in chunk])}
+        )
+        for t in range(max(lengths)):
+            for j, rec in enumerate(records):
+                if t < lengths[j]:
+                    _record(rec, bundle, obs, info["pose"][j].copy(), j, cfg, gt=False)
+            if t + 1 < max(lengths):
+                actions = np.zeros(n_env, dtype=np.int64)  # envs whose history ended stop
+                actions[: len(chunk)] = [p[3][t] if t < len(p[3]) else 0 for p in chunk]
+                obs, _, _, _, info = env.step(actions)
+    n, agent = history_slots(cfg), cfg.sim.agent
+    shapes = {
+        "depth": ((agent.height, agent.width), np.float16),
+        "semantic": ((agent.height, agent.width), np.uint8),
+        "pose": ((3,), np.float32),
+        "rgb": ((agent.height, agent.width, 3), np.uint8),
+    }
+    for rec, length in zip(records, lengths, strict=True):
+        for k, (shape, dtype) in shapes.items():
+            if k == "rgb" and not cfg.rgb:
+                continue
+            padded = np.zeros((n, *shape), dtype)
+            if length:
+                padded[:length] = np.stack(rec[k])
+            out[f"history_{k}"].append(padded)
+        out["history_len"].append(np.int16(length))
 
 
 def run(cfg: CollectConfig) -> Path:
@@ -383,6 +465,8 @@ def run(cfg: CollectConfig) -> Path:
         raise ConfigError("window and windows_per_house must be >= 1")
     if cfg.sampling not in ("goal_paths", "walk"):
         raise ConfigError(f"sampling={cfg.sampling!r}: use goal_paths or walk")
+    if cfg.history and cfg.sampling != "goal_paths":
+        raise ConfigError("history=true needs sampling=goal_paths (a walk's windows have no path)")
     if not 0 <= cfg.shard < cfg.num_shards:
         raise ConfigError(
             f"shard must lie in 0..num_shards-1, got shard={cfg.shard}, num_shards={cfg.num_shards}"
@@ -441,7 +525,7 @@ def _merge(out: Path, cfg: CollectConfig, names: list[str], parts: Path, done: s
         _write_header(f, cfg)
         for name in names:
             with h5py.File(parts / f"{name}.h5", "r") as part:
-                for k in FIELDS:
+                for k in ALL_FIELDS:
                     if k not in part or k not in f or not len(part[k]):
                         continue
                     n = f[k].shape[0]
@@ -522,7 +606,7 @@ def subset(source: str | Path, output: str | Path, windows: int, seed: int = 0) 
             dst.attrs["subset_of"] = json.dumps(
                 {"file": str(source), "windows": windows, "seed": seed}
             )
-            for k in FIELDS:
+            for k in ALL_FIELDS:
                 if k not in src:
                     continue
                 d = src[k]

@@ -823,3 +823,47 @@ def test_compare_maps_pairs_two_evaluations_of_the_same_windows(map_data, tmp_pa
     assert abs(fast["semantic_f1_l2m"]["a_minus_b"]["mean"]) < 0.02  # bf16: nearly the same maps
     with pytest.raises(ConfigError, match="different windows"):
         compare(CompareMapsConfig(a=outs["fp32"], b=outs["short"]))
+
+
+def test_history_stores_the_steps_before_each_window_and_adds_their_views(map_data, tmp_path):
+    """``history=true`` (L2M's inputs): the path's steps before a window are driven and stored,
+    the window itself is the one collected without them, and every step's input then counts
+    those views too (a superset of the observed cells)."""
+    from mapping.projection import UNKNOWN
+    from mjnav.datagen import subset
+
+    path, cfg = map_data
+    hist = collect(replace(cfg, history=True, output=str(tmp_path / "hist.h5")))
+    with h5py.File(path, "r") as a, h5py.File(hist, "r") as b:
+        for k in ("depth", "semantic", "pose", "gt_semantic", "gt_occupancy"):
+            np.testing.assert_array_equal(a[k][:], b[k][:])
+        n = b["history_len"][:]
+        assert b["history_depth"].shape[1] == cfg.max_path_steps + 1 - cfg.window
+        assert (n > 0).sum() >= 2 and (n <= b["history_depth"].shape[1]).all()
+        turn = np.deg2rad(cfg.sim.agent.turn_deg)
+        for r in range(len(n)):
+            assert not b["history_depth"][r, n[r] :].any()  # zero padding after the history
+            if n[r]:
+                assert b["history_depth"][r, : n[r]].reshape(n[r], -1).any(1).all()
+                # the history's last step is one move before the window's first pose
+                last, first = b["history_pose"][r, n[r] - 1], b["pose"][r, 0]
+                assert np.hypot(*(last[:2] - first[:2])) < 0.35
+                assert abs((last[2] - first[2] + np.pi) % (2 * np.pi) - np.pi) < turn + 0.1
+    plain, with_history = MapWindows(path), MapWindows(hist)
+    more = 0
+    for i in range(len(n)):
+        a, b = plain[i]["spatial"], with_history[i]["spatial"]
+        seen_a, seen_b = a[:, UNKNOWN] < 0.5, b[:, UNKNOWN] < 0.5
+        if n[i] == 0:
+            assert torch.equal(a, b)
+        assert (seen_b | ~seen_a).all()  # nothing seen in the window is lost
+        more += int(seen_b[0].sum() > seen_a[0].sum())
+    assert more >= 1  # the first step of a window with a history sees more than its own view
+    cached = MapWindows(hist, cache=input_cache(hist, progress=False))
+    for i in range(len(n)):  # the cache (built in slices) holds the same inputs
+        assert torch.equal(cached[i]["spatial"], with_history[i]["spatial"])
+        assert torch.allclose(cached[i]["semantic"], with_history[i]["semantic"], atol=1 / 255)
+    sub = subset(hist, tmp_path / "sub.h5", 3, seed=1)
+    pick = np.sort(np.random.default_rng(1).choice(6, 3, replace=False))
+    with h5py.File(sub, "r") as s:
+        np.testing.assert_array_equal(s["history_len"][:], n[pick])
