@@ -82,8 +82,10 @@ def _window_inputs(
     cfg: ProjectionConfig,
     segmenter: torch.nn.Module | None,
     path: Path,
+    history: bool = True,
 ) -> tuple[torch.Tensor, torch.Tensor]:
-    """Accumulated projections (B, T, 3, S, S), (B, T, C, S, S) of window(s) ``k``."""
+    """Accumulated projections (B, T, 3, S, S), (B, T, C, S, S) of window(s) ``k``; with
+    ``history`` also over the steps the file stores before each window (if it does)."""
     one = isinstance(k, int)
     depth = torch.from_numpy(f["depth"][k].astype(np.float32))
     if segmenter is not None:
@@ -99,8 +101,8 @@ def _window_inputs(
     poses = torch.from_numpy(f["pose"][k])
     if one:
         depth, labels, poses = depth[None], labels[None], poses[None]
-    history = _history_frames(f, k, K, cfg, segmenter) if "history_len" in f else None
-    return accumulated_projection(depth, K, labels, poses, cfg, history)
+    before = _history_frames(f, k, K, cfg, segmenter) if history and "history_len" in f else None
+    return accumulated_projection(depth, K, labels, poses, cfg, before)
 
 
 def _history_frames(
@@ -153,14 +155,15 @@ def input_cache(
     root: str | Path | None = None,
     progress: bool = True,
     chunk_windows: int = CHUNK_WINDOWS,
+    history: bool = True,
 ) -> Path:
     """The model inputs of every window of ``path``, computed once and stored beside it, so that
     the ensemble's members and epochs read them instead of re-projecting: the spatial class
     index per cell (uint8, dense) and the class histograms ×255 (uint8), sparse — only their
     nonzero entries (a flat index within the window, uint32, and the value): 64 kB per window in
     all on the val windows, 17× less than dense (most cells hold one class or none). Keyed by
-    the data file (size, mtime), the labels' source and the projection config. Returns the
-    cache folder.
+    the data file (size, mtime), the labels' source, the projection config and, for a file
+    with stored history read without it (``history=False``), that. Returns the cache folder.
 
     Built in pieces of ``chunk_windows`` windows, each written whole and renamed into a build
     folder, so an interrupted build goes on where it stopped; processes that ask for the same
@@ -170,17 +173,17 @@ def input_cache(
     attrs = check_file(path, num_classes)
     cfg = _projection_config(attrs, num_classes)
     st = path.stat()
-    key = json.dumps(
-        {
-            "file": str(path.resolve()),
-            "size": st.st_size,
-            "mtime_ns": st.st_mtime_ns,
-            "labels": _segmenter_tag(segmenter),
-            "projection": asdict(cfg),
-            "format": CACHE_FORMAT,
-        },
-        sort_keys=True,
-    )
+    fields = {
+        "file": str(path.resolve()),
+        "size": st.st_size,
+        "mtime_ns": st.st_mtime_ns,
+        "labels": _segmenter_tag(segmenter),
+        "projection": asdict(cfg),
+        "format": CACHE_FORMAT,
+    }
+    if not history:  # (absent otherwise: the caches built before the option keep their key)
+        fields["history"] = False
+    key = json.dumps(fields, sort_keys=True)
     root = Path(root) if root else path.parent / f"{path.stem}.cache"
     folder = root / hashlib.sha256(key.encode()).hexdigest()[:16]
     if (folder / "key.json").exists():
@@ -196,7 +199,7 @@ def input_cache(
     bar.update(sum(min(chunk_windows, n - a) for a in starts if piece(a).exists()))
     with h5py.File(path, "r") as f:
         build_piece = lambda a: _cache_piece(  # noqa: E731
-            f, a, min(a + chunk_windows, n), cfg, attrs, segmenter, path, piece(a), bar
+            f, a, min(a + chunk_windows, n), cfg, attrs, segmenter, path, piece(a), bar, history
         )
         # first the pieces no one is building, then wait for (or take over) the others
         for wait in (False, True):
@@ -240,14 +243,14 @@ class _locked:
             self.fh.close()  # (closing releases the lock)
 
 
-def _cache_piece(f, a, b, cfg, attrs, segmenter, path, out: Path, bar) -> None:
+def _cache_piece(f, a, b, cfg, attrs, segmenter, path, out: Path, bar, history: bool) -> None:
     """Windows ``a:b``'s inputs into the piece folder ``out`` (written whole, then renamed)."""
     K = torch.tensor(np.asarray(attrs["K"]), dtype=torch.float32)
     t, s = int(attrs["window"]), cfg.size
     spatial = np.zeros((b - a, t, s, s), np.uint8)
     offsets, index, value = np.zeros(b - a + 1, np.int64), [], []
     for c in range(a, b, 8):
-        sp, se = _window_inputs(f, slice(c, min(c + 8, b)), K, cfg, segmenter, path)
+        sp, se = _window_inputs(f, slice(c, min(c + 8, b)), K, cfg, segmenter, path, history)
         spatial[c - a : c - a + len(sp)] = sp.argmax(2).numpy().astype(np.uint8)
         q = (se * 255).round().to(torch.uint8).reshape(len(se), -1).numpy()
         for j, row in enumerate(q):
@@ -326,10 +329,13 @@ class MapWindows(Dataset):
         num_classes: int = 27,
         segmenter: torch.nn.Module | None = None,
         cache: str | Path | None = None,
+        history: bool = True,
     ):
         """``segmenter``: project its labels of the stored RGB (``segmentation=learned``)
         instead of the simulator's (``gt``). ``cache``: a folder made by :func:`input_cache`
-        for this file and segmenter; the inputs are read from it instead of projected."""
+        for this file and segmenter; the inputs are read from it instead of projected.
+        ``history=False``: a file's stored history is not accumulated (the window's own views
+        only; an ablation — and the cache must be built with the same setting)."""
         self.path = Path(path)
         self.segmenter = segmenter
         self.attrs = check_file(path, num_classes)
@@ -337,11 +343,17 @@ class MapWindows(Dataset):
         self.K = torch.tensor(np.asarray(self.attrs["K"]), dtype=torch.float32)
         self.cfg = _projection_config(self.attrs, num_classes)
         self.cache = Path(cache) if cache else None
+        self.history = history
         self._file: h5py.File | None = None
         self._cached: CachedInputs | None = None
 
     def __len__(self) -> int:
         return len(self.indices)
+
+    @property
+    def has_history(self) -> bool:
+        """Whether the file stores steps before its windows (``history=true`` collections)."""
+        return "history_len" in self._f()
 
     def _f(self) -> h5py.File:
         if self._file is None:  # opened lazily: one handle per DataLoader worker
@@ -350,7 +362,9 @@ class MapWindows(Dataset):
 
     def _inputs(self, k: int) -> tuple[torch.Tensor, torch.Tensor]:
         if self.cache is None:
-            sp, se = _window_inputs(self._f(), k, self.K, self.cfg, self.segmenter, self.path)
+            sp, se = _window_inputs(
+                self._f(), k, self.K, self.cfg, self.segmenter, self.path, self.history
+            )
             return sp[0], se[0]
         if self._cached is None:
             self._cached = CachedInputs(self.cache, self.cfg.num_classes)

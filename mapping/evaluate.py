@@ -45,6 +45,7 @@ class EvalConfig:
     output: str = ""  # empty: <checkpoints>/eval.json
     precision: str = "fp32"  # fp32 or bf16 inference (mapping.models.inference_precision)
     progress: bool = True  # a tqdm bar over the batches (on stderr)
+    history: bool = True  # accumulate a file's stored history (mapping.train.TrainConfig.history)
 
 
 def load_ensemble(folder: str | Path, expect_model: dict | None = None) -> Ensemble:
@@ -92,8 +93,8 @@ def auroc(scores: np.ndarray, positive: np.ndarray) -> float:
 def run(cfg: EvalConfig) -> dict:
     ens = load_ensemble(cfg.checkpoints)
     seg = segmenter_for(cfg.segmentation, cfg.segmenter)
-    cache = input_cache(cfg.data, seg) if cfg.cache else None
-    data = MapWindows(cfg.data, segmenter=seg, cache=cache)
+    cache = input_cache(cfg.data, seg, history=cfg.history) if cfg.cache else None
+    data = MapWindows(cfg.data, segmenter=seg, cache=cache, history=cfg.history)
     if cfg.max_windows:
         data.indices = data.indices[: cfg.max_windows]
     n_cls = ens.members[0].num_classes
@@ -140,6 +141,7 @@ def run(cfg: EvalConfig) -> dict:
         "checkpoints": str(cfg.checkpoints),
         "data": str(cfg.data),
         "segmentation": cfg.segmentation,
+        "history": bool(cfg.history and data.has_history),  # inputs counting stored history
         "windows": len(data),
         "houses": int(len(np.unique(houses))),
         "occupancy": class_metrics(cm_o) | {"l2m": l2m_metrics(cm_o)},

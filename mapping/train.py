@@ -60,6 +60,9 @@ class TrainConfig:
     num_threads: int = 0  # torch threads; 0: leave torch's default
     loader_workers: int = 0
     cache: bool = True  # project each window once into <data>.cache/ (uint8) and train from it
+    # accumulate the steps a file stores before each window (collect_map_data history=true,
+    # L2M's inputs); false: the window's own views only (an ablation). No effect on other files
+    history: bool = True
     # only build the input caches of data and val_data, then stop: several such processes at
     # once share the work (tools/train_gpu.sh starts one per core before training)
     cache_only: bool = False
@@ -98,8 +101,8 @@ def _split(cfg: TrainConfig) -> tuple[MapWindows, MapWindows]:
     seg = segmenter_for(cfg.segmentation, cfg.segmenter)
 
     def windows(path: str, indices=None) -> MapWindows:
-        cache = input_cache(path, seg) if cfg.cache else None
-        return MapWindows(path, indices, segmenter=seg, cache=cache)
+        cache = input_cache(path, seg, history=cfg.history) if cfg.cache else None
+        return MapWindows(path, indices, segmenter=seg, cache=cache, history=cfg.history)
 
     if cfg.val_data:
         return windows(cfg.data), windows(cfg.val_data)

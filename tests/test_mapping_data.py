@@ -863,6 +863,14 @@ def test_history_stores_the_steps_before_each_window_and_adds_their_views(map_da
     for i in range(len(n)):  # the cache (built in slices) holds the same inputs
         assert torch.equal(cached[i]["spatial"], with_history[i]["spatial"])
         assert torch.allclose(cached[i]["semantic"], with_history[i]["semantic"], atol=1 / 255)
+    # history=False reads such a file as if it had none (the ablation), from its own cache
+    own = MapWindows(hist, history=False)
+    assert with_history.has_history and not plain.has_history
+    own_cache = input_cache(hist, progress=False, history=False)
+    assert own_cache != cached.cache
+    for i in range(len(n)):
+        assert torch.equal(own[i]["spatial"], plain[i]["spatial"])
+        assert torch.equal(own[i]["semantic"], plain[i]["semantic"])
     sub = subset(hist, tmp_path / "sub.h5", 3, seed=1)
     pick = np.sort(np.random.default_rng(1).choice(6, 3, replace=False))
     with h5py.File(sub, "r") as s:
