@@ -84,9 +84,8 @@ class CollectConfig:
     max_path_steps: int = 50
     explore_paths: float = 0.2  # goal_paths: share of paths to a random free cell, not an object
     envs_per_house: int = 8  # goal_paths: agents driven at once in one world
-    history: bool = (
-        False  # goal_paths: also store the path's steps before the window (L2M's inputs)
-    )
+    # goal_paths: also drive and store the path's steps before each window (L2M's inputs)
+    history: bool = False
     shard: int = 0  # this job collects the houses i with i % num_shards == shard
     num_shards: int = 1
     rgb: bool = False

@@ -114,7 +114,7 @@ def test_bad_settings_are_refused_with_the_fix(env, message):
 def test_a_rerun_keeps_map_evaluations_newer_than_their_inputs(tmp_path):
     out = tmp_path / "out"
     shipped = ("baseline_paths", "best_paths", "baseline_30k", "baseline_30k_skip", "best_30k")
-    for name in (*shipped, "baseline_30k_more"):
+    for name in (*shipped, "baseline_30k_more", "best_30k_more"):
         f = f"weights/l2m_{name}/member0.pt"
         (out / f).parent.mkdir(parents=True, exist_ok=True)
         (out / f).write_bytes(b"")
@@ -133,15 +133,15 @@ def test_a_rerun_keeps_map_evaluations_newer_than_their_inputs(tmp_path):
     for _ in range(2):  # the second run keeps both evaluations
         proc = _script(**env)
         assert proc.returncode == 0, proc.stderr
-    assert len(calls()) == 6 and all("eval_mapper.py" in c for c in calls())
-    assert (out / "times.tsv").read_text().count("\t") == 6  # each command's wall time
+    assert len(calls()) == 7 and all("eval_mapper.py" in c for c in calls())
+    assert (out / "times.tsv").read_text().count("\t") == 7  # each command's wall time
     # a retrained member is newer than its evaluation: that one runs again
     os.utime(out / "weights/l2m_best_paths/member0.pt", (2e9, 2e9))
     assert _script(**env).returncode == 0
-    assert len(calls()) == 7 and "l2m_best_paths" in calls()[-1]
+    assert len(calls()) == 8 and "l2m_best_paths" in calls()[-1]
     # the segmenter's labels instead of the simulator's: every evaluation is made again
     assert _script(**env, MAP_SEGMENTATION="learned").returncode == 0
-    assert len(calls()) == 13 and all("segmentation=learned" in c for c in calls()[7:])
+    assert len(calls()) == 15 and all("segmentation=learned" in c for c in calls()[8:])
 
 
 def test_a_long_runs_records_are_committed_and_its_bulk_is_not():

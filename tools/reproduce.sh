@@ -92,8 +92,9 @@ B30K=$W/l2m_baseline_30k  # the baseline continued on all 30,000 training window
 B30KS=$W/l2m_baseline_30k_skip  # … with the observed skip's gains trained on top (an ablation)
 BEST30K=$W/l2m_best_30k  # the best configuration continued on the same 30,000 windows
 B30KM=$W/l2m_baseline_30k_more  # the 30k baseline, 650 more steps per member, lr annealed to 0
+BEST30KM=$W/l2m_best_30k_more  # the best configuration's 30k ensemble annealed the same way
 # the shipped ensembles the maps stage evaluates (table 4.2), in the report's order: name|weights
-ENSEMBLES=("baseline|$BASELINE" "best|$BEST" "baseline_30k|$B30K" "baseline_30k_skip|$B30KS" "best_30k|$BEST30K" "baseline_30k_more|$B30KM")
+ENSEMBLES=("baseline|$BASELINE" "best|$BEST" "baseline_30k|$B30K" "baseline_30k_skip|$B30KS" "best_30k|$BEST30K" "baseline_30k_more|$B30KM" "best_30k_more|$BEST30KM")
 SEGMENTER=$W/segmenter_paths.pt
 
 if has data; then
@@ -150,6 +151,9 @@ if has train; then
   # retrained 30k run, which ends its schedule, this is a warm restart instead
   # shellcheck disable=SC2086
   train_ensemble baseline_30k_more "$B30KM" $C30K init="$B30K" epochs=1 max_batches_per_epoch=650 lr=5e-4 warmup_steps=15
+  # the best configuration's 30k members annealed the same way (equal steps to the baseline's)
+  # shellcheck disable=SC2086
+  train_ensemble best_30k_more "$BEST30KM" $C30K +experiment=best init="$BEST30K" epochs=1 max_batches_per_epoch=650 lr=5e-4 warmup_steps=15
 fi
 
 if has sweeps; then
