@@ -823,6 +823,19 @@ def test_compare_maps_pairs_two_evaluations_of_the_same_windows(map_data, tmp_pa
     assert abs(fast["semantic_f1_l2m"]["a_minus_b"]["mean"]) < 0.02  # bf16: nearly the same maps
     with pytest.raises(ConfigError, match="different windows"):
         compare(CompareMapsConfig(a=outs["fp32"], b=outs["short"]))
+    # another file of the same windows (as one collected again with history=true) pairs only
+    # when asked to, and never with fewer windows
+    copy = tmp_path / "copy.h5"
+    shutil.copyfile(path, copy)
+    outs["copy"] = str(tmp_path / "copy.json")
+    evaluate(EvalConfig(checkpoints=str(tmp_path / "ens"), data=str(copy), output=outs["copy"]))
+    with pytest.raises(ConfigError, match="same_windows=true"):
+        compare(CompareMapsConfig(a=outs["copy"], b=outs["fp32"]))
+    paired = compare(CompareMapsConfig(a=outs["copy"], b=outs["fp32"], same_windows=True))
+    assert paired["semantic_f1_l2m"]["a_minus_b"]["mean"] == pytest.approx(0, abs=1e-12)
+    assert paired["data_b"] == str(path)
+    with pytest.raises(ConfigError, match="different windows"):
+        compare(CompareMapsConfig(a=outs["copy"], b=outs["short"], same_windows=True))
 
 
 def test_history_stores_the_steps_before_each_window_and_adds_their_views(map_data, tmp_path):

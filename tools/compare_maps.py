@@ -38,6 +38,10 @@ AUROCS = (
 class CompareMapsConfig:
     a: str = ""  # an eval_mapper output (eval.json; its _confusion.npz beside it)
     b: str = ""
+    # the two data files hold the same windows (one collected again with history=true: the
+    # same paths and ground truth, other inputs): accept two files whose windows and houses
+    # match; false (default): both must be one file
+    same_windows: bool = False
 
 
 ConfigStore.instance().store(name="compare_maps_schema", node=CompareMapsConfig)
@@ -57,13 +61,17 @@ def _load(path: str) -> tuple[dict, dict]:
 
 def run(cfg: CompareMapsConfig) -> dict:
     (ja, ca), (jb, cb) = _load(cfg.a), _load(cfg.b)
-    if not np.array_equal(ca["window"], cb["window"]) or ja["data"] != jb["data"]:
+    same = np.array_equal(ca["window"], cb["window"]) and np.array_equal(ca["house"], cb["house"])
+    if not same or (ja["data"] != jb["data"] and not cfg.same_windows):
         raise ConfigError(
             f"{cfg.a} and {cfg.b} were evaluated on different windows ({ja['data']}: "
             f"{len(ca['window'])}, {jb['data']}: {len(cb['window'])}); evaluate both on one file "
-            "with the same max_windows"
+            "with the same max_windows (or, for a file collected again with history=true, "
+            "same_windows=true)"
         )
     out: dict = {"a": cfg.a, "b": cfg.b, "data": ja["data"], "windows": int(len(ca["window"]))}
+    if ja["data"] != jb["data"]:
+        out["data_b"] = jb["data"]
     out["houses"] = int(len(np.unique(ca["house"])))
     for head in ("occupancy", "semantic"):
         for definition in ("l2m", "mjnav"):
