@@ -825,6 +825,11 @@ def test_compare_maps_pairs_two_evaluations_of_the_same_windows(map_data, tmp_pa
         compare(CompareMapsConfig(a=outs["fp32"], b=outs["short"]))
     # another file of the same windows (as one collected again with history=true) pairs only
     # when asked to, and never with fewer windows
+    linked = tmp_path / "linked.h5"  # the same file by another name pairs as it is
+    linked.symlink_to(path)
+    outs["linked"] = str(tmp_path / "linked.json")
+    evaluate(EvalConfig(checkpoints=str(tmp_path / "ens"), data=str(linked), output=outs["linked"]))
+    assert "data_b" not in compare(CompareMapsConfig(a=outs["linked"], b=outs["fp32"]))
     copy = tmp_path / "copy.h5"
     shutil.copyfile(path, copy)
     outs["copy"] = str(tmp_path / "copy.json")

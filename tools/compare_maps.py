@@ -59,10 +59,18 @@ def _load(path: str) -> tuple[dict, dict]:
         return json.loads(p.read_text()), {k: z[k] for k in z.files}
 
 
+def _same_file(a: str, b: str) -> bool:
+    """Two data paths as recorded (relative or absolute, through links) name one file."""
+    try:
+        return a == b or Path(a).resolve().samefile(Path(b).resolve())
+    except OSError:  # one of them is gone: only the names can tell
+        return False
+
+
 def run(cfg: CompareMapsConfig) -> dict:
     (ja, ca), (jb, cb) = _load(cfg.a), _load(cfg.b)
     same = np.array_equal(ca["window"], cb["window"]) and np.array_equal(ca["house"], cb["house"])
-    if not same or (ja["data"] != jb["data"] and not cfg.same_windows):
+    if not same or not (cfg.same_windows or _same_file(ja["data"], jb["data"])):
         raise ConfigError(
             f"{cfg.a} and {cfg.b} were evaluated on different windows ({ja['data']}: "
             f"{len(ca['window'])}, {jb['data']}: {len(cb['window'])}); evaluate both on one file "
@@ -70,7 +78,7 @@ def run(cfg: CompareMapsConfig) -> dict:
             "same_windows=true)"
         )
     out: dict = {"a": cfg.a, "b": cfg.b, "data": ja["data"], "windows": int(len(ca["window"]))}
-    if ja["data"] != jb["data"]:
+    if not _same_file(ja["data"], jb["data"]):
         out["data_b"] = jb["data"]
     out["houses"] = int(len(np.unique(ca["house"])))
     for head in ("occupancy", "semantic"):
