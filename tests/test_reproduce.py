@@ -120,6 +120,7 @@ def test_a_rerun_keeps_map_evaluations_newer_than_their_inputs(tmp_path):
         (out / f).write_bytes(b"")
     (out / "map_data").mkdir()
     (out / "map_data/val_paths.h5").write_bytes(b"")
+    (out / "map_data/val_paths_history.h5").write_bytes(b"")
     stub = tmp_path / "python"  # records its call and writes the output= file
     stub.write_text(
         '#!/bin/bash\necho "$*" >> "$CALLS"\n'
@@ -133,15 +134,18 @@ def test_a_rerun_keeps_map_evaluations_newer_than_their_inputs(tmp_path):
     for _ in range(2):  # the second run keeps both evaluations
         proc = _script(**env)
         assert proc.returncode == 0, proc.stderr
-    assert len(calls()) == 7 and all("eval_mapper.py" in c for c in calls())
-    assert (out / "times.tsv").read_text().count("\t") == 7  # each command's wall time
+    # seven ensembles, two of them also with L2M's inputs (the history file)
+    assert len(calls()) == 9 and all("eval_mapper.py" in c for c in calls())
+    assert sum("val_paths_history.h5" in c for c in calls()) == 2
+    assert (out / "times.tsv").read_text().count("\t") == 9  # each command's wall time
     # a retrained member is newer than its evaluation: that one runs again
     os.utime(out / "weights/l2m_best_paths/member0.pt", (2e9, 2e9))
     assert _script(**env).returncode == 0
-    assert len(calls()) == 8 and "l2m_best_paths" in calls()[-1]
+    assert len(calls()) == 10 and "l2m_best_paths" in calls()[-1]
     # the segmenter's labels instead of the simulator's: every evaluation is made again
     assert _script(**env, MAP_SEGMENTATION="learned").returncode == 0
-    assert len(calls()) == 15 and all("segmentation=learned" in c for c in calls()[8:])
+    # (the history evaluations use the simulator's labels whatever MAP_SEGMENTATION says: kept)
+    assert len(calls()) == 17 and all("segmentation=learned" in c for c in calls()[10:])
 
 
 def test_a_long_runs_records_are_committed_and_its_bulk_is_not():

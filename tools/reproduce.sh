@@ -85,6 +85,9 @@ fresh() {  # fresh OUT INPUT...: OUT exists and is newer than every INPUT (a rer
 
 DATA=$OUT/map_data
 VAL=$DATA/val_paths.h5
+# the same val windows with the path's steps before each stored (history=true): L2M's inputs,
+# which count every view since the path's start (docs/mapping.md)
+VALH=$DATA/val_paths_history.h5
 if [ "$TRAIN" = 1 ]; then W=$OUT/weights; else W=weights; fi
 BASELINE=$W/l2m_baseline_paths
 BEST=$W/l2m_best_paths
@@ -95,10 +98,13 @@ B30KM=$W/l2m_baseline_30k_more  # the 30k baseline, 650 more steps per member, l
 BEST30KM=$W/l2m_best_30k_more  # the best configuration's 30k ensemble annealed the same way
 # the shipped ensembles the maps stage evaluates (table 4.2), in the report's order: name|weights
 ENSEMBLES=("baseline|$BASELINE" "best|$BEST" "baseline_30k|$B30K" "baseline_30k_skip|$B30KS" "best_30k|$BEST30K" "baseline_30k_more|$B30KM" "best_30k_more|$BEST30KM")
+# … and those the maps stage also evaluates with L2M's inputs ($VALH, the simulator's labels)
+HISTORY_ENSEMBLES=("baseline_30k_more|$B30KM" "best_30k_more|$BEST30KM")
 SEGMENTER=$W/segmenter_paths.pt
 
 if has data; then
   run "$PY" tools/collect_map_data.py split=val num_houses=10 windows_per_house=300 rgb=true seed=1 progress=false output="$VAL"
+  run "$PY" tools/collect_map_data.py split=val num_houses=10 windows_per_house=300 history=true seed=1 progress=false output="$VALH"
   if [ "$TRAIN" = 1 ]; then
     run "$PY" tools/generate_houses.py split=train num_houses=300
     run "$PY" tools/collect_map_data.py split=train num_houses=300 windows_per_house=100 rgb=true seed=0 progress=false output="$DATA/train_paths.h5"
@@ -181,6 +187,15 @@ if has maps; then
       continue
     fi
     run "$PY" tools/eval_mapper.py checkpoints="$ck" data="$VAL" segmentation=$MAP_SEGMENTATION segmenter="$SEGMENTER" output="$ev"
+  done
+  for ensemble in "${HISTORY_ENSEMBLES[@]}"; do  # (no RGB stored: always the simulator's labels)
+    name=${ensemble%%|*} ck=${ensemble#*|}
+    ev=$OUT/mapper_eval/l2m_$name/eval_history.json
+    if fresh "$ev" "$ck"/member*.pt "$VALH"; then
+      log "kept $ev (newer than its inputs)"
+      continue
+    fi
+    run "$PY" tools/eval_mapper.py checkpoints="$ck" data="$VALH" segmentation=gt output="$ev"
   done
 fi
 
