@@ -15,9 +15,15 @@ mappers:
   L2M baseline, 30k windows + observed skip (ablation): ${runs}/mapper_eval/l2m_baseline_30k_skip/eval.json
   focal + λ + LSTM, 30k windows: ${runs}/mapper_eval/l2m_best_30k/eval.json
   L2M baseline, 30k windows + 650 steps (lr annealed): ${runs}/mapper_eval/l2m_baseline_30k_more/eval.json
+  focal + λ + LSTM, 30k windows + 650 steps (lr annealed): ${runs}/mapper_eval/l2m_best_30k_more/eval.json
+  # the same val windows with L2M's inputs: every view since the path's start (history=true)
+  L2M baseline, 30k + 650 steps, L2M's inputs (views since the path's start): ${runs}/mapper_eval/l2m_baseline_30k_more/eval_history.json
+  focal + λ + LSTM, 30k + 650 steps, L2M's inputs: ${runs}/mapper_eval/l2m_best_30k_more/eval_history.json
 # more (best configuration → its baseline) pairs on the same data and steps
 mapper_pairs:
   focal + λ + LSTM, 30k windows: L2M baseline, 30k windows
+  focal + λ + LSTM, 30k windows + 650 steps (lr annealed): L2M baseline, 30k windows + 650 steps (lr annealed)
+  "focal + λ + LSTM, 30k + 650 steps, L2M's inputs": "L2M baseline, 30k + 650 steps, L2M's inputs (views since the path's start)"
 # table 4.3's rows (reproduce.sh's nav stage); the first is the thesis's Multi-obj-L2M
 # counterpart (L2M's model: the CE/CE baseline)
 navigation:
