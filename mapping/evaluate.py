@@ -139,6 +139,7 @@ def run(cfg: EvalConfig) -> dict:
     houses = window_houses(cfg.data, data.indices)
     result = {
         "checkpoints": str(cfg.checkpoints),
+        "members": len(ens.members),  # (σ needs two or more: one member's σ is 0 everywhere)
         "data": str(cfg.data),
         "segmentation": cfg.segmentation,
         "history": bool(cfg.history and data.has_history),  # inputs counting stored history

@@ -405,7 +405,7 @@ def test_auroc_by_hand_and_evaluation_reports_every_figure(map_data, tmp_path):
     )
     run(cfg)
     result = evaluate(EvalConfig(checkpoints=str(tmp_path / "ens"), data=str(path)))
-    assert result["windows"] == 6
+    assert result["windows"] == 6 and result["members"] == 2
     assert (
         0 <= result["semantic"]["mean"]["f1"] <= 1
         and 0 <= result["occupancy"]["overall_accuracy"] <= 1

@@ -22,7 +22,7 @@ ConfigStore.instance().store(name="eval_mapper_schema", node=EvalConfig)
 @hydra.main(version_base="1.3", config_path="../conf", config_name="eval_mapper")
 def main(cfg: DictConfig) -> None:
     r = run_tool(run, cfg)
-    print(f"{r['windows']} windows from {r['houses']} houses")
+    print(f"{r['members']} members, {r['windows']} windows from {r['houses']} houses")
     print("| head | definition | Acc | IoU | F1 | classes averaged |\n|---|---|---|---|---|---|")
     for head in ("occupancy", "semantic"):
         m, l2m = r[head]["mean"], r[head]["l2m"]
