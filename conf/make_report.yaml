@@ -19,6 +19,7 @@ mappers:
   # the same val windows with L2M's inputs: every view since the path's start (history=true)
   L2M baseline, 30k + 650 steps, L2M's inputs (views since the path's start): ${runs}/mapper_eval/l2m_baseline_30k_more/eval_history.json
   focal + λ + LSTM, 30k + 650 steps, L2M's inputs: ${runs}/mapper_eval/l2m_best_30k_more/eval_history.json
+  L2M baseline trained on L2M's inputs (650 more steps, 12k windows), L2M's inputs: ${runs}/mapper_eval/l2m_baseline_history/eval_history.json
 # more (best configuration → its baseline) pairs on the same data and steps
 mapper_pairs:
   focal + λ + LSTM, 30k windows: L2M baseline, 30k windows

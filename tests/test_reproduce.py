@@ -114,7 +114,7 @@ def test_bad_settings_are_refused_with_the_fix(env, message):
 def test_a_rerun_keeps_map_evaluations_newer_than_their_inputs(tmp_path):
     out = tmp_path / "out"
     shipped = ("baseline_paths", "best_paths", "baseline_30k", "baseline_30k_skip", "best_30k")
-    for name in (*shipped, "baseline_30k_more", "best_30k_more"):
+    for name in (*shipped, "baseline_30k_more", "best_30k_more", "baseline_history"):
         f = f"weights/l2m_{name}/member0.pt"
         (out / f).parent.mkdir(parents=True, exist_ok=True)
         (out / f).write_bytes(b"")
@@ -134,18 +134,18 @@ def test_a_rerun_keeps_map_evaluations_newer_than_their_inputs(tmp_path):
     for _ in range(2):  # the second run keeps both evaluations
         proc = _script(**env)
         assert proc.returncode == 0, proc.stderr
-    # seven ensembles, two of them also with L2M's inputs (the history file)
-    assert len(calls()) == 9 and all("eval_mapper.py" in c for c in calls())
-    assert sum("val_paths_history.h5" in c for c in calls()) == 2
-    assert (out / "times.tsv").read_text().count("\t") == 9  # each command's wall time
+    # seven ensembles, and three with L2M's inputs (the history file)
+    assert len(calls()) == 10 and all("eval_mapper.py" in c for c in calls())
+    assert sum("val_paths_history.h5" in c for c in calls()) == 3
+    assert (out / "times.tsv").read_text().count("\t") == 10  # each command's wall time
     # a retrained member is newer than its evaluation: that one runs again
     os.utime(out / "weights/l2m_best_paths/member0.pt", (2e9, 2e9))
     assert _script(**env).returncode == 0
-    assert len(calls()) == 10 and "l2m_best_paths" in calls()[-1]
+    assert len(calls()) == 11 and "l2m_best_paths" in calls()[-1]
     # the segmenter's labels instead of the simulator's: every evaluation is made again
     assert _script(**env, MAP_SEGMENTATION="learned").returncode == 0
     # (the history evaluations use the simulator's labels whatever MAP_SEGMENTATION says: kept)
-    assert len(calls()) == 17 and all("segmentation=learned" in c for c in calls()[10:])
+    assert len(calls()) == 18 and all("segmentation=learned" in c for c in calls()[11:])
 
 
 def test_a_long_runs_records_are_committed_and_its_bulk_is_not():

@@ -96,10 +96,11 @@ B30KS=$W/l2m_baseline_30k_skip  # … with the observed skip's gains trained on 
 BEST30K=$W/l2m_best_30k  # the best configuration continued on the same 30,000 windows
 B30KM=$W/l2m_baseline_30k_more  # the 30k baseline, 650 more steps per member, lr annealed to 0
 BEST30KM=$W/l2m_best_30k_more  # the best configuration's 30k ensemble annealed the same way
+BHIST=$W/l2m_baseline_history  # the annealed baseline, 650 more steps on L2M's inputs (history)
 # the shipped ensembles the maps stage evaluates (table 4.2), in the report's order: name|weights
 ENSEMBLES=("baseline|$BASELINE" "best|$BEST" "baseline_30k|$B30K" "baseline_30k_skip|$B30KS" "best_30k|$BEST30K" "baseline_30k_more|$B30KM" "best_30k_more|$BEST30KM")
 # … and those the maps stage also evaluates with L2M's inputs ($VALH, the simulator's labels)
-HISTORY_ENSEMBLES=("baseline_30k_more|$B30KM" "best_30k_more|$BEST30KM")
+HISTORY_ENSEMBLES=("baseline_30k_more|$B30KM" "best_30k_more|$BEST30KM" "baseline_history|$BHIST")
 SEGMENTER=$W/segmenter_paths.pt
 
 if has data; then
@@ -110,6 +111,9 @@ if has data; then
     run "$PY" tools/collect_map_data.py split=train num_houses=300 windows_per_house=100 rgb=true seed=0 progress=false output="$DATA/train_paths.h5"
     run "$PY" tools/subset_map_data.py source="$DATA/train_paths.h5" windows=12000 seed=0 output="$DATA/train_paths_12k.h5"
     run "$PY" tools/subset_map_data.py source="$DATA/val_paths.h5" windows=300 seed=0 output="$DATA/val_paths_300.h5"
+    # 12k training windows with their paths' earlier steps (L2M's inputs), and 300 of $VALH
+    run "$PY" tools/collect_map_data.py split=train num_houses=300 windows_per_house=40 history=true seed=0 progress=false output="$DATA/train_paths_history_12k.h5"
+    run "$PY" tools/subset_map_data.py source="$VALH" windows=300 seed=0 output="$DATA/val_paths_history_300.h5"
   fi
 fi
 
@@ -132,7 +136,8 @@ if has train; then
       run "$PY" tools/train_mapper.py "$@" members=[2,3] output="$OUT/mapper/$name"
       wait "$a"
     fi
-    run "$PY" tools/eval_mapper.py checkpoints="$OUT/mapper/$name" data="$VAL" segmentation=gt output="$OUT/mapper_eval/train_$name.json"
+    # (EVAL_DATA=…: evaluate on another val file, e.g. $VALH for an ensemble of L2M's inputs)
+    run "$PY" tools/eval_mapper.py checkpoints="$OUT/mapper/$name" data="${EVAL_DATA:-$VAL}" segmentation=gt output="$OUT/mapper_eval/train_$name.json"
     run "$PY" tools/export_weights.py source="$OUT/mapper/$name" output="$dest" eval="$OUT/mapper_eval/train_$name.json"
   }
   C="data=$DATA/train_paths_12k.h5 val_data=$DATA/val_paths_300.h5 segmentation=gt recipe=cpu epochs=3 max_batches_per_epoch=290 num_threads=1 progress=false"
@@ -160,6 +165,11 @@ if has train; then
   # the best configuration's 30k members annealed the same way (equal steps to the baseline's)
   # shellcheck disable=SC2086
   train_ensemble best_30k_more "$BEST30KM" $C30K +experiment=best init="$BEST30K" epochs=1 max_batches_per_epoch=650 lr=5e-4 warmup_steps=15
+  # the annealed baseline, 650 more steps per member on 12k windows with L2M's inputs (every
+  # view since the path's start), evaluated with them (docs/mapping.md)
+  CH="data=$DATA/train_paths_history_12k.h5 val_data=$DATA/val_paths_history_300.h5 segmentation=gt recipe=cpu num_threads=1 progress=false"
+  # shellcheck disable=SC2086
+  EVAL_DATA=$VALH train_ensemble baseline_history "$BHIST" $CH init="$B30KM" epochs=1 max_batches_per_epoch=650 lr=5e-4 warmup_steps=15
 fi
 
 if has sweeps; then
