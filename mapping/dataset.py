@@ -352,8 +352,10 @@ class MapWindows(Dataset):
 
     @property
     def has_history(self) -> bool:
-        """Whether the file stores steps before its windows (``history=true`` collections)."""
-        return "history_len" in self._f()
+        """Whether the file stores steps before its windows (``history=true`` collections).
+        (A handle of its own: the lazy one must stay unopened until the loader's workers.)"""
+        with h5py.File(self.path, "r") as f:
+            return "history_len" in f
 
     def _f(self) -> h5py.File:
         if self._file is None:  # opened lazily: one handle per DataLoader worker
