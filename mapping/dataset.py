@@ -75,6 +75,25 @@ def _projection_config(attrs: dict, num_classes: int) -> ProjectionConfig:
     )
 
 
+def _frames(f: h5py.File, prefix: str, index, segmenter, path: Path):
+    """Depth (float32), labels (int64) and poses of the steps ``f[prefix + field][index]``
+    (``prefix`` "" for a window's steps, "history_" for those before it); the labels are the
+    segmenter's of the stored RGB when one is given, else the simulator's."""
+    depth = torch.from_numpy(f[prefix + "depth"][index].astype(np.float32))
+    if segmenter is not None:
+        if prefix + "rgb" not in f:
+            raise DatasetError(
+                f"{path} has no {'history ' if prefix else ''}RGB for the learned segmenter; "
+                "collect with rgb=true"
+            )
+        rgb = torch.from_numpy(f[prefix + "rgb"][index])
+        with torch.no_grad():
+            labels = segmenter.labels(rgb.reshape(-1, *rgb.shape[-3:])).view(*depth.shape)
+    else:
+        labels = torch.from_numpy(f[prefix + "semantic"][index].astype(np.int64))
+    return depth, labels, torch.from_numpy(f[prefix + "pose"][index])
+
+
 def _window_inputs(
     f: h5py.File,
     k: int | slice,
@@ -86,52 +105,24 @@ def _window_inputs(
 ) -> tuple[torch.Tensor, torch.Tensor]:
     """Accumulated projections (B, T, 3, S, S), (B, T, C, S, S) of window(s) ``k``; with
     ``history`` also over the steps the file stores before each window (if it does)."""
-    one = isinstance(k, int)
-    depth = torch.from_numpy(f["depth"][k].astype(np.float32))
-    if segmenter is not None:
-        if "rgb" not in f:
-            raise DatasetError(
-                f"{path} has no RGB for the learned segmenter; collect with rgb=true"
-            )
-        rgb = torch.from_numpy(f["rgb"][k])
-        with torch.no_grad():
-            labels = segmenter.labels(rgb.reshape(-1, *rgb.shape[-3:])).view(*depth.shape)
-    else:
-        labels = torch.from_numpy(f["semantic"][k].astype(np.int64))
-    poses = torch.from_numpy(f["pose"][k])
-    if one:
+    depth, labels, poses = _frames(f, "", k, segmenter, path)
+    if isinstance(k, int):
         depth, labels, poses = depth[None], labels[None], poses[None]
-    before = _history_frames(f, k, K, cfg, segmenter) if history and "history_len" in f else None
+    before = None
+    if history and "history_len" in f:
+        rows = [k] if isinstance(k, int) else range(*k.indices(f["history_len"].shape[0]))
+        before = [_history_frames(f, r, K, cfg, segmenter, path) for r in rows]
     return accumulated_projection(depth, K, labels, poses, cfg, before)
 
 
-def _history_frames(
-    f: h5py.File, k: int | slice, K: torch.Tensor, cfg: ProjectionConfig, segmenter
-) -> list[list[tuple]]:
-    """Per window of ``k``: the frames stored before it (``history=true`` files), as
-    :func:`accumulated_projection`'s ``history``."""
-    rows = [k] if isinstance(k, int) else range(*k.indices(f["history_len"].shape[0]))
-    out = []
-    for r in rows:
-        n = int(f["history_len"][r])
-        if n == 0:
-            out.append([])
-            continue
-        depth = torch.from_numpy(f["history_depth"][r, :n].astype(np.float32))
-        if segmenter is not None:
-            if "history_rgb" not in f:
-                raise DatasetError(
-                    f"{f.filename} has no history RGB for the learned segmenter; collect with rgb=true"
-                )
-            with torch.no_grad():
-                labels = segmenter.labels(torch.from_numpy(f["history_rgb"][r, :n]))
-            labels = labels.view(depth.shape)
-        else:
-            labels = torch.from_numpy(f["history_semantic"][r, :n].astype(np.int64))
-        poses = torch.from_numpy(f["history_pose"][r, :n])
-        frames = visible_points(depth, K, labels, cfg)
-        out.append([(*frames[j], poses[j]) for j in range(n)])
-    return out
+def _history_frames(f: h5py.File, r: int, K, cfg: ProjectionConfig, segmenter, path) -> list:
+    """Window ``r``'s stored steps before it (``history=true`` files) as
+    :func:`accumulated_projection`'s ``before``: (points, labels, pose) per step."""
+    n = int(f["history_len"][r])
+    if n == 0:
+        return []
+    depth, labels, poses = _frames(f, "history_", (r, slice(0, n)), segmenter, path)
+    return [(*pts, poses[j]) for j, pts in enumerate(visible_points(depth, K, labels, cfg))]
 
 
 def _segmenter_tag(segmenter: torch.nn.Module | None) -> str:

@@ -114,13 +114,10 @@ def run(cfg: EvalConfig) -> dict:
         windows_s.append(confusion_per_window(sem_p, sem_t, n_cls))
         unobserved = (batch["spatial"][:, :, UNKNOWN] > 0.5).numpy()
         windows_o_copy.append(confusion_per_window(batch["spatial"].argmax(2).numpy(), occ_t, 3))
-        hidden_o = np.where(unobserved, occ_t, 3)
-        windows_o_unobs.append(confusion_per_window(occ_p, hidden_o, 4)[:, :3, :3])
+        windows_o_unobs.append(confusion_per_window(occ_p, occ_t, 3, unobserved))
         copied = batch["semantic"].argmax(2).numpy()  # copying the projection: its top class
-        # unobserved cells only: observed ones go to an extra class that is dropped after
-        hidden = np.where(unobserved, sem_t, n_cls)
-        windows_unobs.append(confusion_per_window(sem_p, hidden, n_cls + 1)[:, :n_cls, :n_cls])
-        windows_copy.append(confusion_per_window(copied, hidden, n_cls + 1)[:, :n_cls, :n_cls])
+        windows_unobs.append(confusion_per_window(sem_p, sem_t, n_cls, unobserved))
+        windows_copy.append(confusion_per_window(copied, sem_t, n_cls, unobserved))
         var = out["semantic_var"].gather(2, torch.from_numpy(sem_p).unsqueeze(2)).squeeze(2).numpy()
         sd = np.sqrt(var)
         sigma.append(sd.ravel())

@@ -46,8 +46,14 @@ def confusion(
     )
 
 
-def confusion_per_window(pred: np.ndarray, target: np.ndarray, num_classes: int) -> np.ndarray:
-    """(B, C, C) counts per window of (B, …) label arrays, rows = truth."""
+def confusion_per_window(
+    pred: np.ndarray, target: np.ndarray, num_classes: int, mask: np.ndarray | None = None
+) -> np.ndarray:
+    """(B, C, C) counts per window of (B, …) label arrays, rows = truth; with ``mask`` (like
+    ``target``) only the cells where it is true count."""
+    if mask is not None:  # the other cells go to an extra truth class, dropped after
+        full = confusion_per_window(pred, np.where(mask, target, num_classes), num_classes + 1)
+        return full[:, :num_classes, :num_classes]
     b = pred.shape[0]
     flat = (
         np.arange(b)[:, None] * num_classes**2

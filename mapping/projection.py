@@ -136,11 +136,11 @@ def accumulated_projection(
     labels: torch.Tensor | None,
     poses: torch.Tensor,
     cfg: ProjectionConfig,
-    history: list[list[tuple]] | None = None,
+    before: list[list[tuple]] | None = None,
 ) -> tuple[torch.Tensor, torch.Tensor]:
     """L2M's ``get_acc_proj_grid``: for a window (B, T, H, W) of frames and poses (B, T, 3), the
     projection at each step t accumulated over steps 0..t, in the egocentric frame of step t.
-    ``history``: per window, frames seen before it (:func:`visible_points`' (points, labels)
+    ``before``: per window, the frames seen before it (:func:`visible_points`' (points, labels)
     and the pose, in order), which every step accumulates too — L2M's inputs count every view
     since the path's start.
 
@@ -160,7 +160,7 @@ def accumulated_projection(
     steps = [
         projection_of_windows(
             [
-                (history[a] if history else [])
+                (before[a] if before else [])
                 + [(*frames[k][a], poses[a, k]) for k in range(now + 1)]
                 for a in range(b)
             ],

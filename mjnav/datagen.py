@@ -267,27 +267,28 @@ class GoalPaths:
         )
 
 
-def _datasets(f: h5py.File, cfg: CollectConfig, h: int, w: int) -> None:
-    t, s = cfg.window, cfg.crop_size
-    specs = {
-        "depth": ((t, h, w), np.float16),
-        "semantic": ((t, h, w), np.uint8),
-        "pose": ((t, 3), np.float32),
-        "gt_semantic": ((t, s, s), np.uint8),
-        "gt_occupancy": ((t, s, s), np.uint8),
+def _step_fields(cfg: CollectConfig) -> dict[str, tuple[tuple, type]]:
+    """Shape and dtype of one step of each observation field a window (and its history)
+    records."""
+    h, w = cfg.sim.agent.height, cfg.sim.agent.width
+    fields = {
+        "depth": ((h, w), np.float16),
+        "semantic": ((h, w), np.uint8),
+        "pose": ((3,), np.float32),
     }
     if cfg.rgb:
-        specs["rgb"] = ((t, h, w, 3), np.uint8)
+        fields["rgb"] = ((h, w, 3), np.uint8)
+    return fields
+
+
+def _datasets(f: h5py.File, cfg: CollectConfig) -> None:
+    t, s, steps = cfg.window, cfg.crop_size, _step_fields(cfg)
+    specs = {k: ((t, *shape), dtype) for k, (shape, dtype) in steps.items()}
+    specs |= {"gt_semantic": ((t, s, s), np.uint8), "gt_occupancy": ((t, s, s), np.uint8)}
     if cfg.history:
         n = history_slots(cfg)
-        specs |= {
-            "history_depth": ((n, h, w), np.float16),
-            "history_semantic": ((n, h, w), np.uint8),
-            "history_pose": ((n, 3), np.float32),
-            "history_len": ((), np.int16),
-        }
-        if cfg.rgb:
-            specs["history_rgb"] = ((n, h, w, 3), np.uint8)
+        specs |= {f"history_{k}": ((n, *shape), dtype) for k, (shape, dtype) in steps.items()}
+        specs["history_len"] = ((), np.int16)
     for name, (shape, dtype) in specs.items():
         if name not in f:
             f.create_dataset(
@@ -392,59 +393,48 @@ def _collect_goal_paths(
             chunk = plans[a : a + n_env]
             idx = list(range(len(chunk)))
             seeds = [int(rng.integers(1 << 31)) for _ in idx]
-            if cfg.history:
-                _drive_histories(env, bundle, chunk, seeds, n_env, cfg, out)
-            obs, info = env.reset(
-                seed=seeds, options={"indices": idx, "poses": np.stack([p[0] for p in chunk])}
-            )
-            windows = [{k: [] for k in FIELDS} for _ in chunk]
-            for t in range(cfg.window):
-                for j, w in enumerate(windows):
-                    _record(w, bundle, obs, info["pose"][j].copy(), j, cfg)
-                if t + 1 < cfg.window:
-                    actions = np.zeros(n_env, dtype=np.int64)  # idle envs stop (no move)
-                    actions[: len(chunk)] = [p[1][t] for p in chunk]
-                    obs, _, _, _, info = env.step(actions)
-            for w in windows:
+            if cfg.history:  # the path's steps before each window, in a reset of their own
+                before = _drive(env, bundle, [(p[2], p[3]) for p in chunk], seeds, cfg, gt=False)
+                _append_histories(out, before, cfg)
+            for w in _drive(env, bundle, [(p[0], p[1]) for p in chunk], seeds, cfg):
                 _stack_into(out, w)
     finally:
         env.close()
     return {k: np.stack(v) for k, v in out.items() if v}
 
 
-def _drive_histories(env, bundle, chunk, seeds, n_env, cfg, out: dict[str, list]) -> None:
-    """The steps before each window of ``chunk`` on its path, driven from the path's first pose
-    (the same seeds as the windows' own reset), appended to ``out``'s history fields padded to
-    :func:`history_slots` steps."""
-    idx = list(range(len(chunk)))
-    lengths = [len(p[3]) for p in chunk]  # a window at step s of its path has s steps before it
-    records = [{k: [] for k in FIELDS} for _ in chunk]
-    if max(lengths):
-        obs, info = env.reset(
-            seed=seeds, options={"indices": idx, "poses": np.stack([p[2] for p in chunk])}
-        )
-        for t in range(max(lengths)):
-            for j, rec in enumerate(records):
-                if t < lengths[j]:
-                    _record(rec, bundle, obs, info["pose"][j].copy(), j, cfg, gt=False)
-            if t + 1 < max(lengths):
-                actions = np.zeros(n_env, dtype=np.int64)  # envs whose history ended stop
-                actions[: len(chunk)] = [p[3][t] if t < len(p[3]) else 0 for p in chunk]
-                obs, _, _, _, info = env.step(actions)
-    n, agent = history_slots(cfg), cfg.sim.agent
-    shapes = {
-        "depth": ((agent.height, agent.width), np.float16),
-        "semantic": ((agent.height, agent.width), np.uint8),
-        "pose": ((3,), np.float32),
-        "rgb": ((agent.height, agent.width, 3), np.uint8),
-    }
-    for rec, length in zip(records, lengths, strict=True):
-        for k, (shape, dtype) in shapes.items():
-            if k == "rgb" and not cfg.rgb:
-                continue
+def _drive(env, bundle, plans, seeds, cfg, gt: bool = True) -> list[dict[str, list]]:
+    """Drive ``plans`` — (first pose, actions) per env, ``len(actions) + 1`` steps each — at once
+    from a reset with ``seeds``; each env's recorded steps (:func:`_record`). Envs whose plan
+    has ended stop (no move) while the others go on."""
+    lengths = [len(acts) + 1 for _, acts in plans]
+    records = [{k: [] for k in FIELDS} for _ in plans]
+    idx = list(range(len(plans)))
+    obs, info = env.reset(
+        seed=seeds, options={"indices": idx, "poses": np.stack([first for first, _ in plans])}
+    )
+    for t in range(max(lengths)):
+        for j, rec in enumerate(records):
+            if t < lengths[j]:
+                _record(rec, bundle, obs, info["pose"][j].copy(), j, cfg, gt=gt)
+        if t + 1 < max(lengths):
+            actions = np.zeros(env.num_envs, dtype=np.int64)  # idle envs stop (no move)
+            actions[: len(plans)] = [acts[t] if t < len(acts) else 0 for _, acts in plans]
+            obs, _, _, _, info = env.step(actions)
+    return records
+
+
+def _append_histories(out: dict[str, list], records: list[dict[str, list]], cfg) -> None:
+    """Each window's history steps (``records``, driven from its path's first pose up to the
+    window's) into ``out``'s history fields, padded to :func:`history_slots` steps."""
+    n = history_slots(cfg)
+    for rec in records:
+        # the drive's last step is the window's first pose, recorded with the window itself
+        length = len(rec["pose"]) - 1
+        for k, (shape, dtype) in _step_fields(cfg).items():
             padded = np.zeros((n, *shape), dtype)
             if length:
-                padded[:length] = np.stack(rec[k])
+                padded[:length] = np.stack(rec[k][:length])
             out[f"history_{k}"].append(padded)
         out["history_len"].append(np.int16(length))
 
@@ -553,7 +543,7 @@ def _houses_done(out: Path) -> set[str]:
 def _write_header(f: h5py.File, cfg: CollectConfig) -> None:
     """The datasets (if new) and attributes of a map-data file."""
     agent = cfg.sim.agent
-    _datasets(f, cfg, agent.height, agent.width)
+    _datasets(f, cfg)
     f.attrs.update(
         {
             "format": FORMAT,

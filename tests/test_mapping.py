@@ -434,6 +434,10 @@ def test_per_window_confusions_add_up_and_a_grouped_statistic_pools_them():
     assert per.shape == (5, 27, 27)
     np.testing.assert_array_equal(per.sum(0), confusion(pred, truth, 27))
     np.testing.assert_array_equal(per[2], confusion(pred[2], truth[2], 27))
+    mask = rng.random(truth.shape) < 0.3  # only those cells count
+    masked = confusion_per_window(pred, truth, 27, mask)
+    assert masked.shape == (5, 27, 27) and masked.sum() == mask.sum()
+    np.testing.assert_array_equal(masked[1], confusion(pred[1][mask[1]], truth[1][mask[1]], 27))
     stat = grouped_metric(per, np.array([0, 0, 1, 1, 2]))  # windows of three houses
     assert stat.num_units == 3
     assert stat(np.array([0, 1, 2]))[0] == pytest.approx(l2m_metrics(per.sum(0))["f1"])

@@ -70,7 +70,8 @@ def _same_file(a: str, b: str) -> bool:
 def run(cfg: CompareMapsConfig) -> dict:
     (ja, ca), (jb, cb) = _load(cfg.a), _load(cfg.b)
     same = np.array_equal(ca["window"], cb["window"]) and np.array_equal(ca["house"], cb["house"])
-    if not same or not (cfg.same_windows or _same_file(ja["data"], jb["data"])):
+    one_file = _same_file(ja["data"], jb["data"])
+    if not same or not (cfg.same_windows or one_file):
         raise ConfigError(
             f"{cfg.a} and {cfg.b} were evaluated on different windows ({ja['data']}: "
             f"{len(ca['window'])}, {jb['data']}: {len(cb['window'])}); evaluate both on one file "
@@ -78,7 +79,7 @@ def run(cfg: CompareMapsConfig) -> dict:
             "same_windows=true)"
         )
     out: dict = {"a": cfg.a, "b": cfg.b, "data": ja["data"], "windows": int(len(ca["window"]))}
-    if not _same_file(ja["data"], jb["data"]):
+    if not one_file:
         out["data_b"] = jb["data"]
     out["houses"] = int(len(np.unique(ca["house"])))
     for head in ("occupancy", "semantic"):
