@@ -7,7 +7,10 @@ window's steps 0..k and the LSTM state is the one carried from the window's firs
 restart with the next window. The global maps keep the memory across windows.
 
 Without an ensemble (``ensemble=None``) the maps hold the projection alone — the frontier
-baseline's map, with no prediction beyond what the camera saw.
+baseline's map, with no prediction beyond what the camera saw. A ``predictor`` takes the
+ensemble's place with crops of its own at the same steps, registered and fused the same way, σ
+= 0 — the ground truth's crop at the pose bounds what any predictor can add
+(:class:`policy.maps.PerfectMaps`).
 
 All agents of a step are processed together: one back-projection, one re-binning of every
 window's points (:func:`~mapping.projection.projection_of_windows`), one ensemble call and one
@@ -19,6 +22,7 @@ registration into the global maps (:func:`~mapping.global_map.update_many`). Wit
 from __future__ import annotations
 
 import copy
+from typing import Protocol
 
 import torch
 
@@ -31,6 +35,17 @@ from mapping.projection import (
     projection_of_windows,
     visible_points,
 )
+
+
+class Predictor(Protocol):
+    """What takes the ensemble's place (``OnlineMapper(predictor=…)``): for the agents (batch
+    indices) predicting this step and their poses (A, 3), egocentric crops of spatial-class
+    probabilities (A, 3, S, S) and class probabilities (A, C, S, S) as :mod:`mapping.projection`
+    lays crops out (``proj.size``, ``proj.cell_m``)."""
+
+    def __call__(
+        self, agents: list[int], poses: torch.Tensor, proj: ProjectionConfig
+    ) -> tuple[torch.Tensor, torch.Tensor]: ...
 
 
 def _map_tree(fn, tree):
@@ -119,12 +134,16 @@ class OnlineMapper:
         evidence_range_m: float = 4.0,
         precision: str = "fp32",
         prediction_points: float | None = None,
+        predictor: Predictor | None = None,
     ):
         if predict_every < 1:
             raise ValueError(f"mapping.predict_every={predict_every} must be >= 1")
         inference_precision(precision)  # refuses an unknown name now, not at the first step
         self.precision = precision
+        if ensemble is not None and predictor is not None:
+            raise ValueError("OnlineMapper: an ensemble or a predictor, not both")
         self.batch, self.proj, self.ensemble, self.window = batch, proj, ensemble, window
+        self.predictor = predictor
         self.predict_every, self.micro_batch = predict_every, micro_batch
         self._steps = [0] * batch  # steps of each agent's episode so far
         self.K = torch.as_tensor(K, dtype=torch.float32)
@@ -212,7 +231,8 @@ class OnlineMapper:
             box = self.counts[i].add(*visible[j], poses[j])
             if self._revised[i] is not None:
                 self._revised[i].mark(box)
-        rows = [j for j, i in enumerate(agents) if self.ensemble is None or self._predicts(i)]
+        predicts = self.ensemble is not None or self.predictor is not None
+        rows = [j for j, i in enumerate(agents) if not predicts or self._predicts(i)]
         for i in agents:
             self._steps[i] += 1
         if not rows:
@@ -241,6 +261,9 @@ class OnlineMapper:
                     for m, s in enumerate(new)
                 ]
             occ, sem, var = out["occupancy"], out["semantic"], out["semantic_var"]
+        elif self.predictor is not None:
+            occ, sem = self.predictor(agents, poses, self.proj)
+            var = torch.zeros_like(sem)
         else:  # the projection alone: uniform (no evidence) where nothing was observed; one
             # observation of a class gives it ≈ 0.5 (several agreeing ones are needed to pass the
             # stop threshold: a single mislabelled frame should not stop the agent)

@@ -19,6 +19,8 @@ from __future__ import annotations
 import re
 import warnings
 
+import numpy as np
+
 from mjnav.errors import MjnavError
 
 CATEGORIES: tuple[str, ...] = (
@@ -362,3 +364,14 @@ def resolve_category_or_other(name: str, extra: dict[str, str] | None = None) ->
         warnings.warn(f"unknown object name '{name}': mapped to 'other'", stacklevel=2)
         return "other"
     return category
+
+
+def occupancy_crop(semantic: np.ndarray) -> np.ndarray:
+    """Spatial classes of a semantic crop (the ground truth of L2M's occupancy map): void →
+    unknown (0), free-space → free (2), every other category → occupied (1)."""
+    semantic = np.asarray(semantic)
+    out = np.ones(semantic.shape, dtype=np.uint8)
+    out[semantic == FREE_SPACE] = 2
+    out[semantic == VOID] = 0
+    return out
+

@@ -44,7 +44,7 @@ import h5py
 import numpy as np
 from tqdm import tqdm
 
-from mjnav.categories import FREE_SPACE, NUM_CATEGORIES, VOID
+from mjnav.categories import NUM_CATEGORIES, VOID, occupancy_crop
 from mjnav.errors import ConfigError
 from mjnav.geometry import (
     MOVE_FORWARD,
@@ -97,27 +97,9 @@ class CollectConfig:
 
 def semantic_crop(bundle: SceneBundle, pose: np.ndarray, size: int, cell_m: float) -> np.ndarray:
     """(S, S) categories of the bundle's semantic grid around ``pose``, agent at the centre
-    facing up; void outside the grid."""
-    spec, grid = bundle.sem_spec, bundle.semantic
-    offs = (np.arange(size) + 0.5 - size / 2) * cell_m
-    rows, cols = np.meshgrid(offs, offs, indexing="ij")
-    fwd, left = -rows, -cols
-    c, s = np.cos(pose[2]), np.sin(pose[2])
-    x, y = pose[0] + c * fwd - s * left, pose[1] + s * fwd + c * left
-    gc = np.floor((x - spec.origin[0]) / spec.cell_m).astype(int)
-    gr = np.floor((y - spec.origin[1]) / spec.cell_m).astype(int)
-    inside = (gr >= 0) & (gr < grid.shape[0]) & (gc >= 0) & (gc < grid.shape[1])
-    out = np.full((size, size), VOID, dtype=np.uint8)
-    out[inside] = grid[gr[inside], gc[inside]]
-    return out
-
-
-def occupancy_crop(semantic: np.ndarray) -> np.ndarray:
-    """Spatial classes of a semantic crop: void → unknown (0), free-space → free (2), else 1."""
-    out = np.ones(semantic.shape, dtype=np.uint8)
-    out[semantic == FREE_SPACE] = 2
-    out[semantic == VOID] = 0
-    return out
+    facing up; void outside the grid (:meth:`~mjnav.geometry.GridFrame.egocentric_crop`)."""
+    grid = np.asarray(bundle.semantic, dtype=np.uint8)
+    return bundle.sem_spec.egocentric_crop(grid, pose, size, cell_m, VOID)
 
 
 class PathFollower:

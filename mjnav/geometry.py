@@ -70,6 +70,24 @@ class GridFrame:
         gx, gy = np.meshgrid(xs, ys)
         return np.stack([gx, gy], -1)
 
+    def egocentric_crop(
+        self, grid: np.ndarray, pose: np.ndarray, size: int, cell_m: float, fill: int
+    ) -> np.ndarray:
+        """(S, S) values of ``grid`` (on this frame) around ``pose`` (x, y, yaw): the agent at
+        the crop's centre facing up (row 0 ahead, column 0 to its left), ``cell_m`` per crop
+        cell, nearest cell; ``fill`` outside the grid. The training labels' crop (L2M's)."""
+        offs = (np.arange(size) + 0.5 - size / 2) * cell_m
+        rows, cols = np.meshgrid(offs, offs, indexing="ij")
+        fwd, left = -rows, -cols
+        c, s = np.cos(pose[2]), np.sin(pose[2])
+        x, y = pose[0] + c * fwd - s * left, pose[1] + s * fwd + c * left
+        gc = np.floor((x - self.origin[0]) / self.cell_m).astype(int)
+        gr = np.floor((y - self.origin[1]) / self.cell_m).astype(int)
+        inside = (gr >= 0) & (gr < grid.shape[0]) & (gc >= 0) & (gc < grid.shape[1])
+        out = np.full((size, size), fill, dtype=grid.dtype)
+        out[inside] = grid[gr[inside], gc[inside]]
+        return out
+
     def same_as(self, other: GridFrame) -> bool:
         return (
             self.cell_m == other.cell_m

@@ -27,6 +27,9 @@ from scipy import ndimage
 from mjnav.geometry import fmm_distance, wrap_angle
 
 LEGS = ("geodesic", "euclidean")
+# what a candidate scores: the upper confidence bound μ + α1σ (eq. 2.7; α1 = 0: the mean
+# alone), or σ alone (exploration by the ensemble's uncertainty, an ablation)
+OBJECTIVES = ("ucb", "sigma")
 
 
 class PolicyConfigError(ValueError):
@@ -38,7 +41,8 @@ class GoalConfig:
     """Schema of ``conf/policy/goals.yaml`` (L2M's defaults where the thesis gives none)."""
 
     alpha0: float = 2.0  # > 1: later nodes of a path count less
-    alpha1: float = 0.1  # weight of σ in the upper confidence bound
+    alpha1: float = 0.1  # weight of σ in the upper confidence bound (0: the mean alone)
+    objective: str = "ucb"  # ucb: μ + α1σ; sigma: σ alone (OBJECTIVES)
     alpha2: float = 0.01  # weight of the Euclidean leg length (per cell)
     k: int = 3  # candidate locations per class
     min_score: float = 0.0  # candidates below this UCB are ignored
@@ -63,7 +67,17 @@ class GoalConfig:
     # that predicts its prior everywhere: 1/27 ≈ 0.04) the agent explores the nearest frontier
     explore_below: float = 0.15
 
+    def value(self, mu, sigma):
+        """A candidate's (or a map's, elementwise) score by ``objective``: μ + α1σ, or σ."""
+        return sigma if self.objective == "sigma" else ucb_map(mu, sigma, self.alpha1)
+
     def validate(self) -> None:
+        if self.objective not in OBJECTIVES:
+            raise PolicyConfigError(
+                f"policy.goals.objective={self.objective!r}: use one of {', '.join(OBJECTIVES)}"
+            )
+        if self.alpha1 < 0:
+            raise PolicyConfigError(f"policy.goals.alpha1={self.alpha1} must be >= 0")
         if self.legs not in LEGS:
             raise PolicyConfigError(
                 f"policy.goals.legs={self.legs!r}: use one of {', '.join(LEGS)}"
@@ -86,9 +100,6 @@ class Candidate:
     # near it, hysteresis recognises it again); None: the cell alone
     cells: np.ndarray | None = field(default=None, repr=False)
     score: float = 0.0  # its best cell's μ + α1σ (the ranking)
-
-    def ucb(self, alpha1: float) -> float:
-        return self.mu + alpha1 * self.sigma
 
 
 def ucb_map(mu: np.ndarray, sigma: np.ndarray, alpha1: float) -> np.ndarray:
@@ -323,12 +334,12 @@ def geodesic_paths(
         path = [c for c, _ in best_perm]
         if cfg.discount_legs:  # eq. 3.3 as written: later legs count less
             score = sum(
-                cfg.alpha0 ** (-j) * (c.ucb(cfg.alpha1) - cfg.alpha2 * d / travel.cell_m)
+                cfg.alpha0 ** (-j) * (cfg.value(c.mu, c.sigma) - cfg.alpha2 * d / travel.cell_m)
                 for j, (c, d) in enumerate(zip(path, legs, strict=True))
             )
         else:  # the route is walked whatever the map's confidence: its length in full
             score = (
-                sum(cfg.alpha0 ** (-j) * c.ucb(cfg.alpha1) for j, c in enumerate(path))
+                sum(cfg.alpha0 ** (-j) * cfg.value(c.mu, c.sigma) for j, c in enumerate(path))
                 - cfg.alpha2 * best_len / travel.cell_m
             )
         out.append((float(score), float(best_len), path))
@@ -377,7 +388,7 @@ def path_score(start: np.ndarray, path: list[Candidate], cfg: GoalConfig) -> flo
     for j, c in enumerate(path, start=1):
         here = np.asarray(c.cell, float)
         total += cfg.alpha0 ** (-(j - 1)) * (
-            c.ucb(cfg.alpha1) - cfg.alpha2 * np.linalg.norm(here - prev)
+            cfg.value(c.mu, c.sigma) - cfg.alpha2 * np.linalg.norm(here - prev)
         )
         prev = here
     return float(total)
@@ -391,7 +402,7 @@ def _per_class(mu, sigma, targets, cfg, k, exclude=()):
         [
             cand
             for cand in instances(
-                ucb_map(mu[c], sigma[c], cfg.alpha1), mu[c], sigma[c], c, floor, cfg.relative_score
+                cfg.value(mu[c], sigma[c]), mu[c], sigma[c], c, floor, cfg.relative_score
             )
             if not any(_same_instance(x, cand) for x in exclude)
         ][:k]
@@ -453,7 +464,7 @@ def select_greedy(
     best, best_score = [], -np.inf
     for cands in _per_class(mu, sigma, targets, cfg, cfg.k):
         for cand in cands:
-            s = cand.ucb(cfg.alpha1) - cfg.alpha2 * float(
+            s = cfg.value(cand.mu, cand.sigma) - cfg.alpha2 * float(
                 np.linalg.norm(np.subtract(cand.cell, start))
             )
             if s > best_score:

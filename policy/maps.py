@@ -8,6 +8,8 @@ standard deviation (or None), the free space the planner may use, and the cells 
 the true, finer navigation grid; projection-only maps explore frontiers.
 
     L2MMaps          the L2M ensemble online (mapping.online.OnlineMapper) — the thesis's method
+    PerfectMaps      L2M with a perfect predictor: the ground truth's crop at the pose in the
+                     ensemble's place (same windows, registration, fusion; σ = 0) — its ceiling
     ProjectionMaps   the depth/label projection alone, no prediction — the frontier baseline
     TrueMaps         the ground-truth semantic map and navigation grid — the oracle baseline
 
@@ -24,7 +26,7 @@ import torch
 from mapping.evidence import check_prediction_points
 from mapping.online import OnlineMapper
 from mapping.projection import OCCUPIED, ProjectionConfig
-from mjnav.categories import CATEGORY_ID, FREE_SPACE, NUM_CATEGORIES
+from mjnav.categories import CATEGORY_ID, FREE_SPACE, NUM_CATEGORIES, VOID, occupancy_crop
 from mjnav.geometry import GridFrame
 from policy.agent import AgentConfig, MapView, MultiObjectAgent
 
@@ -52,6 +54,9 @@ class HouseTruth:
     # (H', W') bool: free space on ``nav_frame`` (``map_free`` at the finer cells, with every
     # navigable cell): distances to objects are measured through it; None where grids do not nest
     nav_space: np.ndarray | None = None
+    # (H, W) uint8: the bundle's top-down semantic grid on ``frame`` (the training labels' crops
+    # come from it: mjnav.datagen.semantic_crop)
+    semantic: np.ndarray | None = None
 
     @classmethod
     def from_bundle(cls, bundle) -> HouseTruth:
@@ -84,7 +89,7 @@ class HouseTruth:
             up = np.repeat(np.repeat(free, k, 0), k, 1)
             if up.shape[0] >= nav.shape[0] and up.shape[1] >= nav.shape[1]:
                 space = up[: nav.shape[0], : nav.shape[1]] | nav
-        return cls(bundle.sem_spec, mu, nav, bundle.nav_spec, free, passable_, space)
+        return cls(bundle.sem_spec, mu, nav, bundle.nav_spec, free, passable_, space, sem)
 
 
 def pooled(fine: np.ndarray, fine_frame: GridFrame, frame: GridFrame) -> np.ndarray | None:
@@ -149,8 +154,10 @@ class _OnlineMaps(MapSource):
         predict_every: int = 1,
         precision: str = "fp32",
         prediction_points: float | None = None,
+        predictor=None,
     ):
         self.proj, self.ensemble, self.segmenter = proj, ensemble, segmenter
+        self.predictor = predictor  # mapping.online.Predictor in the ensemble's place, or None
         self.predict_every, self.precision = predict_every, precision
         # where the agent observed labelled points, μ is revised by them, the map's μ weighted
         # as this many points (mapping.online.OnlineMapper.mu); None: μ as fused
@@ -169,6 +176,7 @@ class _OnlineMaps(MapSource):
             predict_every=self.predict_every,
             precision=self.precision,
             prediction_points=self.prediction_points,
+            predictor=self.predictor,
         )
 
     def reset(self, i: int, truth: HouseTruth) -> None:
@@ -212,6 +220,60 @@ class L2MMaps(_OnlineMaps):
         if ensemble is None:
             raise ValueError("L2MMaps needs an ensemble (ProjectionMaps is the map without one)")
         super().__init__(proj, ensemble, segmenter, prediction_points=prediction_points, **kw)
+
+
+class PerfectMaps(_OnlineMaps):
+    """L2M with a perfect predictor: at the steps the ensemble would predict, the ground truth's
+    egocentric crop at the agent's pose (the training labels' definition,
+    :func:`mjnav.datagen.semantic_crop`, and its spatial classes) takes the ensemble's output —
+    one-hot, σ = 0 — registered and fused into the global maps exactly as L2M's. Everything
+    else (the segmenter's labels, the revision of μ by them, the agent, the stop) is L2M's: the
+    row bounds what any predictor of L2M's 64 × 64 crop could add in this architecture."""
+
+    name = "l2m_perfect"
+
+    def __init__(
+        self,
+        proj: ProjectionConfig,
+        segmenter=None,
+        prediction_points: float | None = PREDICTION_POINTS,
+        **kw,
+    ):
+        super().__init__(
+            proj, None, segmenter, prediction_points=prediction_points, predictor=self.crops, **kw
+        )
+        self.truths: list[HouseTruth | None] = []
+
+    def open(self, capacity: int, K: np.ndarray) -> None:
+        self.truths = [None] * capacity
+        super().open(capacity, K)
+
+    def reset(self, i: int, truth: HouseTruth) -> None:
+        if truth.semantic is None:
+            raise ValueError("PerfectMaps needs the house's semantic grid (HouseTruth.semantic)")
+        self.truths[i] = truth
+        super().reset(i, truth)
+
+    def copy(self, src: int, dst: int) -> None:
+        self.truths[dst] = self.truths[src]
+        super().copy(src, dst)
+
+    def crop(self, i: int, pose: np.ndarray, proj: ProjectionConfig) -> np.ndarray:
+        """(S, S) ground-truth categories around ``pose`` in agent ``i``'s house."""
+        t = self.truths[i]
+        return t.frame.egocentric_crop(t.semantic, pose, proj.size, proj.cell_m, VOID)
+
+    def crops(self, agents: list[int], poses: torch.Tensor, proj: ProjectionConfig):
+        """The predictor (:class:`mapping.online.Predictor`): one-hot spatial classes and
+        categories of each agent's ground-truth crop."""
+        sem = np.stack([self.crop(i, p, proj) for i, p in zip(agents, poses.numpy(), strict=True)])
+        sem = torch.as_tensor(sem.astype(np.int64))
+        occ = torch.as_tensor(occupancy_crop(sem.numpy()).astype(np.int64))
+        one_hot = torch.nn.functional.one_hot
+        return (
+            one_hot(occ, 3).permute(0, 3, 1, 2).float(),
+            one_hot(sem, proj.num_classes).permute(0, 3, 1, 2).float(),
+        )
 
 
 class ProjectionMaps(_OnlineMaps):
@@ -261,4 +323,4 @@ class TrueMaps(MapSource):
         return agent
 
 
-SOURCES = {cls.name: cls for cls in (L2MMaps, ProjectionMaps, TrueMaps)}
+SOURCES = {cls.name: cls for cls in (L2MMaps, PerfectMaps, ProjectionMaps, TrueMaps)}

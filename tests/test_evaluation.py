@@ -32,7 +32,7 @@ from mjnav.task.goals import SceneGoals
 from mjnav.task.tracker import EpisodeTracker, TaskConfig
 from policy.agent import THRESHOLDS, AgentConfig, StopConfig
 from policy.engine import Engine, Job, LoopConfig, pose_from_gps
-from policy.maps import HouseTruth, L2MMaps, ProjectionMaps, TrueMaps
+from policy.maps import HouseTruth, L2MMaps, PerfectMaps, ProjectionMaps, TrueMaps
 from policy.protocol import (
     ResultsLog,
     SittingLog,
@@ -223,7 +223,7 @@ def test_two_workers_split_the_houses_and_give_one_workers_results(bundle, episo
 
 def test_l2m_and_frontier_agents_run_with_real_maps(bundle, episodes_file, tmp_path):
     folder = _tiny_ensemble(tmp_path / "ens")
-    for method in ("l2m", "frontier"):
+    for method in ("l2m", "l2m_perfect", "frontier"):
         out = tmp_path / method
         _evaluate(
             bundle,
@@ -795,3 +795,47 @@ def test_compare_runs_pairs_the_same_episodes(tmp_path):
     assert abs(mode["spl"]["b_minus_a"]["mean"] - 0.5) < 1e-9
     bad = subprocess.run([*cmd, f"b={tmp_path / 'none'}"], capture_output=True, text=True, cwd=ROOT)
     assert bad.returncode == 1 and "no results" in bad.stderr
+
+
+def test_perfect_prediction_is_the_training_labels_crop_at_the_pose(bundle):
+    """method=l2m_perfect: at the steps the ensemble would predict, the ground truth's crop
+    (mjnav.datagen.semantic_crop, the training labels) takes its place, σ = 0; registered where
+    the crop's cells sit on the map's, the fused map holds the house's categories exactly."""
+    from mjnav.categories import VOID, occupancy_crop
+    from mjnav.datagen import semantic_crop
+
+    truth = HouseTruth.from_bundle(bundle)
+    proj = ProjectionConfig()
+    source = PerfectMaps(proj, prediction_points=None)
+    K = np.array([[8.0, 0, 8], [0, 8.0, 8], [0, 0, 1]])
+    source.open(2, K)
+    source.reset(0, truth)
+    rng = np.random.default_rng(0)
+    lo, hi = truth.frame.origin, truth.frame.origin + np.array(truth.frame.shape[::-1]) * 0.1
+    for _ in range(5):  # any pose, any yaw: the crop is the training labels'
+        pose = np.array([*rng.uniform(lo, hi), rng.uniform(-np.pi, np.pi)])
+        np.testing.assert_array_equal(source.crop(0, pose, proj), semantic_crop(bundle, pose, 64, 0.1))
+    # the predictor's output: one-hot categories and spatial classes of that crop
+    pose = np.array([*truth.frame.world((40, 40)), 1.0])
+    occ, sem = source.crops([0], torch.tensor(pose[None], dtype=torch.float32), proj)
+    crop = semantic_crop(bundle, pose.astype(np.float32), 64, 0.1)
+    np.testing.assert_array_equal(sem[0].argmax(0).numpy(), crop)
+    np.testing.assert_array_equal(occ[0].argmax(0).numpy(), occupancy_crop(crop))
+    assert sem.sum(1).eq(1).all() and occ.sum(1).eq(1).all()
+    # one step at a cell corner, yaw 0: crop cells on map cells, the registration exact
+    r, c = 30, 30
+    corner = truth.frame.origin + np.array([c, r]) * truth.frame.cell_m
+    obs = {"depth": np.zeros((1, 16, 16), np.float32), "semantic": np.zeros((1, 16, 16), np.uint8)}
+    source.step([0], obs, np.array([[*corner, 0.0]]))
+    view = source.view(0, sigma=True)
+    assert not view.sigma.any()  # σ = 0
+    inner = (slice(r - 28, r + 28), slice(c - 28, c + 28))  # inside the crop and the house
+    want = truth.semantic[inner]
+    got = view.mu.argmax(0)[inner]
+    valid = want != VOID
+    assert valid.sum() > 500
+    np.testing.assert_array_equal(got[valid], want[valid])
+    # a second agent's row copies the first one's maps and its house
+    source.copy(0, 1)
+    np.testing.assert_array_equal(source.view(1, sigma=False).mu, view.mu)
+    assert source.truths[1] is truth

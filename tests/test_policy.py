@@ -48,6 +48,33 @@ def test_uncertainty_raises_a_candidate_by_alpha1_sigma():
     assert path[0].cell == (15, 15)
 
 
+@pytest.mark.parametrize("legs", ["euclidean", "geodesic"])
+def test_the_uncertainty_ablation_switches_what_goal_selection_scores(legs):
+    """The thesis's ablation: UCB (α1 = 0.1) against the mean alone (α1 = 0) and against σ
+    alone (``objective=sigma``), with either kind of leg."""
+    from policy.goals import TravelMap
+
+    mu, sigma = np.zeros((1, 40, 40)), np.zeros((1, 40, 40))
+    _blob(mu[0], (10, 10), 0.5)  # sure
+    _blob(mu[0], (30, 30), 0.47)  # slightly less likely, very uncertain
+    _blob(sigma[0], (30, 30), 0.4)
+    _blob(mu[0], (10, 30), 0.2)  # unlikely, the most uncertain of all
+    _blob(sigma[0], (10, 30), 0.6)
+    travel = TravelMap(np.ones((40, 40), bool), 0.1) if legs == "geodesic" else None
+
+    def first(**kw):
+        cfg = GoalConfig(alpha2=0.0, k=3, legs=legs, explore_below=0.0, **kw)
+        return select_path((20, 20), mu, sigma, [0], cfg, travel)[0].cell
+
+    assert first(alpha1=0.1) == (30, 30)  # 0.47 + 0.04 > 0.5 > 0.2 + 0.06
+    assert first(alpha1=0.0) == (10, 10)  # the mean alone
+    assert first(objective="sigma") == (10, 30)  # σ alone
+    with pytest.raises(PolicyConfigError, match="objective='ucb2'"):
+        GoalConfig(objective="ucb2").validate()
+    with pytest.raises(PolicyConfigError, match="alpha1=-0.1"):
+        GoalConfig(alpha1=-0.1).validate()
+
+
 def test_top_k_returns_distinct_instances():
     score = np.zeros((30, 30))
     _blob(score, (10, 10), 0.9, radius=4)  # one large blob

@@ -64,6 +64,7 @@ from policy.maps import (
     HouseTruth,
     L2MMaps,
     MapSource,
+    PerfectMaps,
     ProjectionMaps,
     TrueMaps,
 )
@@ -84,7 +85,9 @@ from policy.stop_calibration import stop_for
 class EvaluateConfig:
     """Schema of ``conf/evaluate.yaml``."""
 
-    method: str = "l2m"  # l2m: the ensemble's maps; frontier: projection only; oracle: true map
+    # l2m: the ensemble's maps; l2m_perfect: L2M with the ground truth's crop in the ensemble's
+    # place (its ceiling); frontier: projection only; oracle: the true map
+    method: str = "l2m"
     # a folder of member*.pt (method=l2m): the baseline ensemble on L2M's data protocol, the
     # best measured for navigation (weights/README.md; the thesis's best: weights/l2m_best_paths)
     checkpoints: str = "weights/l2m_baseline_paths"
@@ -174,6 +177,8 @@ def map_source(cfg: EvaluateConfig, camera_height_m: float) -> MapSource:
     kw = {"predict_every": cfg.predict_every, "precision": cfg.precision}
     if cfg.method == "frontier":
         return ProjectionMaps(proj, segmenter, **kw)
+    if cfg.method == "l2m_perfect":
+        return PerfectMaps(proj, segmenter, prediction_points=cfg.prediction_points, **kw)
     return L2MMaps(
         load_ensemble(cfg.checkpoints, cfg.model),
         proj,
