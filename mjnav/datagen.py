@@ -340,7 +340,7 @@ def collect_house(
     if cfg.sampling == "goal_paths":
         return _collect_goal_paths(bundle_path, cfg, rng)
     bundle = load_bundle(bundle_path)
-    env = MjNavVectorEnv([bundle_path], _sim_config(cfg))
+    env = MjNavVectorEnv([bundle_path], _sim_config(cfg), copy=False)
     follower = PathFollower(bundle, rng, cfg.explore_prob)
     out: dict[str, list] = {k: [] for k in FIELDS}
     try:
@@ -368,7 +368,7 @@ def _collect_goal_paths(
     paths = GoalPaths(bundle, cfg, rng)
     plans = [paths.window_with_history() for _ in range(cfg.windows_per_house)]
     n_env = max(1, min(cfg.envs_per_house, len(plans)))
-    env = MjNavVectorEnv([bundle_path] * n_env, _sim_config(cfg))
+    env = MjNavVectorEnv([bundle_path] * n_env, _sim_config(cfg), copy=False)
     out: dict[str, list] = {k: [] for k in ALL_FIELDS}
     try:
         for a in range(0, len(plans), n_env):

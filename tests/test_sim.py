@@ -377,3 +377,49 @@ def test_renderers_of_different_houses_in_one_thread_draw_their_own_images(bundl
             assert np.array_equal(again[k], first[k]), k
     finally:
         a.close()
+
+
+def test_gymnasiums_own_checker_passes_on_the_single_env(bundle):
+    """Gymnasium's ``check_env``: spaces, seeding, observations in their spaces, and new
+    observation data on every call (users keep what they are given)."""
+    import warnings
+
+    from gymnasium.utils.env_checker import check_env
+
+    env = MjNavEnv(bundle.path, SimConfig(num_workers=0))
+    try:
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            check_env(env, skip_render_check=True)
+        # no warning about our spaces or observations (unbounded boxes, dtypes, out of space)
+        ours = [str(w.message) for w in caught if "mjnav" in str(w.filename) or "Box" in str(w.message)]
+        assert not ours, ours
+        assert env.observation_space["depth"].high.max() == env.vec.cfg.agent.max_depth_m
+    finally:
+        env.close()
+
+
+@pytest.mark.parametrize("workers", [0, 2])
+def test_a_kept_observation_stays_as_it_was_after_later_steps(bundle, workers):
+    """The default copies (as Gymnasium's vector envs do); ``copy=False`` hands out views of the
+    shared buffers, which the next step overwrites (documented, for loops that consume at once)."""
+    for copy in (True, False):
+        vec = MjNavVectorEnv([bundle.path] * 2, SimConfig(num_workers=workers), copy=copy)
+        try:
+            obs, info = vec.reset(seed=3)
+            kept = {k: v.copy() for k, v in obs.items()}
+            kept_pose = info["pose"].copy()
+            for _ in range(3):
+                new, _, _, _, new_info = vec.step(np.array([MOVE_FORWARD, TURN_LEFT]))
+            assert not np.array_equal(new_info["pose"], kept_pose)  # the agents moved
+            assert not np.array_equal(new["depth"], kept["depth"])
+            for k in kept:
+                if copy:
+                    np.testing.assert_array_equal(obs[k], kept[k], err_msg=k)
+                    assert not np.shares_memory(obs[k], new[k]), k
+                else:
+                    assert np.shares_memory(obs[k], new[k]), k
+            if copy:
+                np.testing.assert_array_equal(info["pose"], kept_pose)
+        finally:
+            vec.close()

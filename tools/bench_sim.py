@@ -4,8 +4,9 @@
 
 For a default generated house at 128×128 with depth + semantics: env-steps/s (one discrete
 action with its physics sub-steps plus the observation) for N = 1, 4, 16, 64 and frames/s of
-rendering alone; the same with RGB; N = 16 spread over 4 houses; and, in the same run on the
-same house, the naive baseline — one ``mujoco.Renderer`` per env with its segmentation and depth
+rendering alone; the same with RGB; N = 16 spread over 4 houses; the observations copied (the
+default, arrays the caller may keep) against views of the shared buffers (``copy=False``) at
+N = 16, interleaved runs; and, in the same run on the same house, the naive baseline — one ``mujoco.Renderer`` per env with its segmentation and depth
 modes, stepped in a Python loop.
 """
 
@@ -43,6 +44,7 @@ class BenchSimConfig:
     num_workers: int = 2
     naive_envs: int = 16
     house_sizes: list[str] = field(default_factory=lambda: ["large", "small"])  # compared
+    copy_repeats: int = 3  # interleaved copy / no-copy runs at N = 16
 
 
 def _actions(rng: np.random.Generator, n: int, collided: np.ndarray | None = None) -> np.ndarray:
@@ -53,9 +55,11 @@ def _actions(rng: np.random.Generator, n: int, collided: np.ndarray | None = Non
     return actions
 
 
-def bench_vector(scenes: list[str], cfg: BenchSimConfig, modalities: list[str]) -> dict:
+def bench_vector(
+    scenes: list[str], cfg: BenchSimConfig, modalities: list[str], copy: bool = True
+) -> dict:
     workers = 0 if len(scenes) == 1 else cfg.num_workers
-    env = MjNavVectorEnv(scenes, SimConfig(num_workers=workers, modalities=modalities))
+    env = MjNavVectorEnv(scenes, SimConfig(num_workers=workers, modalities=modalities), copy=copy)
     try:
         _, info = env.reset(seed=0)
         rng = np.random.default_rng(0)
@@ -170,6 +174,29 @@ def compare_sizes(cfg: BenchSimConfig) -> dict:
     return out
 
 
+def compare_copy(house: str, cfg: BenchSimConfig) -> dict:
+    """N = 16 with copied observations (the default) against views (``copy=False``), runs
+    interleaved (copy, view, copy, …) so that a load elsewhere on the machine hits both."""
+    out = {}
+    for name, modalities in (
+        ("depth_semantic", ["depth", "semantic"]),
+        ("depth_semantic_rgb", ["depth", "semantic", "rgb"]),
+    ):
+        rates = {True: [], False: []}
+        for _ in range(cfg.copy_repeats):
+            for copy in (True, False):
+                rates[copy].append(
+                    bench_vector([house] * 16, cfg, modalities, copy)["env_steps_per_s"]
+                )
+        copied, views = float(np.median(rates[True])), float(np.median(rates[False]))
+        out[name] = {
+            "copy_env_steps_per_s": rates[True],
+            "views_env_steps_per_s": rates[False],
+            "copy_over_views_median": round(copied / views, 3),
+        }
+    return out
+
+
 def run(cfg: BenchSimConfig) -> dict:
     houses = [str(p) for p in generate(GenerateConfig(split="val", num_houses=4, progress=False))]
     house = houses[0]
@@ -187,6 +214,7 @@ def run(cfg: BenchSimConfig) -> dict:
         out[name]["N=16_over_4_houses"] = bench_vector(
             [h for h in houses for _ in range(4)], cfg, modalities
         )
+    out["observation_copy_N16"] = compare_copy(house, cfg)
     out["house_sizes"] = compare_sizes(cfg)
     out["naive_baseline"] = {
         "depth_semantic": bench_naive(house, cfg, rgb=False),

@@ -273,7 +273,7 @@ def run_part(
             lines.update()
 
     engine = Engine(
-        functools.partial(MjNavVectorEnv, cfg=sim),
+        functools.partial(MjNavVectorEnv, cfg=sim, copy=False),  # each step consumed at once
         source,
         cfg.agent,
         cfg.loop,

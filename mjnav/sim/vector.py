@@ -91,12 +91,18 @@ class MjNavVectorEnv(gym.vector.VectorEnv):
     semantic (N, H, W) uint8 category ids, instance (N, H, W) int32 object ids, rgb (N, H, W, 3)
     uint8 when ``"rgb" in cfg.modalities``, gps (N, 2) (forward, left) m and compass (N, 1) rad
     relative to the episode start. ``info`` has the true pose (N, 3), ``collided`` (N,) and K.
-    The arrays are reused between steps: copy what you keep.
+
+    ``copy=True`` (the default, as Gymnasium's vector envs): ``reset`` and ``step`` return new
+    arrays, which later steps leave alone — keep them in a buffer, a dataset, a video.
+    ``copy=False``: views of the shared buffers, overwritten by the next step (no copy; for
+    loops that consume each step at once, as the evaluation engine and the data collector do).
     """
 
     metadata = {"autoreset_mode": AutoresetMode.DISABLED, "render_modes": []}
 
-    def __init__(self, scenes: list[str | Path], cfg: SimConfig | None = None):
+    def __init__(
+        self, scenes: list[str | Path], cfg: SimConfig | None = None, copy: bool = True
+    ):
         if getattr(mp.current_process(), "_inheriting", False):
             # a spawned worker importing an unguarded script: stop it quietly, the parent
             # raises WorkerError with the fix (_START_UP_HINT)
@@ -104,6 +110,7 @@ class MjNavVectorEnv(gym.vector.VectorEnv):
             raise SystemExit(1)
         self.cfg = cfg or SimConfig()
         self.cfg.validate()
+        self.copy = bool(copy)
         if not scenes:
             raise ConfigError("MjNavVectorEnv needs at least one scene")
         self.scenes = [str(s) for s in scenes]
@@ -132,11 +139,15 @@ class MjNavVectorEnv(gym.vector.VectorEnv):
     # -- set-up ------------------------------------------------------------------------------------
     def _define_spaces(self) -> None:
         h, w = self.cfg.agent.height, self.cfg.agent.width
+        reach = max(
+            float(np.hypot(*b.sem_spec.shape) * b.sem_spec.cell_m) for b in self._bundles.values()
+        )
         single = {
             "depth": spaces.Box(0.0, self.cfg.agent.max_depth_m, (h, w), np.float32),
             "semantic": spaces.Box(0, NUM_CATEGORIES - 1, (h, w), np.uint8),
             "instance": spaces.Box(0, np.iinfo(np.int32).max, (h, w), np.int32),
-            "gps": spaces.Box(-np.inf, np.inf, (2,), np.float32),
+            # displacement from the episode's start: within the largest house's diagonal
+            "gps": spaces.Box(-reach, reach, (2,), np.float32),
             "compass": spaces.Box(-np.pi, np.pi, (1,), np.float32),
         }
         if "rgb" in self.cfg.modalities:
@@ -329,10 +340,15 @@ class MjNavVectorEnv(gym.vector.VectorEnv):
         keys = ["depth", "semantic", "instance", "gps", "compass"] + (
             ["rgb"] if "rgb" in self.buffers else []
         )
-        return {k: self.buffers[k] for k in keys}
+        return {k: self._out(self.buffers[k]) for k in keys}
+
+    def _out(self, a: np.ndarray) -> np.ndarray:
+        return a.copy() if self.copy else a
 
     def _info(self) -> dict:
-        return {"pose": self.buffers["pose"], "collided": self.buffers["collided"], "K": self.K}
+        b = self.buffers
+        out = {k: self._out(b[k]) for k in ("pose", "collided")}
+        return out | {"K": self._out(self.K)}
 
     def close(self, **kwargs) -> None:
         if self._closed:
@@ -369,10 +385,10 @@ class MjNavEnv(gym.Env):
 
     metadata = {"render_modes": []}
 
-    def __init__(self, scene: str | Path, cfg: SimConfig | None = None):
+    def __init__(self, scene: str | Path, cfg: SimConfig | None = None, copy: bool = True):
         cfg = cfg or SimConfig()
         cfg.num_workers = 0
-        self.vec = MjNavVectorEnv([scene], cfg)
+        self.vec = MjNavVectorEnv([scene], cfg, copy=copy)
         self.observation_space = self.vec.single_observation_space
         self.action_space = self.vec.single_action_space
 
