@@ -22,6 +22,7 @@ from mapping.checkpoint import load_model
 from mapping.metrics import class_metrics, confusion
 from mapping.models import UNet, UNetConfig, prepare_for_inference
 from mjnav.categories import CATEGORIES
+from mjnav.files import OutputLock
 
 
 @dataclass
@@ -170,6 +171,13 @@ def _device(name: str) -> torch.device:
 
 
 def run(cfg: SegmenterConfig) -> dict:
+    """:func:`train` into ``cfg.output``, which the run holds while it trains (a second run on
+    it refuses: mjnav.files.OutputLock)."""
+    with OutputLock(cfg.output, "train_segmenter"):
+        return train(cfg)
+
+
+def train(cfg: SegmenterConfig) -> dict:
     """Train (or resume) the segmenter; writes segmenter.pt (the best epoch by validation mean
     IoU, with its config), last.pt (to resume: weights, optimiser, epoch, history) and
     metrics.json (per epoch: loss, pixel accuracy, mean IoU / F1, per-class IoU)."""

@@ -6,6 +6,7 @@ interrupted run resumes where it stopped. Metrics go to ``metrics.jsonl`` per ru
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import os
@@ -23,6 +24,7 @@ from mapping.dataset import MapWindows, check_file, input_cache
 from mapping.losses import LossConfig, mapping_loss
 from mapping.metrics import class_metrics, confusion, l2m_metrics
 from mapping.models import HierarchicalMapper, UNetConfig
+from mjnav.files import OutputLock
 
 
 class TrainingError(ValueError):
@@ -349,17 +351,21 @@ def run(cfg: TrainConfig) -> dict:
             f"max_steps={cfg.max_steps}: use a number of steps >= 1, or 0 for no cap"
         )
     out = Path(cfg.output)
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "config.json").write_text(json.dumps(asdict(cfg), indent=1))
-    train, val = _split(cfg)
     members = cfg.members or list(range(cfg.ensemble))
-    records, t0 = {}, time.monotonic()
-    for i, m in enumerate(members):
-        deadline = math.inf
-        if cfg.max_minutes:  # the time left, shared by the members left
-            left = cfg.max_minutes * 60 - (time.monotonic() - t0)
-            deadline = time.monotonic() + left / (len(members) - i)
-        records[m] = train_member(m, cfg, train, val, out, deadline)
+    # one run per member of an output (runs of other members may share the folder)
+    with contextlib.ExitStack() as held:
+        for m in members:
+            held.enter_context(OutputLock(out / f"member{m}.pt", "train_mapper", beside=True))
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "config.json").write_text(json.dumps(asdict(cfg), indent=1))
+        train, val = _split(cfg)
+        records, t0 = {}, time.monotonic()
+        for i, m in enumerate(members):
+            deadline = math.inf
+            if cfg.max_minutes:  # the time left, shared by the members left
+                left = cfg.max_minutes * 60 - (time.monotonic() - t0)
+                deadline = time.monotonic() + left / (len(members) - i)
+            records[m] = train_member(m, cfg, train, val, out, deadline)
     return records
 
 

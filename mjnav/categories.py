@@ -374,4 +374,3 @@ def occupancy_crop(semantic: np.ndarray) -> np.ndarray:
     out[semantic == FREE_SPACE] = 2
     out[semantic == VOID] = 0
     return out
-

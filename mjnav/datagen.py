@@ -46,6 +46,7 @@ from tqdm import tqdm
 
 from mjnav.categories import NUM_CATEGORIES, VOID, occupancy_crop
 from mjnav.errors import ConfigError
+from mjnav.files import OutputLock
 from mjnav.geometry import (
     MOVE_FORWARD,
     TURN_LEFT,
@@ -459,6 +460,13 @@ def run(cfg: CollectConfig) -> Path:
         )
     )
     out = Path(cfg.output)
+    # one run per output file, and per shard of it (shards write their own houses' parts)
+    mine = out if cfg.num_shards == 1 else out.with_name(f"{out.name}.shard{cfg.shard}")
+    with OutputLock(mine, "collect_map_data", beside=True):
+        return _collect(cfg, houses, out)
+
+
+def _collect(cfg: CollectConfig, houses: list[Path], out: Path) -> Path:
     parts = out.with_name(out.name + ".parts")
     parts.mkdir(parents=True, exist_ok=True)
     merged = _houses_done(out)

@@ -33,6 +33,7 @@ from pathlib import Path
 
 import numpy as np
 
+from mjnav.files import read_jsonl, unique_records, write_jsonl
 from policy.engine import Job
 
 
@@ -82,22 +83,22 @@ def split_by_house(
 
 def read_records(path: Path) -> tuple[list[dict], bool]:
     """The records of a jsonl file and whether every line parsed (a run killed mid-write leaves
-    a torn last line)."""
-    if not path.exists():
-        return [], True
-    out, clean = [], True
-    for line in path.read_text().splitlines():
-        try:
-            out.append(json.loads(line))
-        except json.JSONDecodeError:
-            clean = False
-    return out, clean
+    a torn last line): :func:`mjnav.files.read_jsonl`."""
+    return read_jsonl(path)
+
+
+def result_key(r: dict) -> tuple[str, bool]:
+    """A result's key: one record per episode and stop mode."""
+    return r["episode_id"], bool(r["oracle_stop"])
+
+
+def unique_results(records: list[dict], source: str) -> list[dict]:
+    """``records`` if no (episode, stop mode) appears twice, else a DuplicateRecords error."""
+    return unique_records(records, result_key, source, "(episode, stop mode) result")
 
 
 def _write_atomic(path: Path, records: Iterable[dict]) -> None:
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    tmp.write_text("".join(json.dumps(r) + "\n" for r in records))
-    tmp.replace(path)
+    write_jsonl(path, records)
 
 
 class ResultsLog:
@@ -111,7 +112,8 @@ class ResultsLog:
         return [self.folder / "results.jsonl", *sorted(self.folder.glob("results.part*.jsonl"))]
 
     def records(self) -> list[dict]:
-        return [r for f in self.files() for r in read_records(f)[0]]
+        """Every record of the log and its parts; a key twice is refused (DuplicateRecords)."""
+        return unique_results([r for f in self.files() for r in read_records(f)[0]], str(self.path))
 
     def resume(self, episodes: list) -> set[tuple[str, bool]]:
         """The (episode_id, oracle_stop) already done, after dropping the records made on

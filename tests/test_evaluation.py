@@ -814,7 +814,9 @@ def test_perfect_prediction_is_the_training_labels_crop_at_the_pose(bundle):
     lo, hi = truth.frame.origin, truth.frame.origin + np.array(truth.frame.shape[::-1]) * 0.1
     for _ in range(5):  # any pose, any yaw: the crop is the training labels'
         pose = np.array([*rng.uniform(lo, hi), rng.uniform(-np.pi, np.pi)])
-        np.testing.assert_array_equal(source.crop(0, pose, proj), semantic_crop(bundle, pose, 64, 0.1))
+        np.testing.assert_array_equal(
+            source.crop(0, pose, proj), semantic_crop(bundle, pose, 64, 0.1)
+        )
     # the predictor's output: one-hot categories and spatial classes of that crop
     pose = np.array([*truth.frame.world((40, 40)), 1.0])
     occ, sem = source.crops([0], torch.tensor(pose[None], dtype=torch.float32), proj)

@@ -392,7 +392,9 @@ def test_gymnasiums_own_checker_passes_on_the_single_env(bundle):
             warnings.simplefilter("always")
             check_env(env, skip_render_check=True)
         # no warning about our spaces or observations (unbounded boxes, dtypes, out of space)
-        ours = [str(w.message) for w in caught if "mjnav" in str(w.filename) or "Box" in str(w.message)]
+        ours = [
+            str(w.message) for w in caught if "mjnav" in str(w.filename) or "Box" in str(w.message)
+        ]
         assert not ours, ours
         assert env.observation_space["depth"].high.max() == env.vec.cfg.agent.max_depth_m
     finally:

@@ -45,6 +45,7 @@ from mapping.train import segmenter_for
 from mjnav.children import die_with_parent
 from mjnav.cli import LogProgress, run_tool
 from mjnav.errors import ConfigError
+from mjnav.files import OutputLock
 from mjnav.scene.generate import split_dir
 from mjnav.scene.loader import load_bundle
 from mjnav.scene.preview import category_palette
@@ -77,6 +78,7 @@ from policy.protocol import (
     select_episodes,
     sitting_times,
     split_by_house,
+    unique_results,
 )
 from policy.stop_calibration import stop_for
 
@@ -215,6 +217,7 @@ def merge_shards(cfg: EvaluateConfig) -> Path:
     results = ResultsLog(out).records()
     for shard in sorted(out.glob("shard*")):
         results += ResultsLog(shard).records()
+    unique_results(results, f"{out} and its shard*/ folders")
     if not results:
         raise ConfigError(f"no results.jsonl in {out} or {out}/shard*/; run the evaluation first")
     report(out, cfg.method, results)
@@ -293,8 +296,19 @@ def run_part(
 
 
 def run(cfg: EvaluateConfig) -> Path:
+    """The evaluation into ``cfg.output`` (its shard's folder), which it holds while it runs: a
+    second run on it refuses (mjnav.files.OutputLock)."""
     if cfg.report_only:
-        return merge_shards(cfg)
+        with OutputLock(cfg.output, "evaluate report_only"):
+            return merge_shards(cfg)
+    out = Path(cfg.output)
+    if cfg.num_shards > 1:
+        out = out / f"shard{cfg.shard}"
+    with OutputLock(out, "evaluate"):
+        return _run(cfg, out)
+
+
+def _run(cfg: EvaluateConfig, out: Path) -> Path:
     if cfg.method not in SOURCES:
         raise ConfigError(f"method={cfg.method!r}: use one of {', '.join(SOURCES)}")
     cfg.agent.goals.validate()
@@ -302,9 +316,6 @@ def run(cfg: EvaluateConfig) -> Path:
     if cfg.predict_every < 1:
         raise ConfigError(f"predict_every={cfg.predict_every} must be >= 1")
     inference_precision(cfg.precision)  # an unknown name fails here, not in every worker
-    out = Path(cfg.output)
-    if cfg.num_shards > 1:
-        out = out / f"shard{cfg.shard}"
     out.mkdir(parents=True, exist_ok=True)
     eps, scenes = _episodes(cfg)
     eps = [e for k, e in enumerate(eps) if k % cfg.num_shards == cfg.shard]

@@ -35,6 +35,7 @@ from mjnav.categories import (
     resolve_category_or_other,
 )
 from mjnav.errors import BundleError, ConfigError, MeshImportError
+from mjnav.files import OutputLock
 from mjnav.scene.bundle import BundleConfig, SceneDescription, write_bundle
 from mjnav.scene.decompose import CoacdConfig, decompose, decompose_components, merge_cells
 from mjnav.scene.mesh_io import (
@@ -677,9 +678,15 @@ def resolve_mode(cfg: ConvertConfig) -> str:
 
 
 def run(cfg: ConvertConfig) -> Path:
-    """Convert ``cfg.input`` into the bundle folder ``cfg.output``; returns its path."""
+    """Convert ``cfg.input`` into the bundle folder ``cfg.output``; returns its path. The run
+    holds ``<output>.lock`` while it converts: a second conversion into it refuses."""
     cfg = replace(cfg, up_axis=str(cfg.up_axis).lower())
     cfg.validate()
+    with OutputLock(cfg.output, "convert", beside=True):
+        return _convert(cfg)
+
+
+def _convert(cfg: ConvertConfig) -> Path:
     bundle_cfg = replace(cfg.bundle, overwrite=cfg.overwrite or cfg.bundle.overwrite)
     mode = resolve_mode(cfg)
     common = dict(unit_scale=cfg.unit_scale, up_axis=cfg.up_axis, bundle_cfg=bundle_cfg)

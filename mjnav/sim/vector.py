@@ -100,9 +100,7 @@ class MjNavVectorEnv(gym.vector.VectorEnv):
 
     metadata = {"autoreset_mode": AutoresetMode.DISABLED, "render_modes": []}
 
-    def __init__(
-        self, scenes: list[str | Path], cfg: SimConfig | None = None, copy: bool = True
-    ):
+    def __init__(self, scenes: list[str | Path], cfg: SimConfig | None = None, copy: bool = True):
         if getattr(mp.current_process(), "_inheriting", False):
             # a spawned worker importing an unguarded script: stop it quietly, the parent
             # raises WorkerError with the fix (_START_UP_HINT)

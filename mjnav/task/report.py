@@ -4,29 +4,25 @@ and the per-combination bar plots of figures 4.5 / 4.6."""
 
 from __future__ import annotations
 
-import json
 from collections import defaultdict
 from pathlib import Path
 
 import numpy as np
 
+from mjnav.files import read_jsonl, unique_records
 from mjnav.task.metrics import METRICS, aggregate
 
 STOP_MODES = {False: "oracle_stop=false", True: "oracle_stop=true"}
 
 
 def read_results(path: str | Path) -> list[dict]:
-    """Per-episode records of a results.jsonl (a torn last line from an interruption is skipped)."""
-    path = Path(path)
-    if not path.exists():
-        return []
-    out = []
-    for line in path.read_text().splitlines():
-        try:
-            out.append(json.loads(line))
-        except json.JSONDecodeError:
-            continue
-    return out
+    """Per-episode records of a results.jsonl (a torn last line from an interruption is
+    skipped); one (episode, stop mode) twice is refused (:class:`mjnav.files.DuplicateRecords`)
+    rather than averaged twice."""
+    records, _ = read_jsonl(path)
+    return unique_records(
+        records, lambda r: (r["episode_id"], bool(r["oracle_stop"])), str(path), "result"
+    )
 
 
 def by_stop_mode(results: list[dict]) -> dict[bool, list[dict]]:
