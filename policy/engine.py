@@ -302,6 +302,10 @@ class Engine:
         held = ep.held
         t0 = time.perf_counter()
         house.env.copy_envs([local], [held])
+        # the held env's current observations are now the running one's: the same in the
+        # arrays the engine holds (views of the env's buffers, or copies it made)
+        for v in house.obs.values():
+            v[held] = v[local]
         self.timing.sim += time.perf_counter() - t0
         t0 = time.perf_counter()
         self.source.copy(house.ids[local], house.ids[held])

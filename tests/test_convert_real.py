@@ -408,3 +408,141 @@ def test_a_large_convex_mesh_becomes_one_hull_within_the_vertex_budget(pieces_cf
     ball.update_faces(ball.face_normals[:, 2] > -0.999)  # one tiny hole: not watertight
     model = mesh_to_model(ball, "other", pieces_cfg, "ball")
     assert len(model.parts) == 1 and len(model.parts[0].points()) <= pieces_cfg.max_ch_vertex
+
+
+def _degenerate_piece(rng: np.random.Generator) -> trimesh.Trimesh:
+    """A random degenerate piece: flat in one axis (a plate, a decal), collinear (a wire), a
+    point, zero-area triangles, a hair's thickness or a speck; single- or double-sided (a
+    double-sided plate is closed: watertight with no volume)."""
+    kind = rng.choice(["flat", "collinear", "point", "zero_area", "thin", "speck"])
+    n = int(rng.integers(3, 12))
+    v = rng.uniform(-0.3, 0.3, (n, 3))
+    if kind == "flat":
+        v[:, rng.integers(3)] = rng.uniform(-0.2, 0.2)
+    elif kind == "collinear":
+        d = np.eye(3)[rng.integers(3)] if rng.random() < 0.5 else rng.normal(size=3)
+        v = rng.uniform(-0.3, 0.3, (n, 1)) * d / np.linalg.norm(d)
+    elif kind == "point":
+        v = np.zeros((n, 3))
+    elif kind == "zero_area":
+        v = np.repeat(v[:1], n, 0)
+        v[1::2] += rng.uniform(-1e-7, 1e-7, 3)
+    elif kind == "thin":
+        v[:, rng.integers(3)] *= rng.uniform(1e-6, 0.02)
+    else:
+        v = rng.uniform(-1e-5, 1e-5, (n, 3))
+    v = v + rng.uniform(-0.3, 0.3, 3)
+    faces = np.array([[0, i, i + 1] for i in range(1, n - 1)])
+    if rng.random() < 0.5:
+        faces = np.vstack([faces, faces[:, ::-1]])
+    return trimesh.Trimesh(v, faces, process=False)
+
+
+def _compiles(model) -> None:
+    """Every collision part of ``model`` compiled by MuJoCo (its qhull refuses flat meshes)."""
+    spec = mujoco.MjSpec()
+    for j, p in enumerate(model.parts):
+        if p.kind == "mesh":
+            mesh = spec.add_mesh()
+            mesh.name = f"m{j}"
+            mesh.uservert = np.asarray(p.vertices, float).flatten()
+            spec.worldbody.add_geom(type=mujoco.mjtGeom.mjGEOM_MESH, meshname=f"m{j}")
+        else:
+            spec.worldbody.add_geom(type=mujoco.mjtGeom.mjGEOM_BOX, size=p.size / 2, pos=p.pos)
+    spec.compile()
+
+
+def test_a_thousand_degenerate_pieces_become_slabs_or_a_clear_error_never_a_traceback(pieces_cfg):
+    """Degenerate pieces alone, beside a solid body, or two at once, after each up-axis turn:
+    the model's parts are solids MuJoCo compiles, or a MeshImportError names the mesh."""
+    from mjnav.scene.decompose import is_solid
+    from mjnav.scene.mesh_io import clean_mesh, up_axis_matrix
+
+    rng = np.random.default_rng(0)
+    outcomes = {"model": 0, "refused": 0}
+    for k in range(1000):
+        pieces = [_degenerate_piece(rng)]
+        if rng.random() < 0.7:
+            pieces.append(_box((0.5, 0.4, 0.6), (0, 0, 0.3)))
+        if rng.random() < 0.3:
+            pieces.append(_degenerate_piece(rng))
+        mesh = trimesh.util.concatenate(pieces)
+        up = ["y", "z"][k % 2]  # the importer's up-axis turns (the flat axis is random)
+        mesh.apply_transform(up_axis_matrix(up))
+        name = f"piece{k}(up={up})"
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            try:
+                model = mesh_to_model(clean_mesh(mesh, name), "sink", pieces_cfg, name)
+            except MeshImportError as e:
+                assert name in str(e) and "\n" not in str(e)
+                outcomes["refused"] += 1
+                continue
+        assert all(is_solid(p.points()) for p in model.parts), name
+        _compiles(model)
+        outcomes["model"] += 1
+    # most pieces come with a body and convert; degenerate-only meshes are refused by name
+    assert outcomes["model"] > 600 and outcomes["refused"] > 50, outcomes
+
+
+def test_a_closed_flat_plate_in_a_real_file_converts_on_the_command_line(tmp_path):
+    """A sink whose drain board is a double-sided plate (closed, no volume: what reached qhull's
+    "initial simplex is flat" before), read Y-up at 0.65 m per unit, converts with exit 0; a
+    file that is only such a plate is refused in one line."""
+    import subprocess
+    import sys
+
+    root = Path(__file__).resolve().parents[1]
+    body = trimesh.creation.box(extents=(0.9, 0.8, 0.6))
+    body.apply_translation((0, 0.4, 0))
+    v = np.array([[-0.3, 0.8, 0.2], [0.3, 0.8, 0.2], [0.3, 0.8, 0.246]])  # 0.60 × 0 × 0.046
+    f = np.array([[0, 1, 2]])
+    plate = trimesh.Trimesh(v, np.vstack([f, f[:, ::-1]]), process=False)
+    assert plate.is_watertight and abs(plate.volume) < 1e-12
+    for name, meshes, ok in (("sink", [body, plate], True), ("plate", [plate], False)):
+        path = tmp_path / f"{name}.glb"
+        trimesh.Scene(meshes).export(path)
+        proc = subprocess.run(
+            [
+                sys.executable,
+                str(root / "tools" / "convert.py"),
+                f"input={path}",
+                f"output={tmp_path / name}",
+                "up_axis=y",
+                "unit_scale=0.65",
+                "category=sink",
+                f"coacd.cache_dir={tmp_path / 'cache'}",
+            ],
+            cwd=root,
+            capture_output=True,
+            text=True,
+            timeout=300,
+        )
+        assert "Traceback" not in proc.stderr, proc.stderr[-2000:]
+        if ok:
+            assert proc.returncode == 0, proc.stderr[-2000:]
+            load_bundle(tmp_path / name)
+        else:
+            assert proc.returncode == 1 and proc.stderr.strip().startswith("error:")
+            assert not (tmp_path / name).exists()
+
+
+KIT = Path(__file__).resolve().parents[2] / "shared" / "realdata" / "kenney-furniture-kit"
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not KIT.is_dir(), reason="the shared real-data folder is not on this machine")
+def test_every_mesh_of_the_real_furniture_kit_converts(tmp_path, pieces_cfg):
+    """The CC0 Kenney kit (../shared/realdata): every GLB, Y-up at 0.65 m per unit, with each
+    category it could be given — a bundle, no traceback."""
+    for path in sorted(KIT.glob("*.glb")):
+        out = run(
+            ConvertConfig(
+                input=str(path),
+                output=str(tmp_path / path.stem),
+                up_axis="y",
+                unit_scale=0.65,
+                coacd=pieces_cfg,
+            )
+        )
+        assert load_bundle(out).objects

@@ -247,16 +247,47 @@ def _decompose_pieces(
 
 def flat_slab(piece: trimesh.Trimesh, thickness_m: float) -> np.ndarray | None:
     """The vertices of a slab ``thickness_m`` thick around ``piece`` if it is flat (its points
-    span less than that across their thinnest direction); None otherwise."""
+    span less than that across their thinnest direction); None otherwise. A piece flat in more
+    than one direction (a line, a point) is thickened in each: the slab is always solid."""
     v = np.asarray(piece.vertices, float)
+    if len(v) == 0:
+        return None
     centre = v.mean(0)
     _, sing, axes = np.linalg.svd(v - centre, full_matrices=False)
     normal = axes[-1]
-    spread = float(np.ptp((v - centre) @ normal)) if len(v) else 0.0
+    spread = float(np.ptp((v - centre) @ normal))
     if len(v) >= 4 and spread >= thickness_m and len(sing) == 3 and sing[-1] > 1e-9:
         return None
     offset = normal * (thickness_m / 2)
-    return np.vstack([v + offset, v - offset])
+    slab = np.vstack([v + offset, v - offset])
+    return slab if is_solid(slab) else thicken(slab, thickness_m)
+
+
+def thicken(vertices: np.ndarray, thickness_m: float) -> np.ndarray:
+    """``vertices`` (V, 3) made a solid: along each principal direction in which they span less
+    than ``thickness_m`` (one for a sheet, two for a line, three for a point), offset ± half of
+    it — the convex hull of the result has a volume, so qhull and MuJoCo accept it."""
+    v = np.asarray(vertices, float).reshape(-1, 3)
+    centre = v.mean(0)
+    _, _, axes = np.linalg.svd(v - centre, full_matrices=True)
+    spans = np.ptp((v - centre) @ axes.T, axis=0) if len(v) > 1 else np.zeros(3)
+    out = v
+    for axis, span in zip(axes, spans, strict=True):
+        if span < thickness_m:
+            offset = axis * (thickness_m - span) / 2
+            out = np.vstack([out + offset, out - offset])
+    return out
+
+
+def is_solid(vertices: np.ndarray, min_thickness_m: float = 1e-4) -> bool:
+    """Whether points span a volume (at least ``min_thickness_m`` across every principal
+    direction): the convex parts qhull and MuJoCo's mesh compiler accept."""
+    v = np.asarray(vertices, float).reshape(-1, 3)
+    if len(v) < 4 or not np.isfinite(v).all():
+        return False
+    centre = v.mean(0)
+    _, _, axes = np.linalg.svd(v - centre, full_matrices=True)
+    return bool(np.ptp((v - centre) @ axes.T, axis=0).min() >= min_thickness_m)
 
 
 def hull_gap_m(piece: trimesh.Trimesh, hull: trimesh.Trimesh, samples: int = 512) -> float:
@@ -472,6 +503,8 @@ def points_inside_hulls(
     """(P,) bool: whether each point lies in the union of the convex hulls."""
     inside = np.zeros(len(points), dtype=bool)
     for vertices in hulls:
+        if not is_solid(vertices):  # a flat or collinear part holds no volume
+            continue
         eq = ConvexHull(vertices).equations  # (F, 4): n·x + d <= 0 inside
         inside |= np.all(points @ eq[:, :3].T + eq[:, 3] <= tol, axis=1)
     return inside

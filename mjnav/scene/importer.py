@@ -37,7 +37,14 @@ from mjnav.categories import (
 from mjnav.errors import BundleError, ConfigError, MeshImportError
 from mjnav.files import OutputLock
 from mjnav.scene.bundle import BundleConfig, SceneDescription, write_bundle
-from mjnav.scene.decompose import CoacdConfig, decompose, decompose_components, merge_cells
+from mjnav.scene.decompose import (
+    CoacdConfig,
+    decompose,
+    decompose_components,
+    is_solid,
+    merge_cells,
+    thicken,
+)
 from mjnav.scene.mesh_io import (
     GLTF_SUFFIXES,
     MeshNode,
@@ -168,8 +175,8 @@ def recentre(mesh: trimesh.Trimesh) -> np.ndarray:
 
 def _convex_part(mesh: trimesh.Trimesh) -> Part | None:
     """The mesh as one exact convex part (a box primitive when it is an axis-aligned box)."""
-    if not mesh.is_watertight:
-        return None
+    if not mesh.is_watertight or not is_solid(mesh.vertices):
+        return None  # (a closed but flat surface, a double-sided plate, has no solid hull)
     hull = mesh.convex_hull
     if abs(mesh.volume) < (1 - CONVEX_VOLUME_TOL) * hull.volume:
         return None
@@ -185,6 +192,25 @@ def hull_part(vertices: np.ndarray) -> Part:
     if len(v) == 8 and corners and len(np.unique(np.round(v, 6), axis=0)) == 8:
         return Part("box", hi - lo, (lo + hi) / 2)
     return Part("mesh", np.zeros(3), np.zeros(3), v)
+
+
+def solid_parts(hulls: list[np.ndarray], thickness_m: float, name: str) -> list[Part]:
+    """Convex parts from hull vertices, each a solid: a flat or collinear one is thickened to
+    ``thickness_m`` (qhull and MuJoCo refuse hulls without volume), one without finite points
+    is dropped with a warning."""
+    parts = []
+    for h in hulls:
+        h = np.asarray(h, float).reshape(-1, 3)
+        h = h[np.isfinite(h).all(1)]
+        if len(h) == 0:
+            warnings.warn(f"{name}: a collision part without points was dropped", stacklevel=2)
+            continue
+        parts.append(hull_part(h if is_solid(h) else thicken(h, thickness_m)))
+    if not parts:
+        raise MeshImportError(
+            f"{name}: no solid collision part is left; check the file's scale and geometry"
+        )
+    return parts
 
 
 def mesh_to_model(
@@ -208,7 +234,7 @@ def mesh_to_model(
             hulls, report = decompose_components(mesh, coacd_cfg, name)
         else:
             hulls = decompose(mesh, coacd_cfg, name)
-        parts = [hull_part(h) for h in hulls]
+        parts = solid_parts(hulls, coacd_cfg.min_thickness_m, name)
         decomposed = True
     visuals = palette_visuals(mesh, CATEGORY_MATERIAL.get(category, DEFAULT_MATERIAL))
     info = {
