@@ -81,7 +81,7 @@ def paired_by_seed(
     """Setting → its difference from ``reference`` in spatial and object F1, paired by seed (a
     seed fixes the initial weights and the order of the windows, so runs of one seed differ only
     in the setting): the mean over the shared seeds and its ``level`` t-interval, [mean, lo, hi]
-    (lo = hi = mean with one seed)."""
+    (lo = hi = None with fewer than two seeds: no interval)."""
     from scipy import stats
 
     label, suffix = SETTINGS[kind], DEFINITIONS[definition]
@@ -103,11 +103,10 @@ def paired_by_seed(
                     for k in shared
                 ]
             )
-            half = (
-                stats.t.ppf(0.5 + level / 2, len(d) - 1) * d.std(ddof=1) / np.sqrt(len(d))
-                if len(d) > 1
-                else 0.0
-            )
+            if len(d) < 2:  # one seed: no interval (not one of zero width); JSON null
+                row[name] = [float(d.mean()) if len(d) else None, None, None]
+                continue
+            half = stats.t.ppf(0.5 + level / 2, len(d) - 1) * d.std(ddof=1) / np.sqrt(len(d))
             row[name] = [float(d.mean()), float(d.mean() - half), float(d.mean() + half)]
         out[setting] = row | {"seeds": len(shared)}
     return out

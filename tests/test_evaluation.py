@@ -795,6 +795,13 @@ def test_compare_runs_pairs_the_same_episodes(tmp_path):
     assert abs(mode["spl"]["b_minus_a"]["mean"] - 0.5) < 1e-9
     bad = subprocess.run([*cmd, f"b={tmp_path / 'none'}"], capture_output=True, text=True, cwd=ROOT)
     assert bad.returncode == 1 and "no results" in bad.stderr
+    # one shared episode: the difference, and no interval (not a zero-width one)
+    (tmp_path / "c").mkdir()
+    (tmp_path / "c" / "results.jsonl").write_text(json.dumps(rec(0, 1.0, 0.5)) + "\n")
+    proc = subprocess.run([*cmd, f"b={tmp_path / 'c'}"], capture_output=True, text=True, cwd=ROOT)
+    d = json.loads(proc.stdout)["oracle_stop=true"]["spl"]["b_minus_a"]
+    assert d["mean"] == 0.5 and d["lo"] is None and d["verdict"] == "n.d."
+    assert d["interval"].startswith("n.d. (needs ≥ 2")
 
 
 def test_perfect_prediction_is_the_training_labels_crop_at_the_pose(bundle):

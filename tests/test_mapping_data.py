@@ -498,6 +498,41 @@ def test_sweep_runs_are_grouped_by_setting_and_plotted(tmp_path):
     assert (tmp_path / "fig.png").stat().st_size > 5000
 
 
+def test_a_sweep_with_one_seed_per_setting_prints_no_interval(tmp_path):
+    """plot_sweep on one seed per setting: the paired difference, and n.d. for its interval."""
+    import subprocess
+    import sys
+
+    for k, (lam, f1) in enumerate([(1.0, 0.2), (100.0, 0.3)]):
+        job = tmp_path / str(k)
+        job.mkdir()
+        loss = {
+            "lambda_semantic": lam,
+            "lambda_occupancy": 1.0,
+            "occupancy": "ce",
+            "semantic": "ce",
+        }
+        (job / "config.json").write_text(
+            json.dumps({"loss": loss, "model": {"lstm": False}, "seed": 0})
+        )
+        record = {"occupancy_l2m": {"f1": f1}, "semantic_l2m": {"f1": f1 / 2}}
+        (job / "metrics.jsonl").write_text(json.dumps(record) + "\n")
+    root = Path(__file__).resolve().parents[1]
+    proc = subprocess.run(
+        [sys.executable, str(root / "tools" / "plot_sweep.py"), f"sweep_dir={tmp_path}"],
+        capture_output=True,
+        text=True,
+        cwd=root,
+        timeout=120,
+    )
+    assert proc.returncode == 0, proc.stderr
+    line = next(s for s in proc.stdout.splitlines() if "paired by seed" in s)
+    assert "spatial +0.100, n.d. (needs ≥ 2 seeds, has 1)" in line, line
+    assert "[+0.000, +0.000]" not in proc.stdout
+    blob = json.loads((tmp_path / "loss_weights.json").read_text())
+    assert blob["minus λs/λo=1"]["λs/λo=100"]["spatial_f1"][1:] == [None, None]
+
+
 def test_a_width_sweep_orders_its_settings_by_width_and_pairs_them_with_width_8(tmp_path):
     from mapping.sweeps import paired_by_seed, read_runs, summarise
 

@@ -320,6 +320,22 @@ def test_paired_difference_separates_only_what_the_sample_supports():
         paired_difference(a, a[:5])
 
 
+def test_a_difference_from_one_sample_has_no_interval_and_says_so():
+    """One paired sample (or one cluster) gives the difference, never a zero-width interval."""
+    from mjnav.task.stats import cluster_group_difference, describe, resampled_difference
+
+    one = paired_difference([0.7], [0.2])
+    assert one["mean"] == pytest.approx(0.5) and one["lo"] is None and one["hi"] is None
+    assert one["verdict"] == "n.d." and one["interval"] == "n.d. (needs ≥ 2 paired samples, has 1)"
+    assert resampled_difference(lambda idx: idx.mean(-1), 0)["mean"] is None
+    single = cluster_group_difference([1.0, 0.0], [True, False], ["h", "h"])
+    assert single["n"] == 1 and single["verdict"] == "n.d."
+    assert describe(0.5, None, None, 1, "seeds") == "+0.500, n.d. (needs ≥ 2 seeds, has 1)"
+    assert describe(0.25, 0.1, 0.4, 5) == "+0.250 [+0.100, +0.400]"
+    two = paired_difference([0.7, 0.6], [0.2, 0.3])
+    assert two["lo"] is not None and two["verdict"] == "higher"
+
+
 def test_group_difference_resamples_houses_not_episodes():
     rng = np.random.default_rng(3)
     houses = np.repeat(np.arange(10), 20)

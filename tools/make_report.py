@@ -30,7 +30,14 @@ from mjnav.task.episode import load_episodes
 from mjnav.task.generate import EpisodesConfig
 from mjnav.task.metrics import METRICS
 from mjnav.task.report import STOP_MODES, by_stop_mode, combination_plots, fmt, read_results
-from mjnav.task.stats import cluster_group_difference, paired_difference, resampled_difference
+from mjnav.task.stats import (
+    MIN_SAMPLES,
+    NOT_DETERMINED,
+    cluster_group_difference,
+    describe,
+    paired_difference,
+    resampled_difference,
+)
 from mjnav.task.tracker import wrong_stop_distance
 
 # thesis, table 4.2 (percent): occupancy and semantic prediction, mean over classes
@@ -381,12 +388,16 @@ def _reading(cfg: ReportConfig, maps: dict, runs: dict) -> list[str]:
 
 
 def _word(v: str, claim: str = "holds") -> str:
-    return {"higher": claim, "lower": "does not hold (the opposite is measured)"}.get(
-        v, "not distinguishable"
-    )
+    return {
+        "higher": claim,
+        "lower": "does not hold (the opposite is measured)",
+        NOT_DETERMINED: "not determined (too few samples for an interval)",
+    }.get(v, "not distinguishable")
 
 
 def _diff_text(d: dict, unit: str) -> str:
+    if d["n"] < MIN_SAMPLES:
+        return f"difference {describe(d['mean'], None, None, d['n'], unit, 100, 1)} points"
     if d["mean"] == d["lo"] == d["hi"] == 0:
         return f"identical on all n = {d['n']} {unit}"
     return (

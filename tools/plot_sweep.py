@@ -18,6 +18,7 @@ from hydra.core.config_store import ConfigStore
 from omegaconf import DictConfig, OmegaConf
 
 from mapping.sweeps import SETTINGS, paired_by_seed, plot, read_runs, summarise
+from mjnav.task.stats import describe
 
 # the thesis's baseline setting of each sweep: the others are compared with it
 REFERENCES = {"loss_weights": "λs/λo=1", "losses": "ce/ce", "lstm": "no LSTM", "width": "width 8"}
@@ -64,10 +65,10 @@ def main(cfg: DictConfig) -> None:
             f"{name}: spatial F1 {s['spatial_f1']:.3f} ± {s['spatial_f1_std']:.3f}, object F1 {s['object_f1']:.3f} ± {s['object_f1_std']:.3f} ({s['seeds']} seeds)"
         )
     for name, d in paired.items():
-        sp, ob = d["spatial_f1"], d["object_f1"]
+        sp, ob = (describe(*d[k], d["seeds"], "seeds") for k in ("spatial_f1", "object_f1"))
         print(
             f"{name} − {reference}, paired by seed (95 % t-interval, {d['seeds']} seeds): "
-            f"spatial {sp[0]:+.3f} [{sp[1]:+.3f}, {sp[2]:+.3f}], object {ob[0]:+.3f} [{ob[1]:+.3f}, {ob[2]:+.3f}]"
+            f"spatial {sp}, object {ob}"
         )
     print(f"written to {out / (c.kind + '.png')}")
 

@@ -89,8 +89,8 @@ def resampled_difference(
 ) -> dict:
     """A paired bootstrap of any difference: ``statistic(idx)`` maps index arrays of shape
     (..., n) (rows of resampled units, shared by both sides) to the difference per row."""
-    if n == 0:
-        return _difference(float("nan"), float("nan"), float("nan"), 0)
+    if n < MIN_SAMPLES:
+        return _difference(float(statistic(np.arange(n)[None])[0]) if n else None, None, None, n)
     full = float(statistic(np.arange(n)[None])[0])
     idx = np.random.default_rng(seed).integers(0, n, size=(n_boot, n))
     diffs = np.concatenate(
@@ -100,8 +100,41 @@ def resampled_difference(
     return _difference(full, lo, hi, n)
 
 
+# fewer paired samples than this give no interval: a bootstrap (or t-interval) of one sample
+# has zero width, which reads as certainty
+MIN_SAMPLES = 2
+NOT_DETERMINED = "n.d."
+
+
+def not_determined(n: int, unit: str = "paired samples") -> str:
+    """Why a difference has no interval: ``n.d. (needs ≥ 2 <unit>, has n)``."""
+    return f"{NOT_DETERMINED} (needs ≥ {MIN_SAMPLES} {unit}, has {n})"
+
+
 def _difference(mean: float, lo: float, hi: float, n: int) -> dict:
+    if n < MIN_SAMPLES:  # no interval, no verdict (lo, hi None: JSON null)
+        return {
+            "mean": mean if n else None,
+            "lo": None,
+            "hi": None,
+            "n": n,
+            "verdict": NOT_DETERMINED,
+            "interval": not_determined(n),
+        }
     return {"mean": mean, "lo": lo, "hi": hi, "n": n, "verdict": verdict(lo, hi)}
+
+
+def describe(
+    mean, lo, hi, n: int, unit: str = "paired samples", scale: float = 1.0, digits: int = 3
+) -> str:
+    """A difference for people: ``+m [lo, hi]``, or ``+m, n.d. (needs ≥ 2 …)`` where it has
+    fewer samples than an interval needs (or no interval)."""
+    if mean is None or not np.isfinite(mean):
+        return not_determined(n, unit)
+    m = f"{scale * mean:+.{digits}f}"
+    if n < MIN_SAMPLES or lo is None or hi is None or not (np.isfinite(lo) and np.isfinite(hi)):
+        return f"{m}, {not_determined(n, unit)}"
+    return f"{m} [{scale * lo:+.{digits}f}, {scale * hi:+.{digits}f}]"
 
 
 def verdict(lo: float, hi: float) -> str:
@@ -138,7 +171,7 @@ def cluster_group_difference(
     na, nb = np.bincount(cid, a, k), np.bincount(cid, ~a, k)
     both = (na > 0) & (nb > 0)
     if not both.any():
-        return _difference(float("nan"), float("nan"), float("nan"), 0)
+        return _difference(None, None, None, 0)
     na, nb = na[both], nb[both]
     diff = np.bincount(cid, v * a, k)[both] / na - np.bincount(cid, v * ~a, k)[both] / nb
     weight = na * nb / (na + nb)
