@@ -16,6 +16,9 @@ defaults:
   - override hydra/hydra_logging: none
 
 hydra:
+  callbacks:
+    sweep_summary:  # a multirun's jobs.jsonl -> sweep_summary.json, which failed and why
+      _target_: mjnav.cli.SweepSummary
   job:
     chdir: false
   run:

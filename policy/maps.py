@@ -13,7 +13,10 @@ the true, finer navigation grid; projection-only maps explore frontiers.
     ProjectionMaps   the depth/label projection alone, no prediction — the frontier baseline
     TrueMaps         the ground-truth semantic map and navigation grid — the oracle baseline
 
-Adding a method = adding a class with these six methods (and a name in :data:`SOURCES`).
+Adding a method = adding a class with these six methods, a ``name`` and a ``from_config``,
+decorated with :func:`register`: the evaluation, the benchmarks and the report find methods in
+:data:`SOURCES` by name and ask the class what it needs (``observes``: whether it builds maps
+from the agent's observations — labels, and RGB for a learned segmenter —, ``needs_ensemble``).
 """
 
 from __future__ import annotations
@@ -108,12 +111,38 @@ def pooled(fine: np.ndarray, fine_frame: GridFrame, frame: GridFrame) -> np.ndar
     return fine[: h * k, : w * k].reshape(h, k, w, k).any(axis=(1, 3))
 
 
+SOURCES: dict[str, type[MapSource]] = {}  # method name → its map source class (register)
+
+
+def register(cls: type[MapSource]) -> type[MapSource]:
+    """Class decorator: ``cls`` is the map source of the method ``cls.name``."""
+    if cls.name in SOURCES and SOURCES[cls.name] is not cls:
+        raise ValueError(f"map source {cls.name!r} is registered twice")
+    SOURCES[cls.name] = cls
+    return cls
+
+
+def source_class(method: str) -> type[MapSource]:
+    """The registered map source of ``method``; ValueError naming the choices."""
+    if method not in SOURCES:
+        raise ValueError(f"method={method!r}: use one of {', '.join(SOURCES)}")
+    return SOURCES[method]
+
+
 class MapSource:
     """The interface (see the module docstring). ``capacity``: agents held at once; agent ``i``
     is a row 0..capacity-1, re-used by the next episode after ``reset``."""
 
     name = "base"
     modalities: tuple[str, ...] = ()  # sensors needed beyond depth and labels ("rgb")
+    observes = True  # maps built from the agent's observations (labels, its own stop's evidence)
+    needs_ensemble = False  # reads an ensemble's checkpoints (``checkpoints=``)
+
+    @classmethod
+    def from_config(cls, cfg, camera_height_m: float) -> MapSource:
+        """The source for an evaluation's settings (``policy.evaluation.EvaluationConfig``:
+        its segmentation, segmenter, checkpoints, …), its models loaded."""
+        raise NotImplementedError
 
     def open(self, capacity: int, K: np.ndarray) -> None:
         raise NotImplementedError
@@ -141,6 +170,26 @@ class MapSource:
         cfg = replace(cfg, planner=replace(cfg.planner, cell_m=truth.frame.cell_m))
         free = np.ones(truth.frame.shape, bool)
         return MultiObjectAgent(targets, truth.frame, free, truth.frame, cfg)
+
+
+def _segmenter(cfg):
+    """The evaluation's segmenter (None for the simulator's labels), ready for inference."""
+    from mapping.train import segmenter_for
+
+    segmenter = segmenter_for(cfg.segmentation, cfg.segmenter)
+    if segmenter is not None:
+        segmenter.for_inference()  # BatchNorm folded, channels-last (same labels, faster)
+    return segmenter
+
+
+def _online_kw(cfg, camera_height_m: float) -> dict:
+    """What every online source takes from the settings: projection, segmenter, schedule."""
+    return {
+        "proj": ProjectionConfig(camera_height_m=camera_height_m),
+        "segmenter": _segmenter(cfg),
+        "predict_every": cfg.predict_every,
+        "precision": cfg.precision,
+    }
 
 
 class _OnlineMaps(MapSource):
@@ -201,6 +250,7 @@ class _OnlineMaps(MapSource):
         )
 
 
+@register
 class L2MMaps(_OnlineMaps):
     """The L2M ensemble's predictions, registered into each agent's global map (thesis 2.3).
     ``prediction_points`` (default 10): where the agent observed labelled points, μ is revised
@@ -208,6 +258,15 @@ class L2MMaps(_OnlineMaps):
     the ensemble makes of it (None: μ is the fused prediction alone, as in the thesis)."""
 
     name = "l2m"
+    needs_ensemble = True
+
+    @classmethod
+    def from_config(cls, cfg, camera_height_m):
+        from mapping.evaluate import load_ensemble
+
+        ensemble = load_ensemble(cfg.checkpoints, cfg.model)
+        kw = _online_kw(cfg, camera_height_m)
+        return cls(ensemble, kw.pop("proj"), prediction_points=cfg.prediction_points, **kw)
 
     def __init__(
         self,
@@ -222,6 +281,7 @@ class L2MMaps(_OnlineMaps):
         super().__init__(proj, ensemble, segmenter, prediction_points=prediction_points, **kw)
 
 
+@register
 class PerfectMaps(_OnlineMaps):
     """L2M with a perfect predictor: at the steps the ensemble would predict, the ground truth's
     egocentric crop at the agent's pose (the training labels' definition,
@@ -231,6 +291,11 @@ class PerfectMaps(_OnlineMaps):
     row bounds what any predictor of L2M's 64 × 64 crop could add in this architecture."""
 
     name = "l2m_perfect"
+
+    @classmethod
+    def from_config(cls, cfg, camera_height_m):
+        kw = _online_kw(cfg, camera_height_m)
+        return cls(kw.pop("proj"), prediction_points=cfg.prediction_points, **kw)
 
     def __init__(
         self,
@@ -276,11 +341,17 @@ class PerfectMaps(_OnlineMaps):
         )
 
 
+@register
 class ProjectionMaps(_OnlineMaps):
     """The projection alone (no prediction beyond the field of view); the agent explores the
     nearest frontier until a target is seen (the frontier baseline)."""
 
     name = "frontier"
+
+    @classmethod
+    def from_config(cls, cfg, camera_height_m):
+        kw = _online_kw(cfg, camera_height_m)
+        return cls(kw.pop("proj"), **kw)
 
     def __init__(self, proj: ProjectionConfig, segmenter=None, **kw):
         super().__init__(proj, None, segmenter, **kw)
@@ -289,10 +360,16 @@ class ProjectionMaps(_OnlineMaps):
         return super().agent(targets, truth, replace(cfg, strategy="frontier"))
 
 
+@register
 class TrueMaps(MapSource):
     """The ground-truth map: μ one-hot, σ = 0, the true (inflated, finer) navigation grid."""
 
     name = "oracle"
+    observes = False
+
+    @classmethod
+    def from_config(cls, cfg, camera_height_m):
+        return cls()
 
     def open(self, capacity: int, K: np.ndarray) -> None:
         self.truths: list[HouseTruth | None] = [None] * capacity
@@ -322,5 +399,3 @@ class TrueMaps(MapSource):
         agent.space = truth.nav_space
         return agent
 
-
-SOURCES = {cls.name: cls for cls in (L2MMaps, PerfectMaps, ProjectionMaps, TrueMaps)}

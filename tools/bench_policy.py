@@ -27,7 +27,6 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import evaluate as evaluate_tool  # tools/evaluate.py, beside this file
 import hydra
 import numpy as np
 import torch
@@ -39,6 +38,11 @@ from mjnav.cli import machine_info, run_tool
 from mjnav.scene.generate import GenerateConfig
 from mjnav.scene.generate import run as generate_houses
 from mjnav.scene.loader import load_bundle
+from mjnav.sim.envs import SimConfig
+from mjnav.task.evaluation import episodes_and_scenes, simulator_parts
+from mjnav.task.generate import EpisodesConfig
+from mjnav.task.tracker import TaskConfig
+from policy.evaluation import EvaluationConfig, Simulator, evaluate, needs_rgb
 from policy.goals import GoalConfig, TravelMap, select_path
 from policy.planner import LocalPlanner, PlannerConfig, passable, reachable_goal
 
@@ -55,9 +59,17 @@ class BenchPolicyConfig:
     predict_every: list[int] = field(default_factory=lambda: [1])
     precision: list[str] = field(default_factory=lambda: ["fp32"])  # of the batched engine
     hog: bool = True  # each setting again beside a process that keeps one core busy
-    checkpoints: str = evaluate_tool.EvaluateConfig.checkpoints  # the main job's models
-    segmenter: str = evaluate_tool.EvaluateConfig.segmenter
+    checkpoints: str = EvaluationConfig.checkpoints  # the main job's models
+    segmenter: str = EvaluationConfig.segmenter
     threads: int = 2  # the micro-benchmarks' torch threads
+
+
+def _evaluate(cfg: EvaluationConfig, max_steps: int) -> dict:
+    """The evaluation's timing on the default val episodes, each capped at ``max_steps``."""
+    eps, scenes = episodes_and_scenes("", EpisodesConfig(split="val"))
+    task = TaskConfig(max_steps_total=max_steps)
+    sim = Simulator(**simulator_parts(SimConfig(num_workers=0), task, needs_rgb(cfg)))
+    return evaluate(cfg, eps, scenes, sim)[2]
 
 
 def _time(fn, repeats: int) -> float:
@@ -158,7 +170,7 @@ def _evaluation(cfg: BenchPolicyConfig) -> dict:
                 try:
                     with tempfile.TemporaryDirectory() as tmp:
                         e = engines[name]
-                        ecfg = evaluate_tool.EvaluateConfig(
+                        ecfg = EvaluationConfig(
                             method=method,
                             checkpoints=cfg.checkpoints,
                             segmenter=cfg.segmenter,
@@ -174,8 +186,7 @@ def _evaluation(cfg: BenchPolicyConfig) -> dict:
                         )
                         for name_, value in e["loop"].items():
                             setattr(ecfg.loop, name_, value)
-                        ecfg.task.max_steps_total = cfg.max_steps
-                        t = json.loads((evaluate_tool.run(ecfg) / "timing.json").read_text())
+                        t = _evaluate(ecfg, cfg.max_steps)
                 finally:
                     if hogger is not None:
                         stop.set()

@@ -41,7 +41,8 @@ def main(cfg: DictConfig) -> None:
             with open(path, "a") as f:
                 f.write(line + "\n")
     records = run_tool(run, cfg)
-    print(json.dumps({str(k): v for k, v in records.items()}, indent=1))
+    if records is not None:  # (None: a sweep's job that failed, recorded by run_tool)
+        print(json.dumps({str(k): v for k, v in records.items()}, indent=1))
 
 
 if __name__ == "__main__":

@@ -37,7 +37,12 @@ METRICS = ("success", "progress", "spl", "ppl")
 
 def aggregate(results: list[dict]) -> dict:
     """Over episodes: ``overall`` {metric: [mean, lo, hi]} with 95 % intervals (Wilson for
-    Success, bootstrap for the others), and means per target-category combination."""
+    Success, bootstrap for the others), and means per target-category combination. The
+    records are taken in the order of their episode ids (and stop modes), so that the intervals
+    do not depend on the order episodes finished in (workers, shards)."""
+    results = sorted(
+        results, key=lambda r: (str(r.get("episode_id", "")), bool(r.get("oracle_stop")))
+    )
     overall = {m: interval(m, [r[m] for r in results]) for m in METRICS}
     groups: dict[str, list[dict]] = defaultdict(list)
     for r in results:

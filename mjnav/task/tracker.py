@@ -165,3 +165,19 @@ class EpisodeTracker:
             "step_budget": self.budget,
             **metrics,
         }
+
+
+def open_house(scene_dir) -> tuple:
+    """A house's bundle and its goals (view points, routes): what an evaluation loads once per
+    house for all of its episodes."""
+    from mjnav.scene.loader import load_bundle
+
+    bundle = load_bundle(scene_dir)
+    return bundle, SceneGoals.from_bundle(bundle)
+
+
+def tracker_for(episode: Episode, goals: SceneGoals, oracle_stop: bool, task) -> EpisodeTracker:
+    """The episode's tracker in one stop mode under ``task`` (a TaskConfig)."""
+    from dataclasses import replace
+
+    return EpisodeTracker(episode, goals, replace(task, oracle_stop=oracle_stop))
