@@ -29,6 +29,7 @@ from mapping.metrics import (
 from mapping.models import Ensemble, inference_precision
 from mapping.projection import UNKNOWN
 from mapping.train import load_member, segmenter_for
+from mjnav.files import portable, write_json
 
 
 @dataclass
@@ -184,9 +185,7 @@ def run(cfg: EvalConfig) -> dict:
         house=houses,
         window=np.asarray(data.indices),
     )
-    tmp = out_path.with_name(f".{out_path.name}.tmp")
-    tmp.write_text(json.dumps(result, indent=1))
-    tmp.replace(out_path)
+    write_json(out_path, portable(result))  # (paths relative to the repository)
     return result
 
 

@@ -53,6 +53,21 @@ def write_atomic(path: str | Path, data: str | bytes) -> Path:
     return path
 
 
+def portable(obj, root: str | Path | None = None):
+    """``obj`` (nested dicts, lists, strings) with every absolute path under ``root`` (default:
+    the current folder, where the tools run: the repository) written relative to it — also
+    inside longer strings (a command line) — so that committed records name no machine's
+    folders."""
+    prefix = str(Path(root or Path.cwd()).resolve()).rstrip("/") + "/"
+    if isinstance(obj, str):
+        return obj.replace(prefix, "")
+    if isinstance(obj, dict):
+        return {k: portable(v, prefix) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return type(obj)(portable(v, prefix) for v in obj)
+    return obj
+
+
 def write_json(path: str | Path, obj, indent: int | None = 1, **kw) -> Path:
     """``obj`` as JSON, atomically (:func:`write_atomic`)."""
     return write_atomic(path, json.dumps(obj, indent=indent, **kw) + "\n")

@@ -33,7 +33,7 @@ from mapping.models import inference_precision
 from mjnav.children import die_with_parent
 from mjnav.cli import LogProgress
 from mjnav.errors import ConfigError
-from mjnav.files import OutputLock, write_json
+from mjnav.files import OutputLock, portable, write_json
 from policy.agent import AgentConfig
 from policy.engine import Engine, Job, LoopConfig, Timing
 from policy.maps import PREDICTION_POINTS, HouseTruth, MapSource, source_class
@@ -263,7 +263,7 @@ def _evaluate(cfg, episodes, scenes, sim, out: Path, full_config) -> tuple:
         cfg.agent = replace(cfg.agent, stop=stop)
         cfg.stop_calibration = str(path or cfg.stop_calibration)
         full_config.agent, full_config.stop_calibration = cfg.agent, cfg.stop_calibration
-    write_json(out / "config.json", asdict(full_config), default=str)
+    write_json(out / "config.json", portable(asdict(full_config)), default=str)
     Recorder(out, sim.palette).sweep()
     houses = len({e.scene_id for e, _ in todo})
     workers = cfg.workers or min(len(os.sched_getaffinity(0)), max(houses, 1))

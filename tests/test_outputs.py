@@ -3,6 +3,7 @@ taken over, and results files never count a key twice (mjnav.files)."""
 
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -193,3 +194,50 @@ def test_collection_training_and_conversion_refuse_an_output_in_use(tmp_path, bu
             holder.kill()
             holder.wait()
     assert not data.exists() and not (tmp_path / "bundle").exists()  # nothing was written
+
+
+ABSOLUTE = re.compile(
+    r"(?<![\w.<>~-])/(?:work|root|home|tmp|Users|mnt|scratch|data|opt|var)/[\w.-]"
+)
+
+
+def test_committed_records_and_docs_name_no_machines_folders():
+    """docs/, runs/ and weights/ (and the README) hold no absolute path of the machine that
+    wrote them: records name paths relative to the repository (mjnav.files.portable)."""
+    try:
+        listed = subprocess.run(
+            ["git", "ls-files", "README.md", "docs", "runs", "weights"],
+            cwd=ROOT,
+            capture_output=True,
+            text=True,
+            check=True,
+        ).stdout.split()
+        files = [ROOT / f for f in listed]
+    except (OSError, subprocess.CalledProcessError):  # not a git checkout: the folders
+        files = [p for d in ("docs", "runs", "weights") for p in (ROOT / d).rglob("*")]
+        files.append(ROOT / "README.md")
+    text_suffixes = {".md", ".json", ".jsonl", ".txt", ".tsv", ".yaml", ".csv", ".sh"}
+    found = []
+    for f in files:
+        if f.suffix not in text_suffixes or not f.is_file():
+            continue
+        for n, line in enumerate(f.read_text(errors="replace").splitlines(), 1):
+            if ABSOLUTE.search(line):
+                found.append(f"{f.relative_to(ROOT)}:{n}: {line.strip()[:120]}")
+    assert len(files) > 20 and not found, "\n".join(found[:20])
+
+
+def test_records_are_written_with_paths_relative_to_the_repository(tmp_path, monkeypatch):
+    from mjnav.files import portable
+
+    monkeypatch.chdir(tmp_path)
+    rec = {
+        "data": str(tmp_path / "runs" / "x.h5"),
+        "cmd": f"python tools/a.py output={tmp_path}/out data=rel.h5",
+        "list": [str(tmp_path / "a"), "/elsewhere/b", 3],
+    }
+    assert portable(rec) == {
+        "data": "runs/x.h5",
+        "cmd": "python tools/a.py output=out data=rel.h5",
+        "list": ["a", "/elsewhere/b", 3],
+    }

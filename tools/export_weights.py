@@ -21,6 +21,7 @@ from omegaconf import DictConfig
 
 from mapping.checkpoint import load_checkpoint
 from mjnav.cli import run_tool
+from mjnav.files import portable
 
 
 @dataclass
@@ -75,7 +76,7 @@ def _data_hashes(src: Path, extra: list[str]) -> dict:
     ]:
         if name and Path(name).is_file():
             out[key] = {
-                "path": name,
+                "path": portable(name),  # relative to the repository where it lies inside
                 "bytes": Path(name).stat().st_size,
                 "sha256": file_sha256(Path(name)),
             }

@@ -24,6 +24,7 @@ from omegaconf import DictConfig
 
 from mapping.metrics import grouped_metric
 from mjnav.cli import run_tool
+from mjnav.files import portable, write_atomic
 from mjnav.scene.bundle import content_hash
 from mjnav.scene.generate import split_dir
 from mjnav.task.episode import load_episodes
@@ -748,10 +749,8 @@ def run(cfg: ReportConfig) -> Path:
         lines += [cfg.extra_note, ""] if cfg.extra_note else []
         lines += [f"- {m}" for m in not_run]
     out = Path(cfg.output)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_name(f".{out.name}.{os.getpid()}.tmp")
-    tmp.write_text("\n".join(lines) + "\n")
-    os.replace(tmp, out)
+    # (paths relative to the repository: the report names no machine's folders)
+    write_atomic(out, portable("\n".join(lines) + "\n"))
     return out
 
 

@@ -68,11 +68,12 @@ run() {  # run (or, DRY=1, print) one command line; its output goes to the log t
     printf '%q ' "$@"
     echo
   else
-    log "$*"
+    local line="${*//"$PWD/"/}"  # (the records name paths relative to the repository)
+    log "$line"
     local t0=$SECONDS
     "$@" 2>&1 | tee -a "$OUT/log.txt"
-    # each command's wall time (seconds, tab, command): README's wall times come from here
-    printf '%s\t%s\n' "$((SECONDS - t0))" "$*" >>"$OUT/times.tsv"
+    # each command's wall time (seconds, tab, command)
+    printf '%s\t%s\n' "$((SECONDS - t0))" "$line" >>"$OUT/times.tsv"
   fi
 }
 has() { [[ " $STAGES " == *" $1 "* ]]; }
