@@ -34,6 +34,11 @@ navigation:
   L2M baseline, the thesis's policy (Euclidean legs, μ stop): ${runs}/eval/l2m_baseline_thesis_policy
   frontier exploration (no prediction): ${runs}/eval/frontier
   oracle map: ${runs}/eval/oracle
+  # the best mapper with the inputs the online mapper feeds (every view since the start), the
+  # perfect predictor (the ground truth's crop in the ensemble's place), and the ablation of σ
+  "L2M baseline on L2M's inputs, learned seg.": ${runs}/eval/l2m_baseline_history
+  "L2M, perfect prediction, learned seg.": ${runs}/eval/l2m_perfect
+  "L2M baseline on L2M's inputs, mean alone (α1 = 0)": ${runs}/eval/l2m_baseline_history_mean
 main_navigation: L2M baseline, learned seg.
 thesis_policy_navigation: L2M baseline, the thesis's policy (Euclidean legs, μ stop)
 # the stop finding read for these rows too: with exact labels, is the own stop still the bottleneck?
@@ -44,6 +49,18 @@ extra_navigation:
   L2M baseline continued on 30k windows, learned seg.: ${runs}/eval/l2m_baseline_30k
   L2M baseline on 30k windows + observed skip (ablation), learned seg.: ${runs}/eval/l2m_baseline_30k_skip
   focal + λ + LSTM on 30k windows, learned seg.: ${runs}/eval/l2m_best_30k
+  "L2M baseline on L2M's inputs, σ alone": ${runs}/eval/l2m_baseline_history_sigma
+# what the prediction is worth: no prediction → the best learned → a perfect predictor → the true map
+worth_ladder:
+  - frontier exploration (no prediction)
+  - "L2M baseline on L2M's inputs, learned seg."
+  - "L2M, perfect prediction, learned seg."
+  - oracle map
+# does σ help goal selection? UCB (α1 = 0.1) first, then the mean alone and σ alone
+uncertainty_ablation:
+  - "L2M baseline on L2M's inputs, learned seg."
+  - "L2M baseline on L2M's inputs, mean alone (α1 = 0)"
+  - "L2M baseline on L2M's inputs, σ alone"
 extra_note: "Extra rows, not in the default run: `EXTRAS=1 tools/reproduce.sh` (or ROWS=…) makes them."
 command: "tools/reproduce.sh (weights/README.md has the commands that made the shipped weights)"
 

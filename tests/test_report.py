@@ -3,6 +3,7 @@ and words a finding as holding only when a paired interval separates it."""
 
 import json
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -324,4 +325,43 @@ def test_the_shipped_report_config_names_only_its_rows():
     cfg = make_report.ReportConfig(**OmegaConf.to_container(conf, resolve=True))
     make_report.check_row_names(cfg)
     assert cfg.stop_navigation == ["L2M baseline, simulator labels"]
-    assert len(cfg.extra_navigation) == 3
+    assert len(cfg.extra_navigation) == 4
+    assert len(cfg.worth_ladder) == 4 and len(cfg.uncertainty_ablation) == 3
+
+
+def test_what_the_prediction_is_worth_pairs_the_rows_on_the_episodes_all_of_them_hold(tmp_path):
+    """The ladder frontier → learned → perfect → oracle on the records every row holds (a row
+    still running has fewer), each rung against the first and the one before, paired."""
+    rows = {}
+    for name, rate, n in (
+        ("front", 0.3, 60),
+        ("l2m", 0.4, 60),
+        ("perfect", 0.9, 40),
+        ("oracle", 1.0, 60),
+    ):
+        folder = tmp_path / name
+        folder.mkdir()
+        recs = [
+            {
+                **_record(f"e{i}", stop, float(i % 10 < 10 * rate), 1.0),
+                "spl": float(i % 10 < 10 * rate) * 0.8,
+            }
+            for i in range(n)
+            for stop in (False, True)
+        ]
+        (folder / "results.jsonl").write_text("".join(json.dumps(r) + "\n" for r in recs))
+        rows[name] = str(folder)
+    cfg = make_report.ReportConfig(
+        navigation=rows,
+        worth_ladder=["front", "l2m", "perfect", "oracle"],
+        uncertainty_ablation=["l2m", "perfect"],
+        output=str(tmp_path / "r.md"),
+    )
+    text = "\n".join(make_report._worth_section(cfg))
+    assert "every row holds (80; each row's own count: front 120, l2m 120, perfect 80" in text
+    line = next(x for x in text.splitlines() if x.startswith("| perfect − front | false"))
+    assert "| 40 | +60.0 [" in line and line.endswith("↑ |")  # 90 % vs 30 % of 40 episodes
+    assert any(x.startswith("| oracle − perfect | true") for x in text.splitlines())
+    assert "Does σ help goal selection?" in text
+    # fewer than two rows with records: no section
+    assert make_report._worth_section(replace(cfg, worth_ladder=["front", "missing"])) == []

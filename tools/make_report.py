@@ -80,6 +80,11 @@ class ReportConfig:
     extra_navigation: dict = field(default_factory=dict)
     extra_note: str = ""  # how to run them (a line of text under that list)
     command: str = ""  # how the inputs were made (a line of text for the report)
+    # "what the prediction is worth": rows from no prediction to the true map, in order (the
+    # first is the reference), compared on the episodes every one of them holds
+    worth_ladder: list = field(default_factory=list)
+    # the uncertainty ablation: the UCB row first, then the rows that score goals otherwise
+    uncertainty_ablation: list = field(default_factory=list)
     output: str = "docs/results.md"
     # figures 4.5 / 4.6 of the main navigation row are drawn into <figures>/navigation/; the
     # sweeps' figures 4.2-4.4 (tools/plot_sweep.py) are linked from here when present; empty:
@@ -704,6 +709,101 @@ def _figures_section(cfg: ReportConfig, runs: dict, main: str) -> list[str]:
     return [*lines, ""]
 
 
+def _shared_records(names: list[str], rows: dict) -> tuple[dict, int, dict]:
+    """Each row's records on the (episode, stop mode) keys all of ``names`` hold (rows without
+    records are left out), the number of keys and each row's own record count."""
+    recs = {n: read_results(Path(rows[n]) / "results.jsonl") for n in names}
+    recs = {n: r for n, r in recs.items() if r}
+    if not recs:
+        return {}, 0, {}
+    keys = set.intersection(
+        *({(r["episode_id"], bool(r["oracle_stop"])) for r in v} for v in recs.values())
+    )
+    shared = {
+        n: [r for r in v if (r["episode_id"], bool(r["oracle_stop"])) in keys]
+        for n, v in recs.items()
+    }
+    return shared, len(keys), {n: len(v) for n, v in recs.items()}
+
+
+def _paired_rows(recs: dict, pairs: list[tuple[str, str]]) -> list[str]:
+    """A table of a − b, Success and SPL per stop mode, paired by episode."""
+    out = [
+        "| difference | stop | n | Success (points) | SPL (points) |",
+        "|---|---|---|---|---|",
+    ]
+    for a, b in pairs:
+        ma, mb = _by_mode(recs[a]), _by_mode(recs[b])
+        for mode in ma:
+            if mode not in mb:
+                continue
+            cells = []
+            for metric in ("success", "spl"):
+                d = _paired_episodes(ma[mode], mb[mode], metric)
+                text = describe(d["mean"], d["lo"], d["hi"], d["n"], "paired episodes", 100, 1)
+                word = {"higher": " ↑", "lower": " ↓"}.get(d["verdict"], "")
+                cells.append(text + word)
+            out.append(
+                f"| {a} − {b} | {mode.split('=')[1]} | {len(ma[mode])} | {cells[0]} | {cells[1]} |"
+            )
+    return out
+
+
+def _worth_section(cfg: ReportConfig) -> list[str]:
+    """What the prediction is worth: from no prediction (frontier) through the learned and the
+    perfect predictor to the true map, on the episodes all rows hold, paired by episode."""
+    rows = {**cfg.navigation, **cfg.extra_navigation}
+    ladder = [n for n in cfg.worth_ladder if n in rows]
+    recs, n_keys, own = _shared_records(ladder, rows)
+    if len(recs) < 2:
+        return []
+    names = [n for n in ladder if n in recs]
+    out = [
+        "## What the prediction is worth",
+        "",
+        "From no prediction to the true map, on the episode × stop-mode records every row holds "
+        f"({n_keys:,}; each row's own count: "
+        + ", ".join(f"{n} {k:,}" for n, k in own.items())
+        + "). A row still running counts the episodes it has finished, which follow the "
+        "protocol's order (house by house), so a partial comparison covers fewer houses. "
+        "The perfect predictor puts the ground truth's crop (the training labels) where the "
+        "ensemble's prediction goes, with the same windows, registration, fusion, segmenter and "
+        "stop: it bounds what any predictor of L2M's crop can add to this agent.",
+        "",
+        "| row | stop | n | Success % | SPL % |",
+        "|---|---|---|---|---|",
+    ]
+    for n in names:
+        for mode, rs in _by_mode(recs[n]).items():
+            su = 100 * sum(r["success"] for r in rs) / len(rs)
+            spl = 100 * sum(r["spl"] for r in rs) / len(rs)
+            out.append(f"| {n} | {mode.split('=')[1]} | {len(rs)} | {su:.1f} | {spl:.1f} |")
+    pairs = [(b, names[0]) for b in names[1:]] + [
+        (b, a) for a, b in zip(names[1:-1], names[2:], strict=True)
+    ]
+    out += [
+        "",
+        "Paired differences (95 % bootstrap over episodes; ↑ / ↓: the interval excludes 0):",
+        "",
+    ]
+    out += _paired_rows(recs, list(dict.fromkeys(pairs)))
+    abl = [n for n in cfg.uncertainty_ablation if n in rows]
+    arecs, an, aown = _shared_records(abl, rows)
+    if len(arecs) >= 2:
+        first = next(n for n in abl if n in arecs)
+        out += [
+            "",
+            "**Does σ help goal selection?** The same ensemble scoring goals by the upper confidence "
+            "bound μ + α1σ (α1 = 0.1), by the mean alone (α1 = 0) and by σ alone, on the "
+            f"{an:,} records all of them hold ("
+            + ", ".join(f"{n} {k:,}" for n, k in aown.items())
+            + "):",
+            "",
+        ]
+        out += _paired_rows(arecs, [(first, n) for n in abl if n in arecs and n != first])
+    return [*out, ""]
+
+
 def check_row_names(cfg: ReportConfig) -> None:
     """Every row a setting names must be a row of ``navigation`` or ``extra_navigation`` (a
     typo, or a YAML flow list that split a name at its comma, would otherwise drop a finding
@@ -713,6 +813,8 @@ def check_row_names(cfg: ReportConfig) -> None:
         "main_navigation": [cfg.main_navigation],
         "thesis_policy_navigation": [cfg.thesis_policy_navigation],
         "stop_navigation": cfg.stop_navigation,
+        "worth_ladder": cfg.worth_ladder,
+        "uncertainty_ablation": cfg.uncertainty_ablation,
     }
     for key, names in named.items():
         unknown = [n for n in names if n and n not in rows]
@@ -739,7 +841,8 @@ def run(cfg: ReportConfig) -> Path:
     ]
     if cfg.command:
         lines += [f"Made with: {cfg.command}", ""]
-    lines += _maps_section(maps) + _nav_section(runs, counterpart) + _reading(cfg, maps, runs)
+    lines += _maps_section(maps) + _nav_section(runs, counterpart) + _worth_section(cfg)
+    lines += _reading(cfg, maps, runs)
     lines += _figures_section(cfg, runs, counterpart)
     lines += ["## Provenance", "", *_provenance(runs), *_mapper_provenance(maps, cfg)]
     if missing:

@@ -26,7 +26,7 @@
 # (full: all 680 | main: the main job's 20 | a number: that many per target combination),
 # MAP_SEGMENTATION (gt: the labels the shipped ensembles were trained on; learned: the
 # segmenter's), SHARD / NUM_SHARDS (0 / 1), ROWS (names of table 4.3's rows to run; empty: the
-# six of issue 19, and with EXTRAS=1 the three 30k-window rows too), EXTRAS (0),
+# default rows, and with EXTRAS=1 the extra rows too), EXTRAS (0),
 # REPORT (docs/results.md), DRY (0).
 # Wall time on this project's 2-core CPU: README "Reproducing the thesis".
 set -euo pipefail
@@ -218,11 +218,18 @@ DEFAULT_ROWS=(
   "l2m_baseline_thesis_policy|checkpoints=$BASELINE segmenter=$SEGMENTER agent.goals.legs=euclidean agent.stop.rule=thesis"
   "frontier|method=frontier segmenter=$SEGMENTER"
   "oracle|method=oracle"
+  # what the prediction is worth: the best mapper under L2M's inputs, a perfect predictor (the
+  # ground truth's crop in the ensemble's place), and UCB's σ ablated (the mean alone)
+  "l2m_baseline_history|checkpoints=$BHIST segmenter=$SEGMENTER"
+  "l2m_perfect|method=l2m_perfect segmenter=$SEGMENTER"
+  "l2m_baseline_history_mean|checkpoints=$BHIST segmenter=$SEGMENTER agent.goals.alpha1=0"
 )
 EXTRA_ROWS=(  # EXTRAS=1, or named in ROWS: the ensembles continued on the 30k windows
   "l2m_baseline_30k|checkpoints=$B30K segmenter=$SEGMENTER"
   "l2m_baseline_30k_skip|checkpoints=$B30KS segmenter=$SEGMENTER"
   "l2m_best_30k|checkpoints=$BEST30K segmenter=$SEGMENTER"
+  # goals scored by σ alone (the other side of the uncertainty ablation)
+  "l2m_baseline_history_sigma|checkpoints=$BHIST segmenter=$SEGMENTER agent.goals.objective=sigma"
 )
 TABLE_ROWS=("${DEFAULT_ROWS[@]}" "${EXTRA_ROWS[@]}")
 NAMES=" ${TABLE_ROWS[*]%%|*} "
