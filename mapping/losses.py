@@ -11,7 +11,7 @@ from torch.nn import functional as F
 
 @dataclass
 class LossConfig:
-    """Schema of ``conf/mapping/loss.yaml``: ``ce`` or ``focal`` for each head, γ, λ."""
+    """Schema of ``loss:`` in ``conf/mapping/default.yaml``: ``ce`` or ``focal`` for each head, γ, λ."""
 
     occupancy: str = "ce"
     semantic: str = "focal"

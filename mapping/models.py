@@ -19,7 +19,7 @@ from torch.nn.utils.fusion import fuse_conv_bn_eval
 
 @dataclass
 class UNetConfig:
-    """Schema of ``conf/mapping/model.yaml``."""
+    """Schema of ``model:`` in ``conf/mapping/default.yaml`` (and ``conf/mapping/full_width.yaml``)."""
 
     width: int = 8  # 4 members ≈ 1.7 M parameters; 64 is L2M's full width (GPU)
     lstm: bool = False

@@ -21,7 +21,7 @@ UNKNOWN, OCCUPIED, FREE = 0, 1, 2
 
 @dataclass
 class ProjectionConfig:
-    """Schema of ``conf/mapping/projection.yaml``."""
+    """The ground projection's settings (set by the tools from the simulator's camera; no YAML of its own)."""
 
     size: int = 64
     cell_m: float = 0.1

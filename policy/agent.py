@@ -126,7 +126,7 @@ def stop_statistics(
 
 @dataclass
 class AgentConfig:
-    """Schema of ``conf/policy/agent.yaml``."""
+    """Schema of ``agent:`` in ``conf/evaluate.yaml``."""
 
     goals: GoalConfig = field(default_factory=GoalConfig)
     planner: PlannerConfig = field(default_factory=PlannerConfig)

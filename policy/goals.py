@@ -38,7 +38,7 @@ class PolicyConfigError(ValueError):
 
 @dataclass
 class GoalConfig:
-    """Schema of ``conf/policy/goals.yaml`` (L2M's defaults where the thesis gives none)."""
+    """Schema of ``agent.goals`` in ``conf/evaluate.yaml`` (L2M's defaults where the thesis gives none)."""
 
     alpha0: float = 2.0  # > 1: later nodes of a path count less
     alpha1: float = 0.1  # weight of σ in the upper confidence bound (0: the mean alone)

@@ -24,7 +24,7 @@ MAPS = ("observed", "predicted")
 
 @dataclass
 class PlannerConfig:
-    """Schema of ``conf/policy/planner.yaml``."""
+    """Schema of ``agent.planner`` in ``conf/evaluate.yaml``."""
 
     cell_m: float = 0.1
     # the body plus where in its 0.1 m cell an obstacle may lie

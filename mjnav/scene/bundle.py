@@ -53,7 +53,8 @@ VISUAL_GROUP, COLLISION_GROUP = 2, 3
 
 @dataclass
 class BundleConfig:
-    """How a scene becomes a bundle (schema of ``conf/scene/bundle.yaml``)."""
+    """How a scene becomes a bundle (``bundle.*`` overrides of tools/convert.py and
+    tools/generate_houses.py; no YAML of its own)."""
 
     nav_cell_m: float = 0.05
     semantic_cell_m: float = 0.1

@@ -44,7 +44,7 @@ LAYOUT_ATTEMPTS = 40
 
 @dataclass
 class HouseConfig:
-    """Schema of ``conf/scene/house.yaml``. Room counts and areas left unset take the size
+    """Schema of ``house:`` in ``conf/generate_houses.yaml`` (``house.size=small``). Room counts and areas left unset take the size
     preset's (``SIZE_PRESETS``)."""
 
     size: str = "large"  # large (Matterport3D-scale) or small (quick tests)

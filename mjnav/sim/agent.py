@@ -28,7 +28,7 @@ MAX_FRAMEBUFFER = (640, 480)
 
 @dataclass
 class AgentConfig:
-    """Schema of ``conf/sim/agent.yaml`` (thesis table A.1 and L2M's sensor height)."""
+    """Schema of ``agent:`` in ``conf/sim/default.yaml`` (thesis table A.1 and L2M's sensor height)."""
 
     radius_m: float = BODY_RADIUS_M
     body_height_m: float = BODY_HEIGHT_M

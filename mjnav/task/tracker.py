@@ -24,7 +24,7 @@ from mjnav.task.metrics import episode_metrics
 
 @dataclass
 class TaskConfig:
-    """Schema of ``conf/task/*.yaml``."""
+    """Schema of ``task:`` in ``conf/evaluate.yaml`` (the task the evaluation runs)."""
 
     oracle_stop: bool = False
     max_steps_per_target: int = 500
