@@ -8,7 +8,6 @@ Trained on mjnav renders stored with ``rgb=true`` by ``tools/collect_map_data.py
 from __future__ import annotations
 
 import json
-import os
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -22,7 +21,7 @@ from mapping.checkpoint import load_model
 from mapping.metrics import class_metrics, confusion
 from mapping.models import UNet, UNetConfig, prepare_for_inference
 from mjnav.categories import CATEGORIES
-from mjnav.files import OutputLock
+from mjnav.files import OutputLock, atomic_path
 
 
 @dataclass
@@ -267,9 +266,8 @@ def train(cfg: SegmenterConfig) -> dict:
 
 
 def _save(path: Path, blob: dict) -> None:
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    torch.save(blob, tmp)
-    os.replace(tmp, path)
+    with atomic_path(path) as tmp:
+        torch.save(blob, tmp)
 
 
 def evaluate(

@@ -9,7 +9,6 @@ from __future__ import annotations
 import contextlib
 import json
 import math
-import os
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -24,7 +23,7 @@ from mapping.dataset import MapWindows, check_file, input_cache
 from mapping.losses import LossConfig, mapping_loss
 from mapping.metrics import class_metrics, confusion, l2m_metrics
 from mapping.models import HierarchicalMapper, UNetConfig
-from mjnav.files import OutputLock
+from mjnav.files import OutputLock, atomic_path
 
 
 class TrainingError(ValueError):
@@ -174,9 +173,8 @@ def _initial_weights(member: int, cfg: TrainConfig) -> dict:
 
 
 def _save(path: Path, blob: dict) -> None:
-    tmp = path.with_suffix(f".{os.getpid()}.tmp")
-    torch.save(blob, tmp)
-    os.replace(tmp, path)
+    with atomic_path(path) as tmp:
+        torch.save(blob, tmp)
 
 
 def evaluate(

@@ -3,8 +3,9 @@
 A leaf module (the standard library only), so that mapping and policy use the same three
 things as the simulator:
 
-- :func:`write_atomic`: write to a temporary name beside the target, then rename it into place
-  (a crash never leaves half a file; readers see the old file or the new one).
+- :func:`atomic_path` / :func:`write_atomic`: write to a temporary name beside the target,
+  then rename it into place (a crash never leaves half a file; readers see the old file or
+  the new one) — the one way every record, checkpoint, video and cache file is written.
 - :func:`read_jsonl`: the records of a JSON-lines file that is appended to as work finishes (a
   run killed mid-write leaves a torn last line: skipped and reported); :func:`unique_records`
   refuses a results file that holds one key twice instead of letting it be averaged twice.
@@ -17,13 +18,14 @@ things as the simulator:
 
 from __future__ import annotations
 
+import contextlib
 import fcntl
 import json
 import os
 import socket
 import sys
 import time
-from collections.abc import Callable, Hashable, Iterable
+from collections.abc import Callable, Hashable, Iterable, Iterator
 from pathlib import Path
 
 from mjnav.errors import ConfigError
@@ -37,20 +39,29 @@ class DuplicateRecords(ConfigError):
     """A results file holds one key twice (two runs wrote into one output)."""
 
 
-def write_atomic(path: str | Path, data: str | bytes) -> Path:
-    """``data`` into ``path`` through a temporary file in the same folder and a rename."""
+@contextlib.contextmanager
+def atomic_path(path: str | Path) -> Iterator[Path]:
+    """A temporary name beside ``path`` to write the file under — the same folder (the rename
+    is atomic) and the same suffix (writers that read the format from it, cv2, np.savez) —
+    renamed over ``path`` when the block ends, removed when it raises."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    tmp = path.with_name(f".{path.stem}.{os.getpid()}.tmp{path.suffix}")
     try:
+        yield tmp
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
+
+
+def write_atomic(path: str | Path, data: str | bytes) -> Path:
+    """``data`` into ``path`` through a temporary file in the same folder and a rename."""
+    with atomic_path(path) as tmp:
         if isinstance(data, bytes):
             tmp.write_bytes(data)
         else:
             tmp.write_text(data)
-        tmp.replace(path)
-    finally:
-        tmp.unlink(missing_ok=True)
-    return path
+    return Path(path)
 
 
 def portable(obj, root: str | Path | None = None):

@@ -398,4 +398,3 @@ class TrueMaps(MapSource):
         agent.map_free, agent.map_passable = truth.map_free, truth.map_passable
         agent.space = truth.nav_space
         return agent
-

@@ -33,7 +33,7 @@ from pathlib import Path
 
 import numpy as np
 
-from mjnav.files import read_jsonl, unique_records, write_jsonl
+from mjnav.files import atomic_path, read_jsonl, unique_records, write_jsonl
 from policy.engine import Job
 
 
@@ -349,12 +349,11 @@ class Recorder:
         if not frames:
             return None
         path = self.out / f"video_{self.name(job)}.mp4"
-        tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp.mp4")
         h, w = frames[0].shape[:2]
-        vw = cv2.VideoWriter(str(tmp), cv2.VideoWriter_fourcc(*"mp4v"), 10, (w, h))
-        for f in frames:
-            vw.write(np.ascontiguousarray(f[..., ::-1]))
-        vw.release()
-        os.replace(tmp, path)
+        with atomic_path(path) as tmp:  # (.video_*.<pid>.tmp.mp4 until it is whole)
+            vw = cv2.VideoWriter(str(tmp), cv2.VideoWriter_fourcc(*"mp4v"), 10, (w, h))
+            for f in frames:
+                vw.write(np.ascontiguousarray(f[..., ::-1]))
+            vw.release()
         cv2.imwrite(str(path.with_suffix(".png")), frames[-1][..., ::-1])
         return path

@@ -34,6 +34,7 @@ from tqdm import tqdm
 from mapping.online import OnlineMapper
 from mapping.projection import ProjectionConfig
 from mjnav.categories import CATEGORY_ID, TARGET_CATEGORIES
+from mjnav.files import write_json
 from mjnav.geometry import SUCCESS_DISTANCE_M
 from policy.agent import THRESHOLDS, PolicyConfigError, StopConfig, stop_statistics
 
@@ -213,10 +214,7 @@ def write_calibration(path: str | Path, chosen: dict, provenance: dict) -> Path:
     path.parent.mkdir(parents=True, exist_ok=True)
     blob = {k: chosen[k] for k in THRESHOLDS}
     blob |= {k: chosen[k] for k in ("precision", "recall", "tp", "fires") if k in chosen}
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(json.dumps(blob | {"provenance": provenance}, indent=1, default=str) + "\n")
-    tmp.replace(path)
-    return path
+    return write_json(path, blob | {"provenance": provenance}, default=str)
 
 
 def read_calibration(path: str | Path) -> dict:

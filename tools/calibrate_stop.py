@@ -35,6 +35,8 @@ from policy.stop_calibration import run as calibrate
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
+from mjnav.files import portable, write_json
+
 ConfigStore.instance().store(name="calibrate_stop_schema", node=CalibrationConfig)
 
 
@@ -65,9 +67,7 @@ def run(cfg: CalibrationConfig) -> dict:
                 },
             )
         )
-    tmp = folder / "calibration.json.tmp"
-    tmp.write_text(json.dumps(out | {"config": vars(cfg)}, indent=1))
-    tmp.replace(folder / "calibration.json")
+    write_json(folder / "calibration.json", portable(out | {"config": vars(cfg)}))
     fig, ax = plt.subplots(figsize=(5, 4))
     g = out["grid"]
     ax.scatter(

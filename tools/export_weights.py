@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import hashlib
 import json
-import os
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -21,7 +20,7 @@ from omegaconf import DictConfig
 
 from mapping.checkpoint import load_checkpoint
 from mjnav.cli import run_tool
-from mjnav.files import portable
+from mjnav.files import atomic_path, portable
 
 
 @dataclass
@@ -84,13 +83,10 @@ def _data_hashes(src: Path, extra: list[str]) -> dict:
 
 
 def _save(blob: dict, path: Path) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
     # through a file object: the archive's inner folder is then not named after the temporary
     # path, so exporting the same weights again gives the same bytes (no churn in git)
-    with open(tmp, "wb") as fh:
+    with atomic_path(path) as tmp, open(tmp, "wb") as fh:
         torch.save(blob, fh)
-    os.replace(tmp, path)
 
 
 def run(cfg: ExportConfig) -> list[str]:

@@ -35,6 +35,7 @@ import trimesh
 from scipy.spatial import ConvexHull
 
 from mjnav.errors import DecompositionError
+from mjnav.files import atomic_path
 
 DEFAULT_CACHE_DIR = Path(__file__).resolve().parents[2] / "scenes" / "cache" / "coacd"
 TEMP_PREFIX = "mjnav-coacd-"  # + the owning process id: a folder of a dead process is stale
@@ -192,11 +193,9 @@ def decompose_components(
     if report.timed_out:
         return parts, report  # not cached: a later run (more time, a faster machine) retries
     cache_dir.mkdir(parents=True, exist_ok=True)
-    staged = cached.with_suffix(f".{os.getpid()}.tmp.npz")
-    with open(staged, "wb") as f:
+    with atomic_path(cached) as staged, open(staged, "wb") as f:
         arrays = {f"v{i}": v for i, v in enumerate(parts)}
         np.savez(f, count=len(parts), report=json.dumps(report.as_dict()), **arrays)
-    os.replace(staged, cached)
     return parts, report
 
 

@@ -8,6 +8,7 @@ import cv2
 import numpy as np
 
 from mjnav.categories import CATEGORIES, NUM_CATEGORIES
+from mjnav.files import atomic_path
 
 
 def category_palette() -> np.ndarray:
@@ -31,6 +32,5 @@ def write_preview(grid: np.ndarray, path: str | Path, scale: int = 4) -> None:
     rgb = cv2.resize(
         rgb, (rgb.shape[1] * scale, rgb.shape[0] * scale), interpolation=cv2.INTER_NEAREST
     )
-    tmp = Path(path).with_suffix(".tmp.png")
-    cv2.imwrite(str(tmp), rgb[..., ::-1])
-    tmp.replace(path)
+    with atomic_path(path) as tmp:
+        cv2.imwrite(str(tmp), rgb[..., ::-1])

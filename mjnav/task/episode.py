@@ -4,11 +4,11 @@ from __future__ import annotations
 
 import gzip
 import json
-import os
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 from mjnav.errors import MjnavError
+from mjnav.files import atomic_path
 
 # 2: ``info.geodesic_distance`` is the exact shortest walkable route (mjnav.task.routes), with its
 #    waypoints in ``info.shortest_path``; version 1 (no field) measured it set to set, a lower bound
@@ -45,12 +45,9 @@ class Episode:
 def save_episodes(episodes: list[Episode], path: str | Path, extra: dict | None = None) -> Path:
     """Write ``{"format_version", "episodes": [...]}`` (+ ``extra``) as gzipped JSON, atomically."""
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    with gzip.open(tmp, "wt", encoding="utf-8") as f:
+    with atomic_path(path) as tmp, gzip.open(tmp, "wt", encoding="utf-8") as f:
         data = {"format_version": EPISODE_FORMAT_VERSION, **(extra or {})}
         json.dump({**data, "episodes": [asdict(e) for e in episodes]}, f)
-    os.replace(tmp, path)
     return path
 
 
