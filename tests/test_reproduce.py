@@ -70,8 +70,9 @@ def test_table_4_3_rows_run_on_the_same_episodes():
     runs = [
         c for c in _dry(EPISODES="3") if c[1] == "tools/evaluate.py" and "report_only=true" not in c
     ]
-    # L2M baseline, best, simulator labels, thesis policy, frontier, oracle; with EXTRAS=1 also
-    # the baseline on 30k, its observed-skip ablation, best on 30k
+    # L2M baseline, best, simulator labels, thesis policy, frontier, oracle, the best mapper
+    # under L2M's inputs, perfect prediction, its α1 = 0 ablation; with EXTRAS=1 also the
+    # baseline on 30k, its observed-skip ablation, best on 30k and goals by σ alone
     assert [c[-1].rsplit("/", 1)[-1] for c in runs] == [
         "l2m_baseline",
         "l2m_best",
@@ -79,17 +80,25 @@ def test_table_4_3_rows_run_on_the_same_episodes():
         "l2m_baseline_thesis_policy",
         "frontier",
         "oracle",
+        "l2m_baseline_history",
+        "l2m_perfect",
+        "l2m_baseline_history_mean",
     ]
+    by_row = {c[-1].rsplit("/", 1)[-1]: c for c in runs}
+    assert "method=l2m_perfect" in by_row["l2m_perfect"]
+    assert "agent.goals.alpha1=0" in by_row["l2m_baseline_history_mean"]
+    assert "checkpoints=weights/l2m_baseline_history" in by_row["l2m_baseline_history_mean"]
     runs = [
         c
         for c in _dry(EPISODES="3", EXTRAS="1")
         if c[1] == "tools/evaluate.py" and "report_only=true" not in c
     ]
-    assert len(runs) == 9 and runs[-1][-1].endswith("/eval/l2m_best_30k")
+    assert len(runs) == 13 and runs[-1][-1].endswith("/eval/l2m_baseline_history_sigma")
+    assert "agent.goals.objective=sigma" in runs[-1]
     keys = ("per_combination", "num_episodes", "episodes", "generate.seed")
     selection = [[a for a in c if a.split("=")[0] in keys] for c in runs]
     assert all(sel == ["per_combination=3", "num_episodes=0"] for sel in selection)
-    assert len({c[-1] for c in runs}) == 9  # each row its own folder
+    assert len({c[-1] for c in runs}) == 13  # each row its own folder
     named = _dry(EPISODES="3", STAGES="nav", ROWS="l2m_best_30k", OUT="/tmp/r")  # named: runs
     assert [c[-1] for c in named] == ["output=/tmp/r/eval/l2m_best_30k"]
     only = _dry(EPISODES="3", STAGES="nav", ROWS="oracle l2m_baseline", OUT="/tmp/r")

@@ -1,8 +1,5 @@
 # The simulator (schema: mjnav.sim.envs.SimConfig). Thesis table A.1 and L2M's sensor height.
-agent:
-  radius_m: 0.18
-  body_height_m: 1.5
-  camera_height_m: 1.25
+agent:  # the body (radius, height, camera height) is mjnav.geometry's, unless overridden here
   hfov_deg: 79.0
   width: 128
   height: 128
