@@ -17,10 +17,22 @@ from pathlib import Path
 import torch
 
 from mjnav.errors import MjnavError
+from mjnav.files import atomic_path
 
 
 class CheckpointError(MjnavError, ValueError):
     """A checkpoint that is missing, truncated, foreign or unsafe to load."""
+
+
+def save_checkpoint(blob: dict, path: str | Path) -> Path:
+    """``blob`` written with ``torch.save`` to ``path`` atomically (a temporary file beside it,
+    renamed: a crash never leaves half a checkpoint) and through a file object, so the archive's
+    inner folder is named after nothing temporary: saving the same blob again gives the same
+    bytes (no churn in git for shipped weights). The one writer :func:`load_checkpoint` reads."""
+    path = Path(path)
+    with atomic_path(path) as tmp, open(tmp, "wb") as fh:
+        torch.save(blob, fh)
+    return path
 
 
 def load_checkpoint(

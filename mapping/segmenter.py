@@ -17,11 +17,12 @@ import numpy as np
 import torch
 from torch.nn import functional as F
 
-from mapping.checkpoint import load_model
+from mapping.checkpoint import load_model, save_checkpoint
 from mapping.metrics import class_metrics, confusion
 from mapping.models import UNet, UNetConfig, prepare_for_inference
+from mapping.schedule import cosine_factor
 from mjnav.categories import CATEGORIES
-from mjnav.files import OutputLock, atomic_path
+from mjnav.files import OutputLock
 
 
 @dataclass
@@ -157,10 +158,7 @@ def _lr_at(step: int, total: int, cfg: SegmenterConfig) -> float:
         return cfg.lr
     if cfg.schedule != "cosine":
         raise ValueError(f"schedule={cfg.schedule!r}: use cosine or constant")
-    if step < cfg.warmup_steps:
-        return cfg.lr * (step + 1) / cfg.warmup_steps
-    t = (step - cfg.warmup_steps) / max(total - cfg.warmup_steps, 1)
-    return cfg.lr * 0.5 * (1 + np.cos(np.pi * min(t, 1.0)))
+    return cfg.lr * cosine_factor(step, total, cfg.warmup_steps)
 
 
 def _device(name: str) -> torch.device:
@@ -266,8 +264,7 @@ def train(cfg: SegmenterConfig) -> dict:
 
 
 def _save(path: Path, blob: dict) -> None:
-    with atomic_path(path) as tmp:
-        torch.save(blob, tmp)
+    save_checkpoint(blob, path)
 
 
 def evaluate(

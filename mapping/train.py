@@ -18,12 +18,13 @@ import torch
 from torch.utils.data import DataLoader
 from tqdm import tqdm
 
-from mapping.checkpoint import load_checkpoint, load_model
+from mapping.checkpoint import load_checkpoint, load_model, save_checkpoint
 from mapping.dataset import MapWindows, check_file, input_cache
 from mapping.losses import LossConfig, mapping_loss
 from mapping.metrics import class_metrics, confusion, l2m_metrics
 from mapping.models import HierarchicalMapper, UNetConfig
-from mjnav.files import OutputLock, atomic_path
+from mapping.schedule import cosine_factor
+from mjnav.files import OutputLock
 
 
 class TrainingError(ValueError):
@@ -173,8 +174,7 @@ def _initial_weights(member: int, cfg: TrainConfig) -> dict:
 
 
 def _save(path: Path, blob: dict) -> None:
-    with atomic_path(path) as tmp:
-        torch.save(blob, tmp)
+    save_checkpoint(blob, path)
 
 
 def evaluate(
@@ -223,14 +223,9 @@ def _schedule(opt: torch.optim.Optimizer, cfg: TrainConfig, steps_per_epoch: int
         )
     if cfg.schedule == "cosine":
         total = max(steps_per_epoch * cfg.epochs, 1)
-        w = cfg.warmup_steps
-
-        def factor(k: int) -> float:
-            if k < w:
-                return (k + 1) / w
-            return 0.5 * (1 + math.cos(math.pi * min((k - w) / max(total - w, 1), 1.0)))
-
-        return torch.optim.lr_scheduler.LambdaLR(opt, factor)
+        return torch.optim.lr_scheduler.LambdaLR(
+            opt, lambda k: cosine_factor(k, total, cfg.warmup_steps)
+        )
     raise TrainingError(f"schedule={cfg.schedule!r}: use exponential or cosine")
 
 

@@ -15,6 +15,7 @@ from typing import Any
 
 from hydra.experimental.callback import Callback
 from omegaconf import DictConfig, OmegaConf
+from omegaconf.errors import MissingMandatoryValue
 
 from mjnav.errors import MjnavError
 from mjnav.files import write_json
@@ -49,10 +50,11 @@ def _record_job(status: str, error: str = "") -> None:
         f.write(json.dumps(line) + "\n")
 
 
-def run_tool(run: Callable[[Any], Any], cfg: DictConfig) -> Any:
+def run_tool(run: Callable[[Any], Any], cfg: DictConfig, usage: str = "") -> Any:
     """``run(OmegaConf.to_object(cfg))``; a bad-input error (mjnav's, a ValueError such as a
     policy parameter out of range, a missing file) prints ``error: …`` and exits with 1.
-    ``MJNAV_TRACEBACK=1`` shows the traceback instead.
+    ``MJNAV_TRACEBACK=1`` shows the traceback instead. A required key left unset names itself
+    (and ``usage``, the tool's one-line usage, when given).
 
     In a multirun (``-m``), a job that fails — a bad override, a NaN loss, any exception —
     does not sink the sweep: its error goes to the sweep folder's ``jobs.jsonl`` and the job
@@ -61,6 +63,12 @@ def run_tool(run: Callable[[Any], Any], cfg: DictConfig) -> Any:
     in_sweep = _sweep_job() is not None
     try:
         out = run(OmegaConf.to_object(cfg))
+    except MissingMandatoryValue as e:  # a required key (``???``) not given
+        print(f"error: {e.full_key} is required{f': {usage}' if usage else ''}", file=sys.stderr)
+        if in_sweep:
+            _record_job("failed", f"{e.full_key} is required")
+            return None
+        sys.exit(1)
     except (MjnavError, ValueError, FileNotFoundError) as e:
         if os.environ.get("MJNAV_TRACEBACK"):
             raise

@@ -18,9 +18,9 @@ from dataclasses import dataclass
 import hydra
 import numpy as np
 from hydra.core.config_store import ConfigStore
-from omegaconf import DictConfig, OmegaConf
+from omegaconf import DictConfig
 
-from mjnav.cli import machine_info
+from mjnav.cli import machine_info, run_tool
 from mjnav.scene.generate import GenerateConfig
 from mjnav.scene.generate import run as generate_houses
 from mjnav.scene.loader import load_bundle
@@ -108,7 +108,7 @@ ConfigStore.instance().store(name="bench_episodes_schema", node=BenchEpisodesCon
 
 @hydra.main(version_base="1.3", config_path="../conf", config_name="bench_episodes")
 def main(cfg: DictConfig) -> None:
-    print(json.dumps(run(OmegaConf.to_object(cfg)), indent=1))
+    print(json.dumps(run_tool(run, cfg), indent=1))
 
 
 if __name__ == "__main__":

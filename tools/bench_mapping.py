@@ -26,14 +26,14 @@ from pathlib import Path
 import hydra
 import torch
 from hydra.core.config_store import ConfigStore
-from omegaconf import DictConfig, OmegaConf
+from omegaconf import DictConfig
 
 from mapping.evaluate import load_ensemble
 from mapping.losses import LossConfig, mapping_loss
 from mapping.models import Ensemble, HierarchicalMapper, UNetConfig, count_parameters
 from mapping.projection import ProjectionConfig, accumulated_projection
 from mapping.train import load_member
-from mjnav.cli import machine_info
+from mjnav.cli import machine_info, run_tool
 from mjnav.datagen import CollectConfig
 from mjnav.datagen import run as collect
 from mjnav.scene.generate import GenerateConfig
@@ -154,7 +154,7 @@ ConfigStore.instance().store(name="bench_mapping_schema", node=BenchMappingConfi
 
 @hydra.main(version_base="1.3", config_path="../conf", config_name="bench_mapping")
 def main(cfg: DictConfig) -> None:
-    print(json.dumps(run(OmegaConf.to_object(cfg)), indent=1))
+    print(json.dumps(run_tool(run, cfg), indent=1))
 
 
 if __name__ == "__main__":

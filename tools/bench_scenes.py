@@ -29,10 +29,10 @@ import hydra  # noqa: E402
 import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 from hydra.core.config_store import ConfigStore  # noqa: E402
-from omegaconf import DictConfig, OmegaConf  # noqa: E402
+from omegaconf import DictConfig  # noqa: E402
 from tqdm import tqdm  # noqa: E402
 
-from mjnav.cli import machine_info  # noqa: E402
+from mjnav.cli import machine_info, run_tool  # noqa: E402
 from mjnav.errors import DecompositionError  # noqa: E402
 from mjnav.scene.bundle import VISUAL_GROUP, write_bundle  # noqa: E402
 from mjnav.scene.decompose import (  # noqa: E402
@@ -264,7 +264,7 @@ ConfigStore.instance().store(name="bench_scenes_schema", node=BenchScenesConfig)
 
 @hydra.main(version_base="1.3", config_path="../conf", config_name="bench_scenes")
 def main(cfg: DictConfig) -> None:
-    print(json.dumps(run(OmegaConf.to_object(cfg)), indent=1))
+    print(json.dumps(run_tool(run, cfg), indent=1))
 
 
 if __name__ == "__main__":

@@ -23,9 +23,9 @@ import hydra  # noqa: E402
 import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 from hydra.core.config_store import ConfigStore  # noqa: E402
-from omegaconf import DictConfig, OmegaConf  # noqa: E402
+from omegaconf import DictConfig  # noqa: E402
 
-from mjnav.cli import machine_info  # noqa: E402
+from mjnav.cli import machine_info, run_tool  # noqa: E402
 from mjnav.scene.generate import GenerateConfig  # noqa: E402
 from mjnav.scene.generate import run as generate  # noqa: E402
 from mjnav.scene.house import HouseConfig  # noqa: E402
@@ -240,7 +240,7 @@ ConfigStore.instance().store(name="bench_sim_schema", node=BenchSimConfig)
 
 @hydra.main(version_base="1.3", config_path="../conf", config_name="bench_sim")
 def main(cfg: DictConfig) -> None:
-    print(json.dumps(run(OmegaConf.to_object(cfg)), indent=1))
+    print(json.dumps(run_tool(run, cfg), indent=1))
 
 
 if __name__ == "__main__":

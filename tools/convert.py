@@ -8,15 +8,13 @@ glTF files are Y-up: pass up_axis=y. unit_scale is metres per file unit (0.001 f
 
 from __future__ import annotations
 
-import sys
 import warnings
 
 import hydra
 from hydra.core.config_store import ConfigStore
-from omegaconf import DictConfig, OmegaConf
-from omegaconf.errors import MissingMandatoryValue
+from omegaconf import DictConfig
 
-from mjnav.errors import MjnavError
+from mjnav.cli import run_tool
 from mjnav.scene.importer import USAGE, ConvertConfig, run, summary
 
 
@@ -30,17 +28,10 @@ ConfigStore.instance().store(name="convert_schema", node=ConvertConfig)
 
 @hydra.main(version_base="1.3", config_path="../conf", config_name="convert")
 def main(cfg: DictConfig) -> None:
-    try:
-        conf: ConvertConfig = OmegaConf.to_object(cfg)
-        out = run(conf)
-    except MissingMandatoryValue as e:
-        print(f"error: {e.full_key} is required: {USAGE}", file=sys.stderr)
-        sys.exit(1)
-    except MjnavError as e:
-        print(f"error: {e}", file=sys.stderr)
-        sys.exit(1)
-    print(out)
-    print(summary(out))
+    out = run_tool(run, cfg, usage=USAGE)
+    if out is not None:
+        print(out)
+        print(summary(out))
 
 
 if __name__ == "__main__":

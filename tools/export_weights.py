@@ -14,13 +14,12 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import hydra
-import torch
 from hydra.core.config_store import ConfigStore
 from omegaconf import DictConfig
 
-from mapping.checkpoint import load_checkpoint
+from mapping.checkpoint import load_checkpoint, save_checkpoint
 from mjnav.cli import run_tool
-from mjnav.files import atomic_path, portable
+from mjnav.files import portable
 
 
 @dataclass
@@ -83,10 +82,7 @@ def _data_hashes(src: Path, extra: list[str]) -> dict:
 
 
 def _save(blob: dict, path: Path) -> None:
-    # through a file object: the archive's inner folder is then not named after the temporary
-    # path, so exporting the same weights again gives the same bytes (no churn in git)
-    with atomic_path(path) as tmp, open(tmp, "wb") as fh:
-        torch.save(blob, fh)
+    save_checkpoint(blob, path)  # (the same bytes for the same weights: no churn in git)
 
 
 def run(cfg: ExportConfig) -> list[str]:

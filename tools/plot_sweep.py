@@ -8,16 +8,17 @@ as thesis table 4.2) or ``mjnav`` (every class present).
 
 from __future__ import annotations
 
-import json
-import sys
 from dataclasses import dataclass
 from pathlib import Path
 
 import hydra
 from hydra.core.config_store import ConfigStore
-from omegaconf import DictConfig, OmegaConf
+from omegaconf import DictConfig
 
 from mapping.sweeps import SETTINGS, paired_by_seed, plot, read_runs, summarise
+from mjnav.cli import run_tool
+from mjnav.errors import ConfigError
+from mjnav.files import write_json
 from mjnav.task.stats import describe
 
 # the thesis's baseline setting of each sweep: the others are compared with it
@@ -41,25 +42,21 @@ class PlotSweepConfig:
 ConfigStore.instance().store(name="plot_sweep_schema", node=PlotSweepConfig)
 
 
-@hydra.main(version_base="1.3", config_path="../conf", config_name="plot_sweep")
-def main(cfg: DictConfig) -> None:
-    c: PlotSweepConfig = OmegaConf.to_object(cfg)
+def run(c: PlotSweepConfig) -> Path:
+    """The figure and its JSON into the sweep folder; the paired differences printed."""
     if c.kind not in SETTINGS:
-        sys.exit(f"error: kind={c.kind!r} is not one of {', '.join(SETTINGS)}")
+        raise ConfigError(f"kind={c.kind!r} is not one of {', '.join(SETTINGS)}")
     runs = read_runs(c.sweep_dir)
     if not runs:
-        sys.exit(f"error: no finished runs (config.json + metrics.jsonl) below {c.sweep_dir}")
+        raise ConfigError(f"no finished runs (config.json + metrics.jsonl) below {c.sweep_dir}")
     reference = c.reference or REFERENCES[c.kind]
-    try:
-        summary = summarise(runs, c.kind, c.definition)
-        paired = paired_by_seed(runs, c.kind, reference, c.definition)
-    except ValueError as e:
-        sys.exit(f"error: {e}")
+    summary = summarise(runs, c.kind, c.definition)
+    paired = paired_by_seed(runs, c.kind, reference, c.definition)
     out = Path(c.sweep_dir)
     label = "L2M's" if c.definition == "l2m" else "mjnav's"
     plot(summary, f"{TITLES[c.kind]}, {label} definition", out / f"{c.kind}.png")
     blob = {"definition": c.definition, "settings": summary, f"minus {reference}": paired}
-    (out / f"{c.kind}.json").write_text(json.dumps(blob, indent=1))
+    write_json(out / f"{c.kind}.json", blob)
     for name, s in summary.items():
         print(
             f"{name}: spatial F1 {s['spatial_f1']:.3f} ± {s['spatial_f1_std']:.3f}, object F1 {s['object_f1']:.3f} ± {s['object_f1_std']:.3f} ({s['seeds']} seeds)"
@@ -70,7 +67,14 @@ def main(cfg: DictConfig) -> None:
             f"{name} − {reference}, paired by seed (95 % t-interval, {d['seeds']} seeds): "
             f"spatial {sp}, object {ob}"
         )
-    print(f"written to {out / (c.kind + '.png')}")
+    return out / f"{c.kind}.png"
+
+
+@hydra.main(version_base="1.3", config_path="../conf", config_name="plot_sweep")
+def main(cfg: DictConfig) -> None:
+    png = run_tool(run, cfg)
+    if png is not None:
+        print(f"written to {png}")
 
 
 if __name__ == "__main__":
