@@ -91,6 +91,54 @@ def auroc(scores: np.ndarray, positive: np.ndarray) -> float:
     return float((ranks[positive].sum() - pos * (pos + 1) / 2) / (pos * neg))
 
 
+def _accumulate(acc: dict, out: dict, batch: dict, n_cls: int) -> None:
+    """One batch's per-window confusions and per-cell uncertainty into ``acc``'s lists."""
+    occ_p, sem_p = out["occupancy"].argmax(2).numpy(), out["semantic"].argmax(2).numpy()
+    occ_t, sem_t = batch["occupancy_target"].numpy(), batch["semantic_target"].numpy()
+    unobserved = (batch["spatial"][:, :, UNKNOWN] > 0.5).numpy()
+    copied = batch["semantic"].argmax(2).numpy()  # copying the projection: its top class
+    acc["occupancy"].append(confusion_per_window(occ_p, occ_t, 3))
+    acc["semantic"].append(confusion_per_window(sem_p, sem_t, n_cls))
+    # occupancy: copying the projection (all cells), and the ensemble on unobserved cells
+    acc["occupancy_copy"].append(confusion_per_window(batch["spatial"].argmax(2).numpy(), occ_t, 3))
+    acc["occupancy_unobserved"].append(confusion_per_window(occ_p, occ_t, 3, unobserved))
+    acc["semantic_unobserved"].append(confusion_per_window(sem_p, sem_t, n_cls, unobserved))
+    acc["copy_unobserved"].append(confusion_per_window(copied, sem_t, n_cls, unobserved))
+    var = out["semantic_var"].gather(2, torch.from_numpy(sem_p).unsqueeze(2)).squeeze(2).numpy()
+    sd = np.sqrt(var)
+    acc["sigma"].append(sd.ravel())
+    # σ's histograms on right / wrong cells, per window (paired AUROC intervals)
+    acc["hists"].append(sigma_histograms(sd, sem_p != sem_t))
+    acc["sigma_all"].append(out["semantic_var"].sum(2).sqrt().numpy().ravel())
+    acc["confidence"].append(out["semantic"].amax(2).numpy().ravel())
+    acc["wrong"].append((sem_p != sem_t).ravel())
+    acc["unobs"].append(unobserved.ravel())
+
+
+CONFUSIONS = (  # per window (W, C, C), saved in <eval>_confusion.npz under these names
+    "occupancy",
+    "occupancy_copy",
+    "occupancy_unobserved",
+    "semantic",
+    "semantic_unobserved",
+    "copy_unobserved",
+)
+
+
+def _aurocs(c: dict) -> dict:
+    """σ's AUROC for the mean prediction's errors, and its references."""
+    wrong, u = c["wrong"], c["unobs"]
+    return {
+        "uncertainty_auroc": auroc(c["sigma"], wrong),
+        # the spread over all classes, not only the predicted one's
+        "uncertainty_auroc_all_classes": auroc(c["sigma_all"], wrong),
+        "uncertainty_auroc_unobserved": auroc(c["sigma"][u], wrong[u]),
+        # a reference, not σ: the mean prediction's own doubt (1 − its top probability) also
+        # counts what every member finds ambiguous, which the members' disagreement σ cannot see
+        "uncertainty_auroc_max_probability": auroc(1.0 - c["confidence"], wrong),
+    }
+
+
 def run(cfg: EvalConfig) -> dict:
     ens = load_ensemble(cfg.checkpoints)
     seg = segmenter_for(cfg.segmentation, cfg.segmenter)
@@ -99,41 +147,16 @@ def run(cfg: EvalConfig) -> dict:
     if cfg.max_windows:
         data.indices = data.indices[: cfg.max_windows]
     n_cls = ens.members[0].num_classes
-    windows_o, windows_s = [], []  # per window (W, C, C)
-    windows_unobs, windows_copy = [], []  # the same, on the cells not observed yet
-    # occupancy: copying the projection (all cells), and the ensemble on unobserved cells
-    windows_o_copy, windows_o_unobs = [], []
-    sigma, sigma_all, confidence, wrong, unobs = [], [], [], [], []
-    hists = []  # σ's histograms on right / wrong cells, per window (paired AUROC intervals)
+    acc = {
+        k: [] for k in (*CONFUSIONS, "sigma", "sigma_all", "confidence", "wrong", "unobs", "hists")
+    }
     loader = DataLoader(data, batch_size=cfg.batch_size)
     for batch in tqdm(loader, desc="evaluating", unit="batch", disable=not cfg.progress):
         with inference_precision(cfg.precision):
             out = ens.predict(batch["spatial"], batch["semantic"])
-        occ_p, sem_p = out["occupancy"].argmax(2).numpy(), out["semantic"].argmax(2).numpy()
-        occ_t, sem_t = batch["occupancy_target"].numpy(), batch["semantic_target"].numpy()
-        windows_o.append(confusion_per_window(occ_p, occ_t, 3))
-        windows_s.append(confusion_per_window(sem_p, sem_t, n_cls))
-        unobserved = (batch["spatial"][:, :, UNKNOWN] > 0.5).numpy()
-        windows_o_copy.append(confusion_per_window(batch["spatial"].argmax(2).numpy(), occ_t, 3))
-        windows_o_unobs.append(confusion_per_window(occ_p, occ_t, 3, unobserved))
-        copied = batch["semantic"].argmax(2).numpy()  # copying the projection: its top class
-        windows_unobs.append(confusion_per_window(sem_p, sem_t, n_cls, unobserved))
-        windows_copy.append(confusion_per_window(copied, sem_t, n_cls, unobserved))
-        var = out["semantic_var"].gather(2, torch.from_numpy(sem_p).unsqueeze(2)).squeeze(2).numpy()
-        sd = np.sqrt(var)
-        sigma.append(sd.ravel())
-        hists.append(sigma_histograms(sd, sem_p != sem_t))
-        sigma_all.append(out["semantic_var"].sum(2).sqrt().numpy().ravel())
-        confidence.append(out["semantic"].amax(2).numpy().ravel())
-        wrong.append((sem_p != sem_t).ravel())
-        unobs.append(unobserved.ravel())
-    windows_o, windows_s = np.concatenate(windows_o), np.concatenate(windows_s)
-    windows_unobs, windows_copy = np.concatenate(windows_unobs), np.concatenate(windows_copy)
-    windows_o_copy, windows_o_unobs = (
-        np.concatenate(windows_o_copy),
-        np.concatenate(windows_o_unobs),
-    )
-    cm_o, cm_s = windows_o.sum(0), windows_s.sum(0)
+        _accumulate(acc, out, batch, n_cls)
+    c = {k: np.concatenate(v) for k, v in acc.items()}
+    cm_o, cm_s = c["occupancy"].sum(0), c["semantic"].sum(0)
     houses = window_houses(cfg.data, data.indices)
     result = {
         "checkpoints": str(cfg.checkpoints),
@@ -147,40 +170,21 @@ def run(cfg: EvalConfig) -> dict:
         "semantic": class_metrics(cm_s) | {"l2m": l2m_metrics(cm_s)},
         # what the projection alone gives (an observed cell keeps its class, the rest stay
         # unknown), and the ensemble's occupancy on the cells the window has not observed
-        "occupancy_copy_projection": class_metrics(windows_o_copy.sum(0))
-        | {"l2m": l2m_metrics(windows_o_copy.sum(0))},
-        "occupancy_unobserved": class_metrics(windows_o_unobs.sum(0)),
+        "occupancy_copy_projection": class_metrics(c["occupancy_copy"].sum(0))
+        | {"l2m": l2m_metrics(c["occupancy_copy"].sum(0))},
+        "occupancy_unobserved": class_metrics(c["occupancy_unobserved"].sum(0)),
         "unobserved_semantic_f1": {
-            "ensemble": class_metrics(windows_unobs.sum(0))["mean"]["f1"],
-            "copy_projection": class_metrics(windows_copy.sum(0))["mean"]["f1"],
+            "ensemble": class_metrics(c["semantic_unobserved"].sum(0))["mean"]["f1"],
+            "copy_projection": class_metrics(c["copy_unobserved"].sum(0))["mean"]["f1"],
         },
-        "uncertainty_auroc": auroc(np.concatenate(sigma), np.concatenate(wrong)),
-    }
-    u = np.concatenate(unobs)
-    # the spread over all classes, not only the predicted one's
-    result["uncertainty_auroc_all_classes"] = auroc(
-        np.concatenate(sigma_all), np.concatenate(wrong)
-    )
-    result["uncertainty_auroc_unobserved"] = auroc(
-        np.concatenate(sigma)[u], np.concatenate(wrong)[u]
-    )
-    # a reference, not σ: the mean prediction's own doubt (1 − its top probability) also counts
-    # what every member finds ambiguous, which the members' disagreement σ cannot see
-    result["uncertainty_auroc_max_probability"] = auroc(
-        1.0 - np.concatenate(confidence), np.concatenate(wrong)
-    )
+    } | _aurocs(c)
     out_path = Path(cfg.output) if cfg.output else Path(cfg.checkpoints) / "eval.json"
     out_path.parent.mkdir(parents=True, exist_ok=True)
     np.savez_compressed(
         out_path.with_name(out_path.stem + "_confusion.npz"),
-        occupancy=windows_o,
-        occupancy_copy=windows_o_copy,
-        occupancy_unobserved=windows_o_unobs,
-        semantic=windows_s,
-        semantic_unobserved=windows_unobs,
-        copy_unobserved=windows_copy,
+        **{k: c[k] for k in CONFUSIONS},
         # σ's histograms summed per house (what the paired bootstrap over houses resamples)
-        sigma_hist=sum_by_group(np.concatenate(hists), houses).astype(np.uint64),
+        sigma_hist=sum_by_group(c["hists"], houses).astype(np.uint64),
         sigma_hist_house=np.unique(houses),
         house=houses,
         window=np.asarray(data.indices),

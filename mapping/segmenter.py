@@ -190,19 +190,8 @@ def train(cfg: SegmenterConfig) -> dict:
     weights = None if weights is None else weights.to(device)
     out = Path(cfg.output)
     out.mkdir(parents=True, exist_ok=True)
-    history, start, step = [], 0, 0
     last_path = out / "last.pt"
-    if last_path.exists():
-        from mapping.checkpoint import load_checkpoint
-
-        blob = load_checkpoint(last_path, ("config", "model", "optimizer", "epoch"), device)
-        if blob["config"]["model"] != asdict(cfg.model):
-            raise ValueError(
-                f"{last_path} holds a model of config {blob['config']['model']}; use another output"
-            )
-        model.load_state_dict(blob["model"])
-        opt.load_state_dict(blob["optimizer"])
-        history, start, step = blob["history"], blob["epoch"] + 1, blob["step"]
+    history, start, step = _resume(last_path, cfg, model, opt, device)
     per_epoch = -(-len(rgb) // cfg.batch_size)
     total = per_epoch * cfg.epochs
     g = torch.Generator().manual_seed(cfg.seed)
@@ -225,12 +214,8 @@ def train(cfg: SegmenterConfig) -> dict:
                 x, y = _augment(x, y, g)
             for group in opt.param_groups:
                 group["lr"] = _lr_at(step, total, cfg)
-            loss = F.cross_entropy(model(x.to(device)), y.to(device), weight=weights)
-            opt.zero_grad()
-            loss.backward()
-            opt.step()
+            losses.append(_step(model, opt, x.to(device), y.to(device), weights))
             step += 1
-            losses.append(float(loss.detach()))
         history.append(
             {
                 "epoch": epoch,
@@ -261,6 +246,32 @@ def train(cfg: SegmenterConfig) -> dict:
         if cfg.max_minutes and (time.monotonic() - t0) / 60 >= cfg.max_minutes:
             break
     return max(history, key=lambda h: h["mean_iou"])
+
+
+def _resume(last_path: Path, cfg: SegmenterConfig, model, opt, device) -> tuple[list, int, int]:
+    """(history, first epoch, optimiser steps) of a resumed run (``last.pt``), or a new one's;
+    refuses a ``last.pt`` of another model config."""
+    if not last_path.exists():
+        return [], 0, 0
+    from mapping.checkpoint import load_checkpoint
+
+    blob = load_checkpoint(last_path, ("config", "model", "optimizer", "epoch"), device)
+    if blob["config"]["model"] != asdict(cfg.model):
+        raise ValueError(
+            f"{last_path} holds a model of config {blob['config']['model']}; use another output"
+        )
+    model.load_state_dict(blob["model"])
+    opt.load_state_dict(blob["optimizer"])
+    return blob["history"], blob["epoch"] + 1, blob["step"]
+
+
+def _step(model, opt, x: torch.Tensor, y: torch.Tensor, weights) -> float:
+    """One optimiser step of class-weighted cross-entropy; the batch's loss."""
+    loss = F.cross_entropy(model(x), y, weight=weights)
+    opt.zero_grad()
+    loss.backward()
+    opt.step()
+    return float(loss.detach())
 
 
 def _save(path: Path, blob: dict) -> None:

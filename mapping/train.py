@@ -229,6 +229,48 @@ def _schedule(opt: torch.optim.Optimizer, cfg: TrainConfig, steps_per_epoch: int
     raise TrainingError(f"schedule={cfg.schedule!r}: use exponential or cosine")
 
 
+def _resume(ckpt_path: Path, member: int, cfg: TrainConfig, model, opt, sched, device):
+    """The member's state from its checkpoint (a resumed run: the epoch to start at and its last
+    record), or its initial weights (``init=``); refuses a checkpoint of another config."""
+    if ckpt_path.exists():
+        blob = load_checkpoint(
+            ckpt_path, ("identity", "model", "optimizer", "scheduler", "epoch"), device
+        )
+        if blob["identity"] != _identity(cfg):
+            raise TrainingError(
+                f"{ckpt_path} was trained with another config ({blob['identity']}); use another output folder"
+            )
+        model.load_state_dict(blob["model"])
+        opt.load_state_dict(blob["optimizer"])
+        sched.load_state_dict(blob["scheduler"])
+        return blob["epoch"] + 1, blob.get("last", {})
+    if cfg.init:
+        model.load_state_dict(_initial_weights(member, cfg))
+    return 0, {}
+
+
+def _optimiser_step(
+    model, opt, sched, batch: dict, cfg: TrainConfig, device, amp: bool, where: str
+):
+    """One optimiser step on ``batch``; (its loss, its windows). A loss that is not finite stops
+    the run with TrainingError naming ``where``."""
+    b = {key: v.to(device, non_blocking=True) for key, v in batch.items()}
+    with torch.autocast(device.type, dtype=torch.bfloat16, enabled=amp):
+        occ, sem, _ = model(b["spatial"], b["semantic"])
+        loss = mapping_loss(
+            occ.float(), sem.float(), b["occupancy_target"], b["semantic_target"], cfg.loss
+        )["loss"]
+    if not math.isfinite(float(loss.detach())):
+        raise TrainingError(
+            f"{where}: the loss is {float(loss.detach())}; lower lr or check the data"
+        )
+    opt.zero_grad()
+    loss.backward()
+    opt.step()
+    sched.step()
+    return float(loss.detach()), len(b["spatial"])
+
+
 def train_member(
     member: int,
     cfg: TrainConfig,
@@ -254,21 +296,7 @@ def train_member(
     )
     per_epoch = min(len(loader), cfg.max_batches_per_epoch or len(loader))
     sched = _schedule(opt, cfg, per_epoch)
-    start, last = 0, {}
-    if ckpt_path.exists():
-        blob = load_checkpoint(
-            ckpt_path, ("identity", "model", "optimizer", "scheduler", "epoch"), device
-        )
-        if blob["identity"] != _identity(cfg):
-            raise TrainingError(
-                f"{ckpt_path} was trained with another config ({blob['identity']}); use another output folder"
-            )
-        model.load_state_dict(blob["model"])
-        opt.load_state_dict(blob["optimizer"])
-        sched.load_state_dict(blob["scheduler"])
-        start, last = blob["epoch"] + 1, blob.get("last", {})
-    elif cfg.init:
-        model.load_state_dict(_initial_weights(member, cfg))
+    start, last = _resume(ckpt_path, member, cfg, model, opt, sched, device)
     val_loader = DataLoader(val, batch_size=cfg.batch_size, num_workers=cfg.loader_workers)
     amp = cfg.amp and device.type == "cuda"
     capped = lambda: cfg.max_steps and sched.last_epoch >= cfg.max_steps  # noqa: E731
@@ -287,23 +315,11 @@ def train_member(
         for k, batch in enumerate(bar):
             if k >= per_epoch or (k > 0 and time.monotonic() >= deadline) or capped():
                 break
-            b = {key: v.to(device, non_blocking=True) for key, v in batch.items()}
-            with torch.autocast(device.type, dtype=torch.bfloat16, enabled=amp):
-                occ, sem, _ = model(b["spatial"], b["semantic"])
-                loss = mapping_loss(
-                    occ.float(), sem.float(), b["occupancy_target"], b["semantic_target"], cfg.loss
-                )["loss"]
-            if not math.isfinite(float(loss.detach())):
-                raise TrainingError(
-                    f"member {member}, epoch {epoch}, batch {k}: the loss is {float(loss.detach())}; lower lr or check the data"
-                )
-            opt.zero_grad()
-            loss.backward()
-            opt.step()
-            sched.step()
+            where = f"member {member}, epoch {epoch}, batch {k}"
+            loss, n = _optimiser_step(model, opt, sched, batch, cfg, device, amp, where)
             batches += 1
-            seen += len(b["spatial"])
-            total += float(loss.detach()) * len(b["spatial"])
+            seen += n
+            total += loss * n
         last = {
             "member": member,
             "epoch": epoch,

@@ -261,6 +261,27 @@ def _same_instance(a: Candidate, b: Candidate, cell_tolerance: int = 5) -> bool:
     return bool(np.abs(np.subtract(a.cell, b.cell)).max() <= cell_tolerance)
 
 
+def _reachable_candidates(
+    per_class: list[list[Candidate]], from_start: np.ndarray, travel: TravelMap, cfg: GoalConfig
+) -> list[list[tuple[Candidate, Region]]]:
+    """Per class, its k best candidates the agent can reach, with their approach regions: every
+    candidate ranked by its straight-line approach region (cheap), the k kept measured through
+    free space (not through a wall); classes with none are left out."""
+    ranked = []
+    for cands in per_class:
+        rough = [travel.near(c, cfg.approach_m, exact=False).min_of(from_start) for c in cands]
+        kept = []
+        for c, _ in rank_by_distance(cands, rough, len(cands), cfg.tie_tolerance):
+            near = travel.near(c, cfg.approach_m)
+            if np.isfinite(near.min_of(from_start)):
+                kept.append((c, near))
+            if len(kept) == cfg.k:
+                break
+        if kept:
+            ranked.append(kept)
+    return ranked
+
+
 def geodesic_paths(
     start: tuple[int, int],
     per_class: list[list[Candidate]],
@@ -283,20 +304,7 @@ def geodesic_paths(
     def reach(fld: np.ndarray, near: Region) -> float:
         return near.min_of(fld)
 
-    # every candidate ranked by its straight-line approach region (cheap), the k kept measured
-    # through free space (not through a wall)
-    ranked: list[list[tuple[Candidate, Region]]] = []
-    for cands in per_class:
-        rough = [reach(from_start, travel.near(c, cfg.approach_m, exact=False)) for c in cands]
-        kept = []
-        for c, _ in rank_by_distance(cands, rough, len(cands), cfg.tie_tolerance):
-            near = travel.near(c, cfg.approach_m)
-            if np.isfinite(reach(from_start, near)):
-                kept.append((c, near))
-            if len(kept) == cfg.k:
-                break
-        if kept:
-            ranked.append(kept)
+    ranked = _reachable_candidates(per_class, from_start, travel, cfg)
     if not ranked:
         return []
     # fields from the candidates of every class but the one with the most candidates

@@ -847,7 +847,9 @@ def test_compare_maps_pairs_two_evaluations_of_the_same_windows(map_data, tmp_pa
         )
     same = compare(CompareMapsConfig(a=outs["fp32"], b=outs["fp32"]))
     f1 = same["semantic_f1_l2m"]
-    assert f1["a_minus_b"]["mean"] == 0 and f1["a_minus_b"]["verdict"] == "not distinguishable"
+    # the tiny data is one house: the difference, and no interval over houses (n.d.)
+    assert same["houses"] == 1 and f1["a_minus_b"]["mean"] == 0
+    assert f1["a_minus_b"]["verdict"] == "n.d." and f1["a_minus_b"]["lo"] is None
     stored = json.loads(Path(outs["fp32"]).read_text())
     assert f1["a"] == pytest.approx(stored["semantic"]["l2m"]["f1"])
     assert same["occupancy_f1_mjnav"]["a"] == pytest.approx(stored["occupancy"]["mean"]["f1"])
