@@ -44,6 +44,7 @@ from mjnav.task.generate import EpisodesConfig
 from mjnav.task.tracker import TaskConfig
 from policy.evaluation import EvaluationConfig, Simulator, evaluate, needs_rgb
 from policy.goals import GoalConfig, TravelMap, select_path
+from policy.maps import source_class
 from policy.planner import LocalPlanner, PlannerConfig, passable, reachable_goal
 
 
@@ -156,9 +157,13 @@ def _evaluation(cfg: BenchPolicyConfig) -> dict:
     for method in cfg.methods:
         runs = [
             (k, p, setting)
-            for k in (cfg.predict_every if method == "l2m" else [1])
+            for k in (cfg.predict_every if source_class(method).needs_ensemble else [1])
             for setting in cfg.settings
-            for p in (cfg.precision if method != "oracle" and setting != "per_house" else ["fp32"])
+            for p in (
+                cfg.precision
+                if source_class(method).observes and setting != "per_house"
+                else ["fp32"]
+            )
         ]
         for k, precision, name in runs:
             for hog in [False, True] if cfg.hog else [False]:
@@ -191,7 +196,7 @@ def _evaluation(cfg: BenchPolicyConfig) -> dict:
                     if hogger is not None:
                         stop.set()
                         hogger.join()
-                key = f"{method}_{name}" + (f"_k{k}" if method == "l2m" else "")
+                key = f"{method}_{name}" + (f"_k{k}" if source_class(method).needs_ensemble else "")
                 key += "" if precision == "fp32" else f"_{precision}"
                 res[key + ("_hog" if hog else "")] = t
     for key in [k for k in res if not k.endswith("_hog")]:

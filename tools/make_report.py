@@ -40,6 +40,7 @@ from mjnav.task.stats import (
     resampled_difference,
 )
 from mjnav.task.tracker import wrong_stop_distance
+from policy.maps import SOURCES
 
 # thesis, table 4.2 (percent): occupancy and semantic prediction, mean over classes
 THESIS_MAPS = {
@@ -353,14 +354,15 @@ def _provenance(runs: dict) -> list[str]:
         wall = ""
         if (folder / "timing.json").exists():
             wall = "; " + wall_text(json.loads((folder / "timing.json").read_text()), len(records))
+        source = SOURCES.get(conf.get("method", ""))  # (a record of a method since renamed: None)
         weights = (
-            f", checkpoints `{conf.get('checkpoints')}`" if conf.get("method") == "l2m" else ""
+            f", checkpoints `{conf.get('checkpoints')}`" if source and source.needs_ensemble else ""
         )
         # the house size preset (runs made before there were sizes used the small houses)
         weights += f", {conf.get('generate', {}).get('house_size', 'small')} houses"
         # (the oracle's maps are the truth: no labels of either kind)
         labels = (
-            "" if conf.get("method") == "oracle" else f"segmentation {conf.get('segmentation')}, "
+            f"segmentation {conf.get('segmentation')}, " if not source or source.observes else ""
         )
         lines.append(
             f"- **{name}**: `{folder}`; method {conf.get('method')}{weights}, {labels}"
