@@ -331,3 +331,49 @@ def test_a_category_no_scene_can_reach_is_named(tmp_path, bundle):
     )
     with pytest.raises(ConfigError, match="no scene of split val has a reachable structure"):
         run(cfg)
+
+
+def test_episodes_are_made_on_every_bundle_of_a_folder_whatever_their_names(tmp_path, bundle):
+    """A folder of imported or converted houses (not ``<split>_<index>``): episodes on each
+    bundle by name; a house lacking the targets gets none, and the tool says which it skipped."""
+    import shutil
+    import subprocess
+    import sys
+
+    import trimesh
+
+    from mjnav.scene.importer import import_mesh_file
+
+    scenes = tmp_path / "houses"
+    for name in ("kitchen_house", "my-flat"):
+        shutil.copytree(bundle.path, scenes / name)
+    box = tmp_path / "sink.obj"
+    trimesh.creation.box(extents=(0.6, 0.5, 0.9)).export(box)
+    import_mesh_file(box, scenes / "a_sink", category="sink")
+    cfg = EpisodesConfig(
+        episodes_per_scene=6, scenes_dir=str(scenes), output=str(tmp_path / "e"), progress=False
+    )
+    eps = load_episodes(run(cfg))
+    assert {e.scene_id for e in eps} == {"kitchen_house", "my-flat"}
+    summary = json.loads((tmp_path / "e" / "summary.json").read_text())
+    assert sorted(summary["scenes"]) == ["a_sink", "kitchen_house", "my-flat"]
+    assert (
+        len(summary["scenes"]["a_sink"]["missing"]) == summary["scenes"]["a_sink"]["combinations"]
+    )
+    root = Path(__file__).resolve().parents[1]
+    proc = subprocess.run(
+        [
+            sys.executable,
+            str(root / "tools" / "generate_episodes.py"),
+            f"scenes_dir={scenes}",
+            "episodes_per_scene=6",
+            f"output={tmp_path / 'e'}",
+            "progress=false",
+        ],
+        cwd=root,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert "a_sink: lacks a target of" in proc.stdout

@@ -27,6 +27,8 @@ ConfigStore.instance().store(name="generate_episodes_schema", node=EpisodesConfi
 @hydra.main(version_base="1.3", config_path="../conf", config_name="generate_episodes")
 def main(cfg: DictConfig) -> None:
     path = run_tool(run, cfg)
+    if path is None:
+        return
     summary = json.loads((path.parent / "summary.json").read_text())
     skipped = sum(
         len(s["missing"]) + len(s["unreachable_start"]) for s in summary["scenes"].values()
@@ -34,6 +36,11 @@ def main(cfg: DictConfig) -> None:
     print(
         f"{summary['episodes']} episodes over {summary['scenes_done']}/{summary['scenes_total']} scenes in {path}; {skipped} scene-combinations skipped (see summary.json)"
     )
+    for scene, s in summary["scenes"].items():  # which, and why
+        if s["missing"]:
+            print(f"  {scene}: lacks a target of {', '.join(s['missing'])}")
+        if s["unreachable_start"]:
+            print(f"  {scene}: no start far enough from {', '.join(s['unreachable_start'])}")
 
 
 if __name__ == "__main__":

@@ -14,6 +14,7 @@ import gzip
 import hashlib
 import itertools
 import json
+import re
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
@@ -181,8 +182,8 @@ def run(cfg: EpisodesConfig) -> Path:
         progress=False,
         house=HouseConfig(size=cfg.house_size),
     )
-    names = [bundle_name(cfg.split, i) for i in range(cfg.num_scenes)]
     folder = cfg.scenes_folder()
+    names = scene_names(cfg)
     if not all((folder / n / "manifest.json").exists() for n in names):
         generate_houses(houses)
     mine = [(i, n) for i, n in enumerate(names) if i % cfg.num_shards == cfg.shard]
@@ -195,6 +196,20 @@ def run(cfg: EpisodesConfig) -> Path:
         episodes, summary = scene_episodes(goals, cfg, np.random.default_rng([cfg.seed, i]))
         save_episodes(episodes, path, {"summary": summary, "key": key})
     return merge(cfg, names)
+
+
+def scene_names(cfg: EpisodesConfig) -> list[str]:
+    """The houses the episodes are made on. A ``scenes_dir`` holding bundles that are not the
+    split's generated houses (imported or converted ones, named as their sources) gives every
+    bundle in it, by name; otherwise the split's first ``num_scenes`` houses (generated where
+    missing)."""
+    folder = cfg.scenes_folder()
+    if cfg.scenes_dir and folder.is_dir():
+        generated = re.compile(rf"{re.escape(cfg.split)}_\d+")
+        bundles = sorted(p.parent.name for p in folder.glob("*/manifest.json"))
+        if any(not generated.fullmatch(b) for b in bundles):
+            return bundles
+    return [bundle_name(cfg.split, i) for i in range(cfg.num_scenes)]
 
 
 def content_key(cfg: EpisodesConfig, bundle_dir: Path) -> dict:
