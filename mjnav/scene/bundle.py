@@ -83,8 +83,13 @@ class SceneDescription:
     # an invisible wall just outside this rectangle (x0, y0, x1, y1) that agents cannot cross:
     # imported objects and rooms have no walls of their own on every side
     fence: tuple[float, float, float, float] | None = None
+    # the floor as rectangles (x0, y0, x1, y1), where rooms are not rectangles of their own
+    # (an imported house's L-shaped rooms); None: each room's rect
+    floors: list[tuple[float, float, float, float]] | None = None
 
     def floor_rects(self) -> list[tuple]:
+        if self.floors is not None:
+            return [tuple(r) for r in self.floors]
         return [tuple(r["rect"]) for r in self.rooms]
 
 

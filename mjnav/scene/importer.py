@@ -62,7 +62,7 @@ from mjnav.scene.objects import SceneObject
 from mjnav.scene.parts import FurnitureModel, Part, box, model_from_parts
 
 CONVERTER_VERSION = "convert-1"
-MODES = ("auto", "mesh", "scene", "room", "mjcf")
+MODES = ("auto", "mesh", "scene", "room", "mjcf", "procthor")
 USAGE = "python tools/convert.py input=<file> output=<bundle dir> [category=…] [unit_scale=…]"
 FLOOR_MARGIN_M = 1.5
 CONVEX_VOLUME_TOL = 0.01  # a mesh within 1 % of its hull's volume is kept as one convex part
@@ -660,6 +660,9 @@ class ConvertConfig:
     collision: str = "keep"  # mjcf mode: keep the model's collision geoms, or decompose
     overwrite: bool = False
     coacd: CoacdConfig = field(default_factory=import_coacd_config)
+    # procthor mode (a house JSON): AI2's procthor/databases/asset-database.json
+    asset_db: str = ""
+    children: bool = False  # procthor mode: also the objects on receptacles
     bundle: BundleConfig = field(default_factory=import_bundle_config)
 
     def validate(self) -> None:
@@ -692,6 +695,8 @@ def resolve_mode(cfg: ConvertConfig) -> str:
         )
     if cfg.mode != "auto":
         return cfg.mode
+    if path.suffix.lower() == ".json":
+        return _json_mode(path)
     if cfg.category:
         return "mesh"
     if path.suffix.lower() == ".xml":
@@ -701,6 +706,24 @@ def resolve_mode(cfg: ConvertConfig) -> str:
     if any(word in path.stem.lower() for word in ("room", "scan")):
         return "room"
     return "mesh"
+
+
+def _json_mode(path: Path) -> str:
+    """The format of a JSON input, read from its content."""
+    from mjnav.scene.procthor import is_procthor_house
+
+    try:
+        data = json.loads(path.read_text())
+    except FileNotFoundError:
+        raise ConfigError(f"input={path}: file not found") from None
+    except (json.JSONDecodeError, UnicodeDecodeError) as e:
+        raise ConfigError(f"input={path}: not valid JSON ({e})") from None
+    if is_procthor_house(data):
+        return "procthor"
+    raise ConfigError(
+        f"input={path}: a JSON file that is not a ProcTHOR house (rooms with floorPolygon, "
+        "walls); the converter reads ProcTHOR houses, meshes, glTF scenes, MJCF and room scans"
+    )
 
 
 def run(cfg: ConvertConfig) -> Path:
@@ -715,6 +738,23 @@ def run(cfg: ConvertConfig) -> Path:
 def _convert(cfg: ConvertConfig) -> Path:
     bundle_cfg = replace(cfg.bundle, overwrite=cfg.overwrite or cfg.bundle.overwrite)
     mode = resolve_mode(cfg)
+    if mode == "procthor":
+        from mjnav.scene.procthor import import_procthor
+
+        check_output(cfg.output, bundle_cfg)
+        if not cfg.asset_db:
+            raise ConfigError(
+                f"{cfg.input} is a ProcTHOR house: give asset_db=<asset-database.json> "
+                "(procthor/databases/ of allenai/procthor), for each asset's type and size"
+            )
+        return import_procthor(
+            cfg.input,
+            cfg.output,
+            cfg.asset_db,
+            load_mapping(cfg.mapping),
+            children=cfg.children,
+            bundle_cfg=bundle_cfg,
+        )
     common = dict(unit_scale=cfg.unit_scale, up_axis=cfg.up_axis, bundle_cfg=bundle_cfg)
     if mode == "scene":
         return import_gltf_scene(cfg.input, cfg.output, cfg.mapping, coacd_cfg=cfg.coacd, **common)
