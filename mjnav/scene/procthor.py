@@ -14,7 +14,8 @@ of θ degrees about THOR's up axis is a yaw of −θ (THOR turns +z towards +x).
 **What is approximated.** THOR's meshes are not distributed with the houses: each object is a
 furniture template of its category (``mjnav.scene.furniture``) scaled to the asset's bounding
 box, or a box where no template fits; walls are ``WALL_THICKNESS_M`` thick, centred on the
-house's wall planes, with the doors' and windows' holes cut out; every door is an open doorway.
+house's wall planes, with the doors' and windows' holes cut out; every door is an open doorway;
+``empty`` walls (rooms open to each other) are no walls.
 Children (objects on receptacles) are left out unless ``children=True``.
 """
 
@@ -238,8 +239,14 @@ def _wall_parts(house: dict, src: str) -> tuple[list[Part], list[dict]]:
     holes = _holes(house, by_id, src)
     wall_of = {w_id: _wall_key(w) for w_id, w in by_id.items()}
     segments: dict[tuple, dict] = {}
+    sides: dict[tuple, list[dict]] = {}
     for w in house["walls"]:
         segments.setdefault(_wall_key(w), w)
+        sides.setdefault(_wall_key(w), []).append(w)
+    # an open connection between two rooms: ProcTHOR's "empty" walls (no wall in THOR either)
+    for key, ws in sides.items():
+        if all(w.get("empty") for w in ws):
+            del segments[key]
     parts, doors = [], []
     for key, w in segments.items():
         first, axis, length = _wall_line(w)
