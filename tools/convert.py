@@ -29,9 +29,13 @@ ConfigStore.instance().store(name="convert_schema", node=ConvertConfig)
 @hydra.main(version_base="1.3", config_path="../conf", config_name="convert")
 def main(cfg: DictConfig) -> None:
     out = run_tool(run, cfg, usage=USAGE)
-    if out is not None:
-        print(out)
-        print(summary(out))
+    if out is None:
+        return
+    print(out)
+    bundles = [out] if (out / "manifest.json").is_file() else sorted(out.glob("*/manifest.json"))
+    for b in bundles:  # (a folder converted: one line per bundle)
+        folder = b if b == out else b.parent
+        print(("" if folder == out else f"{folder.name}: ") + summary(folder))
 
 
 if __name__ == "__main__":

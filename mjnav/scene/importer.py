@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import sys
 import warnings
 from collections import Counter
 from dataclasses import dataclass, field, replace
@@ -34,7 +35,7 @@ from mjnav.categories import (
     resolve_category,
     resolve_category_or_other,
 )
-from mjnav.errors import BundleError, ConfigError, MeshImportError
+from mjnav.errors import BundleError, ConfigError, MeshImportError, MjnavError
 from mjnav.files import OutputLock
 from mjnav.scene.bundle import BundleConfig, SceneDescription, write_bundle
 from mjnav.scene.decompose import (
@@ -47,6 +48,7 @@ from mjnav.scene.decompose import (
 )
 from mjnav.scene.mesh_io import (
     GLTF_SUFFIXES,
+    SUPPORTED_SUFFIXES,
     MeshNode,
     check_scale,
     check_unit_scale,
@@ -728,11 +730,55 @@ def _json_mode(path: Path) -> str:
 
 def run(cfg: ConvertConfig) -> Path:
     """Convert ``cfg.input`` into the bundle folder ``cfg.output``; returns its path. The run
-    holds ``<output>.lock`` while it converts: a second conversion into it refuses."""
+    holds ``<output>.lock`` while it converts: a second conversion into it refuses. An input
+    folder converts each of its files (:func:`convert_folder`)."""
     cfg = replace(cfg, up_axis=str(cfg.up_axis).lower())
     cfg.validate()
+    if Path(cfg.input).is_dir():
+        return convert_folder(cfg)
     with OutputLock(cfg.output, "convert", beside=True):
         return _convert(cfg)
+
+
+FOLDER_SUFFIXES = (".json", *SUPPORTED_SUFFIXES, ".xml")
+
+
+def convert_folder(cfg: ConvertConfig) -> Path:
+    """Every convertible file of the folder ``cfg.input`` (house JSON, meshes, glTF scenes,
+    MJCF) into ``cfg.output/<file stem>``, one bundle each, with a progress bar. Resumable:
+    a bundle already there is kept (``overwrite=true`` makes it again), so a run killed midway
+    goes on with the rest. A file that fails is reported (one line each, at the end) and the
+    others are converted; ConfigError when any failed."""
+    from tqdm import tqdm
+
+    files = sorted(p for p in Path(cfg.input).iterdir() if p.suffix.lower() in FOLDER_SUFFIXES)
+    if not files:
+        raise ConfigError(
+            f"input={cfg.input}: a folder with no file to convert ({', '.join(FOLDER_SUFFIXES)})"
+        )
+    out = Path(cfg.output)
+    failed: list[str] = []
+    done = 0
+    for path in tqdm(files, desc="convert", unit="file"):
+        dest = out / path.stem
+        if (dest / "manifest.json").is_file() and not cfg.overwrite:
+            done += 1
+            continue
+        one = replace(cfg, input=str(path), output=str(dest))
+        try:
+            with OutputLock(dest, "convert", beside=True):
+                _convert(one)
+            done += 1
+        except (MjnavError, ValueError) as e:
+            failed.append(f"{path.name}: {e}")
+    for line in failed:
+        print(f"failed: {line}", file=sys.stderr)
+    if failed:
+        raise ConfigError(
+            f"{len(failed)} of {len(files)} files in {cfg.input} did not convert (listed above); "
+            f"{done} bundles in {out}"
+        )
+    return out
 
 
 def _convert(cfg: ConvertConfig) -> Path:

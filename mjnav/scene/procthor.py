@@ -484,3 +484,51 @@ def _door_rooms(rooms: list[dict], door: dict) -> list[int]:
         if r is not None and r not in out:
             out.append(r)
     return out
+
+
+def check_conversion(house_path: str | Path, bundle_dir: str | Path) -> dict:
+    """How a converted house matches its file: each top-level object's bounding-box centre
+    (x, y) against the file's ``position`` (the share within 10 cm, the largest distance), and
+    whether the navigable cells of every room lie in one connected region (every room
+    reachable from every other by the bundle's agent)."""
+    from scipy import ndimage
+    from shapely import contains_xy
+
+    from mjnav.scene.loader import load_bundle
+
+    house = json.loads(Path(house_path).read_text())
+    bundle = load_bundle(bundle_dir)
+    placed = {
+        o["info"]["source_id"]: o
+        for o in bundle.objects.values()
+        if "source_id" in o.get("info", {}) and "parent" not in o["info"]
+    }
+    errors = []
+    for o in house.get("objects", []):
+        m = placed.get(o["id"])
+        if m is None:
+            errors.append(math.inf)
+            continue
+        centre = (np.array(m["bbox_min"][:2]) + np.array(m["bbox_max"][:2])) / 2
+        errors.append(float(np.linalg.norm(centre - _xz(o["position"]))))
+    errors = np.array(errors)
+    nav, spec = bundle.navigation.astype(bool), bundle.nav_spec
+    labels, _ = ndimage.label(nav)
+    cells = np.argwhere(nav)
+    xy = spec.to_world(cells)
+    regions = []
+    for r in bundle.manifest["rooms"]:
+        inside = contains_xy(Polygon(r["polygon"]), xy[:, 0], xy[:, 1])
+        if not inside.any():
+            regions.append(None)
+            continue
+        ids, counts = np.unique(labels[tuple(cells[inside].T)], return_counts=True)
+        regions.append(int(ids[np.argmax(counts)]))
+    return {
+        "objects": len(errors),
+        "placed_within_10cm": float((errors <= 0.10).mean()) if len(errors) else 1.0,
+        "max_placement_error_m": float(errors.max()) if len(errors) else 0.0,
+        "rooms": len(regions),
+        "rooms_connected": None not in regions and len(set(regions)) <= 1,
+        "navigable_m2": float(nav.sum() * spec.cell_m**2),
+    }
