@@ -300,3 +300,33 @@ def test_episodes_and_the_oracle_run_on_an_imported_house(converted, tmp_path):
     ]
     assert len(records) == 24
     assert sum(r["success"] for r in records) >= 0.95 * len(records)
+
+
+def test_a_folder_of_houses_converts_in_one_command_and_resumes(db, tmp_path):
+    """input=<folder>: one bundle per house; a bad file is listed while the others convert;
+    a rerun keeps the bundles already made (a killed run goes on with the rest)."""
+    houses = tmp_path / "houses"
+    houses.mkdir()
+    for name in ("a", "b"):
+        (houses / f"{name}.json").write_text(json.dumps(_house(db)))
+    bad = _house(db)
+    bad["objects"][0]["assetId"] = "Chair_999"
+    (houses / "c.json").write_text(json.dumps(bad))
+    out = tmp_path / "bundles"
+    cmd = [
+        sys.executable,
+        str(ROOT / "tools" / "convert.py"),
+        f"input={houses}",
+        f"asset_db={ASSETS}",
+        f"output={out}",
+    ]
+    first = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=600)
+    assert first.returncode == 1 and "failed: c.json: " in first.stderr
+    assert "Chair_999" in first.stderr and "1 of 3 files" in first.stderr
+    assert sorted(p.parent.name for p in out.glob("*/manifest.json")) == ["a", "b"]
+    stamp = (out / "a" / "manifest.json").stat().st_mtime_ns
+    (houses / "c.json").unlink()
+    again = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=600)
+    assert again.returncode == 0, again.stderr[-2000:]
+    assert (out / "a" / "manifest.json").stat().st_mtime_ns == stamp  # kept, not made again
+    assert "a: " in again.stdout and "b: " in again.stdout
