@@ -359,7 +359,8 @@ def test_group_difference_resamples_houses_not_episodes():
     assert d["verdict"] == "not distinguishable" and abs(d["mean"]) < 0.25, d
     naive = bootstrap_interval(success[in_easy])[0] - bootstrap_interval(success[~in_easy])[1]
     assert naive > 0  # the episode-level intervals do not even overlap
-    assert np.isnan(cluster_group_difference(success, np.ones(200, bool), houses)["mean"])
+    none = cluster_group_difference(success, np.ones(200, bool), houses)  # no house holds both
+    assert none["mean"] is None and none["verdict"] == "n.d." and none["n"] == 0
     with pytest.raises(ValueError, match="differ in size"):
         cluster_group_difference(success, group[:5], houses)
 
