@@ -330,3 +330,25 @@ def test_a_folder_of_houses_converts_in_one_command_and_resumes(db, tmp_path):
     assert again.returncode == 0, again.stderr[-2000:]
     assert (out / "a" / "manifest.json").stat().st_mtime_ns == stamp  # kept, not made again
     assert "a: " in again.stdout and "b: " in again.stdout
+
+
+def test_an_object_flush_against_a_wall_plane_moves_out_of_the_walls_thickness():
+    """THOR's walls are planes: an object touching one would lie half a wall's thickness inside
+    mjnav's wall (and its cells be approached from the room behind): it moves out, a little."""
+    from mjnav.scene.parts import box
+    from mjnav.scene.procthor import MAX_WALL_SHIFT_M, WALL_THICKNESS_M, _off_walls
+
+    wall = box(2.0, 0.0, 0.0, 4.0, WALL_THICKNESS_M, 2.7)  # along x at y = 0
+    size = np.array([1.0, 0.6, 0.8])
+    x, y = _off_walls(1.0, 0.3, size, 0.0, [wall], 0.0)  # its back on the plane y = 0
+    assert x == pytest.approx(1.0)
+    assert y - 0.3 == pytest.approx(WALL_THICKNESS_M / 2 + 0.005)  # its back now off the wall
+    # rotated by 90°: its 1.0 m side now across the wall
+    x, y = _off_walls(1.0, 0.5, size, np.pi / 2, [wall], 0.0)
+    assert y == pytest.approx(0.5 + WALL_THICKNESS_M / 2 + 0.005)
+    # far inside the wall (a broken file): left where it is
+    assert MAX_WALL_SHIFT_M < 0.355  # what it would take here
+    assert _off_walls(1.0, 0.0, size, 0.0, [wall], 0.0) == (1.0, 0.0)
+    # above a low wall piece (under a window): nothing to undo
+    low = box(2.0, 0.0, 0.0, 4.0, WALL_THICKNESS_M, 0.9)
+    assert _off_walls(1.0, 0.3, size, 0.0, [low], 1.2) == (1.0, 0.3)

@@ -14,7 +14,8 @@ of θ degrees about THOR's up axis is a yaw of −θ (THOR turns +z towards +x).
 **What is approximated.** THOR's meshes are not distributed with the houses: each object is a
 furniture template of its category (``mjnav.scene.furniture``) scaled to the asset's bounding
 box, or a box where no template fits; walls are ``WALL_THICKNESS_M`` thick, centred on the
-house's wall planes, with the doors' and windows' holes cut out; every door is an open doorway;
+house's wall planes, with the doors' and windows' holes cut out (objects standing flush against
+a wall plane move out of the wall's half thickness, at most 8 cm); every door is an open doorway;
 ``empty`` walls (rooms open to each other) are no walls.
 Children (objects on receptacles) are left out unless ``children=True``.
 """
@@ -420,13 +421,16 @@ def import_procthor(
         size = asset["size"]
         cx, cy = _xz(o["position"])
         bottom = float(o["position"]["y"]) - size[2] / 2
+        yaw = mjnav_yaw(o.get("rotation", {}).get("y", 0.0))
+        if parent is None:  # (children stand on their receptacles, not by walls)
+            cx, cy = _off_walls(cx, cy, size, yaw, walls, bottom)
         model = _object_model(category, size, library, rng)
         obj = SceneObject(
             len(objects) + 1,
             category,
             model,
             np.array([cx, cy, bottom]),
-            mjnav_yaw(o.get("rotation", {}).get("y", 0.0)),
+            yaw,
             room_id=_room_of(rooms, cx, cy),
             info={
                 "source_id": o.get("id"),
@@ -466,6 +470,44 @@ def import_procthor(
         path.stem, objects, rooms, doors, bounds, source, fence=bounds, floors=floors
     )
     return write_bundle(scene, output, bundle_cfg or BundleConfig(min_navigable_m2=1.0))
+
+
+MAX_WALL_SHIFT_M = 0.08
+
+
+def _off_walls(
+    cx: float, cy: float, size: np.ndarray, yaw: float, walls: list[Part], bottom: float
+) -> tuple[float, float]:
+    """The footprint centre moved out of the walls it overlaps: THOR's objects stand flush
+    against zero-thickness wall planes, so half a wall's thickness of them would lie inside
+    mjnav's walls — and a target's cells inside a wall are seen, and approached, from the
+    room behind it. Each overlap is undone along the wall's thin axis, at most
+    ``MAX_WALL_SHIFT_M`` in all (an object that far into a wall is left where it is)."""
+    c, s = abs(math.cos(yaw)), abs(math.sin(yaw))
+    half = np.array([c * size[0] + s * size[1], s * size[0] + c * size[1]]) / 2
+    x, y = cx, cy
+    for _ in range(3):
+        moved = False
+        for w in walls:
+            if w.kind != "box" or bottom >= w.pos[2] + w.size[2] / 2:
+                continue  # (a mesh part: a slanted wall, left alone; or a wall below the object)
+            lo, hi = w.pos[:2] - w.size[:2] / 2, w.pos[:2] + w.size[:2] / 2
+            over = np.minimum([x, y] + half, hi) - np.maximum([x, y] - half, lo)
+            if (over <= 1e-4).any():
+                continue
+            axis = int(np.argmin(w.size[:2]))  # the wall's thin axis
+            sign = 1.0 if [x, y][axis] >= w.pos[axis] else -1.0
+            step = sign * (over[axis] + 0.005)
+            if axis == 0:
+                x += step
+            else:
+                y += step
+            moved = True
+        if not moved:
+            break
+    if math.hypot(x - cx, y - cy) > MAX_WALL_SHIFT_M:
+        return cx, cy
+    return x, y
 
 
 def _room_of(rooms: list[dict], x: float, y: float) -> int | None:
