@@ -15,7 +15,7 @@ of θ degrees about THOR's up axis is a yaw of −θ (THOR turns +z towards +x).
 furniture template of its category (``mjnav.scene.furniture``) scaled to the asset's bounding
 box, or a box where no template fits; walls are ``WALL_THICKNESS_M`` thick, centred on the
 house's wall planes, with the doors' and windows' holes cut out (objects standing flush against
-a wall plane move out of the wall's half thickness, at most 8 cm); every door is an open doorway;
+a wall plane move out of the wall's half thickness, at most 9 cm); every door is an open doorway;
 ``empty`` walls (rooms open to each other) are no walls.
 Children (objects on receptacles) are left out unless ``children=True``.
 """
@@ -38,7 +38,7 @@ from mjnav.scene.furniture import FurnitureLibrary
 from mjnav.scene.objects import SceneObject
 from mjnav.scene.parts import FurnitureModel, Part, box, model_from_parts
 
-WALL_THICKNESS_M = 0.1
+WALL_THICKNESS_M = 0.15  # as the generated houses: every wall covers a 0.1 m map cell centre
 FENCE_MARGIN_M = 0.5
 
 # THOR object types → mjnav's categories (``mapping=`` overrides or extends it); a type not
@@ -472,7 +472,7 @@ def import_procthor(
     return write_bundle(scene, output, bundle_cfg or BundleConfig(min_navigable_m2=1.0))
 
 
-MAX_WALL_SHIFT_M = 0.08
+MAX_WALL_SHIFT_M = 0.09
 
 
 def _off_walls(
