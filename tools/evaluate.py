@@ -17,9 +17,7 @@ semantics with the path and goals | uncertainty | ground truth).
 The protocol — episode selection, sharding, worker processes, resuming, merging, timing — is
 the library's (:mod:`policy.evaluation`, over :mod:`policy.engine`, :mod:`policy.maps` and
 :mod:`policy.protocol`); this file wires mjnav's simulator, scene bundles and episode trackers
-to it and writes the report. ``workers`` processes (default: one per
-core) each run whole houses with torch on one thread — a second CPU-bound job on the machine then
-slows the run in proportion to the cores it takes, instead of stalling torch's spinning threads.
+to it and writes the report (docs/policy.md: workers, threads, sharding).
 """
 
 from __future__ import annotations
@@ -34,11 +32,10 @@ from hydra.core.config_store import ConfigStore
 from omegaconf import DictConfig
 
 from mjnav.cli import run_tool
-from mjnav.files import write_json
 from mjnav.sim.envs import SimConfig
 from mjnav.task.evaluation import episodes_and_scenes, simulator_parts
 from mjnav.task.generate import EpisodesConfig
-from mjnav.task.report import combination_plots, summary, table
+from mjnav.task.report import write_report
 from mjnav.task.tracker import TaskConfig
 from policy.evaluation import EvaluationConfig, Simulator, evaluate, merge, needs_rgb
 
@@ -57,24 +54,15 @@ class EvaluateConfig(EvaluationConfig):
 ConfigStore.instance().store(name="evaluate_schema", node=EvaluateConfig)
 
 
-def report(out: Path, method: str, results: list[dict], timing: dict | None = None) -> None:
-    """summary.json, table.md and the per-combination plots of ``results`` into ``out``."""
-    write_json(out / "summary.json", summary(results))
-    (out / "table.md").write_text(table({method: summary(results)}) + "\n")
-    combination_plots(results, out, title=method)
-    if timing:
-        write_json(out / "timing.json", timing)
-
-
 def run(cfg: EvaluateConfig) -> Path:
     if cfg.report_only:
         out, results = merge(cfg)
-        report(out, cfg.method, results)
+        write_report(out, cfg.method, results)
         return out
     eps, scenes = episodes_and_scenes(cfg.episodes, cfg.generate, cfg.scenes_dir)
     sim = Simulator(**simulator_parts(cfg.sim, cfg.task, needs_rgb(cfg)))
     out, results, timing = evaluate(cfg, eps, scenes, sim, full_config=cfg)
-    report(out, cfg.method, results, timing)
+    write_report(out, cfg.method, results, timing)
     return out
 
 

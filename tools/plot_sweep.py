@@ -58,9 +58,8 @@ def run(c: PlotSweepConfig) -> Path:
     blob = {"definition": c.definition, "settings": summary, f"minus {reference}": paired}
     write_json(out / f"{c.kind}.json", blob)
     for name, s in summary.items():
-        print(
-            f"{name}: spatial F1 {s['spatial_f1']:.3f} ± {s['spatial_f1_std']:.3f}, object F1 {s['object_f1']:.3f} ± {s['object_f1_std']:.3f} ({s['seeds']} seeds)"
-        )
+        sp, ob = (f"{s[k]:.3f} ± {s[k + '_std']:.3f}" for k in ("spatial_f1", "object_f1"))
+        print(f"{name}: spatial F1 {sp}, object F1 {ob} ({s['seeds']} seeds)")
     for name, d in paired.items():
         sp, ob = (describe(*d[k], d["seeds"], "seeds") for k in ("spatial_f1", "object_f1"))
         print(

@@ -116,3 +116,16 @@ def combination_plots(results: list[dict], out_dir: str | Path, title: str = "")
         plt.close(fig)
         paths.append(path)
     return paths
+
+
+def write_report(out: Path, method: str, results: list[dict], timing: dict | None = None) -> None:
+    """An evaluation's report into ``out``: summary.json, table.md (the thesis's table), the
+    per-combination plots (figures 4.5, 4.6) and, when given, timing.json."""
+    from mjnav.files import write_json
+
+    summ = summary(results)
+    write_json(out / "summary.json", summ)
+    (out / "table.md").write_text(table({method: summ}) + "\n")
+    combination_plots(results, out, title=method)
+    if timing:
+        write_json(out / "timing.json", timing)
