@@ -637,12 +637,7 @@ def test_ground_truth_crop_follows_the_pose():
 
 
 def test_exported_weights_keep_the_whole_training_history(map_data, tmp_path):
-    import sys
-    from pathlib import Path
-
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tools"))
-    from export_weights import ExportConfig
-    from export_weights import run as export
+    from mapping.export import ExportConfig, export
 
     from mapping.evaluate import EvalConfig
     from mapping.evaluate import run as evaluate
