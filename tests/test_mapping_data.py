@@ -637,10 +637,9 @@ def test_ground_truth_crop_follows_the_pose():
 
 
 def test_exported_weights_keep_the_whole_training_history(map_data, tmp_path):
-    from mapping.export import ExportConfig, export
-
     from mapping.evaluate import EvalConfig
     from mapping.evaluate import run as evaluate
+    from mapping.export import ExportConfig, export
 
     path, _ = map_data
     base = dict(data=str(path), ensemble=1, epochs=1, batch_size=2, model=UNetConfig(width=4))
@@ -816,12 +815,7 @@ def test_binned_auroc_matches_the_exact_one_and_pools_windows():
 
 
 def test_compare_maps_pairs_two_evaluations_of_the_same_windows(map_data, tmp_path):
-    import sys
-    from pathlib import Path
-
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tools"))
-    from compare_maps import CompareMapsConfig
-    from compare_maps import run as compare
+    from mapping.compare import CompareMapsConfig, compare
 
     from mapping.evaluate import EvalConfig
     from mapping.evaluate import run as evaluate

@@ -12,18 +12,18 @@ from test_task import CELL, _disc, _episode, _hand_bundle
 
 from mjnav.scene.grids import main_component
 from mjnav.scene.loader import load_bundle
-from mjnav.task.episode import EpisodeFileError, load_episodes, save_episodes
-from mjnav.task.generate import run
-from mjnav.task.goals import SceneGoals
-from mjnav.task.metrics import episode_metrics
-from mjnav.task.routes import RouteGraph
-from mjnav.task.stats import (
+from mjnav.stats import (
     bootstrap_interval,
     cluster_group_difference,
     interval,
     paired_difference,
     wilson_interval,
 )
+from mjnav.task.episode import EpisodeFileError, load_episodes, save_episodes
+from mjnav.task.generate import run
+from mjnav.task.goals import SceneGoals
+from mjnav.task.metrics import episode_metrics
+from mjnav.task.routes import RouteGraph
 from mjnav.task.tracker import EpisodeTracker, TaskConfig
 
 # --- an independent reference: Dijkstra in plain Python on the same 16-neighbour moves ---------
@@ -322,7 +322,7 @@ def test_paired_difference_separates_only_what_the_sample_supports():
 
 def test_a_difference_from_one_sample_has_no_interval_and_says_so():
     """One paired sample (or one cluster) gives the difference, never a zero-width interval."""
-    from mjnav.task.stats import cluster_group_difference, describe, resampled_difference
+    from mjnav.stats import cluster_group_difference, describe, resampled_difference
 
     one = paired_difference([0.7], [0.2])
     assert one["mean"] == pytest.approx(0.5) and one["lo"] is None and one["hi"] is None

@@ -20,9 +20,9 @@ from omegaconf import DictConfig
 
 from mjnav.cli import run_tool
 from mjnav.errors import ConfigError
+from mjnav.stats import paired_difference
 from mjnav.task.metrics import METRICS
 from mjnav.task.report import read_results
-from mjnav.task.stats import paired_difference
 
 
 @dataclass

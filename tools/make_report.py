@@ -27,11 +27,7 @@ from mjnav.cli import run_tool
 from mjnav.files import portable, write_atomic
 from mjnav.scene.bundle import content_hash
 from mjnav.scene.generate import split_dir
-from mjnav.task.episode import load_episodes
-from mjnav.task.generate import EpisodesConfig
-from mjnav.task.metrics import METRICS
-from mjnav.task.report import STOP_MODES, by_stop_mode, combination_plots, fmt, read_results
-from mjnav.task.stats import (
+from mjnav.stats import (
     MIN_SAMPLES,
     NOT_DETERMINED,
     cluster_group_difference,
@@ -39,6 +35,10 @@ from mjnav.task.stats import (
     paired_difference,
     resampled_difference,
 )
+from mjnav.task.episode import load_episodes
+from mjnav.task.generate import EpisodesConfig
+from mjnav.task.metrics import METRICS
+from mjnav.task.report import STOP_MODES, by_stop_mode, combination_plots, fmt, read_results
 from mjnav.task.tracker import wrong_stop_distance
 from policy.maps import SOURCES
 
@@ -567,7 +567,7 @@ def _group_word(verdicts: list[str]) -> str:
 def _pair_findings(main: str, modes: dict[str, list[dict]]) -> list[str]:
     """The thesis's easiest pairs against the other episodes of the same run, per stop mode
     (different episodes on the two sides: compared within each house, then over houses —
-    :func:`~mjnav.task.stats.cluster_group_difference`)."""
+    :func:`~mjnav.stats.cluster_group_difference`)."""
     out = []
     for mode, rs in modes.items():
         if not rs:

@@ -19,7 +19,7 @@ from mapping.sweeps import SETTINGS, paired_by_seed, plot, read_runs, summarise
 from mjnav.cli import run_tool
 from mjnav.errors import ConfigError
 from mjnav.files import write_json
-from mjnav.task.stats import describe
+from mjnav.stats import describe
 
 # the thesis's baseline setting of each sweep: the others are compared with it
 REFERENCES = {"loss_weights": "λs/λo=1", "losses": "ce/ce", "lstm": "no LSTM", "width": "width 8"}

@@ -3,7 +3,7 @@
 SPL = Success · d / max(p, d) and PPL = Progress · d' / max(p, d'), with p the path the agent
 travelled, d the shortest route through all the episode's categories and d' the shortest route
 through the categories it reached. A ratio 0 / 0 (nothing to walk, nothing walked) counts as 1,
-so SPL ≤ Success and PPL ≤ Progress always. Intervals: ``mjnav.task.stats``.
+so SPL ≤ Success and PPL ≤ Progress always. Intervals: ``mjnav.stats``.
 """
 
 from __future__ import annotations
@@ -12,7 +12,7 @@ from collections import defaultdict
 
 import numpy as np
 
-from mjnav.task.stats import interval
+from mjnav.stats import interval
 
 
 def episode_metrics(
