@@ -28,7 +28,7 @@ import os
 import time
 import traceback
 from collections import defaultdict
-from collections.abc import Callable, Iterable
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -97,10 +97,6 @@ def unique_results(records: list[dict], source: str) -> list[dict]:
     return unique_records(records, result_key, source, "(episode, stop mode) result")
 
 
-def _write_atomic(path: Path, records: Iterable[dict]) -> None:
-    write_jsonl(path, records)
-
-
 class ResultsLog:
     """``folder``/results.jsonl and the parts of its workers (see the module docstring)."""
 
@@ -131,7 +127,7 @@ class ResultsLog:
             ]
             dropped += len(records) - len(fresh)
             if len(fresh) < len(records) or not clean:
-                _write_atomic(f, fresh)
+                write_jsonl(f, fresh)
             done |= {(r["episode_id"], bool(r["oracle_stop"])) for r in fresh}
         if dropped:
             print(
@@ -149,7 +145,7 @@ class ResultsLog:
         """Fold the workers' part files into results.jsonl (atomically), delete them; returns
         every record."""
         records = self.records()
-        _write_atomic(self.folder / "results.jsonl", records)
+        write_jsonl(self.folder / "results.jsonl", records)
         for f in self.folder.glob("results.part*.jsonl"):
             f.unlink()
         return records

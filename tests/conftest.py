@@ -66,3 +66,21 @@ def one_house_episodes(bundle, tmp_path):
         return EpisodesConfig(**{**base, **fields})
 
     return make
+
+
+@pytest.fixture(scope="session")
+def map_data(bundle, tmp_path_factory):
+    """A tiny map-data file (6 windows of 4 steps, 32² crops) of the test house and its config."""
+    from mjnav.datagen import CollectConfig
+    from mjnav.datagen import run as collect
+
+    out = tmp_path_factory.mktemp("map") / "tiny.h5"
+    cfg = CollectConfig(
+        scenes=[str(bundle.path)],
+        windows_per_house=6,
+        window=4,
+        crop_size=32,
+        output=str(out),
+        progress=False,
+    )
+    return collect(cfg), cfg

@@ -78,26 +78,9 @@ def test_a_sharded_evaluation_through_a_launcher_merges_to_the_single_process_ta
     assert a == b and len(a) == 8
 
 
-@pytest.fixture(scope="module")
-def tiny_data(bundle, tmp_path_factory):
-    from mjnav.datagen import CollectConfig
-    from mjnav.datagen import run as collect
-
-    out = tmp_path_factory.mktemp("map") / "tiny.h5"
-    cfg = CollectConfig(
-        scenes=[str(bundle.path)],
-        windows_per_house=6,
-        window=4,
-        crop_size=32,
-        output=str(out),
-        progress=False,
-    )
-    return collect(cfg)
-
-
 @pytest.mark.parametrize("launcher", ["joblib", "submitit_local"])
 def test_a_mapper_sweep_writes_every_run_and_a_failing_job_leaves_the_others_whole(
-    tiny_data, tmp_path, launcher
+    map_data, tmp_path, launcher
 ):
     """Three jobs through the launcher, one of them with a loss that does not exist:
     the two others train and write their members; the sweep's summary names the failed job,
@@ -107,7 +90,7 @@ def test_a_mapper_sweep_writes_every_run_and_a_failing_job_leaves_the_others_who
         "train_mapper",
         "-m",
         f"hydra/launcher={launcher}",
-        f"data={tiny_data}",
+        f"data={map_data[0]}",
         "ensemble=1",
         "epochs=1",
         "batch_size=2",

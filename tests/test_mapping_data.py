@@ -25,20 +25,6 @@ from mjnav.sim.agent import AgentConfig
 from mjnav.sim.envs import SimConfig
 
 
-@pytest.fixture(scope="module")
-def map_data(bundle, tmp_path_factory):
-    out = tmp_path_factory.mktemp("map") / "tiny.h5"
-    cfg = CollectConfig(
-        scenes=[str(bundle.path)],
-        windows_per_house=6,
-        window=4,
-        crop_size=32,
-        output=str(out),
-        progress=False,
-    )
-    return collect(cfg), cfg
-
-
 def test_hdf5_round_trip_and_resume(map_data, bundle):
     path, cfg = map_data
     attrs = check_file(path)
@@ -816,7 +802,6 @@ def test_binned_auroc_matches_the_exact_one_and_pools_windows():
 
 def test_compare_maps_pairs_two_evaluations_of_the_same_windows(map_data, tmp_path):
     from mapping.compare import CompareMapsConfig, compare
-
     from mapping.evaluate import EvalConfig
     from mapping.evaluate import run as evaluate
     from mjnav.errors import ConfigError

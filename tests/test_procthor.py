@@ -24,6 +24,12 @@ REAL = ROOT.parent / "shared" / "realdata" / "procthor" / "single_room_house.jso
 H = 2.7  # wall height
 
 
+def _tool(name: str, *args: str) -> subprocess.CompletedProcess:
+    """``tools/<name>.py args…`` as a user runs it."""
+    cmd = [sys.executable, str(ROOT / "tools" / f"{name}.py"), *args]
+    return subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=600)
+
+
 def _v(x, y, z):
     return {"x": float(x), "y": float(y), "z": float(z)}
 
@@ -191,19 +197,9 @@ def test_the_real_procthor_house_converts_on_the_command_line(tmp_path):
         pytest.skip("the shared real-data folder is not on this machine")
     for children, n in ((False, 10), (True, 17)):
         out = tmp_path / f"house_{children}"
-        proc = subprocess.run(
-            [
-                sys.executable,
-                str(ROOT / "tools" / "convert.py"),
-                f"input={REAL}",
-                f"asset_db={ASSETS}",
-                f"output={out}",
-                f"children={str(children).lower()}",
-            ],
-            cwd=ROOT,
-            capture_output=True,
-            text=True,
-            timeout=300,
+        children_arg = f"children={str(children).lower()}"
+        proc = _tool(
+            "convert", f"input={REAL}", f"asset_db={ASSETS}", f"output={out}", children_arg
         )
         assert proc.returncode == 0, proc.stderr[-2000:]
         objs = [o for o in load_bundle(out).objects.values() if "assetId" in o.get("info", {})]
@@ -237,19 +233,7 @@ def test_bad_input_is_named_in_one_line_and_leaves_no_bundle(case, fix, db, tmp_
     path = tmp_path / "house.json"
     path.write_text(json.dumps(house))
     out = tmp_path / "out"
-    proc = subprocess.run(
-        [
-            sys.executable,
-            str(ROOT / "tools" / "convert.py"),
-            f"input={path}",
-            f"asset_db={asset_db}",
-            f"output={out}",
-        ],
-        cwd=ROOT,
-        capture_output=True,
-        text=True,
-        timeout=300,
-    )
+    proc = _tool("convert", f"input={path}", f"asset_db={asset_db}", f"output={out}")
     lines = [line for line in proc.stderr.splitlines() if line.startswith("error:")]
     assert proc.returncode == 1 and len(lines) == 1 and "Traceback" not in proc.stderr
     import re
@@ -268,13 +252,7 @@ def test_episodes_and_the_oracle_run_on_an_imported_house(converted, tmp_path):
 
     houses = tmp_path / "houses"
     shutil.copytree(converted.path, houses / "three_rooms")
-    run = lambda tool, *a: subprocess.run(  # noqa: E731
-        [sys.executable, str(ROOT / "tools" / f"{tool}.py"), *a],
-        cwd=ROOT,
-        capture_output=True,
-        text=True,
-        timeout=600,
-    )
+    run = _tool
     eps = run(
         "generate_episodes",
         f"scenes_dir={houses}",
@@ -313,20 +291,14 @@ def test_a_folder_of_houses_converts_in_one_command_and_resumes(db, tmp_path):
     bad["objects"][0]["assetId"] = "Chair_999"
     (houses / "c.json").write_text(json.dumps(bad))
     out = tmp_path / "bundles"
-    cmd = [
-        sys.executable,
-        str(ROOT / "tools" / "convert.py"),
-        f"input={houses}",
-        f"asset_db={ASSETS}",
-        f"output={out}",
-    ]
-    first = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=600)
+    args = (f"input={houses}", f"asset_db={ASSETS}", f"output={out}")
+    first = _tool("convert", *args)
     assert first.returncode == 1 and "failed: c.json: " in first.stderr
     assert "Chair_999" in first.stderr and "1 of 3 files" in first.stderr
     assert sorted(p.parent.name for p in out.glob("*/manifest.json")) == ["a", "b"]
     stamp = (out / "a" / "manifest.json").stat().st_mtime_ns
     (houses / "c.json").unlink()
-    again = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=600)
+    again = _tool("convert", *args)
     assert again.returncode == 0, again.stderr[-2000:]
     assert (out / "a" / "manifest.json").stat().st_mtime_ns == stamp  # kept, not made again
     assert "a: " in again.stdout and "b: " in again.stdout

@@ -153,10 +153,10 @@ def _rect_floors(polygon: Polygon) -> list[tuple[float, float, float, float]]:
     """Rectangles covering a room's floor polygon: exact for rectilinear rooms (ProcTHOR's), in
     strips between the polygon's x coordinates (sampled at each strip's middle)."""
     xs = sorted({round(x, 6) for x, _ in polygon.exterior.coords})
+    ys = sorted({round(y, 6) for _, y in polygon.exterior.coords})
     out = []
     for x0, x1 in zip(xs[:-1], xs[1:], strict=True):
         mid = (x0 + x1) / 2
-        ys = sorted({round(y, 6) for _, y in polygon.exterior.coords})
         for y0, y1 in zip(ys[:-1], ys[1:], strict=True):
             if polygon.contains(Point(mid, (y0 + y1) / 2)):
                 out.append((x0, y0, x1, y1))
