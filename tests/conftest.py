@@ -6,7 +6,11 @@ import os
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
+import importlib.util  # noqa: E402
 import shutil  # noqa: E402
+import sys  # noqa: E402
+from pathlib import Path  # noqa: E402
+from types import ModuleType  # noqa: E402
 
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
@@ -17,6 +21,20 @@ from mjnav.scene.decompose import CoacdConfig  # noqa: E402
 from mjnav.scene.furniture import FurnitureLibrary  # noqa: E402
 from mjnav.scene.house import HouseConfig, generate_house, house_scene  # noqa: E402
 from mjnav.scene.loader import load_bundle  # noqa: E402
+
+TOOLS = Path(__file__).resolve().parents[1] / "tools"
+
+
+def load_tool(name: str) -> ModuleType:
+    """tools/<name>.py as a module, loaded from its file (which registers ``<name>_schema`` in
+    Hydra's config store); once per session, and without putting tools/ on ``sys.path``."""
+    key = f"mjnav_tool_{name}"
+    if key not in sys.modules:
+        spec = importlib.util.spec_from_file_location(key, TOOLS / f"{name}.py")
+        module = importlib.util.module_from_spec(spec)
+        sys.modules[key] = module
+        spec.loader.exec_module(module)
+    return sys.modules[key]
 
 
 @pytest.fixture(scope="session")

@@ -2,18 +2,16 @@
 and words a finding as holding only when a paired interval separates it."""
 
 import json
-import sys
 from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import load_tool
 
 from mapping.metrics import l2m_metrics
 from mjnav.task.report import summary, table
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tools"))
-import make_report  # noqa: E402
+from policy import report as make_report
 
 
 def _record(eid, stop, success, progress, combo=("bed", "chair")):
@@ -317,6 +315,7 @@ def test_the_shipped_report_config_names_only_its_rows():
     from hydra.core.global_hydra import GlobalHydra
     from omegaconf import OmegaConf
 
+    load_tool("make_report")  # registers the schema the config's defaults name
     GlobalHydra.instance().clear()
     with initialize_config_dir(
         str(Path(__file__).resolve().parents[1] / "conf"), version_base="1.3"
@@ -357,11 +356,11 @@ def test_what_the_prediction_is_worth_pairs_the_rows_on_the_episodes_all_of_them
         uncertainty_ablation=["l2m", "perfect"],
         output=str(tmp_path / "r.md"),
     )
-    text = "\n".join(make_report._worth_section(cfg))
+    text = "\n".join(make_report.worth_section(cfg))
     assert "every row holds (80; each row's own count: front 120, l2m 120, perfect 80" in text
     line = next(x for x in text.splitlines() if x.startswith("| perfect − front | false"))
     assert "| 40 | +60.0 [" in line and line.endswith("↑ |")  # 90 % vs 30 % of 40 episodes
     assert any(x.startswith("| oracle − perfect | true") for x in text.splitlines())
     assert "Does σ help goal selection?" in text
     # fewer than two rows with records: no section
-    assert make_report._worth_section(replace(cfg, worth_ladder=["front", "missing"])) == []
+    assert make_report.worth_section(replace(cfg, worth_ladder=["front", "missing"])) == []

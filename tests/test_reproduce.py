@@ -2,19 +2,17 @@
 schemas (a renamed field or a typo fails here, not hours into a run), and table 4.3's rows run
 on the same episodes."""
 
-import importlib
 import os
 import shlex
 import subprocess
-import sys
 from pathlib import Path
 
 import pytest
+from conftest import load_tool
 from hydra import compose, initialize_config_dir
 from hydra.core.global_hydra import GlobalHydra
 
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT / "tools"))
 
 
 def _script(**env) -> subprocess.CompletedProcess:
@@ -35,7 +33,7 @@ def _dry(**env) -> list[list[str]]:
 
 def _compose(argv: list[str]):
     tool = Path(argv[1]).stem
-    importlib.import_module(tool)  # registers <tool>_schema in Hydra's config store
+    load_tool(tool)  # registers <tool>_schema in Hydra's config store
     overrides = [a for a in argv[2:] if a != "-m"]
     GlobalHydra.instance().clear()
     with initialize_config_dir(str(ROOT / "conf"), version_base="1.3"):
