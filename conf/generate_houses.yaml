@@ -10,6 +10,12 @@ defaults:
 
 split: train
 num_houses: 10
+house:
+  rules:
+    body:  # furniture keeps room for the body the bundle is made for: set bundle.body.* only
+      radius_m: ${bundle.body.radius_m}
+      height_m: ${bundle.body.height_m}
+      success_distance_m: ${bundle.body.success_distance_m}
 
 hydra:
   job:

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import torch
 
-from mjnav.geometry import BODY_HEIGHT_M, CAMERA_HEIGHT_M
+from mjnav.geometry import BODY, CAMERA_HEIGHT_M
 
 UNKNOWN, OCCUPIED, FREE = 0, 1, 2
 
@@ -27,7 +27,7 @@ class ProjectionConfig:
     cell_m: float = 0.1
     camera_height_m: float = CAMERA_HEIGHT_M
     floor_band_m: float = 0.1  # points below this height are floor (free)
-    agent_height_m: float = BODY_HEIGHT_M  # points above this are ignored
+    agent_height_m: float = BODY.height_m  # points above this are ignored
     num_classes: int = 27
 
 

@@ -7,7 +7,8 @@ so ``mapping`` and ``policy`` may import it, see DESIGN.md).
   agents' global maps) uses it.
 - :func:`wrap_angle`: angles to [-π, π).
 - The discrete actions and their ids (Habitat's order).
-- The robot body (thesis table A.1, L2M's sensor height) and the success distance.
+- :class:`Body`: the robot body (thesis table A.1) and the success distance, the one record
+  the simulator, the bundles, furniture placement and the planner read; L2M's sensor height.
 - :func:`fmm_distance`: fast-marching distance through free cells with one convention for the
   half cell between a source cell's centre and FMM's zero level.
 """
@@ -21,10 +22,23 @@ import numpy as np
 STOP, MOVE_FORWARD, TURN_LEFT, TURN_RIGHT = 0, 1, 2, 3
 ACTION_NAMES = ("stop", "move_forward", "turn_left", "turn_right")
 
-BODY_RADIUS_M = 0.18  # the agent's cylinder
-BODY_HEIGHT_M = 1.5  # thesis table A.1
 CAMERA_HEIGHT_M = 1.25  # L2M's sensor height
-SUCCESS_DISTANCE_M = 1.0  # a target is reached within this distance of its footprint
+
+
+@dataclass
+class Body:
+    """The agent's body: a cylinder of ``radius_m`` and ``height_m`` (thesis table A.1) that
+    reaches a target within ``success_distance_m`` of its footprint. The simulator's agent
+    (``sim.agent.body``), a bundle's navigable grid and view points (``bundle.body``, recorded in
+    its manifest), furniture placement and the planner's clearance all read this record; a
+    simulator whose body differs from the one a bundle was made for refuses the bundle."""
+
+    radius_m: float = 0.18
+    height_m: float = 1.5
+    success_distance_m: float = 1.0
+
+
+BODY = Body()
 
 
 def wrap_angle(a: np.ndarray | float) -> np.ndarray:

@@ -27,7 +27,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy import ndimage
 
-from mjnav.geometry import STOP, SUCCESS_DISTANCE_M, TURN_RIGHT, GridFrame, fmm_distance
+from mjnav.geometry import STOP, TURN_RIGHT, GridFrame, fmm_distance
 from policy.goals import (
     Candidate,
     GoalConfig,
@@ -134,7 +134,6 @@ class AgentConfig:
     # eq33: the thesis's multi-object objective; greedy: one target at a time; frontier: the
     # nearest frontier until a target is seen (maps without prediction)
     strategy: str = "eq33"
-    success_distance_m: float = SUCCESS_DISTANCE_M
     approach_m: float = 0.7  # head for the reachable cells this close to the chosen instance
     explore_m: float = 1.0  # frontier: cells the agent came this close to count as explored
 

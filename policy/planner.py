@@ -11,7 +11,7 @@ import numpy as np
 from scipy import ndimage
 
 from mjnav.geometry import (
-    BODY_RADIUS_M,
+    BODY,
     MOVE_FORWARD,
     TURN_LEFT,
     TURN_RIGHT,
@@ -27,8 +27,8 @@ class PlannerConfig:
     """Schema of ``agent.planner`` in ``conf/evaluate.yaml``."""
 
     cell_m: float = 0.1
-    # the body plus where in its 0.1 m cell an obstacle may lie
-    agent_radius_m: float = BODY_RADIUS_M + 0.07
+    # the inflation: the body (mjnav.geometry.BODY) plus where in its 0.1 m cell an obstacle may lie
+    agent_radius_m: float = BODY.radius_m + 0.07
     lookahead_m: float = 0.5  # aim at the path's point this far ahead
     turn_tolerance_deg: float = 12.0
     comfort_m: float = 0.2  # paths closer than this to an obstacle (beyond the radius) are slower

@@ -35,7 +35,7 @@ from mapping.online import OnlineMapper
 from mapping.projection import ProjectionConfig
 from mjnav.categories import CATEGORY_ID, TARGET_CATEGORIES
 from mjnav.files import write_json
-from mjnav.geometry import SUCCESS_DISTANCE_M
+from mjnav.geometry import BODY
 from policy.agent import THRESHOLDS, PolicyConfigError, StopConfig, stop_statistics
 
 # the stop thresholds for the simulator's labels (segmentation=gt), which have no weights file
@@ -53,7 +53,7 @@ class CalibrationConfig:
     max_windows: int = 0  # 0: all
     batch: int = 16
     distance_m: float = 0.9  # the rule's reach (agent.stop.distance_m)
-    success_m: float = SUCCESS_DISTANCE_M  # a class this close in the ground truth: positive
+    success_m: float = BODY.success_distance_m  # a class this close in the ground truth: positive
     thesis_threshold: float = 0.75
     min_points: list[int] = field(default_factory=lambda: [1, 10, 20, 50, 100, 200, 400, 800, 1600])
     min_share: list[float] = field(default_factory=lambda: [0.0, 0.05, 0.1, 0.2, 0.3, 0.5])

@@ -590,7 +590,7 @@ def test_a_bundle_made_for_another_body_is_refused(bundle):
     from mjnav.errors import ConfigError
 
     sim = SimConfig(num_workers=0)
-    sim.agent.radius_m = 0.25
+    sim.agent.body.radius_m = 0.25
     with pytest.raises(ConfigError, match="radius"):
         MjNavVectorEnv([bundle.path], sim)
 

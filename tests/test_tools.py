@@ -227,3 +227,14 @@ def test_log_progress_goes_to_stderr_so_a_tools_stdout_stays_its_json(capsys):
     out, err = capsys.readouterr()
     assert out == ""
     assert err.startswith("evaluate l2m: 2/2 (100 %)")
+
+
+def test_one_body_the_house_and_its_bundle_share(tmp_path):
+    """``bundle.body.*`` sets the body of the generated house too (conf/generate_houses.yaml
+    interpolates it), and a house made for another body than its bundle is refused."""
+    cfg = _compose("generate_houses", GenerateConfig, ["bundle.body.radius_m=0.25"])
+    assert cfg.house.rules.body.radius_m == cfg.bundle.body.radius_m == 0.25
+    cfg.validate()
+    cfg.house.rules.body.radius_m = 0.18
+    with pytest.raises(ConfigError, match="set bundle.body"):
+        cfg.validate()

@@ -1,5 +1,5 @@
 # The simulator (schema: mjnav.sim.envs.SimConfig). Thesis table A.1 and L2M's sensor height.
-agent:  # the body (radius, height, camera height) is mjnav.geometry's, unless overridden here
+agent:  # the body (sim.agent.body: radius, height, success distance) is mjnav.geometry.Body's
   hfov_deg: 79.0
   width: 128
   height: 128

@@ -32,7 +32,7 @@ import trimesh
 
 from mjnav.categories import CATEGORIES, CATEGORY_ID
 from mjnav.errors import BundleError
-from mjnav.geometry import BODY_HEIGHT_M, BODY_RADIUS_M, SUCCESS_DISTANCE_M
+from mjnav.geometry import Body
 from mjnav.scene import atlas
 from mjnav.scene.grids import (
     GridSpec,
@@ -58,9 +58,7 @@ class BundleConfig:
 
     nav_cell_m: float = 0.05
     semantic_cell_m: float = 0.1
-    agent_radius_m: float = BODY_RADIUS_M
-    body_height_m: float = BODY_HEIGHT_M
-    success_distance_m: float = SUCCESS_DISTANCE_M
+    body: Body = field(default_factory=Body)  # the agent the grids and view points are made for
     shadows: bool = False  # MuJoCo's 4096² shadow map cost ~10× in RGB fps on llvmpipe
     msaa_samples: int = 0
     znear_m: float = 0.01
@@ -282,13 +280,13 @@ def _grids(scene: SceneDescription, cfg: BundleConfig) -> dict:
     nav_spec = grid_for_bounds(bounds, cfg.nav_cell_m)
     sem_spec = grid_for_bounds(bounds, cfg.semantic_cell_m)
     solid = [o for o in scene.objects if o.category != "free-space"]
-    nav = navigation_grid(solid, floors, nav_spec, cfg.agent_radius_m, cfg.body_height_m)
-    sem = semantic_grid(scene.objects, floors, sem_spec, cfg.body_height_m)
+    nav = navigation_grid(solid, floors, nav_spec, cfg.body.radius_m, cfg.body.height_m)
+    sem = semantic_grid(scene.objects, floors, sem_spec, cfg.body.height_m)
     targets = [o for o in scene.objects if o.category not in ("structure", "free-space")]
     walls = obstacle_mask(
-        [o for o in scene.objects if o.category == "structure"], nav_spec, cfg.body_height_m
+        [o for o in scene.objects if o.category == "structure"], nav_spec, cfg.body.height_m
     )
-    vps = [view_points(o, nav, nav_spec, cfg.success_distance_m, walls) for o in targets]
+    vps = [view_points(o, nav, nav_spec, cfg.body.success_distance_m, walls) for o in targets]
     offsets = np.cumsum([0] + [len(v) for v in vps])
     return {
         "nav": nav,
@@ -369,9 +367,9 @@ def _write_into(scene: SceneDescription, tmp: Path, cfg: BundleConfig) -> None:
     if navigable_m2 < cfg.min_navigable_m2:
         raise BundleError(
             f"scene '{scene.name}': only {navigable_m2:.2f} m² of floor is navigable (less than "
-            f"{cfg.min_navigable_m2:g} m²) for an agent of radius {cfg.agent_radius_m} m: the "
+            f"{cfg.min_navigable_m2:g} m²) for an agent of radius {cfg.body.radius_m} m: the "
             "floor is covered by obstacles lower than the agent's height "
-            f"({cfg.body_height_m} m); check up_axis and unit_scale, or that the floor is "
+            f"({cfg.body.height_m} m); check up_axis and unit_scale, or that the floor is "
             "recognised as the lowest large horizontal surface"
         )
     np.savez_compressed(
@@ -417,9 +415,9 @@ def _manifest(
         "grids": {
             "navigation": _spec_dict(grids["nav_spec"]),
             "semantic": _spec_dict(grids["sem_spec"]),
-            "agent_radius_m": cfg.agent_radius_m,
-            "body_height_m": cfg.body_height_m,
-            "success_distance_m": cfg.success_distance_m,
+            "agent_radius_m": cfg.body.radius_m,
+            "body_height_m": cfg.body.height_m,
+            "success_distance_m": cfg.body.success_distance_m,
         },
         "stats": {
             "ngeom": int(model.ngeom),

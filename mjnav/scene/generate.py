@@ -42,6 +42,13 @@ class GenerateConfig:
             raise ConfigError(
                 f"num_houses must be >= 1 and start >= 0, got {self.num_houses}, {self.start}"
             )
+        if self.house.rules.body != self.bundle.body:
+            raise ConfigError(
+                f"house.rules.body={self.house.rules.body} differs from bundle.body="
+                f"{self.bundle.body}: furniture would keep room for another agent than the "
+                "bundle's grids are made for; set bundle.body.* only (conf/generate_houses.yaml "
+                "gives the house the bundle's body)"
+            )
         if not 0 <= self.shard < self.num_shards:
             raise ConfigError(
                 f"shard must lie in 0..num_shards-1, got shard={self.shard}, num_shards={self.num_shards}"

@@ -92,7 +92,7 @@ class HouseConfig:
                 f"{MIN_ROOM_AREA_M2:g}..{MAX_ROOM_AREA_M2:g} m²); for size={self.size} the "
                 f"preset is {SIZE_PRESETS[self.size]}"
             )
-        if self.door_width_m < 2 * self.rules.agent_radius_m + 0.2:
+        if self.door_width_m < 2 * self.rules.body.radius_m + 0.2:
             raise ConfigError(f"house.door_width_m={self.door_width_m} is too narrow for the agent")
 
 

@@ -2,20 +2,20 @@
 
 A :class:`RoomFurnisher` accepts an object only if it stays inside the room, overlaps nothing
 (3-D boxes, so a picture may hang above a sofa), keeps door approaches clear, and leaves the room
-navigable: after each floor object the free space for an agent of radius ``agent_radius_m`` must
+navigable: after each floor object the free space for an agent of ``body.radius_m`` must
 still join every door in one component, and every object must have a reachable cell within
-``success_distance_m`` of it. The recipes that say what goes where are in
+``body.success_distance_m`` of it. The recipes that say what goes where are in
 :mod:`mjnav.scene.recipes`.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from scipy import ndimage
 
-from mjnav.geometry import BODY_HEIGHT_M, BODY_RADIUS_M, SUCCESS_DISTANCE_M
+from mjnav.geometry import Body
 from mjnav.scene.furniture import FurnitureLibrary
 from mjnav.scene.grids import GridSpec, obstacle_mask, view_points
 from mjnav.scene.layout import Door, Room
@@ -34,9 +34,7 @@ GRID_CELL_M = 0.05
 
 @dataclass
 class PlacementRules:
-    agent_radius_m: float = BODY_RADIUS_M
-    body_height_m: float = BODY_HEIGHT_M
-    success_distance_m: float = SUCCESS_DISTANCE_M
+    body: Body = field(default_factory=Body)  # the agent the free space is kept for
     door_clearance_m: float = 1.0  # keep-out depth in front of each door
     min_main_component: float = 0.7  # share of the room's free cells that must be joined
     attempts: int = 12
@@ -134,7 +132,7 @@ class RoomFurnisher:
         )
 
     def _navigable(self, blocked: np.ndarray, objects: list[SceneObject]) -> bool:
-        r = self.rules.agent_radius_m / GRID_CELL_M
+        r = self.rules.body.radius_m / GRID_CELL_M
         padded = np.pad(~blocked, 1, constant_values=False)  # walls all round
         free = ndimage.distance_transform_edt(padded)[1:-1, 1:-1] > r
         labels, _ = ndimage.label(free, structure=np.ones((3, 3), dtype=int))
@@ -146,14 +144,14 @@ class RoomFurnisher:
             return False
         # The bundle's view points (same definition, house grid), with a margin for the grids'
         # different alignment.
-        reach = self.rules.success_distance_m - 2 * GRID_CELL_M
+        reach = self.rules.body.success_distance_m - 2 * GRID_CELL_M
         return all(len(view_points(o, main, self._spec, reach)) for o in objects)
 
     def try_add(self, obj: SceneObject, ignore: set[int] = frozenset()) -> bool:
         """Add ``obj`` if it obeys every rule; returns whether it was added."""
         if not self._fits(obj, set(ignore)):
             return False
-        footprint = obstacle_mask([obj], self._spec, self.rules.body_height_m)
+        footprint = obstacle_mask([obj], self._spec, self.rules.body.height_m)
         blocked = self._blocked | footprint
         if footprint.any() and not self._navigable(blocked, self.objects + [obj]):
             return False

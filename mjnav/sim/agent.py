@@ -17,7 +17,7 @@ import numpy as np
 
 from mjnav.camera import camera_quat, intrinsics, vertical_fov_deg
 from mjnav.errors import ConfigError
-from mjnav.geometry import BODY_HEIGHT_M, BODY_RADIUS_M, CAMERA_HEIGHT_M
+from mjnav.geometry import CAMERA_HEIGHT_M, Body
 from mjnav.sim.robot import RobotConfig, attach_robot
 
 AGENT_GROUP = 4
@@ -30,8 +30,7 @@ MAX_FRAMEBUFFER = (640, 480)
 class AgentConfig:
     """Schema of ``agent:`` in ``conf/sim/default.yaml`` (thesis table A.1 and L2M's sensor height)."""
 
-    radius_m: float = BODY_RADIUS_M
-    body_height_m: float = BODY_HEIGHT_M
+    body: Body = field(default_factory=Body)  # must be the body the scene's bundle was made for
     camera_height_m: float = CAMERA_HEIGHT_M
     hfov_deg: float = 79.0
     width: int = 128
@@ -59,7 +58,7 @@ class AgentConfig:
             )
         if not 1.0 <= self.hfov_deg <= 170.0:
             raise ConfigError(f"agent.hfov_deg={self.hfov_deg} must lie in [1, 170]")
-        if not 0 < self.camera_height_m <= self.body_height_m + 0.5:
+        if not 0 < self.camera_height_m <= self.body.height_m + 0.5:
             raise ConfigError(f"agent.camera_height_m={self.camera_height_m} is off the body")
         if self.max_speed_mps * self.timestep_s >= self.lookahead_m:
             raise ConfigError(
@@ -94,8 +93,8 @@ def add_agent(spec: mujoco.MjSpec, index: int, cfg: AgentConfig) -> None:
     body.add_geom(
         name=p + "body",
         type=mujoco.mjtGeom.mjGEOM_CYLINDER,
-        size=[cfg.radius_m, (cfg.body_height_m - cfg.ground_clearance_m) / 2, 0],
-        pos=[0, 0, (cfg.body_height_m + cfg.ground_clearance_m) / 2],
+        size=[cfg.body.radius_m, (cfg.body.height_m - cfg.ground_clearance_m) / 2, 0],
+        pos=[0, 0, (cfg.body.height_m + cfg.ground_clearance_m) / 2],
         mass=cfg.mass_kg,
         contype=2,
         conaffinity=1,
@@ -112,8 +111,8 @@ def add_agent(spec: mujoco.MjSpec, index: int, cfg: AgentConfig) -> None:
     body.add_geom(
         name=p + "sensor",
         type=mujoco.mjtGeom.mjGEOM_CYLINDER,
-        size=[cfg.radius_m + cfg.lookahead_m, (cfg.body_height_m - cfg.ground_clearance_m) / 2, 0],
-        pos=[0, 0, (cfg.body_height_m + cfg.ground_clearance_m) / 2],
+        size=[cfg.body.radius_m + cfg.lookahead_m, (cfg.body.height_m - cfg.ground_clearance_m) / 2, 0],
+        pos=[0, 0, (cfg.body.height_m + cfg.ground_clearance_m) / 2],
         mass=0.0,
         density=0.0,
         contype=SENSOR_CONTYPE,
@@ -127,7 +126,7 @@ def add_agent(spec: mujoco.MjSpec, index: int, cfg: AgentConfig) -> None:
         quat=list(camera_quat(0.0)),
         fovy=vertical_fov_deg(cfg.hfov_deg, cfg.width, cfg.height),
     )
-    inertia_yaw = 0.5 * cfg.mass_kg * cfg.radius_m**2
+    inertia_yaw = 0.5 * cfg.mass_kg * cfg.body.radius_m**2
     for name, gain in (("x", cfg.mass_kg), ("y", cfg.mass_kg), ("yaw", inertia_yaw)):
         act = spec.add_actuator(
             name=p + "v" + name, target=p + name, trntype=mujoco.mjtTrn.mjTRN_JOINT
@@ -135,7 +134,7 @@ def add_agent(spec: mujoco.MjSpec, index: int, cfg: AgentConfig) -> None:
         # A stiff velocity servo; implicit integration keeps it stable at a 0.05 s timestep.
         act.set_to_velocity(kv=SERVO_STIFFNESS * gain / cfg.timestep_s)
         act.forcelimited = True
-        limit = cfg.max_force_n if name != "yaw" else cfg.max_force_n * cfg.radius_m
+        limit = cfg.max_force_n if name != "yaw" else cfg.max_force_n * cfg.body.radius_m
         act.forcerange = [-limit, limit]
 
 

@@ -122,9 +122,9 @@ def check_body(bundle, radius_m: float, scene: str) -> None:
     if recorded is not None and abs(float(recorded) - radius_m) > 1e-6:
         raise ConfigError(
             f"{scene}: the bundle's navigation grid was made for an agent of radius "
-            f"{float(recorded):.3f} m, the simulator's agent has sim.agent.radius_m={radius_m:.3f}; "
-            f"set sim.agent.radius_m={float(recorded):g} or regenerate the scene with "
-            f"agent_radius_m={radius_m:g}"
+            f"{float(recorded):.3f} m, the simulator's agent has sim.agent.body.radius_m={radius_m:.3f}; "
+            f"set sim.agent.body.radius_m={float(recorded):g} or regenerate the scene with "
+            f"bundle.body.radius_m={radius_m:g}"
         )
 
 

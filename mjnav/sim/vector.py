@@ -115,7 +115,7 @@ class MjNavVectorEnv(gym.vector.VectorEnv):
         # load here to fail with the bundle's own message, not in a worker; kept to check poses
         self._bundles = {s: load_bundle(s) for s in dict.fromkeys(self.scenes)}
         for s, b in self._bundles.items():
-            check_body(b, self.cfg.agent.radius_m, s)
+            check_body(b, self.cfg.agent.body.radius_m, s)
         self.num_envs = len(self.scenes)
         self.K = self.cfg.agent.K
         self._define_spaces()

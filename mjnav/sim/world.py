@@ -70,7 +70,7 @@ class World:
         # Free space around each navigation cell (m): where it exceeds what one sub-step can
         # close, the sensing pass is skipped.
         nav, spec = self.bundle.navigation, self.bundle.nav_spec
-        self._clearance = ndimage.distance_transform_edt(nav) * spec.cell_m + self.cfg.radius_m
+        self._clearance = ndimage.distance_transform_edt(nav) * spec.cell_m + self.cfg.body.radius_m
         self._bodies = np.array([a.geom for a in self.agents])
         self._sensors = np.array([a.sensor for a in self.agents])
         self._probe = mujoco.MjData(self.model)
@@ -202,7 +202,7 @@ class World:
         # the grid is coarse: the agent may be a cell diagonal off its cell's centre, and the
         # inflated obstacle edge another cell off the true one
         reach = (
-            self.cfg.radius_m
+            self.cfg.body.radius_m
             + np.abs(v) * self.cfg.timestep_s
             + self.cfg.lookahead_m
             + 2.5 * spec.cell_m
