@@ -51,8 +51,6 @@ from mjnav.geometry import (
     MOVE_FORWARD,
     TURN_LEFT,
     TURN_RIGHT,
-    pursue,
-    toward_minimum,
     wrap_angle,
 )
 from mjnav.scene.generate import GenerateConfig
@@ -62,6 +60,7 @@ from mjnav.scene.house import HouseConfig
 from mjnav.scene.loader import SceneBundle, load_bundle
 from mjnav.sim.envs import SimConfig
 from mjnav.sim.vector import MjNavVectorEnv
+from mjnav.steer import TurnGuard, pursue, toward_minimum
 from mjnav.task.geodesic import geodesic_field
 
 FORMAT = 1
@@ -193,7 +192,7 @@ class GoalPaths:
         cell = np.unravel_index(int(ok[self.rng.integers(len(ok))]), self.spec.shape)
         pos = np.array(cell, float)  # (row, col) of the cell centre
         yaw = float(self.rng.uniform(-np.pi, np.pi))
-        poses, actions, last = [(pos.copy(), yaw)], [], None
+        poses, actions, guard = [(pos.copy(), yaw)], [], TurnGuard(max_flips=1)
         for _ in range(cfg.max_path_steps):
             r, c = int(round(pos[0])), int(round(pos[1]))
             if field[r, c] <= 0.5 * cfg.sim.agent.forward_m:  # at the goal
@@ -205,12 +204,10 @@ class GoalPaths:
             )
             if action is None:
                 break
-            turns = (TURN_LEFT, TURN_RIGHT)
-            if action in turns and last in turns and action != last:
-                action = last  # never back and forth between two headings
-            last = action
+            action = guard(action)  # never back and forth between two headings
             if self.rng.random() < cfg.explore_prob:
-                action, last = int(self.rng.choice(turns)), None
+                action = int(self.rng.choice((TURN_LEFT, TURN_RIGHT)))
+                guard.forget()
             if action == MOVE_FORWARD:
                 pos = pos + self.step_cells * np.array([np.sin(yaw), np.cos(yaw)])
             else:

@@ -13,11 +13,9 @@ from scipy import ndimage
 from mjnav.geometry import (
     BODY,
     MOVE_FORWARD,
-    TURN_LEFT,
-    TURN_RIGHT,
     fmm_distance,
-    pursue,
 )
+from mjnav.steer import TurnGuard, pursue
 
 MAPS = ("observed", "predicted")
 
@@ -179,8 +177,7 @@ class LocalPlanner:
         self.blocked: np.ndarray | None = None  # cells collisions showed to be obstacles (kept)
         self.field: np.ndarray | None = None
         self.cost: np.ndarray | None = None
-        self._last: int | None = None  # the action last returned
-        self._flips = 0  # turns reversed in a row
+        self._guard = TurnGuard(max_flips=2)  # left, right, left…: keep turning one way
 
     def blocked_on(self, shape: tuple[int, int]) -> np.ndarray:
         """The cells collisions showed to be obstacles (bool ``shape``), kept across goals."""
@@ -225,7 +222,7 @@ class LocalPlanner:
 
     def act(self, cell: tuple[int, int], yaw: float, collided: bool) -> int | None:
         """The next action from the agent's ``cell`` and heading ``yaw`` (rad; 0 = +col, π/2 =
-        +row): :func:`~mjnav.geometry.pursue` along the field, a collision first marking the
+        +row): :func:`~mjnav.steer.pursue` along the field, a collision first marking the
         cells ahead blocked (the field then leads around them); None when no path to the goal
         exists from the agent's surroundings: where the agent stands on free space and neither
         its cell nor the eight around it have a finite cost (cells the field reaches beyond
@@ -233,7 +230,7 @@ class LocalPlanner:
         obstacle cell aims at what it can see)."""
         if self.field is None:
             raise ValueError("LocalPlanner.act before set_goal")
-        if collided and self._last == MOVE_FORWARD:  # bumped into something ahead
+        if collided and self._guard.last == MOVE_FORWARD:  # bumped into something ahead
             self._mark_blocked(cell, yaw)
         r, c = cell
         around = self.field[max(r - 1, 0) : r + 2, max(c - 1, 0) : c + 2]
@@ -249,12 +246,4 @@ class LocalPlanner:
             np.deg2rad(self.cfg.turn_tolerance_deg),
             0.25 / self.cfg.cell_m,
         )
-        turns = (TURN_LEFT, TURN_RIGHT)
-        if action in turns and self._last in turns and action != self._last:
-            self._flips += 1
-            if self._flips >= 2:  # left, right, left…: keep turning one way until it can go
-                action = self._last
-        elif action not in turns:
-            self._flips = 0
-        self._last = action
-        return action
+        return self._guard(action)

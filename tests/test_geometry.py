@@ -8,10 +8,10 @@ from mjnav.geometry import (
     TURN_RIGHT,
     GridFrame,
     fmm_distance,
-    toward_minimum,
     wrap_angle,
 )
 from mjnav.scene.grids import GridSpec
+from mjnav.steer import toward_minimum
 
 
 def test_grid_frame_round_trips_and_clamps():
@@ -53,3 +53,15 @@ def test_toward_minimum_turns_then_goes():
     assert toward_minimum(field, np.array([5.0, 5.0]), -np.pi / 2, 3, np.deg2rad(12)) == TURN_LEFT
     assert toward_minimum(field, np.array([5.0, 5.0]), np.pi / 2, 3, np.deg2rad(12)) == TURN_RIGHT
     assert toward_minimum(np.full((10, 10), np.inf), np.array([5.0, 5.0]), 0.0, 3, 0.2) is None
+
+
+def test_turn_guard_keeps_one_way_after_the_allowed_reversals():
+    from mjnav.steer import TurnGuard
+
+    L, R, F = TURN_LEFT, TURN_RIGHT, MOVE_FORWARD
+    planner = TurnGuard(max_flips=2)
+    assert [planner(a) for a in (L, R, L, R, F, L, R)] == [L, R, R, R, F, L, R]
+    paths = TurnGuard(max_flips=1)  # the goal paths never reverse a turn
+    assert [paths(a) for a in (L, R, L, F, R)] == [L, L, L, F, R]
+    paths.forget()  # a random turn came between: the next turn is free
+    assert paths(L) == L
