@@ -34,6 +34,7 @@ from mjnav.children import die_with_parent
 from mjnav.cli import LogProgress
 from mjnav.errors import ConfigError
 from mjnav.files import OutputLock, portable, write_json
+from mjnav.task.report import unique_results
 from policy.agent import AgentConfig
 from policy.engine import Engine, Job, LoopConfig, Timing
 from policy.maps import PREDICTION_POINTS, HouseTruth, MapSource, source_class
@@ -46,7 +47,6 @@ from policy.protocol import (
     select_episodes,
     sitting_times,
     split_by_house,
-    unique_results,
 )
 from policy.stop_calibration import stop_for
 

@@ -28,7 +28,7 @@ from mjnav.stats import (
 from mjnav.task.episode import load_episodes
 from mjnav.task.generate import EpisodesConfig
 from mjnav.task.metrics import METRICS
-from mjnav.task.report import STOP_MODES, by_stop_mode, read_results
+from mjnav.task.report import STOP_MODES, by_stop_mode, read_results, result_key
 
 # thesis, table 4.2 (percent): occupancy and semantic prediction, mean over classes
 THESIS_MAPS = {
@@ -340,13 +340,8 @@ def shared_records(names: list[str], rows: dict) -> tuple[dict, int, dict]:
     recs = {n: r for n, r in recs.items() if r}
     if not recs:
         return {}, 0, {}
-    keys = set.intersection(
-        *({(r["episode_id"], bool(r["oracle_stop"])) for r in v} for v in recs.values())
-    )
-    shared = {
-        n: [r for r in v if (r["episode_id"], bool(r["oracle_stop"])) in keys]
-        for n, v in recs.items()
-    }
+    keys = set.intersection(*({result_key(r) for r in v} for v in recs.values()))
+    shared = {n: [r for r in v if result_key(r) in keys] for n, v in recs.items()}
     return shared, len(keys), {n: len(v) for n, v in recs.items()}
 
 

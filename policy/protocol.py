@@ -33,7 +33,8 @@ from pathlib import Path
 
 import numpy as np
 
-from mjnav.files import atomic_path, read_jsonl, unique_records, write_jsonl
+from mjnav.files import atomic_path, read_jsonl, write_jsonl
+from mjnav.task.report import result_key, unique_results
 from policy.engine import Job
 
 
@@ -87,16 +88,6 @@ def read_records(path: Path) -> tuple[list[dict], bool]:
     return read_jsonl(path)
 
 
-def result_key(r: dict) -> tuple[str, bool]:
-    """A result's key: one record per episode and stop mode."""
-    return r["episode_id"], bool(r["oracle_stop"])
-
-
-def unique_results(records: list[dict], source: str) -> list[dict]:
-    """``records`` if no (episode, stop mode) appears twice, else a DuplicateRecords error."""
-    return unique_records(records, result_key, source, "(episode, stop mode) result")
-
-
 class ResultsLog:
     """``folder``/results.jsonl and the parts of its workers (see the module docstring)."""
 
@@ -128,7 +119,7 @@ class ResultsLog:
             dropped += len(records) - len(fresh)
             if len(fresh) < len(records) or not clean:
                 write_jsonl(f, fresh)
-            done |= {(r["episode_id"], bool(r["oracle_stop"])) for r in fresh}
+            done |= {result_key(r) for r in fresh}
         if dropped:
             print(
                 f"{self.folder}: {dropped} results were made on other versions of these "

@@ -22,7 +22,7 @@ from mjnav.cli import run_tool
 from mjnav.errors import ConfigError
 from mjnav.stats import paired_difference
 from mjnav.task.metrics import METRICS
-from mjnav.task.report import read_results
+from mjnav.task.report import read_results, result_key
 
 
 @dataclass
@@ -39,7 +39,7 @@ def _records(folder: str) -> dict:
     records = read_results(path)
     if not records:
         raise ConfigError(f"{path}: no results; run tools/evaluate.py with output={folder}")
-    return {(r["episode_id"], bool(r["oracle_stop"])): r for r in records}
+    return {result_key(r): r for r in records}
 
 
 def run(cfg: CompareRunsConfig) -> dict:

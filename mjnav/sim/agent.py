@@ -111,7 +111,11 @@ def add_agent(spec: mujoco.MjSpec, index: int, cfg: AgentConfig) -> None:
     body.add_geom(
         name=p + "sensor",
         type=mujoco.mjtGeom.mjGEOM_CYLINDER,
-        size=[cfg.body.radius_m + cfg.lookahead_m, (cfg.body.height_m - cfg.ground_clearance_m) / 2, 0],
+        size=[
+            cfg.body.radius_m + cfg.lookahead_m,
+            (cfg.body.height_m - cfg.ground_clearance_m) / 2,
+            0,
+        ],
         pos=[0, 0, (cfg.body.height_m + cfg.ground_clearance_m) / 2],
         mass=0.0,
         density=0.0,

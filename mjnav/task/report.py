@@ -15,14 +15,22 @@ from mjnav.task.metrics import METRICS, aggregate
 STOP_MODES = {False: "oracle_stop=false", True: "oracle_stop=true"}
 
 
+def result_key(r: dict) -> tuple[str, bool]:
+    """A result's key: one record per episode and stop mode."""
+    return r["episode_id"], bool(r["oracle_stop"])
+
+
+def unique_results(records: list[dict], source: str) -> list[dict]:
+    """``records`` if no (episode, stop mode) appears twice, else a
+    :class:`mjnav.files.DuplicateRecords` error naming ``source`` (never averaged twice)."""
+    return unique_records(records, result_key, source, "(episode, stop mode) result")
+
+
 def read_results(path: str | Path) -> list[dict]:
     """Per-episode records of a results.jsonl (a torn last line from an interruption is
-    skipped); one (episode, stop mode) twice is refused (:class:`mjnav.files.DuplicateRecords`)
-    rather than averaged twice."""
+    skipped); one (episode, stop mode) twice is refused (:func:`unique_results`)."""
     records, _ = read_jsonl(path)
-    return unique_records(
-        records, lambda r: (r["episode_id"], bool(r["oracle_stop"])), str(path), "result"
-    )
+    return unique_results(records, str(path))
 
 
 def by_stop_mode(results: list[dict]) -> dict[bool, list[dict]]:
