@@ -22,6 +22,7 @@ from mjnav.files import write_json
 
 SWEEP_JOBS = "jobs.jsonl"  # a multirun's per-job outcomes, in its sweep folder
 SWEEP_SUMMARY = "sweep_summary.json"
+CODE_DIRS = ("mjnav", "mapping", "policy", "tools", "conf")
 
 
 def _sweep_job():
@@ -120,17 +121,51 @@ class SweepSummary(Callback):
             sys.exit(1)
 
 
+def _cpu_model() -> str:
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor()
+
+
+def git_commit(short: bool = True) -> str:
+    """The repository's commit (``unknown`` outside a git checkout), with ``+dirty`` when the
+    code (mjnav/, mapping/, policy/, tools/, conf/) differs from it; records under runs/ that
+    grow while a benchmark runs do not count."""
+    import subprocess
+
+    try:
+        args = ["git", "rev-parse", *(["--short"] if short else []), "HEAD"]
+        head = subprocess.run(args, capture_output=True, text=True, check=True).stdout.strip()
+        dirty = subprocess.run(
+            ["git", "diff", "--quiet", "HEAD", "--", *CODE_DIRS], capture_output=True, check=False
+        ).returncode
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown"
+    return head + ("+dirty" if dirty == 1 else "")
+
+
 def machine_info() -> dict:
     """What a benchmark ran on."""
     import mujoco
 
     return {
+        "cpu": _cpu_model(),
         "cpu_count": os.cpu_count(),
         "platform": platform.platform(),
         "python": platform.python_version(),
         "mujoco": mujoco.__version__,
         "MUJOCO_GL": os.environ.get("MUJOCO_GL"),
     }
+
+
+def record_header() -> dict:
+    """The head of a benchmark's JSON record: the commit and the machine it ran on (what
+    docs/benchmarks.md, :mod:`mjnav.benchmarks`, prints beside its numbers)."""
+    return {"commit": git_commit(), "machine": machine_info()}
 
 
 class LogProgress:

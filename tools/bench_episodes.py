@@ -20,7 +20,7 @@ import numpy as np
 from hydra.core.config_store import ConfigStore
 from omegaconf import DictConfig
 
-from mjnav.cli import machine_info, run_tool
+from mjnav.cli import record_header, run_tool
 from mjnav.scene.generate import GenerateConfig
 from mjnav.scene.generate import run as generate_houses
 from mjnav.scene.loader import load_bundle
@@ -62,7 +62,7 @@ def run(cfg: BenchEpisodesConfig) -> dict:
         summary = json.loads((path.parent / "summary.json").read_text())
     lengths = np.array([e.info["geodesic_distance"] for e in episodes])
     return {
-        "machine": machine_info(),
+        **record_header(),
         "geodesic_field": {
             "grid": list(bundle.navigation.shape),
             "cell_m": bundle.nav_spec.cell_m,

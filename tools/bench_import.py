@@ -22,7 +22,7 @@ import numpy as np
 from hydra.core.config_store import ConfigStore
 from omegaconf import DictConfig
 
-from mjnav.cli import machine_info, run_tool
+from mjnav.cli import record_header, run_tool
 from mjnav.errors import ConfigError
 from mjnav.scene.bundle import BundleConfig
 from mjnav.scene.procthor import check_conversion, import_procthor
@@ -53,7 +53,7 @@ def run(cfg: BenchImportConfig) -> dict:
         rows[path.stem] = {"seconds": seconds, **check_conversion(path, dest)}
     timed = [r["seconds"] for r in rows.values() if r["seconds"] is not None]
     return {
-        "machine": machine_info(),
+        **record_header(),
         "houses": len(rows),
         "seconds_per_house": {"median": float(np.median(timed)), "max": max(timed)}
         if timed

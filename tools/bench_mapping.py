@@ -33,7 +33,7 @@ from mapping.losses import LossConfig, mapping_loss
 from mapping.models import Ensemble, HierarchicalMapper, UNetConfig, count_parameters
 from mapping.projection import ProjectionConfig, accumulated_projection
 from mapping.train import load_member
-from mjnav.cli import machine_info, run_tool
+from mjnav.cli import record_header, run_tool
 from mjnav.datagen import CollectConfig
 from mjnav.datagen import run as collect
 from mjnav.scene.generate import GenerateConfig
@@ -115,7 +115,7 @@ def bench_shipped(cfg: BenchMappingConfig) -> dict:
 
 def run(cfg: BenchMappingConfig) -> dict:
     torch.set_num_threads(cfg.threads)
-    out: dict = {"machine": machine_info(), "threads": cfg.threads}
+    out: dict = {**record_header(), "threads": cfg.threads}
     if cfg.shipped:
         out["shipped"] = bench_shipped(cfg)
     for lstm in (False, True):

@@ -34,7 +34,7 @@ from hydra.core.config_store import ConfigStore
 from omegaconf import DictConfig
 
 from mjnav.categories import CATEGORY_ID, NUM_CATEGORIES, TARGET_CATEGORIES
-from mjnav.cli import machine_info, run_tool
+from mjnav.cli import record_header, run_tool
 from mjnav.scene.generate import GenerateConfig
 from mjnav.scene.generate import run as generate_houses
 from mjnav.scene.loader import load_bundle
@@ -95,7 +95,7 @@ def run(cfg: BenchPolicyConfig) -> dict:
     free = sem == CATEGORY_ID["free-space"]
     sem_cell = bundle.sem_spec.cell_m
     start = tuple(int(v) for v in np.argwhere(free)[len(np.argwhere(free)) // 2])
-    out: dict = {"machine": machine_info(), "threads": cfg.threads, "map_cells": list(sem.shape)}
+    out: dict = {**record_header(), "threads": cfg.threads, "map_cells": list(sem.shape)}
     # goal selection on the house's map: the thesis's euclidean legs (mjnav's earlier code,
     # reproduced exactly) beside geodesic legs on the planning map the L2M agent has (free space
     # shrunk by the agent's radius, passable computed per re-plan as the agent does)

@@ -32,7 +32,7 @@ from hydra.core.config_store import ConfigStore  # noqa: E402
 from omegaconf import DictConfig  # noqa: E402
 from tqdm import tqdm  # noqa: E402
 
-from mjnav.cli import machine_info, run_tool  # noqa: E402
+from mjnav.cli import record_header, run_tool  # noqa: E402
 from mjnav.errors import DecompositionError  # noqa: E402
 from mjnav.scene.bundle import VISUAL_GROUP, write_bundle  # noqa: E402
 from mjnav.scene.decompose import (  # noqa: E402
@@ -241,10 +241,10 @@ def run(cfg: BenchScenesConfig) -> dict:
         tmp = Path(tmp)
         kit = bench_kit(cfg, tmp) if cfg.kit else {"skipped": "kit=''"}
         if cfg.only == "kit":
-            return {"machine": machine_info(), "importer_kit": kit}
+            return {**record_header(), "importer_kit": kit}
         conversion = bench_conversion(split_seed(cfg.split, 0), tmp)
         result = {
-            "machine": machine_info(),
+            **record_header(),
             "importer_kit": kit,
             "conversion": {k: v for k, v in conversion.items() if k != "bundle"},
             "coacd_per_template_cold": bench_coacd(tmp),

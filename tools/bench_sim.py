@@ -25,7 +25,7 @@ import numpy as np  # noqa: E402
 from hydra.core.config_store import ConfigStore  # noqa: E402
 from omegaconf import DictConfig  # noqa: E402
 
-from mjnav.cli import machine_info, run_tool  # noqa: E402
+from mjnav.cli import record_header, run_tool  # noqa: E402
 from mjnav.scene.generate import GenerateConfig  # noqa: E402
 from mjnav.scene.generate import run as generate  # noqa: E402
 from mjnav.scene.house import HouseConfig  # noqa: E402
@@ -202,7 +202,7 @@ def run(cfg: BenchSimConfig) -> dict:
     house = houses[0]
     stats = load_bundle(house).manifest["stats"]
     out: dict = {
-        "machine": machine_info(),
+        **record_header(),
         "house": {"bundle": house, **stats},
         "resolution": [128, 128],
     }
