@@ -70,8 +70,10 @@ def flatten(data: dict, max_children: int = 16, prefix: str = "") -> list[tuple[
                 out.append((path, f"{len(v):,} entries"))
             else:
                 out += flatten(v, max_children, path + ".")
-        elif isinstance(v, list) and v and all(
-            isinstance(x, int | float) and not isinstance(x, bool) for x in v
+        elif (
+            isinstance(v, list)
+            and v
+            and all(isinstance(x, int | float) and not isinstance(x, bool) for x in v)
         ):
             if len(v) <= 3:  # a shape, a pair: as it is
                 out.append((path, " × ".join(_value(x) for x in v)))

@@ -79,8 +79,6 @@ class ReportConfig:
     )
 
 
-
-
 def _load_mappers(cfg: ReportConfig, missing: list[str]) -> dict:
     """name → eval.json (+ ``confusion``: its eval_confusion.npz arrays when present)."""
     rows = {}

@@ -78,7 +78,10 @@ def test_results_files_holding_a_key_twice_are_refused(tmp_path):
     write_jsonl(tmp_path / "results.jsonl", [rec, {**rec, "oracle_stop": True}])
     assert len(read_results(tmp_path / "results.jsonl")) == 2
     write_jsonl(tmp_path / "results.jsonl", [rec, {**rec, "oracle_stop": True}, rec])
-    with pytest.raises(DuplicateRecords, match=r"results.jsonl: 1 \(episode, stop mode\) results appear twice.*'e1'"):
+    with pytest.raises(
+        DuplicateRecords,
+        match=r"results.jsonl: 1 \(episode, stop mode\) results appear twice.*'e1'",
+    ):
         read_results(tmp_path / "results.jsonl")
     # the evaluation's own log, and the merge of shards, refuse it the same way
     from policy.protocol import ResultsLog
