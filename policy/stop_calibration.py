@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import itertools
 import json
+import time
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
@@ -34,7 +35,7 @@ from tqdm import tqdm
 from mapping.online import OnlineMapper
 from mapping.projection import ProjectionConfig
 from mjnav.categories import CATEGORY_ID, TARGET_CATEGORIES
-from mjnav.files import write_json
+from mjnav.files import portable, write_json
 from mjnav.geometry import BODY
 from policy.agent import THRESHOLDS, PolicyConfigError, StopConfig, stop_statistics
 
@@ -196,6 +197,54 @@ def run(cfg: CalibrationConfig, ensemble, segmenter) -> dict:
     out["windows"] = n
     out["classes"] = list(TARGET_CATEGORIES)
     return out | {"_stats": stats, "_truth": truth}
+
+
+def calibrate_and_write(cfg: CalibrationConfig, command: str = "") -> dict:
+    """tools/calibrate_stop.py: the statistics of ``cfg.data``'s windows with the configured
+    ensemble and segmenter, the calibration (written beside the segmenter with
+    ``cfg.write``), and under ``cfg.output``: statistics.npz, calibration.json and the
+    precision-recall plot. ``command``: how it was run, for the written calibration."""
+    from mapping.evaluate import load_ensemble
+    from mapping.train import segmenter_for
+
+    torch.set_num_threads(max(1, torch.get_num_threads()))
+    out = run(cfg, load_ensemble(cfg.checkpoints), segmenter_for(cfg.segmentation, cfg.segmenter))
+    stats, truth = out.pop("_stats"), out.pop("_truth")
+    folder = Path(cfg.output)
+    folder.mkdir(parents=True, exist_ok=True)
+    np.savez_compressed(folder / "statistics.npz", stats=stats, truth=truth)
+    if cfg.write:
+        provenance = {k: out[k] for k in ("chosen_by", "windows", "pairs", "positives")}
+        provenance |= {"date": time.strftime("%Y-%m-%d"), "command": command}
+        provenance |= {
+            k: getattr(cfg, k) for k in ("data", "checkpoints", "segmentation", "segmenter")
+        }
+        path = calibration_path(cfg.segmentation, cfg.segmenter)
+        out["written"] = str(write_calibration(path, out["chosen"], provenance))
+    write_json(folder / "calibration.json", portable(out | {"config": vars(cfg)}))
+    _plot(out, folder / "precision_recall.png")
+    return out
+
+
+def _plot(out: dict, path: Path) -> None:
+    """The evidence rule's grid in precision-recall, the chosen thresholds and the thesis's rule."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(5, 4))
+    g = out["grid"]
+    recall, precision = [x["recall"] for x in g], [x["precision"] for x in g]
+    ax.scatter(recall, precision, s=6, alpha=0.5, label="evidence rule grid")
+    b, t = out["chosen"], out["thesis_rule"]
+    ax.scatter([b["recall"]], [b["precision"]], c="r", label=f"chosen ({out['chosen_by']})")
+    ax.scatter([t["recall"]], [t["precision"]], c="k", marker="x", label="thesis μ ≥ 0.75")
+    ax.set(xlabel="recall", ylabel="precision", title=f"own stop on {out['windows']} val windows")
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
 
 
 def calibration_path(segmentation: str, segmenter: str | Path) -> Path:

@@ -848,3 +848,24 @@ def test_perfect_prediction_is_the_training_labels_crop_at_the_pose(bundle):
     source.copy(0, 1)
     np.testing.assert_array_equal(source.view(1, sigma=False).mu, view.mu)
     assert source.truths[1] is truth
+
+
+def test_calibrating_the_stop_writes_its_records_and_the_calibration(map_data, tmp_path):
+    """tools/calibrate_stop.py's path: window statistics with an ensemble, the calibration, the
+    files it writes, and (write=true) the thresholds beside the segmenter that stop_for reads."""
+    from policy.stop_calibration import CalibrationConfig, calibrate_and_write
+
+    path, _ = map_data
+    cfg = CalibrationConfig(
+        data=str(path),
+        checkpoints=str(_tiny_ensemble(tmp_path / "ens")),
+        segmentation="gt",
+        output=str(tmp_path / "calib"),
+        progress=False,
+    )
+    out = calibrate_and_write(cfg, "python tools/calibrate_stop.py segmentation=gt")
+    assert out["windows"] == 6 and out["pairs"] == 6 * len(out["classes"])
+    for name in ("calibration.json", "statistics.npz", "precision_recall.png"):
+        assert (tmp_path / "calib" / name).stat().st_size > 0
+    saved = json.loads((tmp_path / "calib" / "calibration.json").read_text())
+    assert saved["chosen"] == out["chosen"] and "written" not in saved

@@ -10,81 +10,26 @@ The windows need RGB for ``segmentation=learned`` (collect with ``rgb=true``). W
 else the best F_beta) are stored beside the segmenter (``<segmenter>.stop.json``; for
 ``segmentation=gt`` ``weights/gt_labels.stop.json``), where the evaluation's agent takes them
 from unless ``agent.stop.min_points`` / ``min_share`` / ``min_mu`` are set (docs/policy.md).
+Schema and logic: :mod:`policy.stop_calibration`.
 """
 
 from __future__ import annotations
 
 import json
 import sys
-import time
-from pathlib import Path
 
 import hydra
-import matplotlib
-import numpy as np
-import torch
 from hydra.core.config_store import ConfigStore
 from omegaconf import DictConfig
 
-from mapping.evaluate import load_ensemble
-from mapping.train import segmenter_for
 from mjnav.cli import run_tool
-from policy.stop_calibration import CalibrationConfig, calibration_path, write_calibration
-from policy.stop_calibration import run as calibrate
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-
-from mjnav.files import portable, write_json
+from policy.stop_calibration import CalibrationConfig, calibrate_and_write
 
 ConfigStore.instance().store(name="calibrate_stop_schema", node=CalibrationConfig)
 
 
 def run(cfg: CalibrationConfig) -> dict:
-    torch.set_num_threads(max(1, torch.get_num_threads()))
-    out = calibrate(
-        cfg, load_ensemble(cfg.checkpoints), segmenter_for(cfg.segmentation, cfg.segmenter)
-    )
-    stats, truth = out.pop("_stats"), out.pop("_truth")
-    folder = Path(cfg.output)
-    folder.mkdir(parents=True, exist_ok=True)
-    np.savez_compressed(folder / "statistics.npz", stats=stats, truth=truth)
-    if cfg.write:
-        out["written"] = str(
-            write_calibration(
-                calibration_path(cfg.segmentation, cfg.segmenter),
-                out["chosen"],
-                {
-                    "chosen_by": out["chosen_by"],
-                    "windows": out["windows"],
-                    "pairs": out["pairs"],
-                    "positives": out["positives"],
-                    "date": time.strftime("%Y-%m-%d"),
-                    "command": "python tools/calibrate_stop.py " + " ".join(sys.argv[1:]),
-                }
-                | {
-                    k: getattr(cfg, k) for k in ("data", "checkpoints", "segmentation", "segmenter")
-                },
-            )
-        )
-    write_json(folder / "calibration.json", portable(out | {"config": vars(cfg)}))
-    fig, ax = plt.subplots(figsize=(5, 4))
-    g = out["grid"]
-    ax.scatter(
-        [x["recall"] for x in g],
-        [x["precision"] for x in g],
-        s=6,
-        alpha=0.5,
-        label="evidence rule grid",
-    )
-    b, t = out["chosen"], out["thesis_rule"]
-    ax.scatter([b["recall"]], [b["precision"]], c="r", label=f"chosen ({out['chosen_by']})")
-    ax.scatter([t["recall"]], [t["precision"]], c="k", marker="x", label="thesis μ ≥ 0.75")
-    ax.set(xlabel="recall", ylabel="precision", title=f"own stop on {out['windows']} val windows")
-    ax.legend(fontsize=7)
-    fig.tight_layout()
-    fig.savefig(folder / "precision_recall.png", dpi=120)
-    return out
+    return calibrate_and_write(cfg, "python tools/calibrate_stop.py " + " ".join(sys.argv[1:]))
 
 
 @hydra.main(version_base="1.3", config_path="../conf", config_name="calibrate_stop")
