@@ -1,6 +1,6 @@
 # tools/convert.py: a mesh, a glTF scene or a room scan → a scene bundle.
 #   python tools/convert.py input=<file> output=<bundle dir> [category=<name>] [unit_scale=<float>] [up_axis=y|z]
-# Schema: mjnav.scene.importer.ConvertConfig (registered as convert_schema).
+# Schema: mjnav.importers.convert.ConvertConfig (registered as convert_schema).
 defaults:
   - convert_schema
   - _self_

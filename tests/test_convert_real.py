@@ -15,6 +15,10 @@ import pytest
 import trimesh
 
 from mjnav.errors import BundleError, ConfigError, MeshImportError
+from mjnav.importers.convert import ConvertConfig, resolve_mode, run
+from mjnav.importers.core import import_coacd_config, mesh_to_model
+from mjnav.importers.mesh_io import load_mesh
+from mjnav.importers.room import floor_height, import_room_mesh
 from mjnav.scene.decompose import (
     box_cover,
     close_holes,
@@ -23,17 +27,7 @@ from mjnav.scene.decompose import (
     reduce_hull,
     symmetric_difference_fraction,
 )
-from mjnav.scene.importer import (
-    ConvertConfig,
-    floor_height,
-    import_coacd_config,
-    import_room_mesh,
-    mesh_to_model,
-    resolve_mode,
-    run,
-)
 from mjnav.scene.loader import load_bundle
-from mjnav.scene.mesh_io import load_mesh
 from mjnav.sim.agent import AgentConfig
 from mjnav.sim.world import MOVE_FORWARD, TURN_LEFT, TURN_RIGHT, World
 
@@ -349,7 +343,7 @@ def test_category_wins_over_auto_scene_mode_and_is_refused_where_it_cannot(tmp_p
         bundle = load_bundle(run(cfg))
     cats = sorted(o["category"] for o in bundle.manifest["objects"])
     assert cats == ["bed", "free-space"]  # one object, the category asked for
-    with pytest.raises(ConfigError, match="mapping="):
+    with pytest.raises(ConfigError, match="categories="):
         run(replace(cfg, mode="scene", output=str(tmp_path / "c")))
     with pytest.raises(ConfigError, match="room"):
         run(replace(cfg, mode="room", output=str(tmp_path / "d")))
@@ -455,8 +449,8 @@ def _compiles(model) -> None:
 def test_a_thousand_degenerate_pieces_become_slabs_or_a_clear_error_never_a_traceback(pieces_cfg):
     """Degenerate pieces alone, beside a solid body, or two at once, after each up-axis turn:
     the model's parts are solids MuJoCo compiles, or a MeshImportError names the mesh."""
+    from mjnav.importers.mesh_io import clean_mesh, up_axis_matrix
     from mjnav.scene.decompose import is_solid
-    from mjnav.scene.mesh_io import clean_mesh, up_axis_matrix
 
     rng = np.random.default_rng(0)
     outcomes = {"model": 0, "refused": 0}

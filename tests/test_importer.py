@@ -1,4 +1,4 @@
-"""Mesh, glTF-scene and room-scan import into scene bundles (mjnav.scene.importer / mesh_io).
+"""Mesh, glTF-scene and room-scan import into scene bundles (mjnav.importers).
 
 Every input mesh is built here with trimesh in tmp_path; nothing depends on external data.
 """
@@ -17,18 +17,14 @@ import pytest
 import trimesh
 
 from mjnav.errors import BundleError, ConfigError, MeshImportError
+from mjnav.importers.convert import ConvertConfig, resolve_mode, run
+from mjnav.importers.core import mesh_to_model
+from mjnav.importers.gltf import import_gltf_scene
+from mjnav.importers.mesh_io import load_mesh
+from mjnav.importers.room import import_room_mesh
 from mjnav.scene import atlas
-from mjnav.scene.importer import (
-    ConvertConfig,
-    import_gltf_scene,
-    import_room_mesh,
-    merge_cells,
-    mesh_to_model,
-    resolve_mode,
-    run,
-)
+from mjnav.scene.decompose import merge_cells
 from mjnav.scene.loader import load_bundle
-from mjnav.scene.mesh_io import load_mesh
 
 REPO = Path(__file__).resolve().parents[1]
 

@@ -155,8 +155,8 @@ def test_collection_training_and_conversion_refuse_an_output_in_use(tmp_path, bu
     from mapping.train import run as train_mapper
     from mjnav.datagen import CollectConfig
     from mjnav.datagen import run as collect
-    from mjnav.scene.importer import ConvertConfig
-    from mjnav.scene.importer import run as convert
+    from mjnav.importers.convert import ConvertConfig
+    from mjnav.importers.convert import run as convert
 
     data = tmp_path / "data.h5"
     cases = [

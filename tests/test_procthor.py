@@ -15,8 +15,8 @@ import pytest
 from scipy import ndimage
 
 from mjnav.errors import ConfigError
+from mjnav.importers.procthor import import_procthor, load_asset_db, mjnav_yaw
 from mjnav.scene.loader import load_bundle
-from mjnav.scene.procthor import import_procthor, load_asset_db, mjnav_yaw
 
 ROOT = Path(__file__).resolve().parents[1]
 ASSETS = ROOT / "tests" / "data" / "procthor_assets.json"
@@ -210,7 +210,7 @@ def test_the_real_procthor_house_converts_on_the_command_line(tmp_path):
 @pytest.mark.parametrize(
     "case, fix",
     [
-        ("neither", "not a ProcTHOR house"),
+        ("neither", r"(not|neither) a ProcTHOR house"),
         ("no_db", "asset_db=.*not found"),
         ("unknown_asset", "assetId 'Chair_999' is not in the asset database"),
         ("hole_outside", "door|1|2.*lies outside its wall"),
@@ -307,8 +307,8 @@ def test_a_folder_of_houses_converts_in_one_command_and_resumes(db, tmp_path):
 def test_an_object_flush_against_a_wall_plane_moves_out_of_the_walls_thickness():
     """THOR's walls are planes: an object touching one would lie half a wall's thickness inside
     mjnav's wall (and its cells be approached from the room behind): it moves out, a little."""
+    from mjnav.importers.procthor import MAX_WALL_SHIFT_M, WALL_THICKNESS_M, _off_walls
     from mjnav.scene.parts import box
-    from mjnav.scene.procthor import MAX_WALL_SHIFT_M, WALL_THICKNESS_M, _off_walls
 
     wall = box(2.0, 0.0, 0.0, 4.0, WALL_THICKNESS_M, 2.7)  # along x at y = 0
     size = np.array([1.0, 0.6, 0.8])

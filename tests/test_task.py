@@ -342,7 +342,7 @@ def test_episodes_are_made_on_every_bundle_of_a_folder_whatever_their_names(tmp_
 
     import trimesh
 
-    from mjnav.scene.importer import import_mesh_file
+    from mjnav.importers.mesh import import_mesh_file
 
     scenes = tmp_path / "houses"
     for name in ("kitchen_house", "my-flat"):

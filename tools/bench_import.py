@@ -3,7 +3,7 @@
     python tools/bench_import.py houses=<folder of house JSON> asset_db=<asset-database.json> [output=<dir>]
 
 Each house is converted into ``output/<name>`` (the furniture templates' decompositions cached
-after the first), timed, and checked against its file (``mjnav.scene.procthor.
+after the first), timed, and checked against its file (``mjnav.importers.procthor.
 check_conversion``): the share of top-level objects whose bounding-box centre lies within
 10 cm of the file's position, and whether every room is reachable from every other. Houses
 already converted are checked, not timed again (``overwrite=true`` converts them anew).
@@ -24,8 +24,8 @@ from omegaconf import DictConfig
 
 from mjnav.cli import record_header, run_tool
 from mjnav.errors import ConfigError
+from mjnav.importers.procthor import check_conversion, import_procthor
 from mjnav.scene.bundle import BundleConfig
-from mjnav.scene.procthor import check_conversion, import_procthor
 
 
 @dataclass

@@ -34,6 +34,8 @@ from tqdm import tqdm  # noqa: E402
 
 from mjnav.cli import record_header, run_tool  # noqa: E402
 from mjnav.errors import DecompositionError  # noqa: E402
+from mjnav.importers.core import import_coacd_config, mesh_to_model, recentre  # noqa: E402
+from mjnav.importers.mesh_io import SUPPORTED_SUFFIXES, load_mesh  # noqa: E402
 from mjnav.scene.bundle import VISUAL_GROUP, write_bundle  # noqa: E402
 from mjnav.scene.decompose import (  # noqa: E402
     CoacdConfig,
@@ -43,10 +45,8 @@ from mjnav.scene.decompose import (  # noqa: E402
 )
 from mjnav.scene.furniture import FurnitureLibrary, _reference_mesh  # noqa: E402
 from mjnav.scene.house import HouseConfig, generate_house, house_scene, split_seed  # noqa: E402
-from mjnav.scene.importer import import_coacd_config, mesh_to_model, recentre  # noqa: E402
 from mjnav.scene.layout_large import floor_area  # noqa: E402
 from mjnav.scene.loader import load_bundle  # noqa: E402
-from mjnav.scene.mesh_io import SUPPORTED_SUFFIXES, load_mesh  # noqa: E402
 from mjnav.scene.snapshots import SnapshotRenderer, room_poses  # noqa: E402
 from mjnav.scene.templates_mesh import MESH_TEMPLATES  # noqa: E402
 

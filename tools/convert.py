@@ -1,7 +1,7 @@
 """Convert a mesh, a glTF/GLB scene or a room scan into a scene bundle.
 
     python tools/convert.py input=<file> output=<bundle dir> [category=<name>] [unit_scale=<float>]
-        [up_axis=y|z] [mode=auto|mesh|scene|room] [mapping=<json>] [overwrite=true]
+        [up_axis=y|z] [mode=auto|mesh|scene|room] [categories=<json>] [overwrite=true]
 
 glTF files are Y-up: pass up_axis=y. unit_scale is metres per file unit (0.001 for mm).
 """
@@ -15,7 +15,7 @@ from hydra.core.config_store import ConfigStore
 from omegaconf import DictConfig
 
 from mjnav.cli import run_tool
-from mjnav.scene.importer import USAGE, ConvertConfig, run, summary
+from mjnav.importers.convert import USAGE, ConvertConfig, run, summary
 
 
 def _one_line_warning(message, category, filename, lineno, file=None, line=None) -> str:

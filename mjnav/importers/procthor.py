@@ -33,6 +33,7 @@ from shapely.geometry import Point, Polygon
 
 from mjnav.categories import CATEGORY_ID
 from mjnav.errors import ConfigError
+from mjnav.importers.core import check_output, load_mapping, read_json_input
 from mjnav.scene.bundle import BundleConfig, SceneDescription, write_bundle
 from mjnav.scene.furniture import FurnitureLibrary
 from mjnav.scene.objects import SceneObject
@@ -41,7 +42,7 @@ from mjnav.scene.parts import FurnitureModel, Part, box, model_from_parts
 WALL_THICKNESS_M = 0.15  # as the generated houses: every wall covers a 0.1 m map cell centre
 FENCE_MARGIN_M = 0.5
 
-# THOR object types → mjnav's categories (``mapping=`` overrides or extends it); a type not
+# THOR object types → mjnav's categories (``categories=`` overrides or extends it); a type not
 # listed becomes ``other`` and is reported
 THOR_CATEGORIES: dict[str, str] = {
     "Chair": "chair",
@@ -446,7 +447,7 @@ def import_procthor(
         warnings.warn(
             f"{path.name}: object types with no mjnav category became 'other': "
             + ", ".join(f"{t} ×{n}" for t, n in sorted(unmapped.items()))
-            + "; pass mapping=<json {objectType: category}> to name them",
+            + "; pass categories=<json {objectType: category}> to name them",
             stacklevel=2,
         )
     x0 = min(r["rect"][0] for r in rooms)
@@ -457,7 +458,7 @@ def import_procthor(
     for d in doors:
         d["rooms"] = _door_rooms(rooms, d)
     source = {
-        "converter": "mjnav.scene.procthor",
+        "converter": "mjnav.importers.procthor",
         "mode": "procthor",
         "input": path.name,
         "input_sha256": hashlib.sha256(path.read_bytes()).hexdigest(),
@@ -574,3 +575,28 @@ def check_conversion(house_path: str | Path, bundle_dir: str | Path) -> dict:
         "rooms_connected": None not in regions and len(set(regions)) <= 1,
         "navigable_m2": float(nav.sum() * spec.cell_m**2),
     }
+
+
+MODE = "procthor"
+
+
+def detect(path: Path, cfg) -> bool:
+    """A JSON file holding a ProcTHOR house (read from its content)."""
+    return path.suffix.lower() == ".json" and is_procthor_house(read_json_input(path))
+
+
+def convert(cfg, bundle_cfg: BundleConfig) -> Path:
+    check_output(cfg.output, bundle_cfg)
+    if not cfg.asset_db:
+        raise ConfigError(
+            f"{cfg.input} is a ProcTHOR house: give asset_db=<asset-database.json> "
+            "(procthor/databases/ of allenai/procthor), for each asset's type and size"
+        )
+    return import_procthor(
+        cfg.input,
+        cfg.output,
+        cfg.asset_db,
+        load_mapping(cfg.categories),
+        children=cfg.children,
+        bundle_cfg=bundle_cfg,
+    )

@@ -6,7 +6,7 @@ The model is compiled with ``mujoco.MjSpec`` and posed by its kinematics (``mj_k
 * **objects**: one per top-level body (a child of the worldbody), with all its descendants' geoms;
   each geom of the worldbody itself is an object of its own; planes (a floor) are dropped — the
   bundle brings its own floor. Categories come from the body's name, then its geoms' names
-  (``mapping=`` entries first), as for glTF scenes; unknown names → ``other`` with one warning.
+  (``categories=`` entries first), as for glTF scenes; unknown names → ``other`` with one warning.
 * **visuals**: the geoms a viewer shows (alpha > 0, group ≤ 2), meshes and primitives alike, in
   their material's or own colour (mapped to the palette); a body with no visible geom shows its
   collision geoms.
@@ -30,7 +30,24 @@ import numpy as np
 import trimesh
 
 from mjnav.errors import ConfigError, MeshImportError
-from mjnav.scene.mesh_io import check_scale, to_mujoco_frame
+from mjnav.importers.core import (
+    CATEGORY_MATERIAL,
+    DEFAULT_MATERIAL,
+    check_output,
+    check_upright,
+    group_category,
+    hull_part,
+    load_mapping,
+    mesh_to_model,
+    recentre,
+    warn_unknown,
+    write_imported,
+)
+from mjnav.importers.mesh_io import check_scale, clean_mesh, palette_visuals, to_mujoco_frame
+from mjnav.scene.bundle import BundleConfig
+from mjnav.scene.decompose import CoacdConfig
+from mjnav.scene.objects import SceneObject
+from mjnav.scene.parts import FurnitureModel
 
 COLLISION_MODES = ("keep", "decompose")
 _SKIPPED = {
@@ -155,3 +172,93 @@ def collision_hulls(geoms: list[MjcfGeom]) -> list[np.ndarray]:
     """The convex shapes MuJoCo collides these geoms with, as vertex arrays (world frame):
     a primitive's surface points, a mesh's convex hull."""
     return [np.asarray(g.mesh.convex_hull.vertices, float) for g in geoms if g.collision]
+
+
+def import_mjcf(
+    path: str | Path,
+    output: str | Path,
+    mapping_file: str | Path | None = None,
+    unit_scale: float = 1.0,
+    up_axis: str = "z",
+    collision: str = "keep",
+    coacd_cfg: CoacdConfig | None = None,
+    bundle_cfg: BundleConfig | None = None,
+) -> Path:
+    """An MJCF model → one object per top-level body (see the module docstring):
+    visuals from its visible geoms, collision kept as MuJoCo's (``collision=keep``) or
+    decomposed from the visuals (``decompose``, or where a body has no collision geom)."""
+    path = Path(path)
+    check_collision_mode(collision)
+    check_output(output, bundle_cfg)
+    extra = load_mapping(mapping_file)
+    groups: dict[str, list] = {}
+    for geom in load_mjcf(path, unit_scale, up_axis):
+        groups.setdefault(geom.group, []).append(geom)
+    items, unknown = [], []
+    for group, geoms in groups.items():
+        category = group_category(group, geoms, extra)  # the body's name, then its geoms'
+        if category is None:
+            unknown.append(group)
+        shown = [g for g in geoms if g.visual] or geoms
+        visual = trimesh.util.concatenate([g.mesh for g in shown])
+        visual = clean_mesh(visual, f"{path}: body '{group}'")
+        hulls = collision_hulls(geoms) if collision == "keep" else []
+        items.append((group, category or "other", visual, hulls))
+    warn_unknown(path, unknown, "body")
+    bottoms = [
+        min([v.bounds[0, 2], *(h[:, 2].min() for h in hulls)])
+        for _, c, v, hulls in items
+        if c != "free-space"
+    ]
+    floor_z = float(min(bottoms or [v.bounds[0, 2] for _, _, v, _ in items]))
+    objects = []
+    for k, (group, category, visual, hulls) in enumerate(items, start=1):
+        visual.apply_translation([0.0, 0.0, -floor_z])
+        name = f"{path.stem}/{group}"
+        if hulls:
+            check_upright(visual.extents, category, f"{path.name}: body '{group}'", up_axis)
+            anchor = recentre(visual)
+            parts = [hull_part(h - anchor - [0.0, 0.0, floor_z]) for h in hulls]
+            material = CATEGORY_MATERIAL.get(category, DEFAULT_MATERIAL)
+            info = {"source": name, "triangles": int(len(visual.faces)), "collision": "kept"}
+            info["anchor"] = [float(v) for v in anchor]
+            model = FurnitureModel(
+                category, f"imported/{name}", palette_visuals(visual, material), parts, False, info
+            )
+        else:
+            model = mesh_to_model(visual, category, coacd_cfg, name)
+            anchor = np.array(model.info["anchor"], float)
+        objects.append(SceneObject(k, category, model, anchor, room_id=0, info={"body": group}))
+    return write_imported(
+        path,
+        "mjcf",
+        objects,
+        output,
+        bundle_cfg,
+        unit_scale=unit_scale,
+        up_axis=up_axis,
+        collision=collision,
+        floor_shift_m=-floor_z,
+        mapping=str(mapping_file) if mapping_file else None,
+    )
+
+
+MODE = "mjcf"
+
+
+def detect(path: Path, cfg) -> bool:
+    """A MuJoCo model: an .xml file."""
+    return path.suffix.lower() == ".xml"
+
+
+def convert(cfg, bundle_cfg: BundleConfig) -> Path:
+    return import_mjcf(
+        cfg.input,
+        cfg.output,
+        cfg.categories,
+        collision=cfg.collision,
+        coacd_cfg=cfg.coacd,
+        unit_scale=cfg.unit_scale,
+        up_axis=cfg.up_axis,
+        bundle_cfg=bundle_cfg,
+    )
