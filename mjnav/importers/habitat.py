@@ -341,30 +341,14 @@ def import_habitat(
     objects, unknown, models = [room], [], {}
     for k, entry in enumerate(instance.get("object_instances", []), start=2):
         template = dataset.template("object", str(entry.get("template_name", "")))
-        scale = template.scale() * _instance_scale(entry)
         category = _category(template, dataset, mapping)
         if category is None:
             unknown.append(template.name)
             category = "other"
-        key = (template.handle, tuple(np.round(scale, 6)), category)
-        if key not in models:  # one conversion per template and scale
-            mesh = _placed_mesh(template, scale)
-            local = mesh.copy()
-            local.apply_transform(_affine(HABITAT_TO_MJNAV))
-            models[key] = (mesh, mesh_to_model(local, category, coacd_cfg, template.name))
-        mesh, model = models[key]
-        origin, rot = _origin(entry, instance, template, mesh, scale)
-        turn = HABITAT_TO_MJNAV @ rot @ HABITAT_TO_MJNAV.T
-        turned, anchor = rotated_model(model, turn)
-        local_anchor = np.asarray(model.info["anchor"], float)
-        position = HABITAT_TO_MJNAV @ origin + turn @ local_anchor + anchor + shift
-        info = {
-            "template": template.handle,
-            "translation": [float(v) for v in entry.get("translation", [0, 0, 0])],
-            "rotation": [float(v) for v in entry.get("rotation", [1, 0, 0, 0])],
-            "asset_origin": [round(float(v), 6) for v in HABITAT_TO_MJNAV @ origin + shift],
-        }
-        objects.append(SceneObject(k, category, turned, position, room_id=0, info=info))
+        # (the room's floor moved to z = 0 by ``shift``: the objects with it)
+        objects.append(
+            _instance_object(k, entry, instance, template, category, models, coacd_cfg, shift)
+        )
     warn_unknown(scene_path, sorted(set(unknown)), "template")
     articulated = [e.get("template_name") for e in instance.get("articulated_object_instances", [])]
     if articulated:
@@ -386,6 +370,35 @@ def import_habitat(
         floor_shift_m=float(shift[2]),
         mapping=str(mapping_file) if mapping_file else None,
     )
+
+
+def _instance_object(
+    k, entry, scene, template, category, models, coacd_cfg, shift: np.ndarray
+) -> SceneObject:
+    """Object ``k`` of one object instance: its template converted once per scale and
+    category (``models`` caches it), turned and placed as habitat-sim places it."""
+    scale = template.scale() * _instance_scale(entry)
+    key = (template.handle, tuple(np.round(scale, 6)), category)
+    if key not in models:
+        mesh = _placed_mesh(template, scale)
+        local = mesh.copy()
+        local.apply_transform(_affine(HABITAT_TO_MJNAV))
+        models[key] = (mesh, mesh_to_model(local, category, coacd_cfg, template.name))
+    mesh, model = models[key]
+    origin, rot = _origin(entry, scene, template, mesh, scale)
+    turn = HABITAT_TO_MJNAV @ rot @ HABITAT_TO_MJNAV.T  # the instance's rotation, mjnav's axes
+    turned, anchor = rotated_model(model, turn)
+    # a vertex v of the converted model (at v + its anchor in the template's frame) lands at
+    # origin + turn · (v + anchor): the turned model's anchor added on top
+    at = HABITAT_TO_MJNAV @ origin + shift
+    position = at + turn @ np.asarray(model.info["anchor"], float) + anchor
+    info = {
+        "template": template.handle,
+        "translation": [float(v) for v in entry.get("translation", [0, 0, 0])],
+        "rotation": [float(v) for v in entry.get("rotation", [1, 0, 0, 0])],
+        "asset_origin": [round(float(v), 6) for v in at],
+    }
+    return SceneObject(k, category, turned, position, room_id=0, info=info)
 
 
 def _instance_scale(entry: dict) -> np.ndarray:

@@ -365,26 +365,65 @@ def import_procthor(
     """A ProcTHOR house file → the bundle ``output`` (see the module docstring). ``mapping``:
     THOR object type → category, over :data:`THOR_CATEGORIES`."""
     path = Path(path)
-    src = str(path)
-    try:
-        house = json.loads(path.read_text())
-    except (OSError, json.JSONDecodeError, UnicodeDecodeError) as e:
-        raise ConfigError(f"{src}: not a readable JSON file ({e})") from None
-    if not is_procthor_house(house):
-        raise ConfigError(
-            f"{src}: not a ProcTHOR house (it needs rooms with floorPolygon and walls); "
-            "for a mesh or a glTF scene give the file itself, for Habitat its scene_dataset_config"
-        )
+    house = _read_house(path)
     db = load_asset_db(asset_db)
     table = {**THOR_CATEGORIES, **(mapping or {})}
     bad = sorted({c for c in table.values() if c not in CATEGORY_ID})
     if bad:
-        raise ConfigError(f"mapping: {', '.join(bad)} are not mjnav categories")
-    rooms, floors, room_ids = _rooms(house, src)
-    walls, doors = _wall_parts(house, src)
-    library = library or FurnitureLibrary()
-    rng = np.random.default_rng(seed)
-    objects = [
+        raise ConfigError(f"categories: {', '.join(bad)} are not mjnav categories")
+    rooms, floors, room_ids = _rooms(house, str(path))
+    walls, doors = _wall_parts(house, str(path))
+    objects = _structure(walls, floors)
+    unmapped = _furnish(house, objects, db, table, rooms, walls, children, library, seed, path)
+    if unmapped:
+        warnings.warn(
+            f"{path.name}: object types with no mjnav category became 'other': "
+            + ", ".join(f"{t} ×{n}" for t, n in sorted(unmapped.items()))
+            + "; pass categories=<json {objectType: category}> to name them",
+            stacklevel=2,
+        )
+    x0 = min(r["rect"][0] for r in rooms) - FENCE_MARGIN_M
+    y0 = min(r["rect"][1] for r in rooms) - FENCE_MARGIN_M
+    x1 = max(r["rect"][2] for r in rooms) + FENCE_MARGIN_M
+    y1 = max(r["rect"][3] for r in rooms) + FENCE_MARGIN_M
+    for d in doors:
+        d["rooms"] = _door_rooms(rooms, d)
+    source = {
+        "converter": "mjnav.importers.procthor",
+        "mode": "procthor",
+        "input": path.name,
+        "input_sha256": hashlib.sha256(path.read_bytes()).hexdigest(),
+        "asset_db_sha256": hashlib.sha256(Path(asset_db).read_bytes()).hexdigest(),
+        "children": children,
+        "unmapped_types": unmapped,
+        "frames": "mjnav (x, y, z) = THOR (x, z, y); yaw = -THOR rotation.y",
+    }
+    bounds = (x0, y0, x1, y1)
+    scene = SceneDescription(
+        path.stem, objects, rooms, doors, bounds, source, fence=bounds, floors=floors
+    )
+    return write_bundle(scene, output, bundle_cfg or BundleConfig(min_navigable_m2=1.0))
+
+
+def _read_house(path: Path) -> dict:
+    try:
+        house = json.loads(path.read_text())
+    except (OSError, json.JSONDecodeError, UnicodeDecodeError) as e:
+        raise ConfigError(f"{path}: not a readable JSON file ({e})") from None
+    if not is_procthor_house(house):
+        raise ConfigError(
+            f"{path}: not a ProcTHOR house (it needs rooms with floorPolygon and walls); "
+            "for a mesh or a glTF scene give the file itself, for Habitat its scene_dataset_config"
+        )
+    return house
+
+
+def _structure(walls: list[Part], floors: list[tuple]) -> list[SceneObject]:
+    """The house's walls (one ``structure`` object) and floors (one ``free-space`` object)."""
+    floor_parts = [
+        box((x0 + x1) / 2, (y0 + y1) / 2, -0.1, x1 - x0, y1 - y0, 0.1) for x0, y0, x1, y1 in floors
+    ]
+    return [
         SceneObject(
             1,
             "structure",
@@ -392,26 +431,29 @@ def import_procthor(
             np.zeros(3),
             info={"kind": "walls"},
         ),
-    ]
-    floor_parts = [
-        box((x0 + x1) / 2, (y0 + y1) / 2, -0.1, x1 - x0, y1 - y0, 0.1) for x0, y0, x1, y1 in floors
-    ]
-    objects.append(
         SceneObject(
             2,
             "free-space",
             model_from_parts("free-space", "structure/floor", {"floor": floor_parts}),
             np.zeros(3),
             info={"kind": "floor"},
-        )
-    )
+        ),
+    ]
+
+
+def _furnish(house, objects, db, table, rooms, walls, children, library, seed, path) -> dict:
+    """The house's objects (and with ``children`` the objects on them) appended to
+    ``objects``: mjnav's furniture fitted to each asset's box at its position and yaw; returns
+    the object types no category was found for, with their counts."""
+    library = library or FurnitureLibrary()
+    rng = np.random.default_rng(seed)
     unmapped: dict[str, int] = {}
     todo = [(o, None) for o in house.get("objects", [])]
     while todo:
         o, parent = todo.pop(0)
         if o.get("assetId") not in db:
             raise ConfigError(
-                f"{src}: object {o.get('id')}: assetId {o.get('assetId')!r} is not in the asset "
+                f"{path}: object {o.get('id')}: assetId {o.get('assetId')!r} is not in the asset "
                 "database; give the asset_db these houses were made with"
             )
         asset = db[o["assetId"]]
@@ -425,52 +467,25 @@ def import_procthor(
         yaw = mjnav_yaw(o.get("rotation", {}).get("y", 0.0))
         if parent is None:  # (children stand on their receptacles, not by walls)
             cx, cy = _off_walls(cx, cy, size, yaw, walls, bottom)
-        model = _object_model(category, size, library, rng)
-        obj = SceneObject(
-            len(objects) + 1,
-            category,
-            model,
-            np.array([cx, cy, bottom]),
-            yaw,
-            room_id=_room_of(rooms, cx, cy),
-            info={
-                "source_id": o.get("id"),
-                "assetId": o["assetId"],
-                "objectType": asset["objectType"],
-            }
-            | ({"parent": parent} if parent else {}),
+        info = {
+            "source_id": o.get("id"),
+            "assetId": o["assetId"],
+            "objectType": asset["objectType"],
+        }
+        objects.append(
+            SceneObject(
+                len(objects) + 1,
+                category,
+                _object_model(category, size, library, rng),
+                np.array([cx, cy, bottom]),
+                yaw,
+                room_id=_room_of(rooms, cx, cy),
+                info=info | ({"parent": parent} if parent else {}),
+            )
         )
-        objects.append(obj)
         if children:
             todo += [(c, o.get("id")) for c in o.get("children", [])]
-    if unmapped:
-        warnings.warn(
-            f"{path.name}: object types with no mjnav category became 'other': "
-            + ", ".join(f"{t} ×{n}" for t, n in sorted(unmapped.items()))
-            + "; pass categories=<json {objectType: category}> to name them",
-            stacklevel=2,
-        )
-    x0 = min(r["rect"][0] for r in rooms)
-    y0 = min(r["rect"][1] for r in rooms)
-    x1 = max(r["rect"][2] for r in rooms)
-    y1 = max(r["rect"][3] for r in rooms)
-    bounds = (x0 - FENCE_MARGIN_M, y0 - FENCE_MARGIN_M, x1 + FENCE_MARGIN_M, y1 + FENCE_MARGIN_M)
-    for d in doors:
-        d["rooms"] = _door_rooms(rooms, d)
-    source = {
-        "converter": "mjnav.importers.procthor",
-        "mode": "procthor",
-        "input": path.name,
-        "input_sha256": hashlib.sha256(path.read_bytes()).hexdigest(),
-        "asset_db_sha256": hashlib.sha256(Path(asset_db).read_bytes()).hexdigest(),
-        "children": children,
-        "unmapped_types": unmapped,
-        "frames": "mjnav (x, y, z) = THOR (x, z, y); yaw = -THOR rotation.y",
-    }
-    scene = SceneDescription(
-        path.stem, objects, rooms, doors, bounds, source, fence=bounds, floors=floors
-    )
-    return write_bundle(scene, output, bundle_cfg or BundleConfig(min_navigable_m2=1.0))
+    return unmapped
 
 
 MAX_WALL_SHIFT_M = 0.09
