@@ -195,7 +195,14 @@ def test_rotations_scales_and_both_translation_origins_land_where_worked_out_by_
     again = run(
         ConvertConfig(input=str(dataset), output=str(tmp_path / "b2"), coacd=_coacd(coacd_cache))
     )
-    assert _objects(again).keys() == _objects(out).keys()
+    boxes = [
+        [
+            (o["category"], o["bbox_min"], o["bbox_max"])
+            for o in json.loads((b / "manifest.json").read_text())["objects"]
+        ]
+        for b in (again, out)
+    ]
+    assert boxes[0] == boxes[1]
 
 
 def test_quaternions_are_w_x_y_z():
@@ -250,3 +257,20 @@ def test_the_convert_tool_takes_a_habitat_dataset_and_says_what_it_made(tmp_path
     )
     assert proc.returncode == 0, proc.stderr
     assert "mode habitat" in proc.stdout and "chair×1" in proc.stdout and "table×1" in proc.stdout
+
+
+def test_a_folder_of_scene_instances_converts_one_bundle_each_named_as_its_scene(
+    tmp_path, coacd_cache
+):
+    _room_dataset(tmp_path / "ds")
+    scenes = tmp_path / "ds" / "scenes"
+    second = json.loads((scenes / "room_scene.scene_instance.json").read_text())
+    second["object_instances"] = second["object_instances"][:1]
+    (scenes / "one_crate.scene_instance.json").write_text(json.dumps(second))
+    cfg = ConvertConfig(input=str(scenes), output=str(tmp_path / "out"), coacd=_coacd(coacd_cache))
+    run(cfg)
+    assert sorted(p.name for p in (tmp_path / "out").iterdir()) == ["one_crate", "room_scene"]
+    assert len(_objects(tmp_path / "out" / "one_crate")) == 1
+    stamp = (tmp_path / "out" / "room_scene" / "manifest.json").stat().st_mtime_ns
+    run(cfg)  # resumable: finished bundles are kept
+    assert (tmp_path / "out" / "room_scene" / "manifest.json").stat().st_mtime_ns == stamp

@@ -114,6 +114,16 @@ def run(cfg: ConvertConfig) -> Path:
 FOLDER_SUFFIXES = (".json", *SUPPORTED_SUFFIXES, ".xml")  # what a folder input converts
 
 
+def bundle_name(path: Path) -> str:
+    """The bundle a file of a folder input becomes: its name without its format's suffix
+    (``kitchen.scene_instance.json`` → ``kitchen``, ``chair.glb`` → ``chair``)."""
+    name = path.name
+    for suffix in (habitat.SCENE_SUFFIX, habitat.DATASET_SUFFIX):
+        if name.lower().endswith(suffix):
+            return name[: -len(suffix)]
+    return path.stem
+
+
 def convert_folder(cfg: ConvertConfig) -> Path:
     """Every convertible file of the folder ``cfg.input`` (house JSON, meshes, glTF scenes,
     MJCF) into ``cfg.output/<file stem>``, one bundle each, with a progress bar. Resumable:
@@ -131,7 +141,7 @@ def convert_folder(cfg: ConvertConfig) -> Path:
     failed: list[str] = []
     done = 0
     for path in tqdm(files, desc="convert", unit="file"):
-        dest = out / path.stem
+        dest = out / bundle_name(path)
         if (dest / "manifest.json").is_file() and not cfg.overwrite:
             done += 1
             continue
