@@ -125,24 +125,28 @@ def map_findings(maps: dict, baseline: str, best: str, more_pairs: dict | None =
                 f"(thesis {THESIS_MAPS['L2M'][part][2]} → {THESIS_MAPS['L2M+FocalLoss+LSTM'][part][2]} %): here "
                 f"{pct(fb)} → {pct(fs)} %, {tail}."
             )
-    for name, ev in maps.items():
-        u = ev["unobserved_semantic_f1"]
-        conf = ev.get("confusion", {})
-        if "semantic_unobserved" in conf and "copy_unobserved" in conf:
-            se = grouped_metric(conf["semantic_unobserved"], conf["house"], "f1", "mjnav")
-            sc = grouped_metric(conf["copy_unobserved"], conf["house"], "f1", "mjnav")
-            d = resampled_difference(lambda idx, se=se, sc=sc: se(idx) - sc(idx), se.num_units)
-            tail = f"{diff_text(d, 'houses')}: **{verdict_word(d['verdict'], 'beats it')}**"
-        else:
-            tail = "no per-window confusions saved: **not decided**"
-        out.append(
-            f"- {name}: prediction beyond the field of view against copying the projection on unobserved "
-            f"cells (mjnav's class mean F1 {pct(u['ensemble'])} vs {pct(u['copy_projection'])} %), {tail}; "
-            f"the ensemble's σ {'predicts' if ev['uncertainty_auroc'] >= AUROC_TARGET else 'does not reliably predict'} "
-            f"its errors (AUROC {ev['uncertainty_auroc']:.2f} for the predicted class's σ, {auroc_all(ev)} "
-            f"for the spread over all classes; target ≥ {AUROC_TARGET} (issue 17); point estimates over every cell)."
-        )
-    return out
+    return out + [beyond_view_finding(name, ev) for name, ev in maps.items()]
+
+
+def beyond_view_finding(name: str, ev: dict) -> str:
+    """An ensemble's prediction beyond the field of view against copying the projection (paired
+    over houses), and whether its σ predicts its errors."""
+    u = ev["unobserved_semantic_f1"]
+    conf = ev.get("confusion", {})
+    if "semantic_unobserved" in conf and "copy_unobserved" in conf:
+        se = grouped_metric(conf["semantic_unobserved"], conf["house"], "f1", "mjnav")
+        sc = grouped_metric(conf["copy_unobserved"], conf["house"], "f1", "mjnav")
+        d = resampled_difference(lambda idx, se=se, sc=sc: se(idx) - sc(idx), se.num_units)
+        tail = f"{diff_text(d, 'houses')}: **{verdict_word(d['verdict'], 'beats it')}**"
+    else:
+        tail = "no per-window confusions saved: **not decided**"
+    return (
+        f"- {name}: prediction beyond the field of view against copying the projection on unobserved "
+        f"cells (mjnav's class mean F1 {pct(u['ensemble'])} vs {pct(u['copy_projection'])} %), {tail}; "
+        f"the ensemble's σ {'predicts' if ev['uncertainty_auroc'] >= AUROC_TARGET else 'does not reliably predict'} "
+        f"its errors (AUROC {ev['uncertainty_auroc']:.2f} for the predicted class's σ, {auroc_all(ev)} "
+        f"for the spread over all classes; target ≥ {AUROC_TARGET} (issue 17); point estimates over every cell)."
+    )
 
 
 def paired_episodes(a: list[dict], b: list[dict], metric: str) -> dict:

@@ -444,21 +444,27 @@ def worth_section(cfg: ReportConfig) -> list[str]:
         "",
     ]
     out += paired_rows(recs, list(dict.fromkeys(pairs)))
+    out += _ablation_rows(cfg, rows)
+    return [*out, ""]
+
+
+def _ablation_rows(cfg: ReportConfig, rows: dict) -> list[str]:
+    """The uncertainty ablation's paired table: the UCB row against each other scoring."""
     abl = [n for n in cfg.uncertainty_ablation if n in rows]
     arecs, an, aown = shared_records(abl, rows)
-    if len(arecs) >= 2:
-        first = next(n for n in abl if n in arecs)
-        out += [
-            "",
-            "**Does σ help goal selection?** The same ensemble scoring goals by the upper confidence "
-            "bound μ + α1σ (α1 = 0.1), by the mean alone (α1 = 0) and by σ alone, on the "
-            f"{an:,} records all of them hold ("
-            + ", ".join(f"{n} {k:,}" for n, k in aown.items())
-            + "):",
-            "",
-        ]
-        out += paired_rows(arecs, [(first, n) for n in abl if n in arecs and n != first])
-    return [*out, ""]
+    if len(arecs) < 2:
+        return []
+    first = next(n for n in abl if n in arecs)
+    out = [
+        "",
+        "**Does σ help goal selection?** The same ensemble scoring goals by the upper confidence "
+        "bound μ + α1σ (α1 = 0.1), by the mean alone (α1 = 0) and by σ alone, on the "
+        f"{an:,} records all of them hold ("
+        + ", ".join(f"{n} {k:,}" for n, k in aown.items())
+        + "):",
+        "",
+    ]
+    return out + paired_rows(arecs, [(first, n) for n in abl if n in arecs and n != first])
 
 
 def check_row_names(cfg: ReportConfig) -> None:

@@ -56,22 +56,7 @@ def import_gltf_scene(
         groups.setdefault(node.group, []).append(node)
     if not groups:
         raise MeshImportError(f"{path} contains no triangle mesh; export the scene with its meshes")
-    items, unknown = [], []
-    for group, members in groups.items():
-        mesh = trimesh.util.concatenate([m.mesh for m in members])
-        category = group_category(group, members, extra)
-        items.append((group, category, clean_mesh(mesh, f"{path}: node '{group}'")))
-    footprint = _footprint_area(np.array([[m.bounds[0], m.bounds[1]] for *_, m in items]))
-    floor_z = min(m.bounds[0, 2] for *_, m in items)
-    for k, (group, category, mesh) in enumerate(items):
-        if category is None and is_floor_slab(mesh, footprint, floor_z):
-            items[k] = (group, "free-space", mesh)  # walked on, never an obstacle
-        elif category is None:
-            unknown.append(group)
-            items[k] = (group, "other", mesh)
-        elif category not in ("free-space", "structure"):
-            check_upright(mesh.extents, category, f"{path.name}: node '{group}'", up_axis)
-    warn_unknown(path, unknown, "node")
+    items = _categorised(path, groups, extra, up_axis)
     open_nodes = [g for g, _, m in items if not m.is_watertight]
     if open_nodes:
         names = ", ".join(open_nodes)
@@ -100,6 +85,28 @@ def import_gltf_scene(
         floor_shift_m=-floor_z,
         mapping=str(mapping_file) if mapping_file else None,
     )
+
+
+def _categorised(path: Path, groups: dict, extra: dict, up_axis: str) -> list[tuple]:
+    """(node, category, cleaned mesh) of each top-level node: its name's category, a floor slab
+    with no name as ``free-space``, the rest ``other`` (one warning lists them)."""
+    items, unknown = [], []
+    for group, members in groups.items():
+        mesh = trimesh.util.concatenate([m.mesh for m in members])
+        category = group_category(group, members, extra)
+        items.append((group, category, clean_mesh(mesh, f"{path}: node '{group}'")))
+    footprint = _footprint_area(np.array([[m.bounds[0], m.bounds[1]] for *_, m in items]))
+    floor_z = min(m.bounds[0, 2] for *_, m in items)
+    for k, (group, category, mesh) in enumerate(items):
+        if category is None and is_floor_slab(mesh, footprint, floor_z):
+            items[k] = (group, "free-space", mesh)  # walked on, never an obstacle
+        elif category is None:
+            unknown.append(group)
+            items[k] = (group, "other", mesh)
+        elif category not in ("free-space", "structure"):
+            check_upright(mesh.extents, category, f"{path.name}: node '{group}'", up_axis)
+    warn_unknown(path, unknown, "node")
+    return items
 
 
 def _footprint_area(bounds: np.ndarray) -> float:

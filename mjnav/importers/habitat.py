@@ -329,14 +329,7 @@ def import_habitat(
         scene_path = dataset.scene(scene)
     instance = _read(scene_path)
     mapping = load_mapping(mapping_file)
-    stage_entry = instance.get("stage_instance") or {}
-    if not stage_entry.get("template_name"):
-        raise ConfigError(f"{scene_path}: no stage_instance.template_name (the room to import)")
-    stage = dataset.template("stage", stage_entry["template_name"])
-    stage_scale = stage.scale() * _instance_scale(stage_entry)
-    room_mesh = _placed_mesh(stage, stage_scale)
-    room_mesh.apply_transform(_affine(HABITAT_TO_MJNAV))
-    room, rect = room_structure(room_mesh, stage.handle)
+    stage, room, rect = _stage_room(dataset, instance, scene_path)
     shift = np.array([0.0, 0.0, room.model.info["floor_shift_m"]])
     objects, unknown, models = [room], [], {}
     for k, entry in enumerate(instance.get("object_instances", []), start=2):
@@ -370,6 +363,19 @@ def import_habitat(
         floor_shift_m=float(shift[2]),
         mapping=str(mapping_file) if mapping_file else None,
     )
+
+
+def _stage_room(dataset: Dataset, instance: dict, scene_path: Path):
+    """The scene's stage template, the room made of it (the stage at the world origin with its
+    scale and frame, in mjnav's axes) and the room's floor rectangle."""
+    stage_entry = instance.get("stage_instance") or {}
+    if not stage_entry.get("template_name"):
+        raise ConfigError(f"{scene_path}: no stage_instance.template_name (the room to import)")
+    stage = dataset.template("stage", stage_entry["template_name"])
+    room_mesh = _placed_mesh(stage, stage.scale() * _instance_scale(stage_entry))
+    room_mesh.apply_transform(_affine(HABITAT_TO_MJNAV))
+    room, rect = room_structure(room_mesh, stage.handle)
+    return stage, room, rect
 
 
 def _instance_object(

@@ -217,14 +217,7 @@ def import_mjcf(
         name = f"{path.stem}/{group}"
         if hulls:
             check_upright(visual.extents, category, f"{path.name}: body '{group}'", up_axis)
-            anchor = recentre(visual)
-            parts = [hull_part(h - anchor - [0.0, 0.0, floor_z]) for h in hulls]
-            material = CATEGORY_MATERIAL.get(category, DEFAULT_MATERIAL)
-            info = {"source": name, "triangles": int(len(visual.faces)), "collision": "kept"}
-            info["anchor"] = [float(v) for v in anchor]
-            model = FurnitureModel(
-                category, f"imported/{name}", palette_visuals(visual, material), parts, False, info
-            )
+            model, anchor = _kept_model(visual, hulls, category, name, floor_z)
         else:
             model = mesh_to_model(visual, category, coacd_cfg, name)
             anchor = np.array(model.info["anchor"], float)
@@ -241,6 +234,20 @@ def import_mjcf(
         floor_shift_m=-floor_z,
         mapping=str(mapping_file) if mapping_file else None,
     )
+
+
+def _kept_model(visual, hulls, category: str, name: str, floor_z: float):
+    """A body's model with its collision kept as MuJoCo's hulls (the visual recentred in place,
+    the hulls moved with it), and where its origin lies."""
+    anchor = recentre(visual)
+    parts = [hull_part(h - anchor - [0.0, 0.0, floor_z]) for h in hulls]
+    material = CATEGORY_MATERIAL.get(category, DEFAULT_MATERIAL)
+    info = {"source": name, "triangles": int(len(visual.faces)), "collision": "kept"}
+    info["anchor"] = [float(v) for v in anchor]
+    model = FurnitureModel(
+        category, f"imported/{name}", palette_visuals(visual, material), parts, False, info
+    )
+    return model, anchor
 
 
 MODE = "mjcf"
