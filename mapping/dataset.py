@@ -163,6 +163,29 @@ def input_cache(
     path = Path(path)
     attrs = check_file(path, num_classes)
     cfg = _projection_config(attrs, num_classes)
+    key = _cache_key(path, cfg, segmenter, history)
+    root = Path(root) if root else path.parent / f"{path.stem}.cache"
+    folder = root / hashlib.sha256(key.encode()).hexdigest()[:16]
+    if (folder / "key.json").exists():
+        return folder
+    build = root / f".{folder.name}.build"
+    build.mkdir(parents=True, exist_ok=True)
+    pieces = _build_pieces(
+        path, attrs, cfg, segmenter, history, folder, build, chunk_windows, progress
+    )
+    if pieces is None:  # another process finished the cache meanwhile
+        return folder
+    with _locked(build / "merge.lock", True):
+        if not (folder / "key.json").exists():
+            _merge_pieces(pieces, root, folder, key)
+    shutil.rmtree(build, ignore_errors=True)
+    return folder
+
+
+def _cache_key(
+    path: Path, cfg: ProjectionConfig, segmenter: torch.nn.Module | None, history: bool
+) -> str:
+    """What an input cache of ``path`` is keyed by (JSON): see :func:`input_cache`."""
     st = path.stat()
     fields = {
         "file": str(path.resolve()),
@@ -174,13 +197,21 @@ def input_cache(
     }
     if not history:  # (absent otherwise: the caches built before the option keep their key)
         fields["history"] = False
-    key = json.dumps(fields, sort_keys=True)
-    root = Path(root) if root else path.parent / f"{path.stem}.cache"
-    folder = root / hashlib.sha256(key.encode()).hexdigest()[:16]
-    if (folder / "key.json").exists():
-        return folder
-    build = root / f".{folder.name}.build"
-    build.mkdir(parents=True, exist_ok=True)
+    return json.dumps(fields, sort_keys=True)
+
+
+def _build_pieces(
+    path: Path,
+    attrs: dict,
+    cfg: ProjectionConfig,
+    segmenter: torch.nn.Module | None,
+    history: bool,
+    folder: Path,
+    build: Path,
+    chunk_windows: int,
+    progress: bool,
+) -> list[Path] | None:
+    """The pieces, built here or by processes beside; in order, or None once ``folder`` exists."""
     n = int(attrs["windows"])
     starts = list(range(0, n, max(1, chunk_windows)))
     piece = lambda a: build / f"chunk_{a:08d}"  # noqa: E731
@@ -197,18 +228,14 @@ def input_cache(
             for a in starts:
                 if (folder / "key.json").exists():
                     bar.close()
-                    return folder
+                    return None
                 if piece(a).exists():
                     continue
                 with _locked(build / f"chunk_{a:08d}.lock", wait) as mine:
                     if mine and not piece(a).exists() and not (folder / "key.json").exists():
                         build_piece(a)
     bar.close()
-    with _locked(build / "merge.lock", True):
-        if not (folder / "key.json").exists():
-            _merge_pieces([piece(a) for a in starts], root, folder, key)
-    shutil.rmtree(build, ignore_errors=True)
-    return folder
+    return [piece(a) for a in starts]
 
 
 class _locked:

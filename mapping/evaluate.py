@@ -139,13 +139,18 @@ def _aurocs(c: dict) -> dict:
     }
 
 
-def run(cfg: EvalConfig) -> dict:
-    ens = load_ensemble(cfg.checkpoints)
+def _eval_windows(cfg: EvalConfig) -> MapWindows:
+    """The windows to evaluate on (the first ``max_windows`` when set), from the cache if kept."""
     seg = segmenter_for(cfg.segmentation, cfg.segmenter)
     cache = input_cache(cfg.data, seg, history=cfg.history) if cfg.cache else None
     data = MapWindows(cfg.data, segmenter=seg, cache=cache, history=cfg.history)
     if cfg.max_windows:
         data.indices = data.indices[: cfg.max_windows]
+    return data
+
+
+def _predict(ens: Ensemble, data: MapWindows, cfg: EvalConfig) -> dict:
+    """The ensemble's per-window confusions and per-cell figures over ``data``, concatenated."""
     n_cls = ens.members[0].num_classes
     acc = {
         k: [] for k in (*CONFUSIONS, "sigma", "sigma_all", "confidence", "wrong", "unobs", "hists")
@@ -155,7 +160,27 @@ def run(cfg: EvalConfig) -> dict:
         with inference_precision(cfg.precision):
             out = ens.predict(batch["spatial"], batch["semantic"])
         _accumulate(acc, out, batch, n_cls)
-    c = {k: np.concatenate(v) for k, v in acc.items()}
+    return {k: np.concatenate(v) for k, v in acc.items()}
+
+
+def _save_confusions(out_path: Path, c: dict, houses: np.ndarray, data: MapWindows) -> None:
+    """The per-window confusions, houses and per-house σ histograms beside ``out_path``."""
+    np.savez_compressed(
+        out_path.with_name(out_path.stem + "_confusion.npz"),
+        **{k: c[k] for k in CONFUSIONS},
+        # σ's histograms summed per house (what the paired bootstrap over houses resamples)
+        sigma_hist=sum_by_group(c["hists"], houses).astype(np.uint64),
+        sigma_hist_house=np.unique(houses),
+        house=houses,
+        window=np.asarray(data.indices),
+    )
+
+
+def run(cfg: EvalConfig) -> dict:
+    """Evaluate the ensemble of ``cfg.checkpoints``: eval.json and its confusions; the metrics."""
+    ens = load_ensemble(cfg.checkpoints)
+    data = _eval_windows(cfg)
+    c = _predict(ens, data, cfg)
     cm_o, cm_s = c["occupancy"].sum(0), c["semantic"].sum(0)
     houses = window_houses(cfg.data, data.indices)
     result = {
@@ -180,15 +205,7 @@ def run(cfg: EvalConfig) -> dict:
     } | _aurocs(c)
     out_path = Path(cfg.output) if cfg.output else Path(cfg.checkpoints) / "eval.json"
     out_path.parent.mkdir(parents=True, exist_ok=True)
-    np.savez_compressed(
-        out_path.with_name(out_path.stem + "_confusion.npz"),
-        **{k: c[k] for k in CONFUSIONS},
-        # σ's histograms summed per house (what the paired bootstrap over houses resamples)
-        sigma_hist=sum_by_group(c["hists"], houses).astype(np.uint64),
-        sigma_hist_house=np.unique(houses),
-        house=houses,
-        window=np.asarray(data.indices),
-    )
+    _save_confusions(out_path, c, houses, data)
     write_json(out_path, portable(result))  # (paths relative to the repository)
     return result
 

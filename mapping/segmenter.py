@@ -174,6 +174,66 @@ def run(cfg: SegmenterConfig) -> dict:
         return train(cfg)
 
 
+def _train_epoch(
+    model: Segmenter,
+    opt,
+    rgb: np.ndarray,
+    sem: np.ndarray,
+    weights,
+    g: torch.Generator,
+    epoch: int,
+    step: int,
+    total: int,
+    cfg: SegmenterConfig,
+    device,
+) -> tuple[list[float], int]:
+    """One epoch over the training frames in a seeded order; (the batches' losses, steps so far)."""
+    from tqdm import tqdm
+
+    model.train()
+    order = np.random.default_rng([cfg.seed, epoch]).permutation(len(rgb))
+    losses = []
+    for s in tqdm(
+        range(0, len(order), cfg.batch_size),
+        desc=f"segmenter epoch {epoch}",
+        unit="batch",
+        disable=not cfg.progress,
+    ):
+        idx = np.sort(order[s : s + cfg.batch_size])
+        x, y = torch.from_numpy(rgb[idx]), torch.from_numpy(sem[idx].astype(np.int64))
+        if cfg.augment:
+            x, y = _augment(x, y, g)
+        for group in opt.param_groups:
+            group["lr"] = _lr_at(step, total, cfg)
+        losses.append(_step(model, opt, x.to(device), y.to(device), weights))
+        step += 1
+    return losses, step
+
+
+def _write_epoch(
+    out: Path, cfg: SegmenterConfig, model: Segmenter, opt, epoch: int, step: int, history: list
+) -> None:
+    """segmenter.pt when the epoch is the best so far, last.pt and metrics.json."""
+    # keep the epoch with the best held-out mean IoU (later epochs can get worse)
+    if history[-1]["mean_iou"] >= max(h["mean_iou"] for h in history):
+        _save(
+            out / "segmenter.pt",
+            {"config": asdict(cfg), "model": model.state_dict(), "epoch": epoch},
+        )
+    _save(
+        out / "last.pt",
+        {
+            "config": asdict(cfg),
+            "model": model.state_dict(),
+            "optimizer": opt.state_dict(),
+            "epoch": epoch,
+            "step": step,
+            "history": history,
+        },
+    )
+    (out / "metrics.json").write_text(json.dumps(history, indent=1))
+
+
 def train(cfg: SegmenterConfig) -> dict:
     """Train (or resume) the segmenter; writes segmenter.pt (the best epoch by validation mean
     IoU, with its config), last.pt (to resume: weights, optimiser, epoch, history) and
@@ -190,32 +250,15 @@ def train(cfg: SegmenterConfig) -> dict:
     weights = None if weights is None else weights.to(device)
     out = Path(cfg.output)
     out.mkdir(parents=True, exist_ok=True)
-    last_path = out / "last.pt"
-    history, start, step = _resume(last_path, cfg, model, opt, device)
+    history, start, step = _resume(out / "last.pt", cfg, model, opt, device)
     per_epoch = -(-len(rgb) // cfg.batch_size)
     total = per_epoch * cfg.epochs
     g = torch.Generator().manual_seed(cfg.seed)
     t0 = time.monotonic()
-    from tqdm import tqdm
-
     for epoch in range(start, cfg.epochs):
-        model.train()
-        order = np.random.default_rng([cfg.seed, epoch]).permutation(len(rgb))
-        losses = []
-        for s in tqdm(
-            range(0, len(order), cfg.batch_size),
-            desc=f"segmenter epoch {epoch}",
-            unit="batch",
-            disable=not cfg.progress,
-        ):
-            idx = np.sort(order[s : s + cfg.batch_size])
-            x, y = torch.from_numpy(rgb[idx]), torch.from_numpy(sem[idx].astype(np.int64))
-            if cfg.augment:
-                x, y = _augment(x, y, g)
-            for group in opt.param_groups:
-                group["lr"] = _lr_at(step, total, cfg)
-            losses.append(_step(model, opt, x.to(device), y.to(device), weights))
-            step += 1
+        losses, step = _train_epoch(
+            model, opt, rgb, sem, weights, g, epoch, step, total, cfg, device
+        )
         history.append(
             {
                 "epoch": epoch,
@@ -225,24 +268,7 @@ def train(cfg: SegmenterConfig) -> dict:
                 **evaluate(model, val_rgb, val_sem, cfg.num_classes, device),
             }
         )
-        # keep the epoch with the best held-out mean IoU (later epochs can get worse)
-        if history[-1]["mean_iou"] >= max(h["mean_iou"] for h in history):
-            _save(
-                out / "segmenter.pt",
-                {"config": asdict(cfg), "model": model.state_dict(), "epoch": epoch},
-            )
-        _save(
-            last_path,
-            {
-                "config": asdict(cfg),
-                "model": model.state_dict(),
-                "optimizer": opt.state_dict(),
-                "epoch": epoch,
-                "step": step,
-                "history": history,
-            },
-        )
-        (out / "metrics.json").write_text(json.dumps(history, indent=1))
+        _write_epoch(out, cfg, model, opt, epoch, step, history)
         if cfg.max_minutes and (time.monotonic() - t0) / 60 >= cfg.max_minutes:
             break
     return max(history, key=lambda h: h["mean_iou"])

@@ -271,6 +271,88 @@ def _optimiser_step(
     return float(loss.detach()), len(b["spatial"])
 
 
+def _member_model(
+    member: int, cfg: TrainConfig, train: MapWindows, device: torch.device
+) -> tuple[HierarchicalMapper, torch.optim.Adam, DataLoader]:
+    """The member's seeded model, its optimiser and its shuffling training loader."""
+    torch.manual_seed(cfg.seed * 1000 + member)
+    # not channels-last: 17 % faster here at width 8, but this CPU build of torch segfaults in
+    # its backward at width 4 (inference uses it: Ensemble.for_inference)
+    model = HierarchicalMapper(train.cfg.num_classes, cfg.model).to(device)
+    opt = torch.optim.Adam(_trainable(model, cfg), lr=cfg.lr, betas=tuple(cfg.betas))
+    g = torch.Generator().manual_seed(cfg.seed * 1000 + member)
+    loader = DataLoader(
+        train, batch_size=cfg.batch_size, shuffle=True, generator=g, num_workers=cfg.loader_workers
+    )
+    return model, opt, loader
+
+
+def _capped(cfg: TrainConfig, sched) -> bool:
+    """Whether the member has taken its ``max_steps`` optimiser steps (never when 0)."""
+    return bool(cfg.max_steps) and sched.last_epoch >= cfg.max_steps
+
+
+def _train_epoch(
+    model,
+    opt,
+    sched,
+    loader: DataLoader,
+    member: int,
+    epoch: int,
+    cfg: TrainConfig,
+    device,
+    amp: bool,
+    per_epoch: int,
+    deadline: float,
+) -> dict:
+    """One epoch's steps (up to ``per_epoch``, the deadline, the step cap); its training record."""
+    model.train(not cfg.trainable)  # frozen parts as at inference
+    t0, seen, total, batches = time.perf_counter(), 0, 0.0, 0
+    bar = tqdm(
+        loader,
+        desc=f"member {member} epoch {epoch}",
+        unit="batch",
+        disable=not cfg.progress,
+        total=per_epoch,
+    )
+    for k, batch in enumerate(bar):
+        if k >= per_epoch or (k > 0 and time.monotonic() >= deadline) or _capped(cfg, sched):
+            break
+        where = f"member {member}, epoch {epoch}, batch {k}"
+        loss, n = _optimiser_step(model, opt, sched, batch, cfg, device, amp, where)
+        batches += 1
+        seen += n
+        total += loss * n
+    return {
+        "member": member,
+        "epoch": epoch,
+        "batches": batches,
+        "lr": opt.param_groups[0]["lr"],
+        "train_loss": total / max(seen, 1),
+        "samples_per_s": seen / (time.perf_counter() - t0),
+    }
+
+
+def _write_epoch(
+    out: Path, ckpt_path: Path, cfg: TrainConfig, model, opt, sched, epoch: int, last: dict
+) -> None:
+    """The epoch's record appended to ``metrics.jsonl``, and the member's checkpoint."""
+    with open(out / "metrics.jsonl", "a") as f:
+        f.write(json.dumps(last) + "\n")
+    _save(
+        ckpt_path,
+        {
+            "identity": _identity(cfg),
+            "config": asdict(cfg),
+            "model": model.state_dict(),
+            "optimizer": opt.state_dict(),
+            "scheduler": sched.state_dict(),
+            "epoch": epoch,
+            "last": last,
+        },
+    )
+
+
 def train_member(
     member: int,
     cfg: TrainConfig,
@@ -285,64 +367,19 @@ def train_member(
     on with the next epoch."""
     device = _device(cfg.device)
     ckpt_path = out / f"member{member}.pt"
-    torch.manual_seed(cfg.seed * 1000 + member)
-    # not channels-last: 17 % faster here at width 8, but this CPU build of torch segfaults in
-    # its backward at width 4 (inference uses it: Ensemble.for_inference)
-    model = HierarchicalMapper(train.cfg.num_classes, cfg.model).to(device)
-    opt = torch.optim.Adam(_trainable(model, cfg), lr=cfg.lr, betas=tuple(cfg.betas))
-    g = torch.Generator().manual_seed(cfg.seed * 1000 + member)
-    loader = DataLoader(
-        train, batch_size=cfg.batch_size, shuffle=True, generator=g, num_workers=cfg.loader_workers
-    )
+    model, opt, loader = _member_model(member, cfg, train, device)
     per_epoch = min(len(loader), cfg.max_batches_per_epoch or len(loader))
     sched = _schedule(opt, cfg, per_epoch)
     start, last = _resume(ckpt_path, member, cfg, model, opt, sched, device)
     val_loader = DataLoader(val, batch_size=cfg.batch_size, num_workers=cfg.loader_workers)
     amp = cfg.amp and device.type == "cuda"
-    capped = lambda: cfg.max_steps and sched.last_epoch >= cfg.max_steps  # noqa: E731
     for epoch in range(start, cfg.epochs):
-        if (epoch > start and time.monotonic() >= deadline) or capped():
+        if (epoch > start and time.monotonic() >= deadline) or _capped(cfg, sched):
             break  # (every member trains at least one batch of one epoch per run)
-        model.train(not cfg.trainable)  # frozen parts as at inference
-        t0, seen, total, batches = time.perf_counter(), 0, 0.0, 0
-        bar = tqdm(
-            loader,
-            desc=f"member {member} epoch {epoch}",
-            unit="batch",
-            disable=not cfg.progress,
-            total=per_epoch,
-        )
-        for k, batch in enumerate(bar):
-            if k >= per_epoch or (k > 0 and time.monotonic() >= deadline) or capped():
-                break
-            where = f"member {member}, epoch {epoch}, batch {k}"
-            loss, n = _optimiser_step(model, opt, sched, batch, cfg, device, amp, where)
-            batches += 1
-            seen += n
-            total += loss * n
-        last = {
-            "member": member,
-            "epoch": epoch,
-            "batches": batches,
-            "lr": opt.param_groups[0]["lr"],
-            "train_loss": total / max(seen, 1),
-            "samples_per_s": seen / (time.perf_counter() - t0),
-            **evaluate(model, val_loader, cfg, device),
-        }
-        with open(out / "metrics.jsonl", "a") as f:
-            f.write(json.dumps(last) + "\n")
-        _save(
-            ckpt_path,
-            {
-                "identity": _identity(cfg),
-                "config": asdict(cfg),
-                "model": model.state_dict(),
-                "optimizer": opt.state_dict(),
-                "scheduler": sched.state_dict(),
-                "epoch": epoch,
-                "last": last,
-            },
-        )
+        last = _train_epoch(
+            model, opt, sched, loader, member, epoch, cfg, device, amp, per_epoch, deadline
+        ) | evaluate(model, val_loader, cfg, device)
+        _write_epoch(out, ckpt_path, cfg, model, opt, sched, epoch, last)
     return last
 
 

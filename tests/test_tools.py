@@ -238,3 +238,29 @@ def test_one_body_the_house_and_its_bundle_share(tmp_path):
     cfg.house.rules.body.radius_m = 0.18
     with pytest.raises(ConfigError, match="set bundle.body"):
         cfg.validate()
+
+
+def test_houses_made_before_the_body_was_one_record_are_kept_not_refused(tmp_path, coacd_cache):
+    """Bundles whose manifest names the body flat in ``rules`` (agent_radius_m, …) are the same
+    config as today's ``rules.body`` with the same values; other values are still refused."""
+    cfg = GenerateConfig(
+        split="val", num_houses=1, output=str(tmp_path), progress=False, coacd=coacd_cache
+    )
+    cfg.house.size = "small"
+    (path,) = generate(cfg)
+    manifest_path = path / "manifest.json"
+    manifest = json.loads(manifest_path.read_text())
+    rules = manifest["source"]["house_config"]["rules"]
+    body = rules.pop("body")
+    rules |= {
+        "agent_radius_m": body["radius_m"],
+        "body_height_m": body["height_m"],
+        "success_distance_m": body["success_distance_m"],
+    }
+    manifest_path.write_text(json.dumps(manifest))
+    stamp = manifest_path.stat().st_mtime_ns
+    assert generate(cfg) == [path] and manifest_path.stat().st_mtime_ns == stamp
+    rules["agent_radius_m"] = 0.25
+    manifest_path.write_text(json.dumps(manifest))
+    with pytest.raises(ConfigError, match="another house config"):
+        generate(cfg)

@@ -167,38 +167,49 @@ def _evaluation(cfg: BenchPolicyConfig) -> dict:
         ]
         for k, precision, name in runs:
             for hog in [False, True] if cfg.hog else [False]:
-                ctx = mp.get_context("spawn")
-                stop = ctx.Event()
-                hogger = ctx.Process(target=_spin, args=(stop,), daemon=True) if hog else None
-                if hogger is not None:
-                    hogger.start()
-                try:
-                    with tempfile.TemporaryDirectory() as tmp:
-                        e = engines[name]
-                        ecfg = EvaluationConfig(
-                            method=method,
-                            checkpoints=cfg.checkpoints,
-                            segmenter=cfg.segmenter,
-                            per_combination=2,  # spread over the houses
-                            num_episodes=cfg.eval_episodes,
-                            predict_every=k,
-                            precision=precision,
-                            videos=0,
-                            output=tmp,
-                            progress=False,
-                            workers=e["workers"],
-                            threads=e["threads"],
-                        )
-                        for name_, value in e["loop"].items():
-                            setattr(ecfg.loop, name_, value)
-                        t = _evaluate(ecfg, cfg.max_steps)
-                finally:
-                    if hogger is not None:
-                        stop.set()
-                        hogger.join()
+                t = _timed_run(cfg, method, k, precision, engines[name], hog)
                 key = f"{method}_{name}" + (f"_k{k}" if source_class(method).needs_ensemble else "")
                 key += "" if precision == "fp32" else f"_{precision}"
                 res[key + ("_hog" if hog else "")] = t
+    _ratios(res)
+    return res
+
+
+def _timed_run(cfg, method: str, k: int, precision: str, engine: dict, hog: bool) -> dict:
+    """One evaluation's timing (tools/evaluate.py's protocol in a temporary folder), with a
+    process spinning on the other core when ``hog``."""
+    ctx = mp.get_context("spawn")
+    stop = ctx.Event()
+    hogger = ctx.Process(target=_spin, args=(stop,), daemon=True) if hog else None
+    if hogger is not None:
+        hogger.start()
+    try:
+        with tempfile.TemporaryDirectory() as tmp:
+            ecfg = EvaluationConfig(
+                method=method,
+                checkpoints=cfg.checkpoints,
+                segmenter=cfg.segmenter,
+                per_combination=2,  # spread over the houses
+                num_episodes=cfg.eval_episodes,
+                predict_every=k,
+                precision=precision,
+                videos=0,
+                output=tmp,
+                progress=False,
+                workers=engine["workers"],
+                threads=engine["threads"],
+            )
+            for name_, value in engine["loop"].items():
+                setattr(ecfg.loop, name_, value)
+            return _evaluate(ecfg, cfg.max_steps)
+    finally:
+        if hogger is not None:
+            stop.set()
+            hogger.join()
+
+
+def _ratios(res: dict) -> None:
+    """Each run's slowdown under the hog, and each L2M run's speed-up over the per-house loop."""
     for key in [k for k in res if not k.endswith("_hog")]:
         if key + "_hog" in res:
             res[key]["slowdown_with_hog"] = round(
@@ -209,7 +220,6 @@ def _evaluation(cfg: BenchPolicyConfig) -> dict:
         for key, t in res.items():
             if key.startswith("l2m") and not key.endswith("_hog"):
                 t["speedup_vs_per_house"] = round(t["job_steps_per_s"] / base["job_steps_per_s"], 2)
-    return res
 
 
 ConfigStore.instance().store(name="bench_policy_schema", node=BenchPolicyConfig)

@@ -67,6 +67,23 @@ def split_dir(split: str, output: str = "", size: str = "large") -> Path:
     return SCENES_DIR / (split if size == "large" else f"{split}_{size}")
 
 
+OLD_BODY_FIELDS = {"agent_radius_m": "radius_m", "body_height_m": "height_m"}
+
+
+def _current_form(house_config: dict | None) -> dict | None:
+    """A manifest's house config in today's form: bundles written before the body was one
+    record (``rules.body``) name its fields flat in ``rules``; the same values are the same
+    config, so those bundles are kept, not refused."""
+    rules = (house_config or {}).get("rules")
+    if not isinstance(rules, dict) or "body" in rules:
+        return house_config
+    body = {new: rules[old] for old, new in OLD_BODY_FIELDS.items() if old in rules}
+    if "success_distance_m" in rules:
+        body["success_distance_m"] = rules["success_distance_m"]
+    kept = {k: v for k, v in rules.items() if k not in (*OLD_BODY_FIELDS, "success_distance_m")}
+    return {**house_config, "rules": {"body": body, **kept}}
+
+
 def _is_complete(path: Path, house_cfg: HouseConfig) -> bool:
     """Whether ``path`` holds a complete bundle made with ``house_cfg`` (ConfigError if it was
     made with another: mixing two configs in one split folder would go unnoticed)."""
@@ -74,7 +91,7 @@ def _is_complete(path: Path, house_cfg: HouseConfig) -> bool:
         bundle = load_bundle(path)
     except BundleError:
         return False
-    made_with = bundle.manifest.get("source", {}).get("house_config")
+    made_with = _current_form(bundle.manifest.get("source", {}).get("house_config"))
     if made_with != json.loads(json.dumps(asdict(house_cfg))):
         raise ConfigError(
             f"{path} was generated with another house config; choose another output folder or "
