@@ -343,13 +343,7 @@ def import_habitat(
             _instance_object(k, entry, instance, template, category, models, coacd_cfg, shift)
         )
     warn_unknown(scene_path, sorted(set(unknown)), "template")
-    articulated = [e.get("template_name") for e in instance.get("articulated_object_instances", [])]
-    if articulated:
-        warnings.warn(
-            f"{scene_path.name}: {len(articulated)} articulated objects not imported "
-            f"(mjnav places rigid objects only): {', '.join(map(str, articulated))}",
-            stacklevel=2,
-        )
+    _warn_articulated(scene_path, instance)
     return write_imported(
         scene_path,
         MODE,
@@ -363,6 +357,17 @@ def import_habitat(
         floor_shift_m=float(shift[2]),
         mapping=str(mapping_file) if mapping_file else None,
     )
+
+
+def _warn_articulated(scene_path: Path, instance: dict) -> None:
+    """One warning listing the scene's articulated objects, which are not imported."""
+    articulated = [e.get("template_name") for e in instance.get("articulated_object_instances", [])]
+    if articulated:
+        warnings.warn(
+            f"{scene_path.name}: {len(articulated)} articulated objects not imported "
+            f"(mjnav places rigid objects only): {', '.join(map(str, articulated))}",
+            stacklevel=3,
+        )
 
 
 def _stage_room(dataset: Dataset, instance: dict, scene_path: Path):

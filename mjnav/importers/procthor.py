@@ -382,10 +382,6 @@ def import_procthor(
             + "; pass categories=<json {objectType: category}> to name them",
             stacklevel=2,
         )
-    x0 = min(r["rect"][0] for r in rooms) - FENCE_MARGIN_M
-    y0 = min(r["rect"][1] for r in rooms) - FENCE_MARGIN_M
-    x1 = max(r["rect"][2] for r in rooms) + FENCE_MARGIN_M
-    y1 = max(r["rect"][3] for r in rooms) + FENCE_MARGIN_M
     for d in doors:
         d["rooms"] = _door_rooms(rooms, d)
     source = {
@@ -398,11 +394,20 @@ def import_procthor(
         "unmapped_types": unmapped,
         "frames": "mjnav (x, y, z) = THOR (x, z, y); yaw = -THOR rotation.y",
     }
-    bounds = (x0, y0, x1, y1)
+    bounds = _fence_bounds(rooms)
     scene = SceneDescription(
         path.stem, objects, rooms, doors, bounds, source, fence=bounds, floors=floors
     )
     return write_bundle(scene, output, bundle_cfg or BundleConfig(min_navigable_m2=1.0))
+
+
+def _fence_bounds(rooms: list[dict]) -> tuple[float, float, float, float]:
+    """The house's fence: the rooms' bounding rectangle and FENCE_MARGIN_M around it."""
+    x0 = min(r["rect"][0] for r in rooms) - FENCE_MARGIN_M
+    y0 = min(r["rect"][1] for r in rooms) - FENCE_MARGIN_M
+    x1 = max(r["rect"][2] for r in rooms) + FENCE_MARGIN_M
+    y1 = max(r["rect"][3] for r in rooms) + FENCE_MARGIN_M
+    return (x0, y0, x1, y1)
 
 
 def _read_house(path: Path) -> dict:
