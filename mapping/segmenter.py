@@ -332,3 +332,20 @@ def load_segmenter(path: str | Path) -> Segmenter:
         cfg["num_classes"], UNetConfig(**cfg["model"]), cfg.get("input_size", 0)
     )
     return load_model(path, build, "segmenter")
+
+
+def resolution_ceiling(labels: np.ndarray, size: int, num_classes: int) -> dict[str, float]:
+    """Per-class IoU (by name; classes present) of the labels (N, H, W) seen at ``size``²: the
+    majority label of each cell of the coarse grid (area-averaged one-hot), upsampled back
+    (nearest) — what a segmenter whose input and output are ``size``² could reach at best with
+    per-cell labels (its bilinear logits recover a little more at edges)."""
+    cm = np.zeros((num_classes, num_classes), np.int64)
+    for s in range(0, len(labels), 32):
+        y = torch.from_numpy(labels[s : s + 32].astype(np.int64))
+        one_hot = F.one_hot(y, num_classes).permute(0, 3, 1, 2).float()
+        coarse = F.interpolate(one_hot, size=(size, size), mode="area").argmax(1, keepdim=True)
+        back = F.interpolate(coarse.float(), size=y.shape[-2:], mode="nearest")[:, 0].long()
+        cm += confusion(back.numpy(), y.numpy(), num_classes)
+    names = CATEGORIES if num_classes == len(CATEGORIES) else [str(i) for i in range(num_classes)]
+    iou = class_metrics(cm)["per_class"]["iou"]
+    return {names[i]: float(v) for i, v in enumerate(iou) if v is not None}

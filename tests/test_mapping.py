@@ -542,3 +542,17 @@ def test_bf16_inference_keeps_float32_outputs_and_the_shipped_ensembles_predicti
     assert (fast["semantic"] - exact["semantic"]).abs().max() < 0.05
     agree = (fast["semantic"].argmax(1) == exact["semantic"].argmax(1)).float().mean()
     assert agree > 0.98
+
+
+def test_resolution_ceiling_loses_thin_classes_first():
+    """Seen at a coarser size, a one-pixel line of a class vanishes while a large block stays."""
+    from mapping.segmenter import resolution_ceiling
+    from mjnav.categories import CATEGORY_ID, NUM_CATEGORIES
+
+    labels = np.full((2, 64, 64), CATEGORY_ID["structure"], np.int64)
+    labels[:, 8:40, 8:40] = CATEGORY_ID["bed"]
+    labels[:, :, 50] = CATEGORY_ID["chair"]  # a chair leg: one column
+    full = resolution_ceiling(labels, 64, NUM_CATEGORIES)
+    assert full["bed"] == full["chair"] == 1.0
+    coarse = resolution_ceiling(labels, 16, NUM_CATEGORIES)
+    assert coarse["bed"] == 1.0 and coarse["chair"] == 0.0  # the block is 4-cell aligned
