@@ -46,3 +46,32 @@ def test_the_readme_and_the_reference_docs_carry_no_dated_prose():
     readme = (ROOT / "README.md").read_text()
     assert len(readme.splitlines()) <= 150
     assert not re.search(r"\bcommit [0-9a-f]{7}\b|\bat [0-9a-f]{7}\b", readme)
+
+
+def test_every_tool_is_thin_starts_through_run_tool_and_imports_no_other_tool():
+    """Programs hold no library logic (DESIGN.md): each tool starts through mjnav.cli.run_tool
+    (one-line errors), imports no other tool, and is short."""
+    import ast
+
+    tools = sorted((ROOT / "tools").glob("*.py"))
+    names = {p.stem for p in tools}
+    assert len(tools) >= 20
+    for path in tools:
+        tree = ast.parse(path.read_text())
+        imported = {
+            a.name.split(".")[0]
+            for n in ast.walk(tree)
+            if isinstance(n, ast.Import)
+            for a in n.names
+        } | {
+            n.module.split(".")[0]
+            for n in ast.walk(tree)
+            if isinstance(n, ast.ImportFrom) and n.module
+        }
+        assert not imported & (names | {"tools"}), f"{path.name} imports a tool: {imported & names}"
+        assert "run_tool" in path.read_text(), f"{path.name} does not start through run_tool"
+        longest = max(
+            (n.end_lineno - n.lineno + 1 for n in ast.walk(tree) if isinstance(n, ast.FunctionDef)),
+            default=0,
+        )
+        assert longest <= 80, f"{path.name}: a function of {longest} lines"
