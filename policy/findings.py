@@ -350,10 +350,12 @@ def shared_records(names: list[str], rows: dict) -> tuple[dict, int, dict]:
 
 
 def paired_rows(recs: dict, pairs: list[tuple[str, str]]) -> list[str]:
-    """A table of a − b, Success and SPL per stop mode, paired by episode."""
+    """A table of a − b, Success and SPL per stop mode, paired by episode, and in how many of
+    those episodes the two rows took the same number of steps with the same outcome (the same
+    trajectory, as far as the records tell)."""
     out = [
-        "| difference | stop | n | Success (points) | SPL (points) |",
-        "|---|---|---|---|---|",
+        "| difference | stop | n | Success (points) | SPL (points) | same steps and outcome |",
+        "|---|---|---|---|---|---|",
     ]
     for a, b in pairs:
         ma, mb = by_mode(recs[a]), by_mode(recs[b])
@@ -366,7 +368,17 @@ def paired_rows(recs: dict, pairs: list[tuple[str, str]]) -> list[str]:
                 text = describe(d["mean"], d["lo"], d["hi"], d["n"], "paired episodes", 100, 1)
                 word = {"higher": " ↑", "lower": " ↓"}.get(d["verdict"], "")
                 cells.append(text + word)
+            same, n = _same_trajectories(ma[mode], mb[mode])
             out.append(
-                f"| {a} − {b} | {mode.split('=')[1]} | {len(ma[mode])} | {cells[0]} | {cells[1]} |"
+                f"| {a} − {b} | {mode.split('=')[1]} | {len(ma[mode])} | {cells[0]} | {cells[1]} "
+                f"| {same} of {n} |"
             )
     return out
+
+
+def _same_trajectories(a: list[dict], b: list[dict]) -> tuple[int, int]:
+    """Of the episodes both hold, how many ended alike: the same steps, outcome and SPL."""
+    key = lambda r: (r.get("steps"), r.get("failure"), r.get("success"), r.get("spl"))  # noqa: E731
+    kb = {r["episode_id"]: key(r) for r in b}
+    shared = [r for r in a if r["episode_id"] in kb]
+    return sum(key(r) == kb[r["episode_id"]] for r in shared), len(shared)

@@ -111,3 +111,12 @@ def test_map_findings_pair_only_the_same_windows():
     improve = [x for x in findings.map_findings(maps, "base", "best") if "improve the" in x]
     assert all("identical on all n = 4 houses" in x for x in improve), improve
     assert all("σ predicts its errors (AUROC 0.70" in x for x in lines if "beyond the field" in x)
+
+
+def test_paired_rows_count_the_episodes_two_rows_ended_alike():
+    a = [_rec(f"e{i}", False, 1) | {"steps": 100 + i} for i in range(6)]
+    same = [dict(r) for r in a]
+    other = [r | {"steps": r["steps"] + (i % 2)} for i, r in enumerate(a)]
+    rows = findings.paired_rows({"a": a, "b": same, "c": other}, [("a", "b"), ("a", "c")])
+    assert rows[2].endswith("| 6 of 6 |") and "+0.0 [+0.0, +0.0]" in rows[2]
+    assert rows[3].endswith("| 3 of 6 |")

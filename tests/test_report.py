@@ -359,7 +359,8 @@ def test_what_the_prediction_is_worth_pairs_the_rows_on_the_episodes_all_of_them
     text = "\n".join(make_report.worth_section(cfg))
     assert "every row holds (80; each row's own count: front 120, l2m 120, perfect 80" in text
     line = next(x for x in text.splitlines() if x.startswith("| perfect − front | false"))
-    assert "| 40 | +60.0 [" in line and line.endswith("↑ |")  # 90 % vs 30 % of 40 episodes
+    assert "| 40 | +60.0 [" in line and line.endswith("↑ | 16 of 40 |")  # 90 % vs 30 %; both
+    # succeed (i % 10 < 3) or both fail (i % 10 = 9) in 16 of the 40 episodes
     assert any(x.startswith("| oracle − perfect | true") for x in text.splitlines())
     assert "Does σ help goal selection?" in text
     # fewer than two rows with records: no section
