@@ -162,12 +162,21 @@ def _beyond_view_table(rows: dict) -> list[str]:
 
 
 def _load_runs(cfg: ReportConfig, missing: list[str], not_run: list[str]) -> dict:
-    """name → (summary.json, folder, per-episode records); an absent optional row goes to
-    ``not_run``, any other absent row to ``missing``."""
+    """name → (summary.json, folder, per-episode records); a row with records but no summary
+    yet (still running, or stopped to resume) goes to ``not_run`` with its record count, an
+    absent optional row there too, any other absent row to ``missing``."""
     runs = {}
     for name, folder in {**cfg.navigation, **cfg.extra_navigation}.items():
         f = Path(folder)
         if not (f / "summary.json").exists():
+            records = read_results(f / "results.jsonl") if (f / "results.jsonl").exists() else []
+            if records:
+                not_run.append(
+                    f"navigation `{name}`: running or stopped to resume, {len(records):,} "
+                    f"records so far in {folder} (the tables above use them where rows are "
+                    "compared on the records all of them hold)"
+                )
+                continue
             to = not_run if name in cfg.extra_navigation else missing
             to.append(f"navigation `{name}`: {folder}/summary.json")
             continue
@@ -511,7 +520,7 @@ def run(cfg: ReportConfig) -> Path:
     if missing:
         lines += ["", "## Missing inputs", ""] + [f"- {m}" for m in missing]
     if not_run:
-        lines += ["", "## Optional rows not run", ""]
+        lines += ["", "## Rows not finished, and optional rows not run", ""]
         lines += [cfg.extra_note, ""] if cfg.extra_note else []
         lines += [f"- {m}" for m in not_run]
     out = Path(cfg.output)

@@ -154,7 +154,9 @@ def test_report_puts_runs_beside_the_thesis_and_reads_them_from_paired_intervals
     # Wilson: 0 of 4 successes is not "0.0 ± 0.0"
     assert "| mjnav: other | false | 4 | 25.0 [4.6, 69.9] |" in text
     assert "**baseline**" in text  # the thesis row's counterpart is named
-    missing, optional = text.split("## Missing inputs")[1].split("## Optional rows not run")
+    missing, optional = text.split("## Missing inputs")[1].split(
+        "## Rows not finished, and optional rows not run"
+    )
     assert "absent" in missing and "extra" not in missing  # listed, not invented
     assert "EXTRAS=1 runs it." in optional and "`extra`" in optional
 
@@ -365,3 +367,15 @@ def test_what_the_prediction_is_worth_pairs_the_rows_on_the_episodes_all_of_them
     assert "Does σ help goal selection?" in text
     # fewer than two rows with records: no section
     assert make_report.worth_section(replace(cfg, worth_ladder=["front", "missing"])) == []
+
+
+def test_a_row_still_running_is_listed_with_its_records_not_as_missing(tmp_path):
+    folder = tmp_path / "running"
+    folder.mkdir()
+    recs = [_record(f"e{i}", s, 1.0, 1.0) for i in range(5) for s in (False, True)]
+    (folder / "results.jsonl").write_text("".join(json.dumps(r) + "\n" for r in recs))
+    text = make_report.run(
+        make_report.ReportConfig(navigation={"half": str(folder)}, output=str(tmp_path / "r.md"))
+    ).read_text()
+    assert "## Missing inputs" not in text
+    assert "navigation `half`: running or stopped to resume, 10 records so far" in text
