@@ -191,20 +191,7 @@ def import_mjcf(
     check_collision_mode(collision)
     check_output(output, bundle_cfg)
     extra = load_mapping(mapping_file)
-    groups: dict[str, list] = {}
-    for geom in load_mjcf(path, unit_scale, up_axis):
-        groups.setdefault(geom.group, []).append(geom)
-    items, unknown = [], []
-    for group, geoms in groups.items():
-        category = group_category(group, geoms, extra)  # the body's name, then its geoms'
-        if category is None:
-            unknown.append(group)
-        shown = [g for g in geoms if g.visual] or geoms
-        visual = trimesh.util.concatenate([g.mesh for g in shown])
-        visual = clean_mesh(visual, f"{path}: body '{group}'")
-        hulls = collision_hulls(geoms) if collision == "keep" else []
-        items.append((group, category or "other", visual, hulls))
-    warn_unknown(path, unknown, "body")
+    items = _bodies(path, load_mjcf(path, unit_scale, up_axis), extra, collision)
     bottoms = [
         min([v.bounds[0, 2], *(h[:, 2].min() for h in hulls)])
         for _, c, v, hulls in items
@@ -234,6 +221,27 @@ def import_mjcf(
         floor_shift_m=-floor_z,
         mapping=str(mapping_file) if mapping_file else None,
     )
+
+
+def _bodies(path: Path, geoms_of_model: list, extra: dict, collision: str) -> list[tuple]:
+    """(body, category, visual mesh, collision hulls) of each object of the model: its geoms
+    grouped by top-level body, the category from the body's name, then its geoms' (``other``,
+    listed in one warning, where none matches)."""
+    groups: dict[str, list] = {}
+    for geom in geoms_of_model:
+        groups.setdefault(geom.group, []).append(geom)
+    items, unknown = [], []
+    for group, geoms in groups.items():
+        category = group_category(group, geoms, extra)  # the body's name, then its geoms'
+        if category is None:
+            unknown.append(group)
+        shown = [g for g in geoms if g.visual] or geoms
+        visual = trimesh.util.concatenate([g.mesh for g in shown])
+        visual = clean_mesh(visual, f"{path}: body '{group}'")
+        hulls = collision_hulls(geoms) if collision == "keep" else []
+        items.append((group, category or "other", visual, hulls))
+    warn_unknown(path, unknown, "body")
+    return items
 
 
 def _kept_model(visual, hulls, category: str, name: str, floor_z: float):
