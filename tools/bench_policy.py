@@ -96,6 +96,26 @@ def run(cfg: BenchPolicyConfig) -> dict:
     sem_cell = bundle.sem_spec.cell_m
     start = tuple(int(v) for v in np.argwhere(free)[len(np.argwhere(free)) // 2])
     out: dict = {**record_header(), "threads": cfg.threads, "map_cells": list(sem.shape)}
+    out["goal_selection_ms_per_replan"] = _goal_selection(cfg, start, mu, sigma, free, sem_cell)
+    pc = PlannerConfig()
+    far = tuple(int(v) for v in np.argwhere(free)[-1])
+    planner = LocalPlanner(pc)
+
+    def new_goal():
+        goal = reachable_goal(free, start, far, pc)
+        planner.set_goal(free, goal)
+
+    out["planner_ms_per_goal"] = round(1e3 * _time(new_goal, cfg.repeats), 3)
+    out["planner_ms_per_step"] = round(
+        1e3 * _time(lambda: planner.act(start, 0.0, False), cfg.repeats * 10), 4
+    )
+    if cfg.eval_episodes:
+        out["evaluation"] = _evaluation(cfg)
+    return out
+
+
+def _goal_selection(cfg, start, mu, sigma, free, sem_cell) -> dict[str, dict[str, float]]:
+    """Goal selection's ms per re-plan on the house's map, for N = 2, 3 targets and k = 1, 3, 5."""
     # goal selection on the house's map: the thesis's euclidean legs (mjnav's earlier code,
     # reproduced exactly) beside geodesic legs on the planning map the L2M agent has (free space
     # shrunk by the agent's radius, passable computed per re-plan as the agent does)
@@ -117,22 +137,7 @@ def run(cfg: BenchPolicyConfig) -> dict:
                 return select_path(start, mu, sigma, t, g, travel)
 
             goal_select["geodesic"][f"N{n}_k{k}"] = round(1e3 * _time(geodesic, cfg.repeats), 3)
-    out["goal_selection_ms_per_replan"] = goal_select
-    pc = PlannerConfig()
-    far = tuple(int(v) for v in np.argwhere(free)[-1])
-    planner = LocalPlanner(pc)
-
-    def new_goal():
-        goal = reachable_goal(free, start, far, pc)
-        planner.set_goal(free, goal)
-
-    out["planner_ms_per_goal"] = round(1e3 * _time(new_goal, cfg.repeats), 3)
-    out["planner_ms_per_step"] = round(
-        1e3 * _time(lambda: planner.act(start, 0.0, False), cfg.repeats * 10), 4
-    )
-    if cfg.eval_episodes:
-        out["evaluation"] = _evaluation(cfg)
-    return out
+    return goal_select
 
 
 def _spin(stop) -> None:  # the CPU hog: one core busy until told to stop
