@@ -458,22 +458,31 @@ def worth_section(cfg: ReportConfig) -> list[str]:
 
 
 def _ablation_rows(cfg: ReportConfig, rows: dict) -> list[str]:
-    """The uncertainty ablation's paired table: the UCB row against each other scoring."""
+    """The uncertainty ablation's paired table: the UCB row against each other scoring, each
+    pair on the records both of its rows hold (a row still running does not shrink the
+    others' comparisons)."""
     abl = [n for n in cfg.uncertainty_ablation if n in rows]
-    arecs, an, aown = shared_records(abl, rows)
-    if len(arecs) < 2:
+    if len(abl) < 2:
         return []
-    first = next(n for n in abl if n in arecs)
-    out = [
+    first, table, counts = abl[0], [], {}
+    for other in abl[1:]:
+        recs, n_keys, own = shared_records([first, other], rows)
+        if len(recs) < 2:
+            continue
+        counts |= own
+        table += paired_rows(recs, [(first, other)])[(2 if table else 0) :]
+    if not table:
+        return []
+    return [
         "",
         "**Does σ help goal selection?** The same ensemble scoring goals by the upper confidence "
-        "bound μ + α1σ (α1 = 0.1), by the mean alone (α1 = 0) and by σ alone, on the "
-        f"{an:,} records all of them hold ("
-        + ", ".join(f"{n} {k:,}" for n, k in aown.items())
+        "bound μ + α1σ (α1 = 0.1), by the mean alone (α1 = 0) and by σ alone, each against the "
+        "first on the records both hold (each row's own count: "
+        + ", ".join(f"{n} {k:,}" for n, k in counts.items())
         + "):",
         "",
+        *table,
     ]
-    return out + paired_rows(arecs, [(first, n) for n in abl if n in arecs and n != first])
 
 
 def check_row_names(cfg: ReportConfig) -> None:

@@ -365,6 +365,14 @@ def test_what_the_prediction_is_worth_pairs_the_rows_on_the_episodes_all_of_them
     # succeed (i % 10 < 3) or both fail (i % 10 = 9) in 16 of the 40 episodes
     assert any(x.startswith("| oracle − perfect | true") for x in text.splitlines())
     assert "Does σ help goal selection?" in text
+    # each ablation pair on the records both of its rows hold: a shorter row does not shrink
+    # the other pair's comparison
+    abl = "\n".join(
+        make_report.worth_section(replace(cfg, uncertainty_ablation=["l2m", "front", "perfect"]))
+    )
+    lines = abl.split("Does σ help goal selection?")[1].splitlines()
+    assert any(x.startswith("| l2m − front | false | 60 |") for x in lines)
+    assert any(x.startswith("| l2m − perfect | false | 40 |") for x in lines)
     # fewer than two rows with records: no section
     assert make_report.worth_section(replace(cfg, worth_ladder=["front", "missing"])) == []
 
