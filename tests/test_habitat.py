@@ -20,6 +20,9 @@ from mjnav.importers.habitat import HABITAT_TO_MJNAV, Dataset, quaternion_matrix
 from mjnav.scene.grids import main_component
 from mjnav.scene.loader import load_bundle
 
+# a clean dataset converts without warnings (no glTF axis or open-stage noise)
+pytestmark = pytest.mark.filterwarnings("error::UserWarning")
+
 ROOT = Path(__file__).resolve().parents[1]
 HAB = ROOT / "tests" / "data" / "habitat_dataset_0"
 DATASET = HAB / "test_dataset_0.scene_dataset_config.json"

@@ -140,10 +140,14 @@ def checked_category(name: str) -> str:
 def recentre(mesh: trimesh.Trimesh) -> np.ndarray:
     """Move ``mesh`` in place so its footprint centre is at x = y = 0 and its bottom at z = 0;
     returns (3,) where that point was, m."""
-    lo, hi = mesh.bounds
-    anchor = np.array([(lo[0] + hi[0]) / 2, (lo[1] + hi[1]) / 2, lo[2]])
+    anchor = footprint_anchor(*mesh.bounds)
     mesh.apply_translation(-anchor)
     return anchor
+
+
+def footprint_anchor(lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """(3,) the footprint centre at the bottom of the box ``lo`` – ``hi``: an object's origin."""
+    return np.array([(lo[0] + hi[0]) / 2, (lo[1] + hi[1]) / 2, lo[2]])
 
 
 def _convex_part(mesh: trimesh.Trimesh) -> Part | None:
@@ -366,8 +370,7 @@ def rotated_model(model: FurnitureModel, rotation: np.ndarray) -> tuple[Furnitur
     rot = np.asarray(rotation, float)
     parts = [rotated_part(p, rot) for p in model.parts]
     pts = np.concatenate([p.points() for p in parts])
-    lo, hi = pts.min(0), pts.max(0)
-    anchor = np.array([(lo[0] + hi[0]) / 2, (lo[1] + hi[1]) / 2, lo[2]])
+    anchor = footprint_anchor(pts.min(0), pts.max(0))
     parts = [
         replace(p, pos=p.pos - anchor, vertices=None if p.vertices is None else p.vertices - anchor)
         for p in parts

@@ -259,14 +259,13 @@ def find_dataset(scene_path: Path) -> Path:
     )
 
 
-def _placed_mesh(template: Template, scale: np.ndarray) -> trimesh.Trimesh:
-    """The template's render asset turned by its frame and scaled, in Habitat's axes."""
+def _placed_mesh(template: Template, scale: np.ndarray, stage: bool = False) -> trimesh.Trimesh:
+    """The template's render asset turned by its frame and scaled, in Habitat's axes (a stage's
+    open surface is not warned about: no CoACD runs on it)."""
     path = template.asset()
     if not path.is_file():
         raise MeshImportError(f"template '{template.handle}': render asset {path} does not exist")
-    with warnings.catch_warnings():  # the file's own axes on purpose: Habitat's frame is
-        warnings.filterwarnings("ignore", message=".*Y-up by specification")  # applied here
-        mesh = load_mesh(path, 1.0, "z")
+    mesh = load_mesh(path, 1.0, "z", frame_given=True, warn_open=not stage)  # turned here
     mesh.apply_transform(_affine(np.diag(scale) @ template.frame()))
     return mesh
 
@@ -377,7 +376,7 @@ def _stage_room(dataset: Dataset, instance: dict, scene_path: Path):
     if not stage_entry.get("template_name"):
         raise ConfigError(f"{scene_path}: no stage_instance.template_name (the room to import)")
     stage = dataset.template("stage", stage_entry["template_name"])
-    room_mesh = _placed_mesh(stage, stage.scale() * _instance_scale(stage_entry))
+    room_mesh = _placed_mesh(stage, stage.scale() * _instance_scale(stage_entry), stage=True)
     room_mesh.apply_transform(_affine(HABITAT_TO_MJNAV))
     room, rect = room_structure(room_mesh, stage.handle)
     return stage, room, rect

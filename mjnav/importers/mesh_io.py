@@ -58,8 +58,10 @@ def up_axis_matrix(up_axis: str) -> np.ndarray:
     return Y_UP_TO_Z_UP.copy() if up_axis == "y" else np.eye(4)
 
 
-def read_scene(path: str | Path, up_axis: str = "z") -> trimesh.Scene:
-    """The file as a trimesh scene; raises MeshImportError for a missing or unreadable file."""
+def read_scene(path: str | Path, up_axis: str = "z", *, frame_given: bool = False) -> trimesh.Scene:
+    """The file as a trimesh scene; raises MeshImportError for a missing or unreadable file.
+    ``frame_given``: the caller turns the file's axes itself from a frame its format names
+    (Habitat's ``up`` / ``front``), so a glTF read with ``up_axis="z"`` is not warned about."""
     path = Path(path)
     if not path.is_file():
         raise MeshImportError(
@@ -72,7 +74,7 @@ def read_scene(path: str | Path, up_axis: str = "z") -> trimesh.Scene:
             f"{', '.join(SUPPORTED_SUFFIXES)}"
             + (" (an MJCF model: mode=mjcf or mode=auto)" if path.suffix.lower() == ".xml" else "")
         )
-    if path.suffix.lower() in GLTF_SUFFIXES and up_axis == "z":
+    if path.suffix.lower() in GLTF_SUFFIXES and up_axis == "z" and not frame_given:
         warnings.warn(
             f"{path.name}: glTF files are Y-up by specification, but up_axis='z' was given; "
             "pass up_axis=y unless the file was exported Z-up",
@@ -321,11 +323,14 @@ def check_unit_scale(unit_scale: float) -> None:
         )
 
 
-def load_nodes(path: str | Path, unit_scale: float = 1.0, up_axis: str = "z") -> list[MeshNode]:
-    """The file's mesh nodes in MuJoCo's frame (Z-up, metres); faces not yet checked."""
+def load_nodes(
+    path: str | Path, unit_scale: float = 1.0, up_axis: str = "z", *, frame_given: bool = False
+) -> list[MeshNode]:
+    """The file's mesh nodes in MuJoCo's frame (Z-up, metres); faces not yet checked
+    (``frame_given``: see :func:`read_scene`)."""
     up_axis_matrix(up_axis)  # validates up_axis before the file is read
     check_unit_scale(unit_scale)
-    scene = read_scene(path, up_axis)
+    scene = read_scene(path, up_axis, frame_given=frame_given)
     nodes = scene_nodes(scene)
     for node in nodes:
         to_mujoco_frame(node.mesh, unit_scale, up_axis)
@@ -333,7 +338,12 @@ def load_nodes(path: str | Path, unit_scale: float = 1.0, up_axis: str = "z") ->
 
 
 def load_mesh(
-    path: str | Path, unit_scale: float = 1.0, up_axis: str = "z", *, warn_open: bool = True
+    path: str | Path,
+    unit_scale: float = 1.0,
+    up_axis: str = "z",
+    *,
+    warn_open: bool = True,
+    frame_given: bool = False,
 ) -> trimesh.Trimesh:
     """One mesh from an OBJ, GLB/glTF, STL or PLY file, in MuJoCo's frame (Z-up, metres).
 
@@ -342,7 +352,7 @@ def load_mesh(
     warns about zero-area faces (removed), an implausible size and an open (non-watertight)
     surface (allowed: CoACD pre-processes it; ``warn_open=False`` where no CoACD runs).
     """
-    nodes = load_nodes(path, unit_scale, up_axis)
+    nodes = load_nodes(path, unit_scale, up_axis, frame_given=frame_given)
     if not nodes:
         raise MeshImportError(f"{path} contains no triangle mesh; export the mesh with its faces")
     mesh = trimesh.util.concatenate([n.mesh for n in nodes]) if len(nodes) > 1 else nodes[0].mesh
