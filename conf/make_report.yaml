@@ -61,6 +61,8 @@ uncertainty_ablation:
   - "L2M baseline on L2M's inputs, learned seg."
   - "L2M baseline on L2M's inputs, mean alone (α1 = 0)"
   - "L2M baseline on L2M's inputs, σ alone"
+# the segmenters' per-class IoU on the same val frames (tools/eval_segmenter.py; reproduce.sh's maps stage)
+segmenter_eval: ${runs}/segmenter_eval/eval.json
 extra_note: "Extra rows, not in the default run: `EXTRAS=1 tools/reproduce.sh` (or ROWS=…) makes them."
 command: "tools/reproduce.sh (weights/README.md has the commands that made the shipped weights)"
 

@@ -45,6 +45,10 @@ class SegmenterConfig:
     augment: bool = True  # horizontal flips, brightness / contrast / colour-gain jitter
     class_weights: str = "sqrt_inverse"  # sqrt_inverse (of the training pixel share) | none
     max_minutes: float = 0.0  # stop (checkpointed, resumable) after this long; 0: no limit
+    # a segmenter checkpoint (e.g. weights/segmenter_paths.pt) to start from, of this model
+    # config and input size; the schedule (warm-up, cosine) starts again. A run resumed from
+    # its last.pt ignores it.
+    init: str = ""
     num_threads: int = 0
     seed: int = 0
     num_classes: int = 27
@@ -251,6 +255,8 @@ def train(cfg: SegmenterConfig) -> dict:
     out = Path(cfg.output)
     out.mkdir(parents=True, exist_ok=True)
     history, start, step = _resume(out / "last.pt", cfg, model, opt, device)
+    if cfg.init and not history:
+        model.load_state_dict(_initial_weights(cfg))
     per_epoch = -(-len(rgb) // cfg.batch_size)
     total = per_epoch * cfg.epochs
     g = torch.Generator().manual_seed(cfg.seed)
@@ -272,6 +278,28 @@ def train(cfg: SegmenterConfig) -> dict:
         if cfg.max_minutes and (time.monotonic() - t0) / 60 >= cfg.max_minutes:
             break
     return max(history, key=lambda h: h["mean_iou"])
+
+
+def _initial_weights(cfg: SegmenterConfig) -> dict:
+    """The float32 weights of ``cfg.init``, refused (naming the file and the fix) when its
+    model config, input size or class count differs from this run's."""
+    init = load_segmenter(cfg.init)
+    stored = init.stored_config
+    theirs = {
+        "model": asdict(UNetConfig(**stored["model"])),
+        "input_size": stored.get("input_size", 0),
+    } | {"num_classes": stored["num_classes"]}
+    ours = {
+        "model": asdict(cfg.model),
+        "input_size": cfg.input_size,
+        "num_classes": cfg.num_classes,
+    }
+    if theirs != ours:
+        raise ValueError(
+            f"init={cfg.init} holds a segmenter of {theirs}, this run {ours}; set model.*, "
+            "input_size and num_classes to match, or drop init"
+        )
+    return {k: v.float() if v.is_floating_point() else v for k, v in init.state_dict().items()}
 
 
 def _resume(last_path: Path, cfg: SegmenterConfig, model, opt, device) -> tuple[list, int, int]:

@@ -20,6 +20,7 @@ from mjnav.cli import git_commit
 from mjnav.files import portable, write_atomic
 from mjnav.scene.bundle import content_hash
 from mjnav.scene.generate import split_dir
+from mjnav.stats import describe
 from mjnav.task.metrics import METRICS
 from mjnav.task.report import combination_plots, fmt, read_results
 from mjnav.task.tracker import wrong_stop_distance
@@ -65,6 +66,8 @@ class ReportConfig:
     worth_ladder: list = field(default_factory=list)
     # the uncertainty ablation: the UCB row first, then the rows that score goals otherwise
     uncertainty_ablation: list = field(default_factory=list)
+    # tools/eval_segmenter.py's output: the segmenters' per-class IoU on the same val frames
+    segmenter_eval: str = ""
     output: str = "docs/results.md"
     # figures 4.5 / 4.6 of the main navigation row are drawn into <figures>/navigation/; the
     # sweeps' figures 4.2-4.4 (tools/plot_sweep.py) are linked from here when present; empty:
@@ -457,6 +460,56 @@ def worth_section(cfg: ReportConfig) -> list[str]:
     return [*out, ""]
 
 
+def segmenter_section(cfg: ReportConfig, missing: list[str]) -> list[str]:
+    """The segmenters' IoU per class (the five target classes, then L2M's other classes, then
+    the means), each with its interval over houses, and each minus the baseline, paired."""
+    if not cfg.segmenter_eval:
+        return []
+    path = Path(cfg.segmenter_eval)
+    if not path.is_file():
+        missing.append(f"segmenter evaluation {portable(str(path))} (tools/eval_segmenter.py)")
+        return []
+    ev = json.loads(path.read_text())
+    names, base = list(ev["segmenters"]), ev["baseline"]
+    rows = list(
+        dict.fromkeys([*ev["summaries"]["target_classes"], *ev["summaries"]["l2m_classes"]])
+    )
+    rows += [f"mean_iou_{k}" for k in ev["summaries"]]
+    others = [n for n in names if n != base]
+    out = [
+        "## Segmentation",
+        "",
+        f"The segmenters' IoU on the same {ev['frames']:,} val frames ({ev['windows']} whole windows "
+        f"of `{ev['data']}`, {ev['houses']} houses; `tools/eval_segmenter.py`), run as online "
+        "(BatchNorm folded), against the simulator's labels: the confusion pooled over all frames, "
+        "95 % cluster-bootstrap intervals over houses, differences paired on the same houses "
+        "(↑ / ↓: the interval excludes 0). Target classes first, then L2M's other classes; a "
+        "class absent from the frames has no row.",
+        "",
+        "| class | "
+        + " | ".join(f"{n} IoU %" for n in names)
+        + "".join(f" | {n} − {base} (points)" for n in others)
+        + " |",
+        "|---|" + "---|" * (len(names) + len(others)),
+    ]
+    for r in rows:
+        if r not in ev["segmenters"][base]["iou"]:
+            continue
+        cells = [
+            _interval_cell(ev["segmenters"][n]["iou"].get(r, [float("nan")] * 3)) for n in names
+        ]
+        for n in others:
+            d = ev["minus_baseline"][n].get(r)
+            text = describe(d["mean"], d["lo"], d["hi"], d["n"], "houses", 100, 1) if d else "—"
+            cells.append(
+                text + ({"higher": " ↑", "lower": " ↓"}.get(d["verdict"], "") if d else "")
+            )
+        label = r.replace("mean_iou_", "mean, ").replace("_", " ")
+        out.append(f"| {label} | " + " | ".join(cells) + " |")
+    out += ["", "Weights: " + ", ".join(f"{n} `{ev['segmenters'][n]['path']}`" for n in names), ""]
+    return out
+
+
 def _ablation_rows(cfg: ReportConfig, rows: dict) -> list[str]:
     """The uncertainty ablation's paired table: the UCB row against each other scoring, each
     pair on the records both of its rows hold (a row still running does not shrink the
@@ -522,7 +575,8 @@ def run(cfg: ReportConfig) -> Path:
     ]
     if cfg.command:
         lines += [f"Made with: {cfg.command}", ""]
-    lines += _maps_section(maps) + _nav_section(runs, counterpart) + worth_section(cfg)
+    lines += _maps_section(maps) + segmenter_section(cfg, missing)
+    lines += _nav_section(runs, counterpart) + worth_section(cfg)
     lines += _reading(cfg, maps, runs)
     lines += _figures_section(cfg, runs, counterpart)
     lines += ["## Provenance", "", *_provenance(runs), *_mapper_provenance(maps, cfg)]

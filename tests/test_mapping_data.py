@@ -584,6 +584,83 @@ def test_learned_segmenter_trains_and_feeds_the_projection(bundle, tmp_path):
     item = MapWindows(path, segmenter=seg)[0]
     assert item["semantic"].shape == (3, 27, 32, 32)
 
+    # init= starts a new run from those weights: at lr 0 its parameters stay exactly theirs
+    fine = SegmenterConfig(
+        data=str(path),
+        epochs=1,
+        batch_size=4,
+        model=UNetConfig(width=4),
+        output=str(tmp_path / "fine"),
+        val_fraction=0.2,
+        progress=False,
+        lr=0.0,
+        schedule="constant",
+        init=str(tmp_path / "seg" / "segmenter.pt"),
+    )
+    train_segmenter(fine)
+    tuned = load_segmenter(tmp_path / "fine" / "segmenter.pt")
+    for (name, a), (_, b) in zip(tuned.named_parameters(), seg.named_parameters(), strict=True):
+        assert torch.equal(a, b), name
+    assert tuned.stored_config["init"] == fine.init
+    with pytest.raises(ValueError, match="set model.*, input_size and num_classes to match"):
+        train_segmenter(replace(fine, model=UNetConfig(width=8), output=str(tmp_path / "bad")))
+
+    # tools/eval_segmenter: one segmenter twice scores alike, as the training's own metric does
+    from mapping.segmenter import evaluate
+    from mapping.segmenter_eval import SegEvalConfig, frames
+    from mapping.segmenter_eval import run as eval_segmenters
+
+    out = eval_segmenters(
+        SegEvalConfig(
+            segmenters={
+                "a": str(tmp_path / "seg" / "segmenter.pt"),
+                "b": str(tmp_path / "fine" / "segmenter.pt"),
+            },
+            data=str(path),
+            max_windows=0,
+            output=str(tmp_path / "eval" / "eval.json"),
+        )
+    )
+    assert out["frames"] == 9 and out["houses"] == 1
+    rgb, sem, _, _ = frames(path, 0, 0)
+    direct = evaluate(seg, rgb, sem, 27)["per_class_iou"]
+    got = out["segmenters"]["a"]["iou"]
+    assert set(direct) == {k for k in got if not k.startswith("mean_iou")}
+    for name, value in direct.items():
+        assert got[name][0] == pytest.approx(value, abs=0.02), name  # (BatchNorm folded online)
+    assert all(d["mean"] == 0 for d in out["minus_baseline"]["b"].values())
+    assert json.loads((tmp_path / "eval" / "eval.json").read_text())["baseline"] == "a"
+    with np.load(tmp_path / "eval" / "eval_confusion.npz") as z:
+        assert (
+            z["cm_a"].shape == (1, 27, 27) and z["cm_a"].sum() == rgb.shape[0] * rgb[0, ..., 0].size
+        )
+
+
+def test_segmenter_comparison_is_paired_over_houses():
+    """Per-class IoU from per-house confusions, its interval and the paired difference."""
+    from mapping.segmenter_eval import _paired, _statistics
+
+    c = 27
+    good, half = np.zeros((4, c, c), np.int64), np.zeros((4, c, c), np.int64)
+    chair, table = 1, 3  # (class ids; checked below)
+    from mjnav.categories import CATEGORY_ID
+
+    assert CATEGORY_ID["chair"] == chair and CATEGORY_ID["table"] == table
+    for h in range(4):
+        good[h, chair, chair] = good[h, table, table] = 100 + 10 * h
+        half[h, chair, chair] = half[h, chair, table] = 50 + 5 * h  # half its chairs as tables
+        half[h, table, table] = 100 + 10 * h
+    whole = np.arange(4)[None]
+    s_good, s_half = _statistics(good), _statistics(half)
+    assert s_good["chair"](whole)[0] == 1.0
+    assert s_half["chair"](whole)[0] == pytest.approx(0.5)  # TP 50 / (truth 100 + pred 50 − 50)
+    assert s_half["table"](whole)[0] == pytest.approx(100 / 150)
+    assert s_half["mean_iou_target_classes"](whole)[0] == pytest.approx((0.5 + 100 / 150) / 2)
+    d = _paired(good, half)
+    assert d["chair"]["mean"] == pytest.approx(0.5) and d["chair"]["lo"] > 0
+    assert d["chair"]["verdict"] == "higher"
+    assert "sofa" not in d  # absent from the truth: no IoU, no difference
+
 
 def test_segmentation_option_is_checked(tmp_path):
     from mapping.train import segmenter_for

@@ -387,3 +387,50 @@ def test_a_row_still_running_is_listed_with_its_records_not_as_missing(tmp_path)
     ).read_text()
     assert "## Missing inputs" not in text
     assert "navigation `half`: running or stopped to resume, 10 records so far" in text
+
+
+def test_segmenter_section_reads_the_paired_evaluation(tmp_path):
+    """tools/eval_segmenter's record (two real segmenters, one file of frames) becomes the
+    report's per-class table: each segmenter's IoU and the difference from the baseline."""
+    import h5py
+    import torch
+
+    from mapping.checkpoint import save_checkpoint
+    from mapping.models import UNetConfig
+    from mapping.segmenter import Segmenter
+    from mapping.segmenter_eval import SegEvalConfig
+    from mapping.segmenter_eval import run as eval_segmenters
+
+    rng = np.random.default_rng(0)
+    sem = rng.choice([1, 3, 17], size=(6, 2, 16, 16)).astype(np.uint8)  # chair, table, free-space
+    rgb = np.stack([sem * 80 % 255] * 3, -1).astype(np.uint8)
+    with h5py.File(tmp_path / "frames.h5", "w") as f:  # no attributes: each window its own unit
+        f["rgb"], f["semantic"], f["depth"] = rgb, sem, np.zeros(sem.shape, np.float16)
+    paths = {}
+    for name, seed in (("first", 0), ("second", 1)):
+        torch.manual_seed(seed)
+        model = Segmenter(27, UNetConfig(width=4))
+        cfg = {"num_classes": 27, "model": {"width": 4}, "input_size": 0}
+        paths[name] = str(
+            save_checkpoint({"config": cfg, "model": model.state_dict()}, tmp_path / f"{name}.pt")
+        )
+    out = tmp_path / "seg" / "eval.json"
+    ev = eval_segmenters(
+        SegEvalConfig(segmenters=paths, data=str(tmp_path / "frames.h5"), output=str(out))
+    )
+    assert ev["houses"] == 6 and ev["frames"] == 12
+    missing: list[str] = []
+    lines = make_report.segmenter_section(
+        make_report.ReportConfig(segmenter_eval=str(out)), missing
+    )
+    text = "\n".join(lines)
+    assert not missing and "## Segmentation" in text and "second − first (points)" in text
+    chair = next(line for line in lines if line.startswith("| chair |"))
+    iou = ev["segmenters"]["second"]["iou"]["chair"]
+    assert f"{100 * iou[0]:.1f} [{100 * iou[1]:.1f}, {100 * iou[2]:.1f}]" in chair
+    assert not any(line.startswith("| sofa |") for line in lines)  # absent from the frames
+    assert any(line.startswith("| mean, target classes |") for line in lines)
+    gone = make_report.segmenter_section(
+        make_report.ReportConfig(segmenter_eval=str(tmp_path / "none.json")), missing
+    )
+    assert gone == [] and "tools/eval_segmenter.py" in missing[0]
