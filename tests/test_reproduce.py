@@ -141,18 +141,28 @@ def test_a_rerun_keeps_map_evaluations_newer_than_their_inputs(tmp_path):
     for _ in range(2):  # the second run keeps both evaluations
         proc = _script(**env)
         assert proc.returncode == 0, proc.stderr
-    # seven ensembles, and three with L2M's inputs (the history file)
-    assert len(calls()) == 10 and all("eval_mapper.py" in c for c in calls())
+    # seven ensembles, three with L2M's inputs (the history file), and the segmenters
+    maps = [c for c in calls() if "eval_mapper.py" in c]
+    assert len(calls()) == 11 and len(maps) == 10
     assert sum("val_paths_history.h5" in c for c in calls()) == 3
-    assert (out / "times.tsv").read_text().count("\t") == 10  # each command's wall time
+    assert sum("eval_segmenter.py" in c for c in calls()) == 1
+    assert (out / "times.tsv").read_text().count("\t") == 11  # each command's wall time
     # a retrained member is newer than its evaluation: that one runs again
     os.utime(out / "weights/l2m_best_paths/member0.pt", (2e9, 2e9))
     assert _script(**env).returncode == 0
-    assert len(calls()) == 11 and "l2m_best_paths" in calls()[-1]
+    assert len(calls()) == 12 and "l2m_best_paths" in calls()[-1]
     # the segmenter's labels instead of the simulator's: every evaluation is made again
     assert _script(**env, MAP_SEGMENTATION="learned").returncode == 0
-    # (the history evaluations use the simulator's labels whatever MAP_SEGMENTATION says: kept)
-    assert len(calls()) == 18 and all("segmentation=learned" in c for c in calls()[11:])
+    # (the history evaluations use the simulator's labels whatever MAP_SEGMENTATION says, and
+    # the segmenters' evaluation does not depend on it: kept)
+    assert len(calls()) == 19 and all("segmentation=learned" in c for c in calls()[12:])
+    # a retrained segmenter is newer than the segmenters' evaluation: it runs again
+    (out / "weights/segmenter_paths_more.pt").write_bytes(b"")
+    os.utime(out / "weights/segmenter_paths_more.pt", (2e9, 2e9))
+    assert _script(**env, MAP_SEGMENTATION="learned").returncode == 0
+    new = calls()[19:]  # (and l2m_best_paths again: its member's time stays in the future)
+    assert len(new) == 2 and sum("eval_segmenter.py" in c for c in new) == 1
+    assert sum("l2m_best_paths" in c for c in new) == 1
 
 
 def test_a_long_runs_records_are_committed_and_its_bulk_is_not():

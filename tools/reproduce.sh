@@ -103,6 +103,7 @@ ENSEMBLES=("baseline|$BASELINE" "best|$BEST" "baseline_30k|$B30K" "baseline_30k_
 # … and those the maps stage also evaluates with L2M's inputs ($VALH, the simulator's labels)
 HISTORY_ENSEMBLES=("baseline_30k_more|$B30KM" "best_30k_more|$BEST30KM" "baseline_history|$BHIST")
 SEGMENTER=$W/segmenter_paths.pt
+SEGMENTER_MORE=$W/segmenter_paths_more.pt  # the same segmenter, 5 more epochs (lr annealed to 0)
 
 if has data; then
   run "$PY" tools/collect_map_data.py split=val num_houses=10 windows_per_house=300 rgb=true seed=1 progress=false output="$VAL"
@@ -122,6 +123,8 @@ if has train; then
   [ "$TRAIN" = 1 ] || { echo "STAGES=train needs TRAIN=1 (it writes \$OUT/weights)" >&2; exit 2; }
   run "$PY" tools/train_segmenter.py data="$DATA/train_paths.h5" val_data="$VAL" val_frames=3000 model.width=16 input_size=64 epochs=2 num_threads=1 progress=false output="$OUT/segmenter_paths"
   run "$PY" tools/export_weights.py source="$OUT/segmenter_paths/segmenter.pt" output="$SEGMENTER"
+  run "$PY" tools/train_segmenter.py data="$DATA/train_paths.h5" val_data="$VAL" val_frames=3000 model.width=16 input_size=64 init="$SEGMENTER" epochs=5 lr=4e-4 warmup_steps=50 num_threads=1 progress=false output="$OUT/segmenter_paths_more"
+  run "$PY" tools/export_weights.py source="$OUT/segmenter_paths_more/segmenter.pt" output="$SEGMENTER_MORE"
   # train_ensemble NAME WEIGHTS ARGS...: the input cache, then two processes of two members
   # each (one per core), the evaluation on the val windows, the export to WEIGHTS
   train_ensemble() {
@@ -199,6 +202,13 @@ if has maps; then
     fi
     run "$PY" tools/eval_mapper.py checkpoints="$ck" data="$VAL" segmentation=$MAP_SEGMENTATION segmenter="$SEGMENTER" output="$ev"
   done
+  # the segmenters' per-class IoU on the same val frames, paired (the report's Segmentation)
+  ev=$OUT/segmenter_eval/eval.json
+  if fresh "$ev" "$SEGMENTER" "$SEGMENTER_MORE" "$VAL"; then
+    log "kept $ev (newer than its inputs)"
+  else
+    run "$PY" tools/eval_segmenter.py data="$VAL" "+segmenters={segmenter_paths_more: $SEGMENTER_MORE}" segmenters.segmenter_paths="$SEGMENTER" output="$ev"
+  fi
   for ensemble in "${HISTORY_ENSEMBLES[@]}"; do  # (no RGB stored: always the simulator's labels)
     name=${ensemble%%|*} ck=${ensemble#*|}
     ev=$OUT/mapper_eval/l2m_$name/eval_history.json
