@@ -50,6 +50,9 @@ extra_navigation:
   L2M baseline on 30k windows + observed skip (ablation), learned seg.: ${runs}/eval/l2m_baseline_30k_skip
   focal + λ + LSTM on 30k windows, learned seg.: ${runs}/eval/l2m_best_30k
   "L2M baseline on L2M's inputs, σ alone": ${runs}/eval/l2m_baseline_history_sigma
+  # the fine-tuned segmenter (weights/segmenter_paths_more.pt) with its own stop calibration
+  "L2M baseline on L2M's inputs, fine-tuned seg.": ${runs}/eval/l2m_baseline_history_segmore
+  "frontier exploration, fine-tuned seg.": ${runs}/eval/frontier_segmore
 # what the prediction is worth: no prediction → the best learned → a perfect predictor → the true map
 worth_ladder:
   - frontier exploration (no prediction)

@@ -70,7 +70,8 @@ def test_table_4_3_rows_run_on_the_same_episodes():
     ]
     # L2M baseline, best, simulator labels, thesis policy, frontier, oracle, the best mapper
     # under L2M's inputs, perfect prediction, its α1 = 0 ablation; with EXTRAS=1 also the
-    # baseline on 30k, its observed-skip ablation, best on 30k and goals by σ alone
+    # baseline on 30k, its observed-skip ablation, best on 30k, goals by σ alone, and the best
+    # mapper and frontier exploration with the fine-tuned segmenter
     assert [c[-1].rsplit("/", 1)[-1] for c in runs] == [
         "l2m_baseline",
         "l2m_best",
@@ -91,12 +92,17 @@ def test_table_4_3_rows_run_on_the_same_episodes():
         for c in _dry(EPISODES="3", EXTRAS="1")
         if c[1] == "tools/evaluate.py" and "report_only=true" not in c
     ]
-    assert len(runs) == 13 and runs[-1][-1].endswith("/eval/l2m_baseline_history_sigma")
-    assert "agent.goals.objective=sigma" in runs[-1]
+    assert len(runs) == 15 and runs[-3][-1].endswith("/eval/l2m_baseline_history_sigma")
+    assert "agent.goals.objective=sigma" in runs[-3]
+    assert [c[-1].rsplit("/", 1)[-1] for c in runs[-2:]] == [
+        "l2m_baseline_history_segmore",
+        "frontier_segmore",
+    ]
+    assert all("segmenter=weights/segmenter_paths_more.pt" in c for c in runs[-2:])
     keys = ("per_combination", "num_episodes", "episodes", "generate.seed")
     selection = [[a for a in c if a.split("=")[0] in keys] for c in runs]
     assert all(sel == ["per_combination=3", "num_episodes=0"] for sel in selection)
-    assert len({c[-1] for c in runs}) == 13  # each row its own folder
+    assert len({c[-1] for c in runs}) == 15  # each row its own folder
     named = _dry(EPISODES="3", STAGES="nav", ROWS="l2m_best_30k", OUT="/tmp/r")  # named: runs
     assert [c[-1] for c in named] == ["output=/tmp/r/eval/l2m_best_30k"]
     only = _dry(EPISODES="3", STAGES="nav", ROWS="oracle l2m_baseline", OUT="/tmp/r")

@@ -145,7 +145,7 @@ def test_drive_writes_a_video_of_the_requested_actions(bundle, tmp_path):
 @pytest.mark.slow
 def test_the_gpu_script_runs_end_to_end_on_a_cpu_in_its_smoke_setting(tmp_path):
     """tools/train_gpu.sh at toy sizes with DEVICE=cpu (≈ 2 min): houses, sharded map data,
-    both ensembles under the time limit, evaluation and export."""
+    a segmenter, both ensembles under the time limit, evaluation and export."""
     root = Path(__file__).resolve().parents[1]
     env = {
         **__import__("os").environ,
@@ -158,6 +158,10 @@ def test_the_gpu_script_runs_end_to_end_on_a_cpu_in_its_smoke_setting(tmp_path):
         "EPOCHS": "2",
         "DEVICE": "cpu",
         "JOBS": "2",
+        "SEG_MINUTES": "0.05",  # and a segmenter, scored against the shipped one
+        "SEG_WIDTH": "4",
+        "SEG_INPUT": "32",
+        "SEG_EPOCHS": "1",
         "OUT": str(tmp_path),
         "PYTHON": sys.executable,
     }
@@ -173,6 +177,9 @@ def test_the_gpu_script_runs_end_to_end_on_a_cpu_in_its_smoke_setting(tmp_path):
         summary = json.loads((folder / "eval_summary.json").read_text())
         assert summary  # evaluated on the val windows
         assert (folder / "metrics.jsonl").read_text().strip()
+    seg = json.loads((tmp_path / "segmenter_eval" / "eval.json").read_text())
+    assert list(seg["segmenters"]) == ["segmenter_paths", "trained"] and seg["frames"] == 40
+    assert (tmp_path / "weights" / "segmenter.pt").is_file()
 
 
 def test_bench_scenes_kit_reports_time_and_fidelity_per_mesh(tmp_path):

@@ -4,8 +4,9 @@
 # interruption, and finished work is kept.
 #
 #   tools/reproduce.sh                        # the shipped weights: table 4.2 on 3,000 val windows,
-#                                             # table 4.3 with 6 rows x 680 episodes x 2 stop modes, report
-#   EXTRAS=1 tools/reproduce.sh               # also the 3 extra rows of the 30k-window ensembles
+#                                             # table 4.3's default rows x 680 episodes x 2 stop modes, report
+#   EXTRAS=1 tools/reproduce.sh               # also the extra rows (30k-window ensembles, σ alone,
+#                                             # the fine-tuned segmenter)
 #   EPISODES=main tools/reproduce.sh          # 20 episodes per row (the main job's selection), for a try
 #   STAGES="maps report" tools/reproduce.sh   # only some stages (data train sweeps maps nav report)
 #   TRAIN=1 tools/reproduce.sh                # first re-collect the data and retrain the segmenter and
@@ -240,6 +241,10 @@ EXTRA_ROWS=(  # EXTRAS=1, or named in ROWS: the ensembles continued on the 30k w
   "l2m_best_30k|checkpoints=$BEST30K segmenter=$SEGMENTER"
   # goals scored by σ alone (the other side of the uncertainty ablation)
   "l2m_baseline_history_sigma|checkpoints=$BHIST segmenter=$SEGMENTER agent.goals.objective=sigma"
+  # the fine-tuned segmenter (and its own stop calibration): the best mapper, and frontier
+  # exploration run again with it (rows compared must share segmenter and stop)
+  "l2m_baseline_history_segmore|checkpoints=$BHIST segmenter=$SEGMENTER_MORE"
+  "frontier_segmore|method=frontier segmenter=$SEGMENTER_MORE"
 )
 TABLE_ROWS=("${DEFAULT_ROWS[@]}" "${EXTRA_ROWS[@]}")
 NAMES=" ${TABLE_ROWS[*]%%|*} "
