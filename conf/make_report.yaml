@@ -66,6 +66,10 @@ uncertainty_ablation:
   - "L2M baseline on L2M's inputs, σ alone"
 # the segmenters' per-class IoU on the same val frames (tools/eval_segmenter.py; reproduce.sh's maps stage)
 segmenter_eval: ${runs}/segmenter_eval/eval.json
+# navigation rows that differ in the segmenter (and its stop calibration) alone: [a, b] → a − b
+segmenter_pairs:
+  - ["L2M baseline on L2M's inputs, fine-tuned seg.", "L2M baseline on L2M's inputs, learned seg."]
+  - ["frontier exploration, fine-tuned seg.", "frontier exploration (no prediction)"]
 extra_note: "Extra rows, not in the default run: `EXTRAS=1 tools/reproduce.sh` (or ROWS=…) makes them."
 command: "tools/reproduce.sh (weights/README.md has the commands that made the shipped weights)"
 

@@ -68,6 +68,8 @@ class ReportConfig:
     uncertainty_ablation: list = field(default_factory=list)
     # tools/eval_segmenter.py's output: the segmenters' per-class IoU on the same val frames
     segmenter_eval: str = ""
+    # pairs [a, b] of navigation rows that differ in the segmenter (and its stop) alone
+    segmenter_pairs: list = field(default_factory=list)
     output: str = "docs/results.md"
     # figures 4.5 / 4.6 of the main navigation row are drawn into <figures>/navigation/; the
     # sweeps' figures 4.2-4.4 (tools/plot_sweep.py) are linked from here when present; empty:
@@ -504,7 +506,7 @@ def segmenter_section(cfg: ReportConfig, missing: list[str]) -> list[str]:
             cells.append(
                 text + ({"higher": " ↑", "lower": " ↓"}.get(d["verdict"], "") if d else "")
             )
-        label = r.replace("mean_iou_", "mean, ").replace("_", " ")
+        label = r.replace("mean_iou_", "mean, ").replace("l2m", "L2M's").replace("_", " ")
         out.append(f"| {label} | " + " | ".join(cells) + " |")
     out += ["", "Weights: " + ", ".join(f"{n} `{ev['segmenters'][n]['path']}`" for n in names), ""]
     return out
@@ -517,13 +519,7 @@ def _ablation_rows(cfg: ReportConfig, rows: dict) -> list[str]:
     abl = [n for n in cfg.uncertainty_ablation if n in rows]
     if len(abl) < 2:
         return []
-    first, table, counts = abl[0], [], {}
-    for other in abl[1:]:
-        recs, n_keys, own = shared_records([first, other], rows)
-        if len(recs) < 2:
-            continue
-        counts |= own
-        table += paired_rows(recs, [(first, other)])[(2 if table else 0) :]
+    table, counts = _pairs_on_shared([(abl[0], other) for other in abl[1:]], rows)
     if not table:
         return []
     return [
@@ -538,6 +534,39 @@ def _ablation_rows(cfg: ReportConfig, rows: dict) -> list[str]:
     ]
 
 
+def _pairs_on_shared(pairs: list[tuple[str, str]], rows: dict) -> tuple[list[str], dict]:
+    """One paired table of the pairs (a, b), each on the records both of its rows hold; and
+    each row's own record count. Pairs whose rows lack records are left out."""
+    table, counts = [], {}
+    for a, b in pairs:
+        if a not in rows or b not in rows:
+            continue
+        recs, _, own = shared_records([a, b], rows)
+        if len(recs) < 2:
+            continue
+        counts |= own
+        table += paired_rows(recs, [(a, b)])[(2 if table else 0) :]
+    return table, counts
+
+
+def segmenter_rows(cfg: ReportConfig) -> list[str]:
+    """What another segmenter changes in navigation: each pair of rows that differ in the
+    segmenter (and its stop calibration) alone, on the records both hold."""
+    rows = {**cfg.navigation, **cfg.extra_navigation}
+    table, counts = _pairs_on_shared([tuple(p) for p in cfg.segmenter_pairs], rows)
+    if not table:
+        return []
+    return [
+        "**What the segmenter changes.** Rows that differ in the segmenter and its stop "
+        "calibration alone, paired on the records both hold (each row's own count: "
+        + ", ".join(f"{n} {k:,}" for n, k in counts.items())
+        + "; a row still running covers the first houses of the protocol's order):",
+        "",
+        *table,
+        "",
+    ]
+
+
 def check_row_names(cfg: ReportConfig) -> None:
     """Every row a setting names must be a row of ``navigation`` or ``extra_navigation`` (a
     typo, or a YAML flow list that split a name at its comma, would otherwise drop a finding
@@ -549,6 +578,7 @@ def check_row_names(cfg: ReportConfig) -> None:
         "stop_navigation": cfg.stop_navigation,
         "worth_ladder": cfg.worth_ladder,
         "uncertainty_ablation": cfg.uncertainty_ablation,
+        "segmenter_pairs": [n for pair in cfg.segmenter_pairs for n in pair],
     }
     for key, names in named.items():
         unknown = [n for n in names if n and n not in rows]
@@ -576,7 +606,7 @@ def run(cfg: ReportConfig) -> Path:
     if cfg.command:
         lines += [f"Made with: {cfg.command}", ""]
     lines += _maps_section(maps) + segmenter_section(cfg, missing)
-    lines += _nav_section(runs, counterpart) + worth_section(cfg)
+    lines += _nav_section(runs, counterpart) + worth_section(cfg) + segmenter_rows(cfg)
     lines += _reading(cfg, maps, runs)
     lines += _figures_section(cfg, runs, counterpart)
     lines += ["## Provenance", "", *_provenance(runs), *_mapper_provenance(maps, cfg)]

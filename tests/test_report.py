@@ -326,8 +326,11 @@ def test_the_shipped_report_config_names_only_its_rows():
     cfg = make_report.ReportConfig(**OmegaConf.to_container(conf, resolve=True))
     make_report.check_row_names(cfg)
     assert cfg.stop_navigation == ["L2M baseline, simulator labels"]
-    assert len(cfg.extra_navigation) == 4
+    assert len(cfg.extra_navigation) == 6
     assert len(cfg.worth_ladder) == 4 and len(cfg.uncertainty_ablation) == 3
+    assert len(cfg.segmenter_pairs) == 2 and all(len(p) == 2 for p in cfg.segmenter_pairs)
+    with pytest.raises(ValueError, match="segmenter_pairs names"):
+        make_report.check_row_names(replace(cfg, segmenter_pairs=[["frontier", "nope"]]))
 
 
 def test_what_the_prediction_is_worth_pairs_the_rows_on_the_episodes_all_of_them_hold(tmp_path):
@@ -375,6 +378,14 @@ def test_what_the_prediction_is_worth_pairs_the_rows_on_the_episodes_all_of_them
     assert any(x.startswith("| l2m − perfect | false | 40 |") for x in lines)
     # fewer than two rows with records: no section
     assert make_report.worth_section(replace(cfg, worth_ladder=["front", "missing"])) == []
+    # rows that differ in the segmenter alone, each pair on the records both hold
+    seg = make_report.segmenter_rows(
+        replace(cfg, segmenter_pairs=[["perfect", "l2m"], ["oracle", "front"]])
+    )
+    assert "What the segmenter changes" in seg[0] and "perfect 80" in seg[0]
+    assert any(x.startswith("| perfect − l2m | false | 40 |") for x in seg)
+    assert any(x.startswith("| oracle − front | true | 60 |") for x in seg)
+    assert make_report.segmenter_rows(replace(cfg, segmenter_pairs=[])) == []
 
 
 def test_a_row_still_running_is_listed_with_its_records_not_as_missing(tmp_path):
