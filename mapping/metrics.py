@@ -65,9 +65,11 @@ def confusion_per_window(
     )
 
 
-def _per_class(cm: np.ndarray, eps: float) -> dict[str, np.ndarray]:
-    tp = np.diag(cm).astype(float)
-    truth, predicted = cm.sum(1).astype(float), cm.sum(0).astype(float)
+def per_class(cm: np.ndarray, eps: float = 0.0) -> dict[str, np.ndarray]:
+    """Per-class accuracy (recall), IoU and F1 of a (…, C, C) confusion (rows = truth), each
+    (…, C); with ``eps`` 0 a class absent from truth and prediction is NaN (L2M's ε: 0)."""
+    tp = np.diagonal(cm, axis1=-2, axis2=-1).astype(float)
+    truth, predicted = cm.sum(-1).astype(float), cm.sum(-2).astype(float)
     with np.errstate(invalid="ignore", divide="ignore"):
         return {
             "accuracy": tp / (truth + eps),
@@ -81,7 +83,7 @@ def class_metrics(cm: np.ndarray) -> dict:
     classes present in the ground truth (listed in ``mean_classes``)."""
     truth = cm.sum(1)
     present = truth > 0
-    per = _per_class(cm, 0.0)
+    per = per_class(cm, 0.0)
     means = {
         k: float(np.nanmean(v[present])) if present.any() else float("nan") for k, v in per.items()
     }
@@ -102,7 +104,7 @@ def class_metrics(cm: np.ndarray) -> dict:
 def l2m_metrics(cm: np.ndarray) -> dict:
     """L2M's definition (see the module docstring) for a (3, 3) occupancy or a (27, 27)
     semantic confusion matrix: means of accuracy, IoU and F1 with the classes they cover."""
-    per = _per_class(cm, EPS)
+    per = per_class(cm, EPS)
     if len(cm) == len(OCCUPANCY_CLASSES):
         return {
             "accuracy": float(np.diag(cm).sum() / (cm.sum() + EPS)),
@@ -132,7 +134,7 @@ def sum_by_group(rows: np.ndarray, groups: np.ndarray) -> np.ndarray:
     return out
 
 
-def _resampled_sums(per_group: np.ndarray, idx: np.ndarray) -> np.ndarray:
+def resampled_sums(per_group: np.ndarray, idx: np.ndarray) -> np.ndarray:
     """Per row of resampled unit indices (…, G), the sum of those units' ``per_group`` entries."""
     rows = np.atleast_2d(idx)
     weights = np.stack([np.bincount(r, minlength=len(per_group)) for r in rows])
@@ -149,7 +151,7 @@ def grouped_metric(
     per_group = sum_by_group(cms, groups)
 
     def statistic(idx: np.ndarray) -> np.ndarray:
-        return _batched_metric(_resampled_sums(per_group, idx), metric, definition)
+        return _batched_metric(resampled_sums(per_group, idx), metric, definition)
 
     statistic.num_units = len(per_group)
     return statistic
@@ -188,7 +190,7 @@ def grouped_auroc(hists: np.ndarray, groups: np.ndarray):
     per_group = sum_by_group(hists, groups)
 
     def statistic(idx: np.ndarray) -> np.ndarray:
-        return binned_auroc(_resampled_sums(per_group, idx))
+        return binned_auroc(resampled_sums(per_group, idx))
 
     statistic.num_units = len(per_group)
     return statistic
@@ -196,17 +198,10 @@ def grouped_auroc(hists: np.ndarray, groups: np.ndarray):
 
 def _batched_metric(cm: np.ndarray, metric: str, definition: str) -> np.ndarray:
     """``metric`` of each of (B, C, C) confusion matrices, as ``l2m_metrics`` / ``class_metrics``."""
-    tp = np.diagonal(cm, axis1=1, axis2=2)
-    truth, predicted = cm.sum(2), cm.sum(1)
     if definition == "l2m" and c_is_occupancy(cm) and metric == "accuracy":
-        return tp.sum(1) / (cm.sum((1, 2)) + EPS)
-    eps = EPS if definition == "l2m" else 0.0
-    with np.errstate(invalid="ignore", divide="ignore"):
-        per = {
-            "accuracy": tp / (truth + eps),
-            "iou": tp / (truth + predicted - tp + eps),
-            "f1": 2 * tp / (truth + predicted + eps),
-        }[metric]
+        return np.diagonal(cm, axis1=1, axis2=2).sum(1) / (cm.sum((1, 2)) + EPS)
+    per = per_class(cm, EPS if definition == "l2m" else 0.0)[metric]
+    truth = cm.sum(2)
     if definition == "l2m":
         cols = slice(None) if c_is_occupancy(cm) else [CATEGORY_ID[x] for x in L2M_SEMANTIC_CLASSES]
         return per[:, cols].mean(1)

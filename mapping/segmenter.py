@@ -89,9 +89,15 @@ class Segmenter(torch.nn.Module):
         return prepare_for_inference(self)
 
 
-def _windows(path: str | Path, n: int, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+def read_windows(
+    path: str | Path, n: int, rng: np.random.Generator
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The RGB and labels of whole windows of ``path`` (random ones, read in file order, up to
-    ``n`` frames; 0: all), as frames."""
+    ``n`` frames; 0: all), as frames; and the windows' indices."""
+    if not Path(path).is_file():
+        raise FileNotFoundError(
+            f"{path} not found: collect it with tools/collect_map_data.py rgb=true output={path}"
+        )
     with h5py.File(path, "r") as f:
         if "rgb" not in f:
             raise ValueError(
@@ -106,17 +112,17 @@ def _windows(path: str | Path, n: int, rng: np.random.Generator) -> tuple[np.nda
             if k < windows
             else f["semantic"][:]
         )
-    return rgb.reshape(-1, *rgb.shape[2:]), sem.reshape(-1, *sem.shape[2:])
+    return rgb.reshape(-1, *rgb.shape[2:]), sem.reshape(-1, *sem.shape[2:]), pick
 
 
 def _split(cfg: SegmenterConfig, rng: np.random.Generator):
     """(train rgb, train labels, val rgb, val labels): validation on ``val_data``'s houses, or
     on held-out windows of ``data``."""
     if cfg.val_data:
-        rgb, sem = _windows(cfg.data, cfg.max_frames, rng)
-        vr, vs = _windows(cfg.val_data, cfg.val_frames, rng)
+        rgb, sem, _ = read_windows(cfg.data, cfg.max_frames, rng)
+        vr, vs, _ = read_windows(cfg.val_data, cfg.val_frames, rng)
         return rgb, sem, vr, vs
-    rgb, sem = _windows(cfg.data, 0, rng)
+    rgb, sem, _ = read_windows(cfg.data, 0, rng)
     order = rng.permutation(len(rgb))
     n_val = min(max(1, int(len(rgb) * cfg.val_fraction)), cfg.val_frames or len(rgb))
     val, train = order[:n_val], order[n_val:]
@@ -280,26 +286,27 @@ def train(cfg: SegmenterConfig) -> dict:
     return max(history, key=lambda h: h["mean_iou"])
 
 
-def _initial_weights(cfg: SegmenterConfig) -> dict:
-    """The float32 weights of ``cfg.init``, refused (naming the file and the fix) when its
-    model config, input size or class count differs from this run's."""
-    init = load_segmenter(cfg.init)
-    stored = init.stored_config
-    theirs = {
-        "model": asdict(UNetConfig(**stored["model"])),
-        "input_size": stored.get("input_size", 0),
-    } | {"num_classes": stored["num_classes"]}
-    ours = {
-        "model": asdict(cfg.model),
-        "input_size": cfg.input_size,
-        "num_classes": cfg.num_classes,
+def _model_of(config: dict) -> dict:
+    """What must match for weights to fit a run: the model config (today's fields, so a
+    config stored before a field was added still compares), input size and class count."""
+    return {
+        "model": asdict(UNetConfig(**config["model"])),
+        "input_size": config.get("input_size", 0),
+        "num_classes": config["num_classes"],
     }
+
+
+def _initial_weights(cfg: SegmenterConfig) -> dict:
+    """The weights of ``cfg.init``, refused (naming the file and the fix) when its model
+    config, input size or class count differs from this run's."""
+    init = load_segmenter(cfg.init)
+    theirs, ours = _model_of(init.stored_config), _model_of(asdict(cfg))
     if theirs != ours:
         raise ValueError(
             f"init={cfg.init} holds a segmenter of {theirs}, this run {ours}; set model.*, "
             "input_size and num_classes to match, or drop init"
         )
-    return {k: v.float() if v.is_floating_point() else v for k, v in init.state_dict().items()}
+    return init.state_dict()
 
 
 def _resume(last_path: Path, cfg: SegmenterConfig, model, opt, device) -> tuple[list, int, int]:
@@ -310,9 +317,9 @@ def _resume(last_path: Path, cfg: SegmenterConfig, model, opt, device) -> tuple[
     from mapping.checkpoint import load_checkpoint
 
     blob = load_checkpoint(last_path, ("config", "model", "optimizer", "epoch"), device)
-    if blob["config"]["model"] != asdict(cfg.model):
+    if _model_of(blob["config"]) != _model_of(asdict(cfg)):
         raise ValueError(
-            f"{last_path} holds a model of config {blob['config']['model']}; use another output"
+            f"{last_path} holds a model of config {_model_of(blob['config'])}; use another output"
         )
     model.load_state_dict(blob["model"])
     opt.load_state_dict(blob["optimizer"])

@@ -19,14 +19,19 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import h5py
 import numpy as np
 import torch
 
 from mapping.evaluate import window_houses
 from mapping.export import file_sha256
-from mapping.metrics import L2M_SEMANTIC_CLASSES, confusion, sum_by_group
-from mapping.segmenter import load_segmenter
+from mapping.metrics import (
+    L2M_SEMANTIC_CLASSES,
+    confusion,
+    per_class,
+    resampled_sums,
+    sum_by_group,
+)
+from mapping.segmenter import load_segmenter, read_windows
 from mjnav.categories import CATEGORIES, CATEGORY_ID, TARGET_CATEGORIES
 from mjnav.errors import ConfigError
 from mjnav.files import portable, write_json
@@ -44,35 +49,18 @@ class SegEvalConfig:
     )
     baseline: str = ""
     data: str = "outputs/map_data/val_paths.h5"  # map-data file collected with rgb=true
-    max_windows: int = 300  # whole windows, a seeded choice (0: every window)
+    frames: int = 3000  # whole windows up to this many frames, a seeded choice (0: all)
     seed: int = 0
     batch_size: int = 32
     num_threads: int = 0
     output: str = "outputs/segmenter_eval/eval.json"
 
 
-def frames(path: str | Path, max_windows: int, seed: int) -> tuple[np.ndarray, ...]:
-    """(rgb (N, H, W, 3), labels (N, H, W), house of each frame, window indices) of
-    ``max_windows`` whole windows of ``path`` (seeded; 0: all), in file order."""
-    path = Path(path)
-    if not path.is_file():
-        raise ConfigError(
-            f"data={path} not found: collect it with tools/collect_map_data.py rgb=true "
-            f"output={path}"
-        )
-    with h5py.File(path, "r") as f:
-        if "rgb" not in f:
-            raise ConfigError(
-                f"data={path} has no RGB frames: collect it again with "
-                "tools/collect_map_data.py rgb=true"
-            )
-        total, t = f["rgb"].shape[:2]
-        k = total if not max_windows else min(total, max_windows)
-        pick = np.sort(np.random.default_rng(seed).choice(total, k, replace=False))
-        rgb = f["rgb"][pick] if k < total else f["rgb"][:]
-        sem = f["semantic"][pick] if k < total else f["semantic"][:]
-    houses = np.repeat(window_houses(path, pick), t)
-    return rgb.reshape(-1, *rgb.shape[2:]), sem.reshape(-1, *sem.shape[2:]), houses, pick
+def read_frames(path: str | Path, n: int, seed: int) -> tuple[np.ndarray, ...]:
+    """(rgb (N, H, W, 3), labels (N, H, W), house of each frame, window indices) of whole
+    windows of ``path`` up to ``n`` frames (seeded; 0: all), in file order."""
+    rgb, sem, pick = read_windows(path, n, np.random.default_rng(seed))
+    return rgb, sem, np.repeat(window_houses(path, pick), len(rgb) // len(pick)), pick
 
 
 def house_confusions(
@@ -95,16 +83,7 @@ def house_confusions(
 
 def _iou(cms: np.ndarray) -> np.ndarray:
     """Per-class IoU of each of (B, C, C) confusion matrices (NaN where the truth lacks it)."""
-    tp = np.diagonal(cms, axis1=-2, axis2=-1).astype(np.float64)
-    truth, predicted = cms.sum(-1), cms.sum(-2)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        return np.where(truth > 0, tp / (truth + predicted - tp), np.nan)
-
-
-def _resampled(per_house: np.ndarray, idx: np.ndarray) -> np.ndarray:
-    """Per row of resampled house indices (R, G), the pooled confusion matrix (R, C, C)."""
-    weights = np.stack([np.bincount(r, minlength=len(per_house)) for r in np.atleast_2d(idx)])
-    return np.tensordot(weights, per_house, axes=1)
+    return np.where(cms.sum(-1) > 0, per_class(cms)["iou"], np.nan)
 
 
 SUMMARIES = {
@@ -118,7 +97,7 @@ def _statistics(per_house: np.ndarray) -> dict[str, Callable[[np.ndarray], np.nd
     the classes of each that the frames hold."""
     present = per_house.sum((0, 2)) > 0
     stats = {
-        name: (lambda idx, i=CATEGORY_ID[name]: _iou(_resampled(per_house, idx))[:, i])
+        name: (lambda idx, i=CATEGORY_ID[name]: _iou(resampled_sums(per_house, idx))[:, i])
         for name in CATEGORIES
         if present[CATEGORY_ID[name]]
     }
@@ -126,7 +105,7 @@ def _statistics(per_house: np.ndarray) -> dict[str, Callable[[np.ndarray], np.nd
         cols = [CATEGORY_ID[n] for n in names if present[CATEGORY_ID[n]]]
         if cols:
             stats[f"mean_iou_{summary}"] = lambda idx, cols=cols: np.nanmean(
-                _iou(_resampled(per_house, idx))[:, cols], axis=1
+                _iou(resampled_sums(per_house, idx))[:, cols], axis=1
             )
     return stats
 
@@ -137,7 +116,7 @@ def _interval(stat: Callable, houses: int) -> list[float | None]:
     return [d["mean"], d["lo"], d["hi"]]
 
 
-def _one(name: str, path: str, per_house: np.ndarray) -> dict:
+def _one(path: str, per_house: np.ndarray) -> dict:
     stats = _statistics(per_house)
     n = len(per_house)
     pooled = per_house.sum(0)
@@ -172,7 +151,7 @@ def run(cfg: SegEvalConfig) -> dict:
         )
     if cfg.num_threads:
         torch.set_num_threads(cfg.num_threads)
-    rgb, sem, houses, windows = frames(cfg.data, cfg.max_windows, cfg.seed)
+    rgb, sem, houses, windows = read_frames(cfg.data, cfg.frames, cfg.seed)
     cms = {}
     for name, path in cfg.segmenters.items():
         model = load_segmenter(path).for_inference()
@@ -185,7 +164,7 @@ def run(cfg: SegEvalConfig) -> dict:
         "seed": cfg.seed,
         "summaries": SUMMARIES,
         "baseline": baseline,
-        "segmenters": {n: _one(n, p, cms[n]) for n, p in cfg.segmenters.items()},
+        "segmenters": {n: _one(p, cms[n]) for n, p in cfg.segmenters.items()},
         "minus_baseline": {n: _paired(cms[n], cms[baseline]) for n in cms if n != baseline},
     }
     out = Path(cfg.output)

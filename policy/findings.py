@@ -50,6 +50,11 @@ THESIS_NAV = {
 }
 
 
+def arrow(verdict: str) -> str:
+    """`` ↑`` / `` ↓`` after a difference whose interval excludes 0 (``higher`` / ``lower``)."""
+    return {"higher": " ↑", "lower": " ↓"}.get(verdict, "")
+
+
 def pct(x: float) -> str:
     return f"{100 * x:.1f}"
 
@@ -366,8 +371,7 @@ def paired_rows(recs: dict, pairs: list[tuple[str, str]]) -> list[str]:
             for metric in ("success", "spl"):
                 d = paired_episodes(ma[mode], mb[mode], metric)
                 text = describe(d["mean"], d["lo"], d["hi"], d["n"], "paired episodes", 100, 1)
-                word = {"higher": " ↑", "lower": " ↓"}.get(d["verdict"], "")
-                cells.append(text + word)
+                cells.append(text + arrow(d["verdict"]))
             same, n = _same_trajectories(ma[mode], mb[mode])
             out.append(
                 f"| {a} − {b} | {mode.split('=')[1]} | {len(ma[mode])} | {cells[0]} | {cells[1]} "

@@ -27,6 +27,7 @@ from mjnav.task.tracker import wrong_stop_distance
 from policy.findings import (
     THESIS_MAPS,
     THESIS_NAV,
+    arrow,
     auroc_all,
     by_mode,
     map_findings,
@@ -502,10 +503,11 @@ def segmenter_section(cfg: ReportConfig, missing: list[str]) -> list[str]:
         ]
         for n in others:
             d = ev["minus_baseline"][n].get(r)
-            text = describe(d["mean"], d["lo"], d["hi"], d["n"], "houses", 100, 1) if d else "—"
-            cells.append(
-                text + ({"higher": " ↑", "lower": " ↓"}.get(d["verdict"], "") if d else "")
-            )
+            if d is None:
+                cells.append("—")
+                continue
+            text = describe(d["mean"], d["lo"], d["hi"], d["n"], "houses", 100, 1)
+            cells.append(text + arrow(d["verdict"]))
         label = r.replace("mean_iou_", "mean, ").replace("l2m", "L2M's").replace("_", " ")
         out.append(f"| {label} | " + " | ".join(cells) + " |")
     out += ["", "Weights: " + ", ".join(f"{n} `{ev['segmenters'][n]['path']}`" for n in names), ""]

@@ -552,32 +552,21 @@ def test_learned_segmenter_trains_and_feeds_the_projection(bundle, tmp_path):
         progress=False,
     )
     path = collect(cfg)
-    last = train_segmenter(
-        SegmenterConfig(
-            data=str(path),
-            epochs=4,
-            batch_size=4,
-            model=UNetConfig(width=4),
-            output=str(tmp_path / "seg"),
-            val_fraction=0.2,
-            progress=False,
-        )
+    base = SegmenterConfig(
+        data=str(path),
+        epochs=4,
+        batch_size=4,
+        model=UNetConfig(width=4),
+        output=str(tmp_path / "seg"),
+        val_fraction=0.2,
+        progress=False,
     )
+    last = train_segmenter(base)
     assert 0 <= last["pixel_accuracy"] <= 1
     history = json.loads((tmp_path / "seg" / "metrics.json").read_text())
     assert history[-1]["train_loss"] < history[0]["train_loss"]
     assert "free-space" in history[-1]["per_class_iou"]  # per-class IoU by name
-    train_segmenter(  # a longer run over the same folder resumes after epoch 3
-        SegmenterConfig(
-            data=str(path),
-            epochs=5,
-            batch_size=4,
-            model=UNetConfig(width=4),
-            output=str(tmp_path / "seg"),
-            val_fraction=0.2,
-            progress=False,
-        )
-    )
+    train_segmenter(replace(base, epochs=5))  # the same folder, longer: resumes after epoch 3
     resumed = json.loads((tmp_path / "seg" / "metrics.json").read_text())
     assert [h["epoch"] for h in resumed] == [0, 1, 2, 3, 4] and resumed[:4] == history
     seg = load_segmenter(tmp_path / "seg" / "segmenter.pt")
@@ -585,14 +574,10 @@ def test_learned_segmenter_trains_and_feeds_the_projection(bundle, tmp_path):
     assert item["semantic"].shape == (3, 27, 32, 32)
 
     # init= starts a new run from those weights: at lr 0 its parameters stay exactly theirs
-    fine = SegmenterConfig(
-        data=str(path),
+    fine = replace(
+        base,
         epochs=1,
-        batch_size=4,
-        model=UNetConfig(width=4),
         output=str(tmp_path / "fine"),
-        val_fraction=0.2,
-        progress=False,
         lr=0.0,
         schedule="constant",
         init=str(tmp_path / "seg" / "segmenter.pt"),
@@ -607,7 +592,7 @@ def test_learned_segmenter_trains_and_feeds_the_projection(bundle, tmp_path):
 
     # tools/eval_segmenter: one segmenter twice scores alike, as the training's own metric does
     from mapping.segmenter import evaluate
-    from mapping.segmenter_eval import SegEvalConfig, frames
+    from mapping.segmenter_eval import SegEvalConfig, read_frames
     from mapping.segmenter_eval import run as eval_segmenters
 
     out = eval_segmenters(
@@ -617,12 +602,12 @@ def test_learned_segmenter_trains_and_feeds_the_projection(bundle, tmp_path):
                 "b": str(tmp_path / "fine" / "segmenter.pt"),
             },
             data=str(path),
-            max_windows=0,
+            frames=0,
             output=str(tmp_path / "eval" / "eval.json"),
         )
     )
     assert out["frames"] == 9 and out["houses"] == 1
-    rgb, sem, _, _ = frames(path, 0, 0)
+    rgb, sem, _, _ = read_frames(path, 0, 0)
     direct = evaluate(seg, rgb, sem, 27)["per_class_iou"]
     got = out["segmenters"]["a"]["iou"]
     assert set(direct) == {k for k in got if not k.startswith("mean_iou")}

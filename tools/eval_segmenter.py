@@ -6,7 +6,7 @@
 ``segmenters`` starts with the shipped ``segmenter_paths`` (weights/segmenter_paths.pt), the
 baseline; ``+segmenters={…}`` adds to it (``~segmenters.segmenter_paths`` drops it).
 
-Every segmenter labels the same frames (``max_windows`` whole windows of ``data``, seeded) with
+Every segmenter labels the same frames (whole windows of ``data`` up to ``frames``, seeded) with
 the weights it runs with online (``for_inference()``). Per class and as means over the five
 target classes and L2M's nine: IoU with a 95 % cluster-bootstrap interval over houses, and
 each segmenter minus the first (``baseline=``) paired on the same houses. Writes ``output``
