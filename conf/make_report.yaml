@@ -70,6 +70,9 @@ segmenter_eval: ${runs}/segmenter_eval/eval.json
 segmenter_pairs:
   - ["L2M baseline on L2M's inputs, fine-tuned seg.", "L2M baseline on L2M's inputs, learned seg."]
   - ["frontier exploration, fine-tuned seg.", "frontier exploration (no prediction)"]
+# navigation rows that share the fine-tuned segmenter, one method against another: [a, b] → a − b
+same_segmenter_pairs:
+  - ["L2M baseline on L2M's inputs, fine-tuned seg.", "frontier exploration, fine-tuned seg."]
 extra_note: "Extra rows, not in the default run: `EXTRAS=1 tools/reproduce.sh` (or ROWS=…) makes them."
 command: "tools/reproduce.sh (weights/README.md has the commands that made the shipped weights)"
 

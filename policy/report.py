@@ -71,6 +71,9 @@ class ReportConfig:
     segmenter_eval: str = ""
     # pairs [a, b] of navigation rows that differ in the segmenter (and its stop) alone
     segmenter_pairs: list = field(default_factory=list)
+    # pairs [a, b] of navigation rows that share another segmenter than the table's (and its
+    # stop) and differ in the method: does prediction pay with that segmenter?
+    same_segmenter_pairs: list = field(default_factory=list)
     output: str = "docs/results.md"
     # figures 4.5 / 4.6 of the main navigation row are drawn into <figures>/navigation/; the
     # sweeps' figures 4.2-4.4 (tools/plot_sweep.py) are linked from here when present; empty:
@@ -553,20 +556,34 @@ def _pairs_on_shared(pairs: list[tuple[str, str]], rows: dict) -> tuple[list[str
 
 def segmenter_rows(cfg: ReportConfig) -> list[str]:
     """What another segmenter changes in navigation: each pair of rows that differ in the
-    segmenter (and its stop calibration) alone, on the records both hold."""
+    segmenter (and its stop calibration) alone, then each pair of methods that share that
+    segmenter, each pair on the records both hold."""
     rows = {**cfg.navigation, **cfg.extra_navigation}
-    table, counts = _pairs_on_shared([tuple(p) for p in cfg.segmenter_pairs], rows)
-    if not table:
-        return []
-    return [
-        "**What the segmenter changes.** Rows that differ in the segmenter and its stop "
-        "calibration alone, paired on the records both hold (each row's own count: "
-        + ", ".join(f"{n} {k:,}" for n, k in counts.items())
-        + "; a row still running covers the first houses of the protocol's order):",
-        "",
-        *table,
-        "",
-    ]
+    out = []
+    for pairs, lead in (
+        (
+            cfg.segmenter_pairs,
+            "**What the segmenter changes.** Rows that differ in the segmenter and its stop "
+            "calibration alone",
+        ),
+        (
+            cfg.same_segmenter_pairs,
+            "**Does prediction pay with that segmenter?** Methods that share the segmenter and "
+            "its stop calibration",
+        ),
+    ):
+        table, counts = _pairs_on_shared([tuple(p) for p in pairs], rows)
+        if table:
+            out += [
+                lead
+                + ", paired on the records both hold (each row's own count: "
+                + ", ".join(f"{n} {k:,}" for n, k in counts.items())
+                + "; a row still running covers the first houses of the protocol's order):",
+                "",
+                *table,
+                "",
+            ]
+    return out
 
 
 def check_row_names(cfg: ReportConfig) -> None:
@@ -581,6 +598,7 @@ def check_row_names(cfg: ReportConfig) -> None:
         "worth_ladder": cfg.worth_ladder,
         "uncertainty_ablation": cfg.uncertainty_ablation,
         "segmenter_pairs": [n for pair in cfg.segmenter_pairs for n in pair],
+        "same_segmenter_pairs": [n for pair in cfg.same_segmenter_pairs for n in pair],
     }
     for key, names in named.items():
         unknown = [n for n in names if n and n not in rows]

@@ -329,8 +329,11 @@ def test_the_shipped_report_config_names_only_its_rows():
     assert len(cfg.extra_navigation) == 6
     assert len(cfg.worth_ladder) == 4 and len(cfg.uncertainty_ablation) == 3
     assert len(cfg.segmenter_pairs) == 2 and all(len(p) == 2 for p in cfg.segmenter_pairs)
+    assert len(cfg.same_segmenter_pairs) == 1 and len(cfg.same_segmenter_pairs[0]) == 2
     with pytest.raises(ValueError, match="segmenter_pairs names"):
         make_report.check_row_names(replace(cfg, segmenter_pairs=[["frontier", "nope"]]))
+    with pytest.raises(ValueError, match="same_segmenter_pairs names"):
+        make_report.check_row_names(replace(cfg, same_segmenter_pairs=[["nope", "frontier"]]))
 
 
 def test_what_the_prediction_is_worth_pairs_the_rows_on_the_episodes_all_of_them_hold(tmp_path):
@@ -386,6 +389,14 @@ def test_what_the_prediction_is_worth_pairs_the_rows_on_the_episodes_all_of_them
     assert any(x.startswith("| perfect − l2m | false | 40 |") for x in seg)
     assert any(x.startswith("| oracle − front | true | 60 |") for x in seg)
     assert make_report.segmenter_rows(replace(cfg, segmenter_pairs=[])) == []
+    # methods that share a segmenter: their own lead, after the segmenter pairs
+    both = make_report.segmenter_rows(
+        replace(cfg, segmenter_pairs=[["perfect", "l2m"]], same_segmenter_pairs=[["l2m", "front"]])
+    )
+    lead = next(i for i, x in enumerate(both) if "Does prediction pay" in x)
+    assert lead > 0 and "l2m 120, front 120" in both[lead]
+    assert any(x.startswith("| l2m − front | false | 60 |") for x in both[lead:])
+    assert not any(x.startswith("| l2m − front") for x in both[:lead])
 
 
 def test_a_row_still_running_is_listed_with_its_records_not_as_missing(tmp_path):
