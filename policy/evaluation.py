@@ -64,7 +64,8 @@ class EvaluationConfig:
     checkpoints: str = "weights/l2m_baseline_paths"
     model: dict = field(default_factory=dict)  # expected model config fields (e.g. lstm: true)
     segmentation: str = "learned"  # learned (the segmenter on RGB) or gt (simulator labels)
-    segmenter: str = "weights/segmenter_paths.pt"
+    # the fine-tuned segmenter (weights/README.md; table 4.3's rows name theirs in reproduce.sh)
+    segmenter: str = "weights/segmenter_paths_more.pt"
     # the own stop's thresholds that agent.stop leaves unset come from this calibration; empty:
     # the one stored beside the segmenter (<segmenter>.stop.json; weights/gt_labels.stop.json for
     # segmentation=gt), written by tools/calibrate_stop.py write=true

@@ -50,7 +50,7 @@ class CalibrationConfig:
     data: str = "outputs/map_data/val.h5"  # map windows of val houses, collected with rgb=true
     checkpoints: str = "weights/l2m_baseline_paths"
     segmentation: str = "learned"  # learned (the segmenter on RGB) or gt (simulator labels)
-    segmenter: str = "weights/segmenter_paths.pt"
+    segmenter: str = "weights/segmenter_paths_more.pt"  # the evaluation's default
     max_windows: int = 0  # 0: all
     batch: int = 16
     distance_m: float = 0.9  # the rule's reach (agent.stop.distance_m)
