@@ -575,8 +575,11 @@ def test_stop_thresholds_come_from_the_calibration_beside_the_segmenter(tmp_path
     (tmp_path / "bad.stop.json").write_text('{"min_points": 5}')
     with pytest.raises(PolicyConfigError, match="bad.stop.json: not a stop calibration"):
         stop_for(StopConfig(), "learned", tmp_path / "bad.pt")
-    # the shipped segmenters carry theirs
-    for shipped in ("weights/segmenter_paths.pt", "weights/segmenter.pt"):
+    # the shipped segmenters carry theirs, the evaluation's default among them
+    from policy.evaluation import EvaluationConfig
+
+    default = EvaluationConfig().segmenter
+    for shipped in {default, "weights/segmenter_paths.pt", "weights/segmenter.pt"}:
         assert not stop_for(StopConfig(), "learned", shipped)[0].unset()
 
 
