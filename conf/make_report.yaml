@@ -66,13 +66,15 @@ uncertainty_ablation:
   - "L2M baseline on L2M's inputs, σ alone"
 # the segmenters' per-class IoU on the same val frames (tools/eval_segmenter.py; reproduce.sh's maps stage)
 segmenter_eval: ${runs}/segmenter_eval/eval.json
-# navigation rows that differ in the segmenter (and its stop calibration) alone: [a, b] → a − b
-segmenter_pairs:
-  - ["L2M baseline on L2M's inputs, fine-tuned seg.", "L2M baseline on L2M's inputs, learned seg."]
-  - ["frontier exploration, fine-tuned seg.", "frontier exploration (no prediction)"]
-# navigation rows that share the fine-tuned segmenter, one method against another: [a, b] → a − b
-same_segmenter_pairs:
-  - ["L2M baseline on L2M's inputs, fine-tuned seg.", "frontier exploration, fine-tuned seg."]
+# more paired tables of navigation rows ([a, b] → a − b), each under its lead
+pair_tables:
+  - lead: "**What the segmenter changes.** Rows that differ in the segmenter and its stop calibration alone"
+    pairs:
+      - ["L2M baseline on L2M's inputs, fine-tuned seg.", "L2M baseline on L2M's inputs, learned seg."]
+      - ["frontier exploration, fine-tuned seg.", "frontier exploration (no prediction)"]
+  - lead: "**Does prediction pay with the fine-tuned segmenter?** Methods that share it and its stop calibration"
+    pairs:
+      - ["L2M baseline on L2M's inputs, fine-tuned seg.", "frontier exploration, fine-tuned seg."]
 extra_note: "Extra rows, not in the default run: `EXTRAS=1 tools/reproduce.sh` (or ROWS=…) makes them."
 command: "tools/reproduce.sh (weights/README.md has the commands that made the shipped weights)"
 

@@ -69,11 +69,9 @@ class ReportConfig:
     uncertainty_ablation: list = field(default_factory=list)
     # tools/eval_segmenter.py's output: the segmenters' per-class IoU on the same val frames
     segmenter_eval: str = ""
-    # pairs [a, b] of navigation rows that differ in the segmenter (and its stop) alone
-    segmenter_pairs: list = field(default_factory=list)
-    # pairs [a, b] of navigation rows that share another segmenter than the table's (and its
-    # stop) and differ in the method: does prediction pay with that segmenter?
-    same_segmenter_pairs: list = field(default_factory=list)
+    # more paired tables of navigation rows after "what the prediction is worth": each
+    # {lead: the sentence that says what the pairs compare, pairs: [[a, b], …] → a − b}
+    pair_tables: list = field(default_factory=list)
     output: str = "docs/results.md"
     # figures 4.5 / 4.6 of the main navigation row are drawn into <figures>/navigation/; the
     # sweeps' figures 4.2-4.4 (tools/plot_sweep.py) are linked from here when present; empty:
@@ -554,24 +552,13 @@ def _pairs_on_shared(pairs: list[tuple[str, str]], rows: dict) -> tuple[list[str
     return table, counts
 
 
-def segmenter_rows(cfg: ReportConfig) -> list[str]:
-    """What another segmenter changes in navigation: each pair of rows that differ in the
-    segmenter (and its stop calibration) alone, then each pair of methods that share that
-    segmenter, each pair on the records both hold."""
+def pair_tables(cfg: ReportConfig) -> list[str]:
+    """``cfg.pair_tables``: each a lead and a paired table of its pairs of rows, each pair on
+    the records both hold (e.g. rows that differ in the segmenter alone)."""
     rows = {**cfg.navigation, **cfg.extra_navigation}
     out = []
-    for pairs, lead in (
-        (
-            cfg.segmenter_pairs,
-            "**What the segmenter changes.** Rows that differ in the segmenter and its stop "
-            "calibration alone",
-        ),
-        (
-            cfg.same_segmenter_pairs,
-            "**Does prediction pay with that segmenter?** Methods that share the segmenter and "
-            "its stop calibration",
-        ),
-    ):
+    for spec in cfg.pair_tables:
+        lead, pairs = spec["lead"], spec["pairs"]
         table, counts = _pairs_on_shared([tuple(p) for p in pairs], rows)
         if table:
             out += [
@@ -597,9 +584,14 @@ def check_row_names(cfg: ReportConfig) -> None:
         "stop_navigation": cfg.stop_navigation,
         "worth_ladder": cfg.worth_ladder,
         "uncertainty_ablation": cfg.uncertainty_ablation,
-        "segmenter_pairs": [n for pair in cfg.segmenter_pairs for n in pair],
-        "same_segmenter_pairs": [n for pair in cfg.same_segmenter_pairs for n in pair],
     }
+    for k, spec in enumerate(cfg.pair_tables):
+        if not isinstance(spec, dict) or set(spec) != {"lead", "pairs"}:
+            raise ValueError(
+                f"make_report: pair_tables[{k}] must hold exactly `lead` (a sentence) and "
+                "`pairs` (a list of [a, b] row names)"
+            )
+        named[f"pair_tables[{k}]"] = [n for pair in spec["pairs"] for n in pair]
     for key, names in named.items():
         unknown = [n for n in names if n and n not in rows]
         if unknown:
@@ -626,7 +618,7 @@ def run(cfg: ReportConfig) -> Path:
     if cfg.command:
         lines += [f"Made with: {cfg.command}", ""]
     lines += _maps_section(maps) + segmenter_section(cfg, missing)
-    lines += _nav_section(runs, counterpart) + worth_section(cfg) + segmenter_rows(cfg)
+    lines += _nav_section(runs, counterpart) + worth_section(cfg) + pair_tables(cfg)
     lines += _reading(cfg, maps, runs)
     lines += _figures_section(cfg, runs, counterpart)
     lines += ["## Provenance", "", *_provenance(runs), *_mapper_provenance(maps, cfg)]

@@ -328,12 +328,12 @@ def test_the_shipped_report_config_names_only_its_rows():
     assert cfg.stop_navigation == ["L2M baseline, simulator labels"]
     assert len(cfg.extra_navigation) == 6
     assert len(cfg.worth_ladder) == 4 and len(cfg.uncertainty_ablation) == 3
-    assert len(cfg.segmenter_pairs) == 2 and all(len(p) == 2 for p in cfg.segmenter_pairs)
-    assert len(cfg.same_segmenter_pairs) == 1 and len(cfg.same_segmenter_pairs[0]) == 2
-    with pytest.raises(ValueError, match="segmenter_pairs names"):
-        make_report.check_row_names(replace(cfg, segmenter_pairs=[["frontier", "nope"]]))
-    with pytest.raises(ValueError, match="same_segmenter_pairs names"):
-        make_report.check_row_names(replace(cfg, same_segmenter_pairs=[["nope", "frontier"]]))
+    assert [len(t["pairs"]) for t in cfg.pair_tables] == [2, 1]
+    bad = [{"lead": "x", "pairs": [["oracle map", "nope"]]}]
+    with pytest.raises(ValueError, match=r"pair_tables\[0\] names \['nope'\]"):
+        make_report.check_row_names(replace(cfg, pair_tables=bad))
+    with pytest.raises(ValueError, match=r"pair_tables\[0\] must hold exactly `lead`"):
+        make_report.check_row_names(replace(cfg, pair_tables=[{"pairs": []}]))
 
 
 def test_what_the_prediction_is_worth_pairs_the_rows_on_the_episodes_all_of_them_hold(tmp_path):
@@ -381,22 +381,25 @@ def test_what_the_prediction_is_worth_pairs_the_rows_on_the_episodes_all_of_them
     assert any(x.startswith("| l2m − perfect | false | 40 |") for x in lines)
     # fewer than two rows with records: no section
     assert make_report.worth_section(replace(cfg, worth_ladder=["front", "missing"])) == []
-    # rows that differ in the segmenter alone, each pair on the records both hold
-    seg = make_report.segmenter_rows(
-        replace(cfg, segmenter_pairs=[["perfect", "l2m"], ["oracle", "front"]])
+    # more paired tables, each under its lead, each pair on the records both hold
+    seg = make_report.pair_tables(
+        replace(
+            cfg,
+            pair_tables=[
+                {"lead": "**Seg.** Alone", "pairs": [["perfect", "l2m"], ["oracle", "front"]]},
+                {"lead": "**Pay?** Shared", "pairs": [["l2m", "front"]]},
+            ],
+        )
     )
-    assert "What the segmenter changes" in seg[0] and "perfect 80" in seg[0]
-    assert any(x.startswith("| perfect − l2m | false | 40 |") for x in seg)
-    assert any(x.startswith("| oracle − front | true | 60 |") for x in seg)
-    assert make_report.segmenter_rows(replace(cfg, segmenter_pairs=[])) == []
-    # methods that share a segmenter: their own lead, after the segmenter pairs
-    both = make_report.segmenter_rows(
-        replace(cfg, segmenter_pairs=[["perfect", "l2m"]], same_segmenter_pairs=[["l2m", "front"]])
-    )
-    lead = next(i for i, x in enumerate(both) if "Does prediction pay" in x)
-    assert lead > 0 and "l2m 120, front 120" in both[lead]
-    assert any(x.startswith("| l2m − front | false | 60 |") for x in both[lead:])
-    assert not any(x.startswith("| l2m − front") for x in both[:lead])
+    assert seg[0].startswith("**Seg.** Alone, paired on the records both hold")
+    assert "perfect 80" in seg[0]
+    second = next(i for i, x in enumerate(seg) if x.startswith("**Pay?** Shared"))
+    assert "l2m 120, front 120" in seg[second]
+    assert any(x.startswith("| perfect − l2m | false | 40 |") for x in seg[:second])
+    assert any(x.startswith("| oracle − front | true | 60 |") for x in seg[:second])
+    assert any(x.startswith("| l2m − front | false | 60 |") for x in seg[second:])
+    assert not any(x.startswith("| l2m − front") for x in seg[:second])
+    assert make_report.pair_tables(replace(cfg, pair_tables=[])) == []
 
 
 def test_a_row_still_running_is_listed_with_its_records_not_as_missing(tmp_path):
