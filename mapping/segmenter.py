@@ -21,7 +21,7 @@ from mapping.checkpoint import load_model, save_checkpoint
 from mapping.metrics import class_metrics, confusion
 from mapping.models import UNet, UNetConfig, prepare_for_inference
 from mapping.schedule import cosine_factor
-from mjnav.categories import CATEGORIES
+from mjnav.categories import CATEGORIES, VOID
 from mjnav.files import OutputLock
 
 
@@ -58,12 +58,21 @@ class SegmenterConfig:
 
 
 class Segmenter(torch.nn.Module):
-    """(B, H, W, 3) uint8 RGB → (B, C, H, W) logits (computed at ``input_size`` when set)."""
+    """(B, H, W, 3) uint8 RGB → (B, C, H, W) logits (computed at ``input_size`` when set).
+    ``min_confidence`` > 0: :meth:`labels` leaves a pixel ``void`` where the softmax's largest
+    probability is below it (the segmenter is unsure what it sees)."""
 
-    def __init__(self, num_classes: int = 27, cfg: UNetConfig | None = None, input_size: int = 0):
+    def __init__(
+        self,
+        num_classes: int = 27,
+        cfg: UNetConfig | None = None,
+        input_size: int = 0,
+        min_confidence: float = 0.0,
+    ):
         super().__init__()
         self.net = UNet(3, num_classes, cfg or UNetConfig(width=8))
         self.input_size = input_size
+        self.min_confidence = check_confidence(min_confidence)
 
     def forward(self, rgb: torch.Tensor) -> torch.Tensor:
         # contiguous: this torch build crashed in backward on the permuted (channels-last) view
@@ -79,8 +88,16 @@ class Segmenter(torch.nn.Module):
 
     @torch.no_grad()
     def labels(self, rgb: torch.Tensor) -> torch.Tensor:
+        """(B, H, W) category ids: the most likely class of each pixel, ``void`` where its
+        probability is below ``min_confidence``."""
+        logits = self.eval()(rgb)
         # max's indices: the first maximum, as argmax gives, 1.7–3× faster over the channels here
-        return self.eval()(rgb).max(1).indices
+        top = logits.max(1)
+        if not self.min_confidence:
+            return top.indices
+        # softmax's largest value is 1 / Σ exp(l − max): below τ where that sum exceeds 1 / τ
+        unsure = (logits - top.values.unsqueeze(1)).exp().sum(1) > 1.0 / self.min_confidence
+        return top.indices.masked_fill(unsure, VOID)
 
     def for_inference(self) -> Segmenter:
         """In place, for online use: eval mode, BatchNorm folded into the convolutions,
@@ -361,10 +378,21 @@ def evaluate(
     }
 
 
-def load_segmenter(path: str | Path) -> Segmenter:
-    """The RGB segmenter of ``path``; CheckpointError names the file when it is not one."""
+def check_confidence(value: float) -> float:
+    """A segmenter's ``min_confidence``: a probability in [0, 1) (0: every pixel labelled)."""
+    if not 0.0 <= value < 1.0:
+        raise ValueError(
+            f"segmenter_min_confidence={value}: use a probability in [0, 1) (0: no pixel left "
+            "void; 0.9: pixels whose most likely class has less than 90 % are void)"
+        )
+    return float(value)
+
+
+def load_segmenter(path: str | Path, min_confidence: float = 0.0) -> Segmenter:
+    """The RGB segmenter of ``path`` (labelling ``void`` below ``min_confidence``, see
+    :class:`Segmenter`); CheckpointError names the file when it is not one."""
     build = lambda cfg: Segmenter(  # noqa: E731
-        cfg["num_classes"], UNetConfig(**cfg["model"]), cfg.get("input_size", 0)
+        cfg["num_classes"], UNetConfig(**cfg["model"]), cfg.get("input_size", 0), min_confidence
     )
     return load_model(path, build, "segmenter")
 

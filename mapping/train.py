@@ -84,8 +84,9 @@ def _device(name: str) -> torch.device:
     return torch.device(name)
 
 
-def segmenter_for(segmentation: str, path: str):
-    """None for ``gt``; the trained segmenter for ``learned``."""
+def segmenter_for(segmentation: str, path: str, min_confidence: float = 0.0):
+    """None for ``gt``; the trained segmenter for ``learned`` (``min_confidence``: see
+    :class:`mapping.segmenter.Segmenter`)."""
     if segmentation == "gt":
         return None
     if segmentation != "learned":
@@ -96,7 +97,7 @@ def segmenter_for(segmentation: str, path: str):
         raise TrainingError(
             f"segmentation=learned needs {path}; train it with tools/train_segmenter.py"
         )
-    return load_segmenter(path)
+    return load_segmenter(path, min_confidence)
 
 
 def _split(cfg: TrainConfig) -> tuple[MapWindows, MapWindows]:

@@ -66,6 +66,10 @@ class EvaluationConfig:
     segmentation: str = "learned"  # learned (the segmenter on RGB) or gt (simulator labels)
     # the fine-tuned segmenter (weights/README.md; table 4.3's rows name theirs in reproduce.sh)
     segmenter: str = "weights/segmenter_paths_more.pt"
+    # > 0: the segmenter leaves void the pixels whose most likely class has a probability below
+    # this (mapping.segmenter.Segmenter); the own stop then takes the calibration made for it,
+    # <segmenter>.conf<value>.stop.json (tools/calibrate_stop.py segmenter_min_confidence=…)
+    segmenter_min_confidence: float = 0.0
     # the own stop's thresholds that agent.stop leaves unset come from this calibration; empty:
     # the one stored beside the segmenter (<segmenter>.stop.json; weights/gt_labels.stop.json for
     # segmentation=gt), written by tools/calibrate_stop.py write=true
@@ -260,7 +264,13 @@ def _evaluate(cfg, episodes, scenes, sim, out: Path, full_config) -> tuple:
     todo = [(e, s) for e in eps for s in cfg.oracle_stop if (e.episode_id, s) not in done]
     record = {(e.episode_id, s) for e in eps[: cfg.videos] for s in cfg.oracle_stop}
     if own_stop_thresholds_used(cfg):  # the thresholds for the agent's labels
-        stop, path = stop_for(cfg.agent.stop, cfg.segmentation, cfg.segmenter, cfg.stop_calibration)
+        stop, path = stop_for(
+            cfg.agent.stop,
+            cfg.segmentation,
+            cfg.segmenter,
+            cfg.stop_calibration,
+            cfg.segmenter_min_confidence,
+        )
         cfg.agent = replace(cfg.agent, stop=stop)
         cfg.stop_calibration = str(path or cfg.stop_calibration)
         full_config.agent, full_config.stop_calibration = cfg.agent, cfg.stop_calibration

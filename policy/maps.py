@@ -176,7 +176,7 @@ def _segmenter(cfg):
     """The evaluation's segmenter (None for the simulator's labels), ready for inference."""
     from mapping.train import segmenter_for
 
-    segmenter = segmenter_for(cfg.segmentation, cfg.segmenter)
+    segmenter = segmenter_for(cfg.segmentation, cfg.segmenter, cfg.segmenter_min_confidence)
     if segmenter is not None:
         segmenter.for_inference()  # BatchNorm folded, channels-last (same labels, faster)
     return segmenter

@@ -51,6 +51,9 @@ class CalibrationConfig:
     checkpoints: str = "weights/l2m_baseline_paths"
     segmentation: str = "learned"  # learned (the segmenter on RGB) or gt (simulator labels)
     segmenter: str = "weights/segmenter_paths_more.pt"  # the evaluation's default
+    # pixels the segmenter is less sure of are void (the evaluation's segmenter_min_confidence;
+    # a calibration is for one value: it is stored as <segmenter>.conf<value>.stop.json)
+    segmenter_min_confidence: float = 0.0
     max_windows: int = 0  # 0: all
     batch: int = 16
     distance_m: float = 0.9  # the rule's reach (agent.stop.distance_m)
@@ -208,7 +211,8 @@ def calibrate_and_write(cfg: CalibrationConfig, command: str = "") -> dict:
     from mapping.train import segmenter_for
 
     torch.set_num_threads(max(1, torch.get_num_threads()))
-    out = run(cfg, load_ensemble(cfg.checkpoints), segmenter_for(cfg.segmentation, cfg.segmenter))
+    segmenter = segmenter_for(cfg.segmentation, cfg.segmenter, cfg.segmenter_min_confidence)
+    out = run(cfg, load_ensemble(cfg.checkpoints), segmenter)
     stats, truth = out.pop("_stats"), out.pop("_truth")
     folder = Path(cfg.output)
     folder.mkdir(parents=True, exist_ok=True)
@@ -217,9 +221,16 @@ def calibrate_and_write(cfg: CalibrationConfig, command: str = "") -> dict:
         provenance = {k: out[k] for k in ("chosen_by", "windows", "pairs", "positives")}
         provenance |= {"date": time.strftime("%Y-%m-%d"), "command": command}
         provenance |= {
-            k: getattr(cfg, k) for k in ("data", "checkpoints", "segmentation", "segmenter")
+            k: getattr(cfg, k)
+            for k in (
+                "data",
+                "checkpoints",
+                "segmentation",
+                "segmenter",
+                "segmenter_min_confidence",
+            )
         }
-        path = calibration_path(cfg.segmentation, cfg.segmenter)
+        path = calibration_path(cfg.segmentation, cfg.segmenter, cfg.segmenter_min_confidence)
         out["written"] = str(write_calibration(path, out["chosen"], provenance))
     write_json(folder / "calibration.json", portable(out | {"config": vars(cfg)}))
     _plot(out, folder / "precision_recall.png")
@@ -247,13 +258,15 @@ def _plot(out: dict, path: Path) -> None:
     plt.close(fig)
 
 
-def calibration_path(segmentation: str, segmenter: str | Path) -> Path:
+def calibration_path(segmentation: str, segmenter: str | Path, min_confidence: float = 0.0) -> Path:
     """Where the stop thresholds for a source of labels live: ``<segmenter>.stop.json`` beside a
-    segmenter's weights (``segmentation=learned``), :data:`GT_CALIBRATION` for the simulator's."""
+    segmenter's weights (``segmentation=learned``; ``<segmenter>.conf<min_confidence>.stop.json``
+    for its labels left void below a confidence), :data:`GT_CALIBRATION` for the simulator's."""
     if segmentation == "gt":
         return Path(GT_CALIBRATION)
     p = Path(segmenter)
-    return p.with_name(p.name.removesuffix(".pt") + ".stop.json")
+    conf = f".conf{min_confidence:g}" if min_confidence else ""
+    return p.with_name(p.name.removesuffix(".pt") + conf + ".stop.json")
 
 
 def write_calibration(path: str | Path, chosen: dict, provenance: dict) -> Path:
@@ -285,7 +298,11 @@ def read_calibration(path: str | Path) -> dict:
 
 
 def stop_for(
-    stop: StopConfig, segmentation: str, segmenter: str | Path, path: str | Path = ""
+    stop: StopConfig,
+    segmentation: str,
+    segmenter: str | Path,
+    path: str | Path = "",
+    min_confidence: float = 0.0,
 ) -> tuple[StopConfig, Path | None]:
     """``stop`` with the evidence thresholds it leaves unset taken from the calibration for the
     agent's labels (``path``, or :func:`calibration_path`), and the file they came from (None
@@ -293,11 +310,13 @@ def stop_for(
     unset = stop.unset()
     if not unset:
         return stop, None
-    path = Path(path) if path else calibration_path(segmentation, segmenter)
+    path = Path(path) if path else calibration_path(segmentation, segmenter, min_confidence)
     try:
         values = read_calibration(path)
     except FileNotFoundError:
         source = "segmentation=gt" if segmentation == "gt" else f"segmenter={segmenter}"
+        if min_confidence and segmentation != "gt":
+            source += f" segmenter_min_confidence={min_confidence:g}"
         raise PolicyConfigError(
             f"agent.stop.{', '.join(unset)} are unset and the stop calibration {path} does not "
             f"exist: calibrate the own stop for {source} with `python tools/calibrate_stop.py "

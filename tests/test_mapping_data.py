@@ -621,6 +621,32 @@ def test_learned_segmenter_trains_and_feeds_the_projection(bundle, tmp_path):
         )
 
 
+def test_segmenter_leaves_unsure_pixels_void():
+    import torch
+
+    from mapping.models import UNetConfig
+    from mapping.segmenter import Segmenter
+    from mjnav.categories import VOID
+
+    torch.manual_seed(0)
+    seg = Segmenter(27, UNetConfig(width=4), input_size=16)
+    rgb = torch.randint(0, 256, (2, 32, 32, 3), dtype=torch.uint8)
+    with torch.no_grad():
+        p = torch.softmax(seg.eval()(rgb), 1)
+    best, top = p.max(1)
+    tau = float(best.median())  # half the pixels fall below it
+    plain = seg.labels(rgb)
+    assert torch.equal(plain, top)  # 0: every pixel its most likely class
+    seg.min_confidence = tau
+    gated = seg.labels(rgb)
+    sure = best >= tau
+    assert 0 < int(sure.sum()) < sure.numel()
+    assert torch.equal(gated[sure], top[sure]) and bool((gated[~sure] == VOID).all())
+    for bad in (-0.1, 1.0):
+        with pytest.raises(ValueError, match="segmenter_min_confidence"):
+            Segmenter(27, UNetConfig(width=4), min_confidence=bad)
+
+
 def test_segmenter_comparison_is_paired_over_houses():
     """Per-class IoU from per-house confusions, its interval and the paired difference."""
     from mapping.segmenter_eval import _paired, _statistics

@@ -583,6 +583,31 @@ def test_stop_thresholds_come_from_the_calibration_beside_the_segmenter(tmp_path
         assert not stop_for(StopConfig(), "learned", shipped)[0].unset()
 
 
+def test_a_confidence_gated_segmenter_has_its_own_stop_calibration(tmp_path):
+    from policy.agent import PolicyConfigError, StopConfig
+    from policy.stop_calibration import calibration_path, stop_for, write_calibration
+
+    seg = tmp_path / "seg.pt"
+    gated = calibration_path("learned", seg, 0.9)
+    assert gated == tmp_path / "seg.conf0.9.stop.json"
+    assert calibration_path("learned", seg, 0.0) == tmp_path / "seg.stop.json"
+    assert calibration_path("gt", seg, 0.9).name == "gt_labels.stop.json"  # no segmenter
+    # the ungated calibration is not taken for gated labels: the error says how to make it
+    write_calibration(
+        calibration_path("learned", seg), {"min_points": 800, "min_share": 0.3, "min_mu": 0.0}, {}
+    )
+    with pytest.raises(
+        PolicyConfigError,
+        match=r"conf0\.9\.stop\.json does not exist.*"
+        r"segmenter_min_confidence=0\.9",
+    ):
+        stop_for(StopConfig(), "learned", seg, min_confidence=0.9)
+    write_calibration(gated, {"min_points": 1, "min_share": 0.2, "min_mu": 0.0}, {})
+    stop, source = stop_for(StopConfig(), "learned", seg, min_confidence=0.9)
+    assert (stop.min_points, stop.min_share, source) == (1, 0.2, gated)
+    assert stop_for(StopConfig(), "learned", seg)[0].min_points == 800
+
+
 def test_observation_counts_put_points_in_their_world_cells():
     import torch
 
