@@ -146,7 +146,11 @@ def calibrate(stats: np.ndarray, truth: np.ndarray, cfg: CalibrationConfig) -> d
                 f"no threshold of the grid reaches precision {cfg.min_precision} on these "
                 "windows: lower min_precision or widen the grid (min_points, min_share)"
             )
-        chosen = max(precise, key=lambda g: (g["recall"], g["precision"]))
+        # ties (the same windows fire): the rule asking the most evidence, which the agent's
+        # many more checks per episode than the windows' one pass least often by chance
+        chosen = max(
+            precise, key=lambda g: tuple(g[k] for k in ("recall", "precision", *THRESHOLDS))
+        )
     thesis = pr(mu >= cfg.thesis_threshold, truth, cfg.beta)
     return {
         "pairs": len(truth),

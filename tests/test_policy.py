@@ -706,6 +706,14 @@ def test_stop_calibration_with_a_precision_floor_takes_the_highest_recall_above_
     assert c["min_points"] > loose["best"]["min_points"]
     assert all(g["recall"] <= c["recall"] for g in out["grid"] if g["precision"] >= 0.95)
     assert "precision >= 0.95" in out["chosen_by"]
+    # of thresholds that fire on the same windows, the one asking the most evidence
+    same = [
+        g for g in out["grid"] if (g["recall"], g["precision"]) == (c["recall"], c["precision"])
+    ]
+    assert c["min_points"] == max(g["min_points"] for g in same)
+    clear = np.array([[100, 1.0, 0.0], [100, 1.0, 0.0], [0, 0.0, 0.0], [0, 0.0, 0.0]])
+    tied = calibrate(clear, np.array([True, True, False, False]), cfg)["chosen"]
+    assert (tied["min_points"], tied["min_share"], tied["recall"]) == (100, 0.5, 1.0)
     with pytest.raises(PolicyConfigError, match="no threshold of the grid reaches precision"):
         calibrate(
             stats, truth, CalibrationConfig(min_precision=0.95, min_points=[1], min_share=[0.0])
