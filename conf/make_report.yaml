@@ -53,6 +53,9 @@ extra_navigation:
   # the fine-tuned segmenter (weights/segmenter_paths_more.pt) with its own stop calibration
   "L2M baseline on L2M's inputs, fine-tuned seg.": ${runs}/eval/l2m_baseline_history_segmore
   "frontier exploration, fine-tuned seg.": ${runs}/eval/frontier_segmore
+  "L2M, perfect prediction, fine-tuned seg.": ${runs}/eval/l2m_perfect_segmore
+  # its labels void below 90 % softmax confidence, with the stop calibrated for them
+  "L2M baseline on L2M's inputs, fine-tuned seg. ≥ 90 % confident": ${runs}/eval/l2m_baseline_history_segmore_conf0.9
 # what the prediction is worth: no prediction → the best learned → a perfect predictor → the true map
 worth_ladder:
   - frontier exploration (no prediction)
@@ -75,6 +78,10 @@ pair_tables:
   - lead: "**Does prediction pay with the fine-tuned segmenter?** Methods that share it and its stop calibration"
     pairs:
       - ["L2M baseline on L2M's inputs, fine-tuned seg.", "frontier exploration, fine-tuned seg."]
+      - ["L2M, perfect prediction, fine-tuned seg.", "frontier exploration, fine-tuned seg."]
+  - lead: "**Confident labels only.** The fine-tuned segmenter's pixels below 90 % softmax confidence left void, the stop calibrated for them, against all of its labels"
+    pairs:
+      - ["L2M baseline on L2M's inputs, fine-tuned seg. ≥ 90 % confident", "L2M baseline on L2M's inputs, fine-tuned seg."]
 extra_note: "Extra rows, not in the default run: `EXTRAS=1 tools/reproduce.sh` (or ROWS=…) makes them."
 command: "tools/reproduce.sh (weights/README.md has the commands that made the shipped weights)"
 

@@ -245,6 +245,10 @@ EXTRA_ROWS=(  # EXTRAS=1, or named in ROWS: the ensembles continued on the 30k w
   # exploration run again with it (rows compared must share segmenter and stop)
   "l2m_baseline_history_segmore|checkpoints=$BHIST segmenter=$SEGMENTER_MORE"
   "frontier_segmore|method=frontier segmenter=$SEGMENTER_MORE"
+  # the perfect predictor with it; and its labels left void below 90 % confidence (their own
+  # stop calibration, weights/segmenter_paths_more.conf0.9.stop.json)
+  "l2m_perfect_segmore|method=l2m_perfect segmenter=$SEGMENTER_MORE"
+  "l2m_baseline_history_segmore_conf0.9|checkpoints=$BHIST segmenter=$SEGMENTER_MORE segmenter_min_confidence=0.9"
 )
 TABLE_ROWS=("${DEFAULT_ROWS[@]}" "${EXTRA_ROWS[@]}")
 NAMES=" ${TABLE_ROWS[*]%%|*} "
