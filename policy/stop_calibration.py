@@ -64,7 +64,8 @@ class CalibrationConfig:
     min_mu: list[float] = field(default_factory=lambda: [0.0, 0.05, 0.1, 0.2, 0.3, 0.5])
     beta: float = 0.5  # thresholds are chosen by F_beta (< 1: precision weighs more) ...
     # ... or, when > 0, the highest recall with at least this precision (an agent checks the rule
-    # at every step, so a looser rule than the windows' best F_beta stops wrongly in episodes)
+    # at every step, so a looser rule than the windows' best F_beta stops wrongly in episodes);
+    # of rules with the same precision and recall, the one asking the most evidence
     min_precision: float = 0.0
     write: bool = False  # store the chosen thresholds beside the segmenter (stop_for reads them)
     output: str = "outputs/stop_calibration"
