@@ -56,6 +56,8 @@ extra_navigation:
   "L2M, perfect prediction, fine-tuned seg.": ${runs}/eval/l2m_perfect_segmore
   # its labels void below 90 % softmax confidence, with the stop calibrated for them
   "L2M baseline on L2M's inputs, fine-tuned seg. ≥ 90 % confident": ${runs}/eval/l2m_baseline_history_segmore_conf0.9
+  # the same labels, a looser stop: 100 points / share 0.05 (window precision ≥ 0.9)
+  "L2M baseline on L2M's inputs, fine-tuned seg. ≥ 90 % confident, looser stop": ${runs}/eval/l2m_baseline_history_segmore_conf0.9_p90
 # what the prediction is worth: no prediction → the best learned → a perfect predictor → the true map
 worth_ladder:
   - frontier exploration (no prediction)
@@ -82,6 +84,7 @@ pair_tables:
   - lead: "**Confident labels only.** The fine-tuned segmenter's pixels below 90 % softmax confidence left void, the stop calibrated for them, against all of its labels"
     pairs:
       - ["L2M baseline on L2M's inputs, fine-tuned seg. ≥ 90 % confident", "L2M baseline on L2M's inputs, fine-tuned seg."]
+      - ["L2M baseline on L2M's inputs, fine-tuned seg. ≥ 90 % confident, looser stop", "L2M baseline on L2M's inputs, fine-tuned seg."]
 extra_note: "Extra rows, not in the default run: `EXTRAS=1 tools/reproduce.sh` (or ROWS=…) makes them."
 command: "tools/reproduce.sh (weights/README.md has the commands that made the shipped weights)"
 

@@ -249,6 +249,8 @@ EXTRA_ROWS=(  # EXTRAS=1, or named in ROWS: the ensembles continued on the 30k w
   # stop calibration, weights/segmenter_paths_more.conf0.9.stop.json)
   "l2m_perfect_segmore|method=l2m_perfect segmenter=$SEGMENTER_MORE"
   "l2m_baseline_history_segmore_conf0.9|checkpoints=$BHIST segmenter=$SEGMENTER_MORE segmenter_min_confidence=0.9"
+  # the same labels, the stop at that calibration's highest window recall with precision >= 0.9
+  "l2m_baseline_history_segmore_conf0.9_p90|checkpoints=$BHIST segmenter=$SEGMENTER_MORE segmenter_min_confidence=0.9 agent.stop.min_points=100 agent.stop.min_share=0.05"
 )
 TABLE_ROWS=("${DEFAULT_ROWS[@]}" "${EXTRA_ROWS[@]}")
 NAMES=" ${TABLE_ROWS[*]%%|*} "
