@@ -81,7 +81,7 @@ pair_tables:
     pairs:
       - ["L2M baseline on L2M's inputs, fine-tuned seg.", "frontier exploration, fine-tuned seg."]
       - ["L2M, perfect prediction, fine-tuned seg.", "frontier exploration, fine-tuned seg."]
-  - lead: "**Confident labels only.** The fine-tuned segmenter's pixels below 90 % softmax confidence left void, the stop calibrated for them, against all of its labels"
+  - lead: "**Confident labels only.** The fine-tuned segmenter's pixels below 90 % softmax confidence left void, the stop calibrated for them (the highest window recall at precision ≥ 0.95: 100 points / share 0.2; the looser stop at ≥ 0.9: 100 / 0.05), against all of its labels (800 / 0.3)"
     pairs:
       - ["L2M baseline on L2M's inputs, fine-tuned seg. ≥ 90 % confident", "L2M baseline on L2M's inputs, fine-tuned seg."]
       - ["L2M baseline on L2M's inputs, fine-tuned seg. ≥ 90 % confident, looser stop", "L2M baseline on L2M's inputs, fine-tuned seg."]
