@@ -92,17 +92,26 @@ def test_table_4_3_rows_run_on_the_same_episodes():
         for c in _dry(EPISODES="3", EXTRAS="1")
         if c[1] == "tools/evaluate.py" and "report_only=true" not in c
     ]
-    assert len(runs) == 15 and runs[-3][-1].endswith("/eval/l2m_baseline_history_sigma")
-    assert "agent.goals.objective=sigma" in runs[-3]
-    assert [c[-1].rsplit("/", 1)[-1] for c in runs[-2:]] == [
+    assert len(runs) == 18 and runs[-6][-1].endswith("/eval/l2m_baseline_history_sigma")
+    assert "agent.goals.objective=sigma" in runs[-6]
+    assert [c[-1].rsplit("/", 1)[-1] for c in runs[-5:]] == [
         "l2m_baseline_history_segmore",
         "frontier_segmore",
+        "l2m_perfect_segmore",
+        "l2m_baseline_history_segmore_conf0.9",
+        "l2m_baseline_history_segmore_conf0.9_p90",
     ]
+    # the confident labels' rows: the same segmenter, its pixels void below 90 %
+    for c in runs[-2:]:
+        assert (
+            "segmenter_min_confidence=0.9" in c and "segmenter=weights/segmenter_paths_more.pt" in c
+        )
+    assert {"agent.stop.min_points=100", "agent.stop.min_share=0.05"} <= set(runs[-1])
     assert all("segmenter=weights/segmenter_paths_more.pt" in c for c in runs[-2:])
     keys = ("per_combination", "num_episodes", "episodes", "generate.seed")
     selection = [[a for a in c if a.split("=")[0] in keys] for c in runs]
     assert all(sel == ["per_combination=3", "num_episodes=0"] for sel in selection)
-    assert len({c[-1] for c in runs}) == 15  # each row its own folder
+    assert len({c[-1] for c in runs}) == 18  # each row its own folder
     named = _dry(EPISODES="3", STAGES="nav", ROWS="l2m_best_30k", OUT="/tmp/r")  # named: runs
     assert [c[-1] for c in named] == ["output=/tmp/r/eval/l2m_best_30k"]
     only = _dry(EPISODES="3", STAGES="nav", ROWS="oracle l2m_baseline", OUT="/tmp/r")
