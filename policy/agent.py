@@ -81,8 +81,8 @@ class StopConfig:
     # evidence: points of the class within reach, their share of the points seen there, and the
     # best μ_c within reach. null (default): the calibration of the labels' source, stored beside
     # the segmenter's weights as <segmenter>.stop.json by tools/calibrate_stop.py write=true
-    # (policy.stop_calibration.stop_for; weights/segmenter_paths_more.stop.json, the default
-    # segmenter's: 800 points / share 0.3, docs/policy.md); a value set here wins
+    # (policy.stop_calibration.stop_for; the shipped files and their thresholds:
+    # weights/README.md); a value set here wins
     min_points: int | None = None
     min_share: float | None = None
     min_mu: float | None = None

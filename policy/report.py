@@ -565,7 +565,8 @@ def pair_tables(cfg: ReportConfig) -> list[str]:
                 lead
                 + ", paired on the records both hold (each row's own count: "
                 + ", ".join(f"{n} {k:,}" for n, k in counts.items())
-                + "; a row stopped early holds the episodes its workers reached, in each worker's houses in the protocol's order):",
+                + "; a row stopped early holds the episodes its workers reached, each worker's "
+                "houses in the protocol's order):",
                 "",
                 *table,
                 "",
