@@ -86,6 +86,10 @@ class StopConfig:
     min_points: int | None = None
     min_share: float | None = None
     min_mu: float | None = None
+    # evidence: the rule must hold on this many consecutive steps (1: the step's evidence
+    # alone); null: the calibration's where one is read (episode-level calibrations choose it,
+    # tools/calibrate_stop_episodes.py), else 1
+    persist: int | None = None
 
     def unset(self) -> list[str]:
         """The evidence rule's thresholds left to the calibration (None)."""
@@ -96,6 +100,8 @@ class StopConfig:
             raise PolicyConfigError(
                 f"agent.stop.rule={self.rule!r}: use one of {', '.join(STOP_RULES)}"
             )
+        if self.persist is not None and self.persist < 1:
+            raise PolicyConfigError(f"agent.stop.persist={self.persist} must be >= 1")
 
     def passes(self, points: np.ndarray, share: np.ndarray, mu_max: np.ndarray) -> np.ndarray:
         """The evidence rule on per-class statistics (arrays of one shape)."""
@@ -179,6 +185,7 @@ class MultiObjectAgent:
         # out of later plans
         self.excluded: list[Candidate] = []
         self._arrived = 0  # steps in a row in the goal region of the first target
+        self._streak = 0  # steps in a row the stop's evidence rule held (stop.persist)
 
     def target_reached(self, category: int) -> None:
         """The task registered ``category``: drop it and re-plan."""
@@ -432,13 +439,25 @@ class MultiObjectAgent:
                 if (hit & reach).any():
                     return True
             return False
+        points, share, mu_max = self.stop_evidence(pose, view)
+        self._streak = self._streak + 1 if st.passes(points, share, mu_max).any() else 0
+        if self._streak < (st.persist or 1):
+            return False
+        self._streak = 0
+        return True
+
+    def stop_evidence(
+        self, pose: np.ndarray, view: MapView
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The evidence rule's statistics (:func:`stop_statistics`) for each of
+        ``self.remaining``, in its order: within ``stop.distance_m`` of the agent through its
+        free space, the target's own labelled cells entered."""
         labels = view.labels
         sl, _ = self._window(pose)
         hit = labels[:, sl[0], sl[1]].sum(0) > 0
         sl, reach = self._reach(pose, hit)
         patch = labels[:, sl[0], sl[1]]
-        points, share, mu_max = stop_statistics(patch, mu[:, sl[0], sl[1]], reach, self.remaining)
-        return bool(st.passes(points, share, mu_max).any())
+        return stop_statistics(patch, view.mu[:, sl[0], sl[1]], reach, self.remaining)
 
     def act(self, pose: np.ndarray, view: MapView, collided: bool, own_stop: bool) -> int:
         """The next action; with ``own_stop`` the agent decides when to stop. ``view.unknown``:

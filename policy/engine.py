@@ -63,6 +63,11 @@ class LoopConfig:
     # an episode's two stop modes run as one agent until they part (see policy.engine); the
     # env must offer copy_envs (mjnav's does)
     share_prefix: bool = True
+    # oracle-stop jobs log the own stop's evidence at every step (its statistics for each
+    # remaining target, and the targets whose view points the agent stands on: the tracker's
+    # ``standing_on()``) into their records as ``stop_log`` — what an episode-level stop
+    # calibration replays (policy.stop_calibration.replay_stop; tools/calibrate_stop_episodes.py)
+    stop_log: bool = False
 
     def validate(self) -> None:
         if self.schedule not in SCHEDULES:
@@ -177,6 +182,18 @@ def _pairs(jobs: list[Job]) -> list[Job | _Pair]:
     ]
 
 
+def _evidence_entry(agent: MultiObjectAgent, pose: np.ndarray, view, ep: _Episode) -> list:
+    """One step of ``stop_log``: the target ids whose view points the agent stands on, and the
+    own stop's statistics for each target the agent still looks for."""
+    on = [ep.category[name] for name in ep.job.tracker.standing_on()]
+    points, share, mu_max = agent.stop_evidence(pose, view)
+    stats = [
+        [int(c), int(p), round(float(s), 4), round(float(m), 4)]
+        for c, p, s, m in zip(agent.remaining, points, share, mu_max, strict=True)
+    ]
+    return [on, stats]
+
+
 def _slots(unit: Job | _Pair) -> int:
     return 2 if isinstance(unit, _Pair) else 1
 
@@ -194,6 +211,8 @@ class _Episode:
         self.category = {name: cat for cat, name in job.names.items()}
         self.partner: Job | None = None
         self.held: int | None = None
+        # [[ids stood on], [[id, points, share, mu_max] per remaining target]] per step
+        self.stop_log: list | None = [] if cfg.stop_log and not job.own_stop else None
 
     def jobs(self) -> list[Job]:
         return [self.job] + ([self.partner] if self.partner is not None else [])
@@ -418,6 +437,10 @@ class Engine:
                     t.parted["own_stop"] += 1
                     actions[id(h)][held] = STOP
                 actions[id(h)][local] = agent.move(pose[k], view, unknown, ep.collided)
+            elif ep.stop_log is not None:
+                unknown = agent.look(pose[k], view)
+                ep.stop_log.append(_evidence_entry(agent, pose[k], view, ep))
+                actions[id(h)][local] = agent.move(pose[k], view, unknown, ep.collided)
             else:
                 actions[id(h)][local] = agent.act(pose[k], view, ep.collided, job.own_stop)
             if recording:
@@ -442,6 +465,8 @@ class Engine:
             for loc, e in self._advance(h, local, ep, action, infos[id(h)]):
                 for job in e.jobs():
                     results[job.key] = job.tracker.result()
+                    if e.stop_log is not None and job is e.job:
+                        results[job.key]["stop_log"] = e.stop_log
                     if self.on_result is not None:
                         self.on_result(job, results[job.key])
                 del h.running[loc]

@@ -130,6 +130,12 @@ def check(cfg: EvaluationConfig) -> type[MapSource]:
     if not 0 <= cfg.shard < cfg.num_shards:
         raise ConfigError(f"shard={cfg.shard} must lie in 0..num_shards-1 ({cfg.num_shards})")
     inference_precision(cfg.precision)  # an unknown name fails here, not in every worker
+    if cfg.loop.stop_log and (list(cfg.oracle_stop) != [True] or not cls.observes):
+        raise ConfigError(
+            "loop.stop_log=true logs the own stop's evidence along oracle-stop runs of a map "
+            f"built from observations: set oracle_stop=[true] (got {list(cfg.oracle_stop)}) "
+            f"and a method that observes (method={cfg.method!r})"
+        )
     if cls.needs_ensemble:  # a wrong checkpoint fails here, not in every worker
         load_ensemble(cfg.checkpoints, cfg.model)
     return cls

@@ -279,25 +279,27 @@ def write_calibration(path: str | Path, chosen: dict, provenance: dict) -> Path:
     ``path``, written whole or not at all."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    blob = {k: chosen[k] for k in THRESHOLDS}
+    blob = {k: chosen[k] for k in (*THRESHOLDS, "persist") if k in chosen}
     blob |= {k: chosen[k] for k in ("precision", "recall", "tp", "fires") if k in chosen}
     return write_json(path, blob | {"provenance": provenance}, default=str)
 
 
 def read_calibration(path: str | Path) -> dict:
-    """The thresholds of a calibration file; a clear error for a missing or broken one."""
+    """The thresholds of a calibration file (and its ``persist``, 1 where it has none: window
+    calibrations); a clear error for a missing or broken one."""
     path = Path(path)
     try:
         blob = json.loads(path.read_text())
         values = {k: blob[k] for k in THRESHOLDS}
+        persist = int(blob.get("persist", 1))
     except FileNotFoundError:
         raise
-    except (json.JSONDecodeError, KeyError, TypeError) as e:
+    except (json.JSONDecodeError, KeyError, TypeError, ValueError) as e:
         raise PolicyConfigError(
             f"{path}: not a stop calibration ({e!r}); it needs {', '.join(THRESHOLDS)} — "
             "rewrite it with tools/calibrate_stop.py write=true"
         ) from None
-    return {"min_points": int(values["min_points"])} | {
+    return {"min_points": int(values["min_points"]), "persist": persist} | {
         k: float(values[k]) for k in ("min_share", "min_mu")
     }
 
@@ -311,7 +313,8 @@ def stop_for(
 ) -> tuple[StopConfig, Path | None]:
     """``stop`` with the evidence thresholds it leaves unset taken from the calibration for the
     agent's labels (``path``, or :func:`calibration_path`), and the file they came from (None
-    when nothing was unset). Thresholds the caller set are kept."""
+    when nothing was unset). Thresholds the caller set are kept; ``persist`` left unset comes
+    from the file where one is read (else the agent takes 1)."""
     unset = stop.unset()
     if not unset:
         return stop, None
@@ -328,4 +331,6 @@ def stop_for(
             f"data=<val map windows{'' if segmentation == 'gt' else ', rgb=true'}> {source} "
             "min_precision=0.8 write=true`, or set agent.stop.min_points / min_share / min_mu"
         ) from None
+    if stop.persist is None:
+        unset = [*unset, "persist"]
     return replace(stop, **{k: values[k] for k in unset}), path

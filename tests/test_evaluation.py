@@ -46,6 +46,7 @@ from policy.stop_calibration import (
     stop_for,
     write_calibration,
 )
+from policy.stop_replay import episode_log, replay_stop
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -243,7 +244,7 @@ def test_l2m_and_frontier_agents_run_with_real_maps(bundle, episodes_file, tmp_p
         run_cfg = json.loads((out / "config.json").read_text())
         assert run_cfg["stop_calibration"] == GT_CALIBRATION
         stop = run_cfg["agent"]["stop"]
-        assert {k: stop[k] for k in THRESHOLDS} == read_calibration(GT_CALIBRATION)
+        assert {k: stop[k] for k in (*THRESHOLDS, "persist")} == read_calibration(GT_CALIBRATION)
         timing = json.loads((out / "timing.json").read_text())
         assert timing["share"]["mapping"] > 0 and timing["env_steps"] == r["steps"]
     # another calibration file, and a threshold given on the command line beside it
@@ -355,6 +356,42 @@ def test_shared_prefixes_give_each_job_the_result_it_gets_alone(bundle, episodes
         for k, n in e1.timing.parted.items():
             parted[k] += n
     assert parted["own_stop"] > 0 and parted["oracle_stop"] > 0  # both ways of parting ran
+
+
+def test_the_stop_log_replays_what_the_own_stop_run_does(bundle, episodes_file):
+    """An oracle-stop run registering on departure logs the own stop's evidence at every step;
+    replayed along the log, the own stop's rule ends each episode the way the own-stop run of
+    the same agent does — wrong stops exactly (the trajectories are one until the first stop)."""
+    _, eps = episodes_file
+    task = TaskConfig(max_steps_per_target=40)
+    late = replace(task, oracle_register="departure")
+    source = ProjectionMaps(ProjectionConfig())
+    gt = stop_for(StopConfig(), "gt", "")[0]
+    outcomes = []
+    for stop in (gt, replace(gt, distance_m=2.5)):  # the second reaches too far: wrong stops
+        agent = AgentConfig(stop=stop)
+        own, _ = _run(
+            _jobs([bundle.path], eps, task, modes=(False,)),
+            source,
+            LoopConfig(in_flight=3),
+            agent=agent,
+        )
+        logged, _ = _run(
+            _jobs([bundle.path], eps, late, modes=(True,)),
+            source,
+            LoopConfig(in_flight=3, stop_log=True),
+            agent=agent,
+        )
+        rule = {k: getattr(stop, k) for k in THRESHOLDS} | {"persist": 1}
+        for o, r in zip(own, logged, strict=True):
+            assert o["episode_id"] == r["episode_id"] and len(r["stop_log"]) == r["steps"]
+            got = replay_stop(episode_log(r), rule)
+            if o["failure"] == "wrong_stop" or o["success"]:
+                assert got == ("success" if o["success"] else "wrong_stop"), o
+            else:
+                assert got in ("missed", "ended"), (o, got)
+            outcomes.append(got)
+    assert "success" in outcomes and "wrong_stop" in outcomes
 
 
 def test_the_users_agent_settings_reach_the_agent(bundle, episodes_file):

@@ -377,3 +377,25 @@ def test_episodes_are_made_on_every_bundle_of_a_folder_whatever_their_names(tmp_
     )
     assert proc.returncode == 0, proc.stderr[-2000:]
     assert "a_sink: lacks a target of" in proc.stdout
+
+
+def test_departure_registration_waits_until_the_agent_steps_off_the_view_points():
+    goals = _two_chairs_and_a_table()
+    ep = _episode(goals, (50, 50), ["chair", "table"], 134 * CELL)
+    late = EpisodeTracker(ep, goals, TaskConfig(oracle_stop=True, oracle_register="departure"))
+    _walk(late, goals, [(50, c) for c in range(51, 74)], stop_at_end=False)
+    # on chair 1's view points (columns 67-73) the whole way: not registered yet
+    assert late.reached == [] and late.pending == ["chair"] and late.standing_on() == ["chair"]
+    _walk(late, goals, [(50, 74)], stop_at_end=False)
+    assert late.reached == ["chair"] and late.pending == [] and late.standing_on() == []
+    # the arrival mode registers the same visit at its first cell
+    early = EpisodeTracker(ep, goals, TaskConfig(oracle_stop=True))
+    _walk(early, goals, [(50, c) for c in range(51, 68)], stop_at_end=False)
+    assert early.reached == ["chair"]
+    # the budget's last step registers what the agent stands on
+    short = TaskConfig(oracle_stop=True, oracle_register="departure", max_steps_total=17)
+    last = EpisodeTracker(ep, goals, short)
+    _walk(last, goals, [(50, c) for c in range(51, 68)], stop_at_end=False)
+    assert last.done and last.reached == ["chair"] and last.result()["failure"] == "step_budget"
+    with pytest.raises(ConfigError, match="oracle_register='later'.*arrival, departure"):
+        EpisodeTracker(ep, goals, TaskConfig(oracle_stop=True, oracle_register="later"))

@@ -4,7 +4,9 @@ and its metrics.
 Stop handling: with ``oracle_stop=false`` the agent must call stop on a view point of a remaining
 target category to register it, and a stop elsewhere ends the episode (as ObjectNav and MultiON
 do); with ``oracle_stop=true`` a category is registered as soon as the agent stands on one of its
-view points (the agent's own stops change nothing). The step budget is ``max_steps_per_target``
+view points (the agent's own stops change nothing) — or, with ``oracle_register=departure``, as
+it steps off them (the agent's last chance to stop there: what an episode-level stop calibration
+replays, policy.stop_calibration.replay_stop). The step budget is ``max_steps_per_target``
 × N (the thesis's text, 4.2.1) or, when set, ``max_steps_total`` (its table A.1: 500 in all).
 """
 
@@ -29,6 +31,16 @@ class TaskConfig:
     oracle_stop: bool = False
     max_steps_per_target: int = 500
     max_steps_total: int = 0  # > 0 overrides the per-target budget (thesis table A.1: 500)
+    # oracle stop: a category registers as the agent arrives on one of its view points
+    # (arrival), or as it steps off them (departure: the whole visit is the agent's to log)
+    oracle_register: str = "arrival"
+
+    def validate(self) -> None:
+        if self.oracle_register not in REGISTER_MODES:
+            raise ConfigError(
+                f"task.oracle_register={self.oracle_register!r}: use one of "
+                f"{', '.join(REGISTER_MODES)}"
+            )
 
     def budget(self, num_targets: int) -> int:
         return (
@@ -38,6 +50,7 @@ class TaskConfig:
         )
 
 
+REGISTER_MODES = ("arrival", "departure")
 UNREACHABLE = "unreachable"  # a wrong stop's detail when no remaining target can be reached
 
 
@@ -78,7 +91,12 @@ class EpisodeTracker:
         self.failure_detail: str | None = None
         self.position = np.array(episode.start_position[:2], dtype=float)
         self.budget = cfg.budget(len(episode.object_categories))
-        if cfg.oracle_stop:
+        cfg.validate()
+        self.late = cfg.oracle_stop and cfg.oracle_register == "departure"
+        self.pending: list[str] = []  # late registration: the remaining targets stood on
+        if self.late:
+            self.pending = self.standing_on()
+        elif cfg.oracle_stop:
             self._register(self._cell(self.position), all_there=True)
 
     @property
@@ -90,6 +108,22 @@ class EpisodeTracker:
         r, c = spec.to_cell(xy)
         r, c = int(np.clip(r, 0, spec.shape[0] - 1)), int(np.clip(c, 0, spec.shape[1] - 1))
         return r * spec.shape[1] + c
+
+    def standing_on(self) -> list[str]:
+        """The remaining target categories whose view points hold the agent's cell: where a
+        stop now registers them."""
+        cell = self._cell(self.position)
+        return [c for c in self.remaining if self.goals.reached(c, cell)]
+
+    def _register_late(self, final: bool) -> None:
+        """Departure registration: the pending categories the agent stepped off (all of them at
+        the episode's last step), then what it stands on now."""
+        here = self.standing_on()
+        gone = self.pending + here if final else [c for c in self.pending if c not in here]
+        for c in dict.fromkeys(gone):
+            self.remaining.remove(c)
+            self.reached.append(c)
+        self.pending = [c for c in here if c in self.remaining]
 
     def _register(self, cell: int, all_there: bool) -> bool:
         hits = [c for c in self.remaining if self.goals.reached(c, cell)]
@@ -109,7 +143,9 @@ class EpisodeTracker:
         self.position = xy
         self.steps += 1
         cell = self._cell(xy)
-        if self.cfg.oracle_stop:
+        if self.late:
+            self._register_late(final=self.steps >= self.budget)
+        elif self.cfg.oracle_stop:
             self._register(cell, all_there=True)
         elif action == STOP and not self._register(cell, all_there=True):
             self.failure, self.failure_detail = "wrong_stop", self._nearest_remaining(cell)
