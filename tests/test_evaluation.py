@@ -466,6 +466,8 @@ def test_bad_input_is_named(bundle, episodes_file, tmp_path):
         (["method=oracle", "agent.goals.alpha0=1.0"], "alpha0"),
         (["method=random"], "method"),
         (["loop.schedule=fast"], "loop.schedule"),
+        (["task.oracle_register=later"], "task.oracle_register='later'"),
+        (["method=frontier", "loop.stop_log=true"], "set oracle_stop=[true]"),
         (["checkpoints=" + str(tmp_path)], "member"),
         # a segmenter without a stop calibration: refused with the command that makes one
         (

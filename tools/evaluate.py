@@ -59,6 +59,7 @@ def run(cfg: EvaluateConfig) -> Path:
         out, results = merge(cfg)
         write_report(out, cfg.method, results)
         return out
+    cfg.task.validate()
     eps, scenes = episodes_and_scenes(cfg.episodes, cfg.generate, cfg.scenes_dir)
     sim = Simulator(**simulator_parts(cfg.sim, cfg.task, needs_rgb(cfg)))
     out, results, timing = evaluate(cfg, eps, scenes, sim, full_config=cfg)
