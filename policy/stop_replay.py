@@ -36,10 +36,10 @@ from pathlib import Path
 import numpy as np
 
 from mjnav.errors import ConfigError
-from mjnav.files import portable, write_json
+from mjnav.files import portable, write_atomic, write_json
 from mjnav.stats import wilson_interval
 from policy.agent import THRESHOLDS
-from policy.stop_calibration import write_calibration
+from policy.stop_calibration import read_calibration, write_calibration
 
 OUTCOMES = ("success", "wrong_stop", "missed", "ended")  # ended: the log's own failure
 
@@ -56,6 +56,9 @@ class EpisodeCalibrationConfig:
     min_share: list[float] = field(default_factory=lambda: [0.0, 0.05, 0.1, 0.2, 0.3, 0.5, 0.7])
     min_mu: list[float] = field(default_factory=lambda: [0.0, 0.1, 0.3, 0.5, 0.7, 0.9])
     persist: list[int] = field(default_factory=lambda: [1, 2, 3, 5])
+    # stop calibration files whose rules are replayed too, for comparison (e.g. the window
+    # calibration the evaluation reads by default, weights/<segmenter>.stop.json)
+    compare: list[str] = field(default_factory=list)
     # write the best rule (highest replayed success; ties: the most demanding) as a stop
     # calibration file here (the evaluation's ``stop_calibration=``); empty: none
     write: str = ""
@@ -149,17 +152,19 @@ def replay_stop(log: EpisodeLog, rule: dict) -> str:
     return "ended" if log.ended else "missed"
 
 
+def replay_rule(logs: list[EpisodeLog], rule: dict) -> dict:
+    """One rule replayed on every log: the rule with its outcome counts and success rate."""
+    counts = dict.fromkeys(OUTCOMES, 0)
+    for log in logs:
+        counts[replay_stop(log, rule)] += 1
+    return rule | counts | {"episodes": len(logs), "success_rate": counts["success"] / len(logs)}
+
+
 def replay_grid(logs: list[EpisodeLog], cfg: EpisodeCalibrationConfig) -> list[dict]:
-    """Every rule of the grid replayed on every log: outcome counts and success."""
-    grid = []
-    for p, s, m, k in itertools.product(cfg.min_points, cfg.min_share, cfg.min_mu, cfg.persist):
-        rule = {"min_points": p, "min_share": s, "min_mu": m, "persist": k}
-        counts = dict.fromkeys(OUTCOMES, 0)
-        for log in logs:
-            counts[replay_stop(log, rule)] += 1
-        n = len(logs)
-        grid.append(rule | counts | {"episodes": n, "success_rate": counts["success"] / n})
-    return grid
+    """Every rule of the grid replayed on every log."""
+    keys = (*THRESHOLDS, "persist")
+    grid = itertools.product(cfg.min_points, cfg.min_share, cfg.min_mu, cfg.persist)
+    return [replay_rule(logs, dict(zip(keys, values, strict=True))) for values in grid]
 
 
 def choose(grid: list[dict]) -> dict:
@@ -195,9 +200,14 @@ def calibrate_episodes(cfg: EpisodeCalibrationConfig, command: str = "") -> dict
                 )
             }
         )
+    compared = {
+        path: replay_rule(logs, read_calibration(path)) | {"file": path} for path in cfg.compare
+    }
     out = {
         "episodes": len(logs),
         "chosen": chosen | {"success_interval": [lo, hi]},
+        "compared": compared,
+        "top": sorted(grid, key=lambda g: -g["success"])[:20],
         "chosen_by": "highest replayed success (a lower bound: a visit left unstopped fails)",
         "runs": runs,
         "grid": grid,
@@ -213,5 +223,19 @@ def calibrate_episodes(cfg: EpisodeCalibrationConfig, command: str = "") -> dict
         out["written"] = str(write_calibration(cfg.write, chosen, provenance))
     folder = Path(cfg.output)
     folder.mkdir(parents=True, exist_ok=True)
-    write_json(folder / "calibration.json", portable(out | {"config": vars(cfg)}))
+    record = {k: v for k, v in out.items() if k != "grid"} | {"config": vars(cfg)}
+    write_json(folder / "calibration.json", portable(record))
+    _write_grid(folder / "grid.csv", grid)
     return out
+
+
+def _write_grid(path: Path, grid: list[dict]) -> None:
+    """The replayed grid, one rule per line (written whole or not at all)."""
+    import csv
+    import io
+
+    buf = io.StringIO()
+    writer = csv.DictWriter(buf, fieldnames=list(grid[0]))
+    writer.writeheader()
+    writer.writerows(grid)
+    write_atomic(path, buf.getvalue())

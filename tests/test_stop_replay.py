@@ -97,7 +97,12 @@ def test_the_calibration_writes_the_best_rule_the_evaluation_reads(tmp_path):
         "persist": 1,
     }
     record = json.loads((tmp_path / "record" / "calibration.json").read_text())
-    assert record["runs"][0]["segmenter"] == "s.pt"
+    assert record["runs"][0]["segmenter"] == "s.pt" and record["top"][0]["success"] == 2
+    rows = (tmp_path / "record" / "grid.csv").read_text().splitlines()
+    assert len(rows) == 1 + 3 * 2 and rows[0].startswith("min_points,min_share,min_mu,persist")
+    # a calibration file's rule replayed beside the grid
+    cfg.compare, cfg.write = [str(out)], ""
+    assert calibrate_episodes(cfg)["compared"][str(out)]["success"] == 2
     # the evaluation's stop takes the file's persist where it leaves its own unset
     out.write_text(json.dumps(json.loads(out.read_text()) | {"persist": 3}))
     assert stop_for(StopConfig(), "learned", "s.pt", out)[0].persist == 3
