@@ -251,6 +251,9 @@ EXTRA_ROWS=(  # EXTRAS=1, or named in ROWS: the ensembles continued on the 30k w
   "l2m_baseline_history_segmore_conf0.9|checkpoints=$BHIST segmenter=$SEGMENTER_MORE segmenter_min_confidence=0.9"
   # the same labels, the stop at that calibration's highest window recall with precision >= 0.9
   "l2m_baseline_history_segmore_conf0.9_p90|checkpoints=$BHIST segmenter=$SEGMENTER_MORE segmenter_min_confidence=0.9 agent.stop.min_points=100 agent.stop.min_share=0.05"
+  # all of its labels, the stop calibrated on whole logged episodes (tools/calibrate_stop_episodes.py;
+  # weights/README.md)
+  "l2m_baseline_history_segmore_episodes|checkpoints=$BHIST segmenter=$SEGMENTER_MORE stop_calibration=weights/segmenter_paths_more.episodes.stop.json"
 )
 TABLE_ROWS=("${DEFAULT_ROWS[@]}" "${EXTRA_ROWS[@]}")
 NAMES=" ${TABLE_ROWS[*]%%|*} "
