@@ -16,7 +16,9 @@ episodes instead:
   (``wrong_stop``) unless the agent stands on a remaining target's view point (those targets are
   reached); a visit left without the rule firing is ``missed`` — the own-stop agent would go on
   looking, and may come back, which the log does not hold, so the replayed success is a lower
-  bound there. After a correct stop the log's agent lingers until it steps off where an own-stop
+  bound there; :func:`replay_stop` with ``recover`` gives the other bound (such a visit's
+  targets count as found again later, and the replay goes on, counting the rule's later wrong
+  stops). After a correct stop the log's agent lingers until it steps off where an own-stop
   agent re-plans at once: the rest of the replay is an approximation, which a real own-stop run
   of the chosen rule measures.
 
@@ -56,6 +58,12 @@ class EpisodeCalibrationConfig:
     min_share: list[float] = field(default_factory=lambda: [0.0, 0.05, 0.1, 0.2, 0.3, 0.5, 0.7])
     min_mu: list[float] = field(default_factory=lambda: [0.0, 0.1, 0.3, 0.5, 0.7, 0.9])
     persist: list[int] = field(default_factory=lambda: [1, 2, 3, 5])
+    # which replayed success chooses the rule: lower (a visit left unstopped fails), upper (it
+    # is found again later; the rule's wrong stops along the rest of the log count) or mean (their
+    # midpoint). The upper bound alone favours rules that never fire (every visit "recovered"),
+    # the lower one rules that fire readily (their wrong stops a real run makes later are not
+    # replayed): mean weighs both
+    objective: str = "mean"
     # stop calibration files whose rules are replayed too, for comparison (e.g. the window
     # calibration the evaluation reads by default, weights/<segmenter>.stop.json)
     compare: list[str] = field(default_factory=list)
@@ -120,12 +128,16 @@ def _passes(log: EpisodeLog, rule: dict) -> np.ndarray:
         return (p >= rule["min_points"]) & (s >= rule["min_share"]) & (m >= rule["min_mu"])
 
 
-def replay_stop(log: EpisodeLog, rule: dict) -> str:
+def replay_stop(log: EpisodeLog, rule: dict, recover: bool = False) -> str:
     """The outcome of one episode under ``rule`` (thresholds and ``persist``): one of
-    :data:`OUTCOMES` (see the module docstring)."""
+    :data:`OUTCOMES` (see the module docstring). ``recover``: a visit left unstopped does not
+    end the replay — its targets count as found again later (the other bound), the replay goes
+    on along the log (its later wrong stops count), and an episode that then ends with every
+    target reached or recovered is ``missed``."""
     passes = _passes(log, rule)
     persist = int(rule.get("persist", 1))
     remaining = np.ones(len(log.targets), bool)
+    missed = False
     t, T = 0, len(log.on)
     while t < T:
         fire = passes[t:, :] & remaining  # the rule on the targets still looked for
@@ -139,7 +151,14 @@ def replay_stop(log: EpisodeLog, rule: dict) -> str:
         left = on[:-1] & ~on[1:]
         t_left = t + 1 + int(np.argmax(left.any(1))) if left.any() else T
         if t_left <= t_fire and t_left < T:
-            return "missed"
+            if not recover:
+                return "missed"
+            missed = True
+            remaining &= ~left[t_left - t - 1]
+            if not remaining.any():
+                return "missed"
+            t = t_left
+            continue
         if t_fire >= T:
             break
         here = log.on[t_fire] & remaining
@@ -147,17 +166,31 @@ def replay_stop(log: EpisodeLog, rule: dict) -> str:
             return "wrong_stop"
         remaining &= ~here
         if not remaining.any():
-            return "success"
+            return "missed" if missed else "success"
         t = t_fire + 1
     return "ended" if log.ended else "missed"
 
 
 def replay_rule(logs: list[EpisodeLog], rule: dict) -> dict:
-    """One rule replayed on every log: the rule with its outcome counts and success rate."""
+    """One rule replayed on every log: the rule with its outcome counts, success (a visit left
+    unstopped fails: the lower bound) and, with such visits recovered, ``success_if_recovered``
+    and ``wrong_stop_if_recovered`` (the upper bound, and the wrong stops the rule makes along
+    the rest of the logs)."""
     counts = dict.fromkeys(OUTCOMES, 0)
+    upper = dict.fromkeys(OUTCOMES, 0)
     for log in logs:
         counts[replay_stop(log, rule)] += 1
-    return rule | counts | {"episodes": len(logs), "success_rate": counts["success"] / len(logs)}
+        upper[replay_stop(log, rule, recover=True)] += 1
+    return (
+        rule
+        | counts
+        | {
+            "success_if_recovered": upper["success"] + upper["missed"],
+            "wrong_stop_if_recovered": upper["wrong_stop"],
+            "episodes": len(logs),
+            "success_rate": counts["success"] / len(logs),
+        }
+    )
 
 
 def replay_grid(logs: list[EpisodeLog], cfg: EpisodeCalibrationConfig) -> list[dict]:
@@ -167,9 +200,23 @@ def replay_grid(logs: list[EpisodeLog], cfg: EpisodeCalibrationConfig) -> list[d
     return [replay_rule(logs, dict(zip(keys, values, strict=True))) for values in grid]
 
 
-def choose(grid: list[dict]) -> dict:
-    """The rule with the highest replayed success; ties: the one asking the most evidence."""
-    return max(grid, key=lambda g: (g["success"], *(g[k] for k in (*THRESHOLDS, "persist"))))
+OBJECTIVES = ("lower", "mean", "upper")
+
+
+def objective_value(g: dict, objective: str) -> float:
+    """A replayed rule's success under ``objective``: lower (a visit left unstopped fails),
+    upper (it is found again later), or mean (the two bounds' midpoint)."""
+    lower, upper = g["success"], g["success_if_recovered"]
+    return {"lower": lower, "upper": upper, "mean": (lower + upper) / 2}[objective]
+
+
+def choose(grid: list[dict], objective: str = "mean") -> dict:
+    """The rule with the highest replayed success under ``objective``; ties: the one asking
+    the most evidence."""
+    return max(
+        grid,
+        key=lambda g: (objective_value(g, objective), *(g[k] for k in (*THRESHOLDS, "persist"))),
+    )
 
 
 def calibrate_episodes(cfg: EpisodeCalibrationConfig, command: str = "") -> dict:
@@ -177,10 +224,13 @@ def calibrate_episodes(cfg: EpisodeCalibrationConfig, command: str = "") -> dict
     (``cfg.output``/calibration.json) and, with ``cfg.write``, the chosen rule."""
     if not cfg.logs:
         raise ConfigError("logs=[…] is empty: name the logging evaluation's folder(s)")
+    if cfg.objective not in OBJECTIVES:
+        raise ConfigError(f"objective={cfg.objective!r}: use one of {', '.join(OBJECTIVES)}")
     logs = load_logs(cfg.logs)
     grid = replay_grid(logs, cfg)
-    chosen = choose(grid)
+    chosen = choose(grid, cfg.objective)
     lo, hi = wilson_interval(chosen["success"], chosen["episodes"])
+    up_lo, up_hi = wilson_interval(chosen["success_if_recovered"], chosen["episodes"])
     runs = []
     for folder in cfg.logs:
         conf = Path(folder) / "config.json"
@@ -205,10 +255,15 @@ def calibrate_episodes(cfg: EpisodeCalibrationConfig, command: str = "") -> dict
     }
     out = {
         "episodes": len(logs),
-        "chosen": chosen | {"success_interval": [lo, hi]},
+        "chosen": chosen
+        | {"success_interval": [lo, hi], "success_if_recovered_interval": [up_lo, up_hi]},
         "compared": compared,
-        "top": sorted(grid, key=lambda g: -g["success"])[:20],
-        "chosen_by": "highest replayed success (a lower bound: a visit left unstopped fails)",
+        "top": sorted(grid, key=lambda g: -objective_value(g, cfg.objective))[:20],
+        "chosen_by": {
+            "lower": "highest replayed success, a visit left unstopped failing (the lower bound)",
+            "upper": "highest replayed success, a visit left unstopped recovered (the upper bound)",
+            "mean": "highest midpoint of the replayed success's lower and upper bounds",
+        }[cfg.objective],
         "runs": runs,
         "grid": grid,
     }

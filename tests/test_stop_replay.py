@@ -49,6 +49,21 @@ def test_a_rule_firing_away_from_the_targets_is_a_wrong_stop_and_by_them_a_succe
     assert replay_stop(episode_log(_record(steps)), _rule(100, persist=2)) == "success"
 
 
+def test_recovered_visits_give_the_other_bound_and_count_later_wrong_stops():
+    faint = {CHAIR: (50, 0.6, 0.9), TABLE: (0, 0.0, 0.0)}  # the chair barely seen at its visit
+    noise = {TABLE: (150, 0.5, 0.1)}
+    at_table = {TABLE: (900, 0.8, 0.9)}
+    steps = [([], QUIET), ([CHAIR], faint), ([], {TABLE: (0, 0.0, 0.0)}), ([TABLE], at_table)]
+    log = episode_log(_record(steps + [([], {TABLE: (0, 0.0, 0.0)})]))
+    assert replay_stop(log, _rule(100)) == "missed"  # the chair's visit left unstopped
+    assert replay_stop(log, _rule(100), recover=True) == "missed"  # the table stopped at
+    assert replay_stop(log, _rule(10), recover=True) == "success"
+    # a false fire after the missed visit: the rule's wrong stop counts in the upper bound
+    noisy = episode_log(_record(steps[:3] + [([], noise)] + steps[3:]))
+    assert replay_stop(noisy, _rule(100)) == "missed"
+    assert replay_stop(noisy, _rule(100), recover=True) == "wrong_stop"
+
+
 def test_a_target_the_agent_stands_on_through_the_end_and_the_logs_own_failure():
     at_chair = {CHAIR: (400, 0.6, 0.9), TABLE: (0, 0.0, 0.0)}
     steps = [([], QUIET), ([CHAIR], at_chair)]
@@ -80,6 +95,7 @@ def test_the_calibration_writes_the_best_rule_the_evaluation_reads(tmp_path):
         min_share=[0.0],
         min_mu=[0.0],
         persist=[1, 2],
+        objective="lower",
         write=str(out),
         output=str(tmp_path / "record"),
     )
@@ -88,6 +104,7 @@ def test_the_calibration_writes_the_best_rule_the_evaluation_reads(tmp_path):
     # 200 and 1 step: both episodes; persist 2 misses the one-step visits; 1000: never fires
     chosen = res["chosen"]
     assert (chosen["min_points"], chosen["persist"], chosen["success"]) == (200, 1, 2)
+    assert chosen["success_if_recovered"] == 2
     by = {(g["min_points"], g["persist"]): g for g in res["grid"]}
     assert by[(100, 1)]["wrong_stop"] == 1 and by[(1000, 1)]["missed"] == 2
     assert read_calibration(out) == {
@@ -103,6 +120,19 @@ def test_the_calibration_writes_the_best_rule_the_evaluation_reads(tmp_path):
     # a calibration file's rule replayed beside the grid
     cfg.compare, cfg.write = [str(out)], ""
     assert calibrate_episodes(cfg)["compared"][str(out)]["success"] == 2
+    # the upper bound counts the visits a rule leaves unstopped as found again: every rule but
+    # 100 / 1 (its wrong stop) reaches both episodes, and the most demanding is chosen
+    cfg.objective = "upper"
+    upper = calibrate_episodes(cfg)
+    assert (upper["chosen"]["min_points"], upper["chosen"]["persist"]) == (1000, 2)
+    by = {(g["min_points"], g["persist"]): g for g in upper["grid"]}
+    assert by[(100, 1)]["success_if_recovered"] == 1 and by[(1000, 1)]["success"] == 0
+    # the midpoint: 200 / 1 has both bounds at 2, the rest at most (0 + 2) / 2 or (1 + 1) / 2
+    cfg.objective = "mean"
+    assert calibrate_episodes(cfg)["chosen"]["min_points"] == 200
+    cfg.objective = "best"
+    with pytest.raises(ConfigError, match="objective='best'"):
+        calibrate_episodes(cfg)
     # the evaluation's stop takes the file's persist where it leaves its own unset
     out.write_text(json.dumps(json.loads(out.read_text()) | {"persist": 3}))
     assert stop_for(StopConfig(), "learned", "s.pt", out)[0].persist == 3
