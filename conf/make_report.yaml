@@ -58,8 +58,10 @@ extra_navigation:
   "L2M baseline on L2M's inputs, fine-tuned seg. ≥ 90 % confident": ${runs}/eval/l2m_baseline_history_segmore_conf0.9
   # the same labels, a looser stop: 100 points / share 0.05 (window precision ≥ 0.9)
   "L2M baseline on L2M's inputs, fine-tuned seg. ≥ 90 % confident, looser stop": ${runs}/eval/l2m_baseline_history_segmore_conf0.9_p90
-  # all of its labels, the stop calibrated on whole episodes (weights/segmenter_paths_more.episodes.stop.json)
+  # all of its labels, the stop calibrated on whole episodes: chosen by the replay's lower bound
+  # (weights/segmenter_paths_more.episodes.stop.json), and by the midpoint of its bounds (…episodes_mean…)
   "L2M baseline on L2M's inputs, fine-tuned seg., stop calibrated on episodes": ${runs}/eval/l2m_baseline_history_segmore_episodes
+  "L2M baseline on L2M's inputs, fine-tuned seg., stop calibrated on episodes (bounds' midpoint)": ${runs}/eval/l2m_baseline_history_segmore_episodes_mean
 # what the prediction is worth: no prediction → the best learned → a perfect predictor → the true map
 worth_ladder:
   - frontier exploration (no prediction)
@@ -87,9 +89,10 @@ pair_tables:
     pairs:
       - ["L2M baseline on L2M's inputs, fine-tuned seg. ≥ 90 % confident", "L2M baseline on L2M's inputs, fine-tuned seg."]
       - ["L2M baseline on L2M's inputs, fine-tuned seg. ≥ 90 % confident, looser stop", "L2M baseline on L2M's inputs, fine-tuned seg."]
-  - lead: "**The stop calibrated on episodes.** The same labels and maps; the own stop's rule chosen by replaying rules along logged oracle-stop episodes of other starts (seed 1; tools/calibrate_stop_episodes.py), against the rule chosen on map windows"
+  - lead: "**The stop calibrated on episodes.** The same labels and maps; the own stop's rule chosen by replaying rules along logged oracle-stop episodes of other starts (seed 1; tools/calibrate_stop_episodes.py), against the rule chosen on map windows: chosen by the replay's lower bound (a visit left unstopped fails), and by the midpoint of its lower and upper bounds"
     pairs:
       - ["L2M baseline on L2M's inputs, fine-tuned seg., stop calibrated on episodes", "L2M baseline on L2M's inputs, fine-tuned seg."]
+      - ["L2M baseline on L2M's inputs, fine-tuned seg., stop calibrated on episodes (bounds' midpoint)", "L2M baseline on L2M's inputs, fine-tuned seg."]
 extra_note: "Extra rows, not in the default run: `EXTRAS=1 tools/reproduce.sh` (or ROWS=…) makes them."
 command: "tools/reproduce.sh (weights/README.md has the commands that made the shipped weights)"
 

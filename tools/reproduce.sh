@@ -252,8 +252,9 @@ EXTRA_ROWS=(  # EXTRAS=1, or named in ROWS: the ensembles continued on the 30k w
   # the same labels, the stop at that calibration's highest window recall with precision >= 0.9
   "l2m_baseline_history_segmore_conf0.9_p90|checkpoints=$BHIST segmenter=$SEGMENTER_MORE segmenter_min_confidence=0.9 agent.stop.min_points=100 agent.stop.min_share=0.05"
   # all of its labels, the stop calibrated on whole logged episodes (tools/calibrate_stop_episodes.py;
-  # weights/README.md)
+  # weights/README.md): chosen by the replay's lower bound, and by the midpoint of its bounds
   "l2m_baseline_history_segmore_episodes|checkpoints=$BHIST segmenter=$SEGMENTER_MORE stop_calibration=weights/segmenter_paths_more.episodes.stop.json"
+  "l2m_baseline_history_segmore_episodes_mean|checkpoints=$BHIST segmenter=$SEGMENTER_MORE stop_calibration=weights/segmenter_paths_more.episodes_mean.stop.json"
 )
 TABLE_ROWS=("${DEFAULT_ROWS[@]}" "${EXTRA_ROWS[@]}")
 NAMES=" ${TABLE_ROWS[*]%%|*} "
