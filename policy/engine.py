@@ -66,7 +66,7 @@ class LoopConfig:
     # oracle-stop jobs log the own stop's evidence at every step (its statistics for each
     # remaining target, and the targets whose view points the agent stands on: the tracker's
     # ``standing_on()``) into their records as ``stop_log`` — what an episode-level stop
-    # calibration replays (policy.stop_calibration.replay_stop; tools/calibrate_stop_episodes.py)
+    # calibration replays (policy.stop_replay.replay_stop; tools/calibrate_stop_episodes.py)
     stop_log: bool = False
 
     def validate(self) -> None:

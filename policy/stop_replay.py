@@ -28,7 +28,9 @@ a row the thresholds must hold.
 
 from __future__ import annotations
 
+import csv
 import gzip
+import io
 import itertools
 import json
 import time
@@ -40,7 +42,7 @@ import numpy as np
 from mjnav.errors import ConfigError
 from mjnav.files import portable, write_atomic, write_json
 from mjnav.stats import wilson_interval
-from policy.agent import THRESHOLDS
+from policy.agent import THRESHOLDS, StopConfig
 from policy.stop_calibration import read_calibration, write_calibration
 
 OUTCOMES = ("success", "wrong_stop", "missed", "ended")  # ended: the log's own failure
@@ -122,10 +124,11 @@ def load_logs(folders: list[str]) -> list[EpisodeLog]:
 
 
 def _passes(log: EpisodeLog, rule: dict) -> np.ndarray:
-    """(T, K) whether the rule's thresholds hold for target k at step t."""
-    p, s, m = log.stats[..., 0], log.stats[..., 1], log.stats[..., 2]
+    """(T, K) whether the rule's thresholds hold for target k at step t (the agent's own
+    :meth:`~policy.agent.StopConfig.passes`)."""
+    stop = StopConfig(**{k: rule[k] for k in THRESHOLDS})
     with np.errstate(invalid="ignore"):  # NaN: not looked for, never passes
-        return (p >= rule["min_points"]) & (s >= rule["min_share"]) & (m >= rule["min_mu"])
+        return stop.passes(log.stats[..., 0], log.stats[..., 1], log.stats[..., 2])
 
 
 def replay_stop(log: EpisodeLog, rule: dict, recover: bool = False) -> str:
@@ -286,9 +289,6 @@ def calibrate_episodes(cfg: EpisodeCalibrationConfig, command: str = "") -> dict
 
 def _write_grid(path: Path, grid: list[dict]) -> None:
     """The replayed grid, one rule per line (written whole or not at all)."""
-    import csv
-    import io
-
     buf = io.StringIO()
     writer = csv.DictWriter(buf, fieldnames=list(grid[0]))
     writer.writeheader()

@@ -368,7 +368,9 @@ def test_the_stop_log_replays_what_the_own_stop_run_does(bundle, episodes_file):
     source = ProjectionMaps(ProjectionConfig())
     gt = stop_for(StopConfig(), "gt", "")[0]
     outcomes = []
-    for stop in (gt, replace(gt, distance_m=2.5)):  # the second reaches too far: wrong stops
+    # the second reaches too far (wrong stops); the third asks the evidence on 3 steps in a
+    # row (the agent's count and the replay's must agree)
+    for stop in (gt, replace(gt, distance_m=2.5), replace(gt, distance_m=2.5, persist=3)):
         agent = AgentConfig(stop=stop)
         own, _ = _run(
             _jobs([bundle.path], eps, task, modes=(False,)),
@@ -382,7 +384,7 @@ def test_the_stop_log_replays_what_the_own_stop_run_does(bundle, episodes_file):
             LoopConfig(in_flight=3, stop_log=True),
             agent=agent,
         )
-        rule = {k: getattr(stop, k) for k in THRESHOLDS} | {"persist": 1}
+        rule = {k: getattr(stop, k) for k in THRESHOLDS} | {"persist": stop.persist or 1}
         for o, r in zip(own, logged, strict=True):
             assert o["episode_id"] == r["episode_id"] and len(r["stop_log"]) == r["steps"]
             got = replay_stop(episode_log(r), rule)

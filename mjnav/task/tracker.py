@@ -6,7 +6,7 @@ target category to register it, and a stop elsewhere ends the episode (as Object
 do); with ``oracle_stop=true`` a category is registered as soon as the agent stands on one of its
 view points (the agent's own stops change nothing) — or, with ``oracle_register=departure``, as
 it steps off them (the agent's last chance to stop there: what an episode-level stop calibration
-replays, policy.stop_calibration.replay_stop). The step budget is ``max_steps_per_target``
+replays, policy.stop_replay.replay_stop). The step budget is ``max_steps_per_target``
 × N (the thesis's text, 4.2.1) or, when set, ``max_steps_total`` (its table A.1: 500 in all).
 """
 
@@ -95,7 +95,7 @@ class EpisodeTracker:
         self.late = cfg.oracle_stop and cfg.oracle_register == "departure"
         self.pending: list[str] = []  # late registration: the remaining targets stood on
         if self.late:
-            self.pending = self.standing_on()
+            self.pending = self._on(self._cell(self.position))
         elif cfg.oracle_stop:
             self._register(self._cell(self.position), all_there=True)
 
@@ -109,16 +109,19 @@ class EpisodeTracker:
         r, c = int(np.clip(r, 0, spec.shape[0] - 1)), int(np.clip(c, 0, spec.shape[1] - 1))
         return r * spec.shape[1] + c
 
+    def _on(self, cell: int) -> list[str]:
+        """The remaining target categories whose view points hold the flat cell ``cell``."""
+        return [c for c in self.remaining if self.goals.reached(c, cell)]
+
     def standing_on(self) -> list[str]:
         """The remaining target categories whose view points hold the agent's cell: where a
-        stop now registers them."""
-        cell = self._cell(self.position)
-        return [c for c in self.remaining if self.goals.reached(c, cell)]
+        stop now registers them (departure registration keeps them as ``pending``)."""
+        return list(self.pending) if self.late else self._on(self._cell(self.position))
 
     def _register_late(self, final: bool) -> None:
         """Departure registration: the pending categories the agent stepped off (all of them at
         the episode's last step), then what it stands on now."""
-        here = self.standing_on()
+        here = self._on(self._cell(self.position))
         gone = self.pending + here if final else [c for c in self.pending if c not in here]
         for c in dict.fromkeys(gone):
             self.remaining.remove(c)
@@ -126,7 +129,7 @@ class EpisodeTracker:
         self.pending = [c for c in here if c in self.remaining]
 
     def _register(self, cell: int, all_there: bool) -> bool:
-        hits = [c for c in self.remaining if self.goals.reached(c, cell)]
+        hits = self._on(cell)
         for c in hits if all_there else hits[:1]:
             self.remaining.remove(c)
             self.reached.append(c)
