@@ -120,6 +120,13 @@ def test_route_equals_brute_force_over_orders_and_view_point_cells(seed):
     assert route.path_cells[0] == flat_start
     assert all(x in route.path_cells for x in route.reach_cells)
     assert [goals.instance_at(c, x) for c, x in zip(route.order, route.reach_cells, strict=True)]
+    # reached() (a cached mask) says yes exactly on the instances' view points
+    for c in cats:
+        cells = {int(x) for i in goals.instances[c] for x in i.cells}
+        assert [goals.reached(c, x) for x in range(nav.size)] == [
+            x in cells for x in range(nav.size)
+        ]
+    assert not goals.reached("no-such-category", flat_start)
 
 
 @pytest.mark.parametrize("seed", range(6))

@@ -36,6 +36,7 @@ class SceneGoals:
     main_component: np.ndarray  # (R, C) bool: navigable cells connected to the largest region
     instances: dict[str, list[Instance]] = field(default_factory=dict)
     _fields: dict[int, np.ndarray] = field(default_factory=dict)
+    _masks: dict[str, np.ndarray] = field(default_factory=dict)
     _graph: RouteGraph | None = None
 
     @classmethod
@@ -74,7 +75,13 @@ class SceneGoals:
 
     def reached(self, category: str, cell_index: int) -> bool:
         """Whether the navigation cell ``cell_index`` (flat) is a view point of ``category``."""
-        return any(cell_index in set(i.cells.tolist()) for i in self.instances.get(category, ()))
+        if category not in self.instances:
+            return False
+        if category not in self._masks:  # built once: the oracle stop asks on every step
+            mask = np.zeros(self.main_component.size, dtype=bool)
+            mask[self.view_points(category)] = True
+            self._masks[category] = mask
+        return bool(self._masks[category][cell_index])
 
     @property
     def graph(self) -> RouteGraph:
