@@ -62,6 +62,7 @@ extra_navigation:
   # (weights/segmenter_paths_more.episodes.stop.json), and by the midpoint of its bounds (…episodes_mean…)
   "L2M baseline on L2M's inputs, fine-tuned seg., stop calibrated on episodes": ${runs}/eval/l2m_baseline_history_segmore_episodes
   "L2M baseline on L2M's inputs, fine-tuned seg., stop calibrated on episodes (bounds' midpoint)": ${runs}/eval/l2m_baseline_history_segmore_episodes_mean
+  "frontier exploration, fine-tuned seg., stop calibrated on episodes (bounds' midpoint)": ${runs}/eval/frontier_segmore_episodes_mean
 # what the prediction is worth: no prediction → the best learned → a perfect predictor → the true map
 worth_ladder:
   - frontier exploration (no prediction)
@@ -93,6 +94,9 @@ pair_tables:
     pairs:
       - ["L2M baseline on L2M's inputs, fine-tuned seg., stop calibrated on episodes", "L2M baseline on L2M's inputs, fine-tuned seg."]
       - ["L2M baseline on L2M's inputs, fine-tuned seg., stop calibrated on episodes (bounds' midpoint)", "L2M baseline on L2M's inputs, fine-tuned seg."]
+  - lead: "**Does prediction pay with the stop calibrated on episodes?** L2M and frontier exploration with the fine-tuned segmenter and the episode calibration's midpoint rule (its oracle-stop half is the window-calibrated rows': the own stop does not act there)"
+    pairs:
+      - ["L2M baseline on L2M's inputs, fine-tuned seg., stop calibrated on episodes (bounds' midpoint)", "frontier exploration, fine-tuned seg., stop calibrated on episodes (bounds' midpoint)"]
 extra_note: "Extra rows, not in the default run: `EXTRAS=1 tools/reproduce.sh` (or ROWS=…) makes them."
 command: "tools/reproduce.sh (weights/README.md has the commands that made the shipped weights)"
 

@@ -255,6 +255,8 @@ EXTRA_ROWS=(  # EXTRAS=1, or named in ROWS: the ensembles continued on the 30k w
   # weights/README.md): chosen by the replay's lower bound, and by the midpoint of its bounds
   "l2m_baseline_history_segmore_episodes|checkpoints=$BHIST segmenter=$SEGMENTER_MORE stop_calibration=weights/segmenter_paths_more.episodes.stop.json"
   "l2m_baseline_history_segmore_episodes_mean|checkpoints=$BHIST segmenter=$SEGMENTER_MORE stop_calibration=weights/segmenter_paths_more.episodes_mean.stop.json"
+  # frontier exploration under that stop (rows compared must share segmenter and stop)
+  "frontier_segmore_episodes_mean|method=frontier segmenter=$SEGMENTER_MORE stop_calibration=weights/segmenter_paths_more.episodes_mean.stop.json"
 )
 TABLE_ROWS=("${DEFAULT_ROWS[@]}" "${EXTRA_ROWS[@]}")
 NAMES=" ${TABLE_ROWS[*]%%|*} "
