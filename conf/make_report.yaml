@@ -63,6 +63,7 @@ extra_navigation:
   "L2M baseline on L2M's inputs, fine-tuned seg., stop calibrated on episodes": ${runs}/eval/l2m_baseline_history_segmore_episodes
   "L2M baseline on L2M's inputs, fine-tuned seg., stop calibrated on episodes (bounds' midpoint)": ${runs}/eval/l2m_baseline_history_segmore_episodes_mean
   "frontier exploration, fine-tuned seg., stop calibrated on episodes (bounds' midpoint)": ${runs}/eval/frontier_segmore_episodes_mean
+  "frontier exploration, fine-tuned seg., stop calibrated on its own episodes": ${runs}/eval/frontier_segmore_episodes_frontier
 # what the prediction is worth: no prediction → the best learned → a perfect predictor → the true map
 worth_ladder:
   - frontier exploration (no prediction)
@@ -97,6 +98,10 @@ pair_tables:
   - lead: "**Does prediction pay with the stop calibrated on episodes?** L2M and frontier exploration with the fine-tuned segmenter and the episode calibration's midpoint rule (its oracle-stop half is the window-calibrated rows': the own stop does not act there)"
     pairs:
       - ["L2M baseline on L2M's inputs, fine-tuned seg., stop calibrated on episodes (bounds' midpoint)", "frontier exploration, fine-tuned seg., stop calibrated on episodes (bounds' midpoint)"]
+  - lead: "**Each method with the stop calibrated on its own episodes.** The same replay and objective (the midpoint) on a log of each method's own oracle-stop episodes (seed 1): L2M's rule 800 points / μ ≥ 0.9 for 3 steps, frontier's 1,600 points / μ ≥ 0.6 for 3 steps (the μ a rule thresholds is the map source's own: docs/policy.md)"
+    pairs:
+      - ["L2M baseline on L2M's inputs, fine-tuned seg., stop calibrated on episodes (bounds' midpoint)", "frontier exploration, fine-tuned seg., stop calibrated on its own episodes"]
+      - ["frontier exploration, fine-tuned seg., stop calibrated on its own episodes", "frontier exploration, fine-tuned seg."]
 extra_note: "Extra rows, not in the default run: `EXTRAS=1 tools/reproduce.sh` (or ROWS=…) makes them."
 command: "tools/reproduce.sh (weights/README.md has the commands that made the shipped weights)"
 

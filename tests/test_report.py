@@ -326,9 +326,9 @@ def test_the_shipped_report_config_names_only_its_rows():
     cfg = make_report.ReportConfig(**OmegaConf.to_container(conf, resolve=True))
     make_report.check_row_names(cfg)
     assert cfg.stop_navigation == ["L2M baseline, simulator labels"]
-    assert len(cfg.extra_navigation) == 12
+    assert len(cfg.extra_navigation) == 13
     assert len(cfg.worth_ladder) == 4 and len(cfg.uncertainty_ablation) == 3
-    assert [len(t["pairs"]) for t in cfg.pair_tables] == [2, 2, 2, 2, 1]
+    assert [len(t["pairs"]) for t in cfg.pair_tables] == [2, 2, 2, 2, 1, 2]
     bad = [{"lead": "x", "pairs": [["oracle map", "nope"]]}]
     with pytest.raises(ValueError, match=r"pair_tables\[0\] names \['nope'\]"):
         make_report.check_row_names(replace(cfg, pair_tables=bad))

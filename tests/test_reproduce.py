@@ -92,11 +92,13 @@ def test_table_4_3_rows_run_on_the_same_episodes():
         for c in _dry(EPISODES="3", EXTRAS="1")
         if c[1] == "tools/evaluate.py" and "report_only=true" not in c
     ]
-    assert len(runs) == 21 and runs[-9][-1].endswith("/eval/l2m_baseline_history_sigma")
-    assert "agent.goals.objective=sigma" in runs[-9]
-    # the episode-calibrated stops: all labels, each its own calibration; frontier under the last
-    episode_rows = [runs.pop(), runs.pop(), runs.pop()][::-1]
-    for row, name in zip(episode_rows, ("episodes", "episodes_mean", "episodes_mean"), strict=True):
+    assert len(runs) == 22 and runs[-10][-1].endswith("/eval/l2m_baseline_history_sigma")
+    assert "agent.goals.objective=sigma" in runs[-10]
+    # the episode-calibrated stops: all labels, each its own calibration; frontier under the
+    # last, and under the one calibrated on its own log
+    episode_rows = [runs.pop() for _ in range(4)][::-1]
+    names = ("episodes", "episodes_mean", "episodes_mean", "frontier_episodes_mean")
+    for row, name in zip(episode_rows, names, strict=True):
         assert f"stop_calibration=weights/segmenter_paths_more.{name}.stop.json" in row
         assert "segmenter=weights/segmenter_paths_more.pt" in row
         assert not any(a.startswith("segmenter_min_confidence") for a in row)
@@ -104,8 +106,9 @@ def test_table_4_3_rows_run_on_the_same_episodes():
         "l2m_baseline_history_segmore_episodes",
         "l2m_baseline_history_segmore_episodes_mean",
         "frontier_segmore_episodes_mean",
+        "frontier_segmore_episodes_frontier",
     ]
-    assert "method=frontier" in episode_rows[-1]
+    assert all("method=frontier" in r for r in episode_rows[-2:])
     assert [c[-1].rsplit("/", 1)[-1] for c in runs[-5:]] == [
         "l2m_baseline_history_segmore",
         "frontier_segmore",
@@ -123,7 +126,7 @@ def test_table_4_3_rows_run_on_the_same_episodes():
     keys = ("per_combination", "num_episodes", "episodes", "generate.seed")
     selection = [[a for a in c if a.split("=")[0] in keys] for c in runs]
     assert all(sel == ["per_combination=3", "num_episodes=0"] for sel in selection)
-    assert len({c[-1] for c in runs + episode_rows}) == 21  # each row its own folder
+    assert len({c[-1] for c in runs + episode_rows}) == 22  # each row its own folder
     named = _dry(EPISODES="3", STAGES="nav", ROWS="l2m_best_30k", OUT="/tmp/r")  # named: runs
     assert [c[-1] for c in named] == ["output=/tmp/r/eval/l2m_best_30k"]
     only = _dry(EPISODES="3", STAGES="nav", ROWS="oracle l2m_baseline", OUT="/tmp/r")

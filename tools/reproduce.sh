@@ -257,6 +257,9 @@ EXTRA_ROWS=(  # EXTRAS=1, or named in ROWS: the ensembles continued on the 30k w
   "l2m_baseline_history_segmore_episodes_mean|checkpoints=$BHIST segmenter=$SEGMENTER_MORE stop_calibration=weights/segmenter_paths_more.episodes_mean.stop.json"
   # frontier exploration under that stop (rows compared must share segmenter and stop)
   "frontier_segmore_episodes_mean|method=frontier segmenter=$SEGMENTER_MORE stop_calibration=weights/segmenter_paths_more.episodes_mean.stop.json"
+  # and under the rule the same replay chose on a log of its own (the μ a rule thresholds is the
+  # map source's: docs/policy.md)
+  "frontier_segmore_episodes_frontier|method=frontier segmenter=$SEGMENTER_MORE stop_calibration=weights/segmenter_paths_more.frontier_episodes_mean.stop.json"
 )
 TABLE_ROWS=("${DEFAULT_ROWS[@]}" "${EXTRA_ROWS[@]}")
 NAMES=" ${TABLE_ROWS[*]%%|*} "
