@@ -98,7 +98,7 @@ pair_tables:
   - lead: "**Does prediction pay with the stop calibrated on episodes?** L2M and frontier exploration with the fine-tuned segmenter and the episode calibration's midpoint rule (its oracle-stop half is the window-calibrated rows': the own stop does not act there)"
     pairs:
       - ["L2M baseline on L2M's inputs, fine-tuned seg., stop calibrated on episodes (bounds' midpoint)", "frontier exploration, fine-tuned seg., stop calibrated on episodes (bounds' midpoint)"]
-  - lead: "**Each method with the stop calibrated on its own episodes.** The same replay and objective (the midpoint) on a log of each method's own oracle-stop episodes (seed 1): L2M's rule 800 points / μ ≥ 0.9 for 3 steps, frontier's 1,600 points / μ ≥ 0.6 for 3 steps (the μ a rule thresholds is the map source's own: docs/policy.md)"
+  - lead: "**Each method with the stop calibrated on its own episodes.** The same replay and objective (the midpoint) on a log of each method's own oracle-stop episodes (seed 1): L2M's rule weights/segmenter_paths_more.episodes_mean.stop.json, frontier's weights/segmenter_paths_more.frontier_episodes_mean.stop.json (their thresholds: weights/README.md; the μ a rule thresholds is the map source's own: docs/policy.md)"
     pairs:
       - ["L2M baseline on L2M's inputs, fine-tuned seg., stop calibrated on episodes (bounds' midpoint)", "frontier exploration, fine-tuned seg., stop calibrated on its own episodes"]
       - ["frontier exploration, fine-tuned seg., stop calibrated on its own episodes", "frontier exploration, fine-tuned seg."]
